@@ -1,0 +1,36 @@
+vitrine_inc = include_directories('include')
+
+# Our own stb_image/stb_image_write build (see stb_impl.c): only the headers from Debian.
+stb_headers = stb_dep.partial_dependency(compile_args : true, includes : true)
+stb_lib = static_library('vt_stb', 'src/stb_impl.c',
+  dependencies : [stb_headers, zlib_dep],
+  override_options : ['warning_level=0', 'werror=false'],
+  c_args : ['-w'],
+  pic : true)
+
+libvitrine_sources = files(
+  'src/fileset.c',
+  'src/gltf.c',
+  'src/mesh.c',
+  'src/model.c',
+  'src/mtl.c',
+  'src/numparse.c',
+  'src/obj.c',
+  'src/triangulate.c',
+  'src/util.c',
+)
+
+libvitrine = static_library('vitrine', libvitrine_sources,
+  include_directories : vitrine_inc,
+  dependencies : [cjson_dep, m_dep, thread_dep],
+  link_with : stb_lib,
+  pic : true)
+
+vitrine_dep = declare_dependency(
+  include_directories : [vitrine_inc, include_directories('src')],
+  link_with : [libvitrine, stb_lib],
+  dependencies : [cjson_dep, zlib_dep, m_dep, thread_dep])
+
+vitrine_exe = executable('vitrine', 'tools/vitrine.c',
+  dependencies : vitrine_dep,
+  install : true)

@@ -1,0 +1,580 @@
+/* From parsed OBJ to GPU-ready primitives: normals, triangulation, vertex merging.
+ *
+ * One primitive per (node, material, kind). Every corner becomes an interleaved vertex
+ * (position, normal, texcoord, colour); identical vertices are merged through a chain per
+ * position, so the lookup touches one small array instead of a hash of the whole vertex.
+ * Positions with identical values are first folded onto one index, which lets duplicates that
+ * an exporter wrote twice merge, and lets smoothing see through such seams. */
+#include "internal.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+struct normals_ctx {
+    bool active;
+    bool by_group;      /* smoothing groups rule; else crease angle */
+    float cos_crease;   /* smooth if dot(n1, n2) >= this */
+    bool flat;          /* crease < 0: every face flat */
+    float *face_n;      /* unit normal per face (0 if degenerate) */
+    uint32_t *face_sg;  /* smoothing group per face, when by_group */
+    uint32_t *inc_off;  /* per canonical position: start in inc_face */
+    uint32_t *inc_face; /* incident faces */
+    float *inc_w;       /* corner angle of the face at that position */
+};
+
+struct build {
+    const struct vt_obj *obj;
+    const float *pos, *uv, *nrm, *col;
+    uint32_t *canon; /* canonical position index per position (0-based) */
+    uint64_t *seg_face_base;
+    struct normals_ctx nc;
+    /* dedup */
+    uint32_t *head; /* per canonical position: vertex id + 1 */
+    struct vt_vec chain, vpos;
+    struct vt_tri_scratch tri;
+    uint32_t *poly_idx, *poly_vid, *tris;
+    size_t poly_cap;
+    uint64_t degenerate;
+};
+
+static void normalise3(float v[3])
+{
+    float l = sqrtf(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    if (l > 0 && isfinite(l)) {
+        v[0] /= l;
+        v[1] /= l;
+        v[2] /= l;
+    } else {
+        v[0] = v[1] = v[2] = 0;
+    }
+}
+
+static enum vt_status fold_positions(struct build *b, struct vt_error *err)
+{
+    uint64_t n = b->obj->position_count;
+    b->canon = malloc((n ? n : 1) * sizeof *b->canon);
+    if (!b->canon)
+        return vt_fail_nomem(err);
+    uint64_t slots = 16;
+    while (slots < n * 2)
+        slots *= 2;
+    uint32_t *tab = calloc(slots, sizeof *tab);
+    if (!tab)
+        return vt_fail_nomem(err);
+    const float *col = b->col;
+    for (uint64_t i = 0; i < n; i++) {
+        float key[6];
+        memcpy(key, b->pos + 3 * i, 12);
+        size_t kl = 12;
+        if (col) {
+            memcpy(key + 3, col + 3 * i, 12);
+            kl = 24;
+        }
+        uint64_t h = vt_hash_bytes(key, kl) & (slots - 1);
+        for (;;) {
+            uint32_t e = tab[h];
+            if (!e) {
+                tab[h] = (uint32_t)i + 1;
+                b->canon[i] = (uint32_t)i;
+                break;
+            }
+            if (memcmp(b->pos + 3 * (size_t)(e - 1), key, 12) == 0 &&
+                (!col || memcmp(col + 3 * (size_t)(e - 1), key + 3, 12) == 0)) {
+                b->canon[i] = e - 1;
+                break;
+            }
+            h = (h + 1) & (slots - 1);
+        }
+    }
+    free(tab);
+    return VT_OK;
+}
+
+static bool poly_reserve(struct build *b, size_t n)
+{
+    if (n <= b->poly_cap)
+        return true;
+    size_t cap = b->poly_cap ? b->poly_cap : 64;
+    while (cap < n)
+        cap *= 2;
+    uint32_t *i = realloc(b->poly_idx, cap * sizeof *i);
+    if (i)
+        b->poly_idx = i;
+    uint32_t *v = realloc(b->poly_vid, cap * sizeof *v);
+    if (v)
+        b->poly_vid = v;
+    uint32_t *t = realloc(b->tris, cap * 3 * sizeof *t);
+    if (t)
+        b->tris = t;
+    if (!i || !v || !t)
+        return false;
+    b->poly_cap = cap;
+    return true;
+}
+
+static float corner_angle(const float *pos, uint32_t a, uint32_t o, uint32_t c)
+{
+    const float *p = pos + 3 * (size_t)o, *pa = pos + 3 * (size_t)a, *pc = pos + 3 * (size_t)c;
+    float u[3] = {pa[0] - p[0], pa[1] - p[1], pa[2] - p[2]};
+    float v[3] = {pc[0] - p[0], pc[1] - p[1], pc[2] - p[2]};
+    normalise3(u);
+    normalise3(v);
+    float d = u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+    if (!(d > -1.0f))
+        d = -1.0f;
+    if (d > 1.0f)
+        d = 1.0f;
+    return acosf(d);
+}
+
+/* Face normals and, unless everything is flat, which faces meet at each position. */
+static enum vt_status prepare_normals(struct build *b, const struct vt_convert_options *opts,
+                                      uint64_t faces, struct vt_error *err)
+{
+    const struct vt_obj *obj = b->obj;
+    struct normals_ctx *nc = &b->nc;
+    double crease = opts && opts->crease_angle_deg != 0 ? opts->crease_angle_deg : 60.0;
+    nc->active = true;
+    nc->by_group = obj->has_smoothing;
+    nc->flat = !nc->by_group && crease < 0;
+    nc->cos_crease = (float)cos(crease * M_PI / 180.0);
+    if (crease >= 180.0)
+        nc->cos_crease = -2.0f;
+    nc->face_n = malloc((faces ? faces : 1) * 3 * sizeof(float));
+    if (nc->by_group)
+        nc->face_sg = malloc((faces ? faces : 1) * sizeof(uint32_t));
+    if (!nc->face_n || (nc->by_group && !nc->face_sg))
+        return vt_fail_nomem(err);
+    uint64_t np = obj->position_count;
+    bool adjacency = !nc->flat;
+    uint64_t total_corners = 0;
+    if (adjacency) {
+        nc->inc_off = calloc(np + 1, sizeof *nc->inc_off);
+        if (!nc->inc_off)
+            return vt_fail_nomem(err);
+    }
+    /* Pass 1: face normals, incidence counts. */
+    for (size_t s = 0; s < obj->segment_count; s++) {
+        const struct vt_segment *seg = &obj->segments[s];
+        if (seg->kind != VT_ELEM_FACE)
+            continue;
+        const struct vt_obj_chunk *ch = &obj->chunks[seg->chunk];
+        const struct vt_corner *k = (const struct vt_corner *)ch->corners.data + seg->first_corner;
+        const uint32_t *sz = (const uint32_t *)ch->sizes.data + seg->first_elem;
+        uint64_t f = b->seg_face_base[s];
+        for (uint64_t e = 0; e < seg->elem_count; e++, f++) {
+            uint32_t n = sz[e];
+            if (!poly_reserve(b, n))
+                return vt_fail_nomem(err);
+            for (uint32_t j = 0; j < n; j++)
+                b->poly_idx[j] = k[j].v - 1;
+            float *fn = nc->face_n + 3 * f;
+            vt_polygon_normal(b->pos, b->poly_idx, n, fn);
+            normalise3(fn);
+            if (nc->by_group)
+                nc->face_sg[f] = seg->smooth;
+            if (adjacency) {
+                for (uint32_t j = 0; j < n; j++)
+                    nc->inc_off[b->canon[k[j].v - 1] + 1]++;
+                total_corners += n;
+            }
+            k += n;
+        }
+    }
+    if (!adjacency)
+        return VT_OK;
+    if (total_corners > UINT32_MAX)
+        return vt_fail(err, VT_ERR_LIMIT, obj->name, 0, 0, "too many face corners");
+    for (uint64_t i = 0; i < np; i++)
+        nc->inc_off[i + 1] += nc->inc_off[i];
+    nc->inc_face = malloc((total_corners ? total_corners : 1) * sizeof *nc->inc_face);
+    nc->inc_w = malloc((total_corners ? total_corners : 1) * sizeof *nc->inc_w);
+    uint32_t *fill = malloc((np ? np : 1) * sizeof *fill);
+    if (!nc->inc_face || !nc->inc_w || !fill) {
+        free(fill);
+        return vt_fail_nomem(err);
+    }
+    memcpy(fill, nc->inc_off, np * sizeof *fill);
+    for (size_t s = 0; s < obj->segment_count; s++) {
+        const struct vt_segment *seg = &obj->segments[s];
+        if (seg->kind != VT_ELEM_FACE)
+            continue;
+        const struct vt_obj_chunk *ch = &obj->chunks[seg->chunk];
+        const struct vt_corner *k = (const struct vt_corner *)ch->corners.data + seg->first_corner;
+        const uint32_t *sz = (const uint32_t *)ch->sizes.data + seg->first_elem;
+        uint64_t f = b->seg_face_base[s];
+        for (uint64_t e = 0; e < seg->elem_count; e++, f++) {
+            uint32_t n = sz[e];
+            for (uint32_t j = 0; j < n; j++) {
+                uint32_t cp = b->canon[k[j].v - 1];
+                uint32_t at = fill[cp]++;
+                nc->inc_face[at] = (uint32_t)f;
+                nc->inc_w[at] = corner_angle(b->pos, k[j ? j - 1 : n - 1].v - 1, k[j].v - 1,
+                                             k[j + 1 < n ? j + 1 : 0].v - 1);
+            }
+            k += n;
+        }
+    }
+    free(fill);
+    return VT_OK;
+}
+
+/* The normal of face f at canonical position cp, following the smoothing rules. */
+static void computed_normal(const struct build *b, uint64_t f, uint32_t cp, float out[3])
+{
+    const struct normals_ctx *nc = &b->nc;
+    const float *fn = nc->face_n + 3 * f;
+    bool smooth = nc->by_group ? nc->face_sg[f] != 0 : !nc->flat;
+    if (!smooth) {
+        memcpy(out, fn, 12);
+    } else {
+        float s[3] = {0, 0, 0};
+        uint32_t sg = nc->by_group ? nc->face_sg[f] : 0;
+        for (uint32_t i = nc->inc_off[cp]; i < nc->inc_off[cp + 1]; i++) {
+            uint32_t g = nc->inc_face[i];
+            const float *gn = nc->face_n + 3 * (size_t)g;
+            if (nc->by_group) {
+                if (nc->face_sg[g] != sg)
+                    continue;
+            } else if (g != f && fn[0] * gn[0] + fn[1] * gn[1] + fn[2] * gn[2] < nc->cos_crease) {
+                continue;
+            }
+            float w = nc->inc_w[i];
+            s[0] += w * gn[0];
+            s[1] += w * gn[1];
+            s[2] += w * gn[2];
+        }
+        normalise3(s);
+        if (s[0] == 0 && s[1] == 0 && s[2] == 0)
+            memcpy(s, fn, 12);
+        memcpy(out, s, 12);
+    }
+    if (out[0] == 0 && out[1] == 0 && out[2] == 0)
+        out[2] = 1.0f;
+}
+
+struct prim_key {
+    uint32_t node, material;
+    uint8_t kind;
+    uint32_t seg;
+};
+
+static int key_cmp(const void *pa, const void *pb)
+{
+    const struct prim_key *a = pa, *b = pb;
+    if (a->node != b->node)
+        return a->node < b->node ? -1 : 1;
+    if (a->material != b->material)
+        return a->material < b->material ? -1 : 1;
+    if (a->kind != b->kind)
+        return a->kind < b->kind ? -1 : 1;
+    return a->seg < b->seg ? -1 : a->seg > b->seg;
+}
+
+/* Looks up or adds the vertex in `v` (stride bytes) at canonical position cp. */
+static inline uint32_t dedup(struct build *b, struct vt_primitive *p, const uint8_t *v,
+                             uint32_t cp, bool *nomem)
+{
+    uint32_t stride = p->layout.stride;
+    const uint8_t *base = p->vbuf.data;
+    const uint32_t *chain = b->chain.data;
+    for (uint32_t id = b->head[cp]; id; id = chain[id - 1]) {
+        if (memcmp(base + (size_t)(id - 1) * stride, v, stride) == 0)
+            return id - 1;
+    }
+    uint8_t *dst = vt_vec_push(&p->vbuf, stride);
+    uint32_t *c = vt_vec_push(&b->chain, sizeof *c);
+    uint32_t *vp = vt_vec_push(&b->vpos, sizeof *vp);
+    if (!dst || !c || !vp) {
+        *nomem = true;
+        return 0;
+    }
+    memcpy(dst, v, stride);
+    uint32_t id = (uint32_t)p->vertex_count++;
+    *c = b->head[cp];
+    b->head[cp] = id + 1;
+    *vp = cp;
+    return id;
+}
+
+static enum vt_status build_primitive(struct build *b, struct vt_primitive *p,
+                                      const struct prim_key *keys, size_t nkeys,
+                                      struct vt_error *err)
+{
+    const struct vt_obj *obj = b->obj;
+    uint8_t kind = keys[0].kind;
+    bool has_uv = false;
+    uint64_t corners = 0, prims = 0;
+    for (size_t i = 0; i < nkeys; i++) {
+        const struct vt_segment *s = &obj->segments[keys[i].seg];
+        has_uv |= s->corners_without_vt < s->corner_count;
+        corners += s->corner_count;
+        prims += s->prims;
+    }
+    has_uv &= obj->texcoord_count > 0;
+    bool has_n = kind == VT_ELEM_FACE;
+    struct vt_attr_layout *L = &p->layout;
+    L->stride = 12;
+    L->normal_offset = L->texcoord_offset = L->color_offset = -1;
+    if (has_n) {
+        L->normal_offset = (int32_t)L->stride;
+        L->stride += 12;
+    }
+    if (has_uv) {
+        L->texcoord_offset = (int32_t)L->stride;
+        L->stride += 8;
+    }
+    if (obj->has_colors) {
+        L->color_offset = (int32_t)L->stride;
+        L->stride += 12;
+    }
+    p->mode = kind == VT_ELEM_FACE ? 4 : kind == VT_ELEM_LINE ? 1 : 0;
+    uint64_t max_idx = kind == VT_ELEM_FACE ? prims * 3 : kind == VT_ELEM_LINE ? prims * 2 : prims;
+    if (!vt_vec_reserve(&p->vbuf, corners * L->stride) ||
+        !vt_vec_reserve(&p->ibuf, max_idx * sizeof(uint32_t)) ||
+        !vt_vec_reserve(&b->chain, corners * sizeof(uint32_t)) ||
+        !vt_vec_reserve(&b->vpos, corners * sizeof(uint32_t)))
+        return vt_fail_nomem(err);
+    b->chain.size = b->vpos.size = 0;
+    uint32_t *out = p->ibuf.data;
+    uint64_t oi = 0;
+    uint8_t vtx[64];
+    memset(vtx, 0, sizeof vtx);
+    bool nomem = false;
+    for (int a = 0; a < 3; a++) {
+        p->min[a] = INFINITY;
+        p->max[a] = -INFINITY;
+    }
+
+    for (size_t si = 0; si < nkeys; si++) {
+        const struct vt_segment *seg = &obj->segments[keys[si].seg];
+        const struct vt_obj_chunk *ch = &obj->chunks[seg->chunk];
+        const struct vt_corner *k = (const struct vt_corner *)ch->corners.data + seg->first_corner;
+        const uint32_t *sz = (const uint32_t *)ch->sizes.data + seg->first_elem;
+        uint64_t f = b->seg_face_base[keys[si].seg];
+        for (uint64_t e = 0; e < seg->elem_count; e++, f++) {
+            uint32_t n = sz[e];
+            if (!poly_reserve(b, n))
+                return vt_fail_nomem(err);
+            float face_n[3];
+            bool have_face_n = false;
+            for (uint32_t j = 0; j < n; j++) {
+                const struct vt_corner *c = &k[j];
+                uint32_t pi = c->v - 1;
+                uint32_t cp = b->canon[pi];
+                b->poly_idx[j] = pi;
+                const float *pp = b->pos + 3 * (size_t)pi;
+                memcpy(vtx, pp, 12);
+                for (int a = 0; a < 3; a++) {
+                    if (pp[a] < p->min[a])
+                        p->min[a] = pp[a];
+                    if (pp[a] > p->max[a])
+                        p->max[a] = pp[a];
+                }
+                if (has_n) {
+                    float nn[3];
+                    if (c->vn) {
+                        memcpy(nn, b->nrm + 3 * (size_t)(c->vn - 1), 12);
+                        normalise3(nn);
+                    } else if (b->nc.active) {
+                        computed_normal(b, f, cp, nn);
+                    } else {
+                        nn[0] = nn[1] = nn[2] = 0;
+                    }
+                    if (nn[0] == 0 && nn[1] == 0 && nn[2] == 0) {
+                        /* A zero or broken normal in the file: use the face's. */
+                        if (!have_face_n) {
+                            for (uint32_t q = 0; q < n; q++)
+                                b->poly_idx[q] = k[q].v - 1;
+                            vt_polygon_normal(b->pos, b->poly_idx, n, face_n);
+                            normalise3(face_n);
+                            if (face_n[0] == 0 && face_n[1] == 0 && face_n[2] == 0)
+                                face_n[2] = 1.0f;
+                            have_face_n = true;
+                        }
+                        memcpy(nn, face_n, 12);
+                    }
+                    memcpy(vtx + L->normal_offset, nn, 12);
+                }
+                if (has_uv) {
+                    float t[2] = {0, 0};
+                    if (c->vt) {
+                        const float *s = b->uv + 2 * (size_t)(c->vt - 1);
+                        t[0] = s[0];
+                        t[1] = 1.0f - s[1]; /* OBJ's v runs up, glTF's down */
+                    }
+                    memcpy(vtx + L->texcoord_offset, t, 8);
+                }
+                if (obj->has_colors) {
+                    float cc[3];
+                    memcpy(cc, b->col + 3 * (size_t)pi, 12);
+                    for (int a = 0; a < 3; a++)
+                        cc[a] = cc[a] < 0 ? 0 : cc[a] > 1 ? 1 : cc[a];
+                    memcpy(vtx + L->color_offset, cc, 12);
+                }
+                b->poly_vid[j] = dedup(b, p, vtx, cp, &nomem);
+                if (VT_UNLIKELY(nomem))
+                    return vt_fail_nomem(err);
+            }
+            if (kind == VT_ELEM_FACE) {
+                uint32_t t = vt_triangulate(b->pos, b->poly_idx, n, b->tris, &b->tri);
+                if (t == UINT32_MAX)
+                    return vt_fail_nomem(err);
+                uint32_t kept = 0;
+                for (uint32_t q = 0; q < t; q++) {
+                    uint32_t i0 = b->poly_vid[b->tris[3 * q]];
+                    uint32_t i1 = b->poly_vid[b->tris[3 * q + 1]];
+                    uint32_t i2 = b->poly_vid[b->tris[3 * q + 2]];
+                    if (i0 == i1 || i1 == i2 || i0 == i2)
+                        continue;
+                    out[oi++] = i0;
+                    out[oi++] = i1;
+                    out[oi++] = i2;
+                    kept++;
+                }
+                if (kept == 0)
+                    b->degenerate++;
+            } else if (kind == VT_ELEM_LINE) {
+                for (uint32_t j = 0; j + 1 < n; j++) {
+                    if (b->poly_vid[j] == b->poly_vid[j + 1])
+                        continue;
+                    out[oi++] = b->poly_vid[j];
+                    out[oi++] = b->poly_vid[j + 1];
+                }
+            } else {
+                for (uint32_t j = 0; j < n; j++)
+                    out[oi++] = b->poly_vid[j];
+            }
+            k += n;
+        }
+    }
+    /* Reset the chain heads this primitive touched. */
+    const uint32_t *vp = b->vpos.data;
+    for (uint64_t i = 0; i < p->vertex_count; i++)
+        b->head[vp[i]] = 0;
+
+    p->index_count = oi;
+    if (p->vertex_count <= 65535) {
+        uint16_t *o16 = p->ibuf.data;
+        for (uint64_t i = 0; i < oi; i++)
+            o16[i] = (uint16_t)out[i];
+        p->index_size = 2;
+    } else {
+        p->index_size = 4;
+    }
+    p->ibuf.size = oi * p->index_size;
+    return VT_OK;
+}
+
+enum vt_status vt_mesh_build(struct vt_model *model, const struct vt_obj *obj,
+                             const uint32_t *material_map, const struct vt_convert_options *opts,
+                             struct vt_error *err)
+{
+    struct build b;
+    memset(&b, 0, sizeof b);
+    b.obj = obj;
+    b.pos = obj->positions.data;
+    b.uv = obj->texcoords.data;
+    b.nrm = obj->normals.data;
+    b.col = obj->has_colors ? obj->colors.data : NULL;
+    enum vt_status st = VT_OK;
+    struct prim_key *keys = NULL;
+
+    b.seg_face_base = malloc((obj->segment_count + 1) * sizeof *b.seg_face_base);
+    if (!b.seg_face_base) {
+        st = vt_fail_nomem(err);
+        goto done;
+    }
+    uint64_t faces = 0;
+    bool need_normals = false;
+    for (size_t s = 0; s < obj->segment_count; s++) {
+        const struct vt_segment *seg = &obj->segments[s];
+        b.seg_face_base[s] = faces;
+        if (seg->kind == VT_ELEM_FACE) {
+            faces += seg->elem_count;
+            need_normals |= seg->corners_without_vn > 0;
+        }
+    }
+    if ((st = fold_positions(&b, err)) != VT_OK)
+        goto done;
+    if (need_normals && (st = prepare_normals(&b, opts, faces, err)) != VT_OK)
+        goto done;
+    b.head = calloc(obj->position_count ? obj->position_count : 1, sizeof *b.head);
+    keys = malloc((obj->segment_count ? obj->segment_count : 1) * sizeof *keys);
+    if (!b.head || !keys) {
+        st = vt_fail_nomem(err);
+        goto done;
+    }
+    for (size_t s = 0; s < obj->segment_count; s++) {
+        const struct vt_segment *seg = &obj->segments[s];
+        uint32_t m = seg->material == UINT32_MAX ? UINT32_MAX : material_map[seg->material];
+        keys[s] = (struct prim_key){seg->node, m, seg->kind, (uint32_t)s};
+    }
+    qsort(keys, obj->segment_count, sizeof *keys, key_cmp);
+
+    /* Count primitives and nodes. */
+    size_t nprim = 0;
+    for (size_t i = 0; i < obj->segment_count; i++) {
+        if (i == 0 || keys[i].node != keys[i - 1].node ||
+            keys[i].material != keys[i - 1].material || keys[i].kind != keys[i - 1].kind)
+            nprim++;
+    }
+    model->prims = calloc(nprim ? nprim : 1, sizeof *model->prims);
+    model->nodes = calloc(obj->nodes.count ? obj->nodes.count : 1, sizeof *model->nodes);
+    if (!model->prims || !model->nodes) {
+        st = vt_fail_nomem(err);
+        goto done;
+    }
+    for (uint32_t i = 0; i < obj->nodes.count; i++) {
+        model->nodes[i].name = vt_strndup(obj->nodes.names[i], strlen(obj->nodes.names[i]));
+        if (!model->nodes[i].name) {
+            st = vt_fail_nomem(err);
+            goto done;
+        }
+    }
+    model->node_count = obj->nodes.count;
+    uint32_t default_material = model->material_count - 1; /* the model adds it last */
+    for (size_t i = 0; i < obj->segment_count;) {
+        size_t j = i + 1;
+        while (j < obj->segment_count && keys[j].node == keys[i].node &&
+               keys[j].material == keys[i].material && keys[j].kind == keys[i].kind)
+            j++;
+        struct vt_primitive *p = &model->prims[model->prim_count];
+        p->material = keys[i].material == UINT32_MAX ? default_material : keys[i].material;
+        if ((st = build_primitive(&b, p, keys + i, j - i, err)) != VT_OK)
+            goto done;
+        if (p->index_count == 0) {
+            /* Everything in it was degenerate. */
+            vt_vec_free(&p->vbuf);
+            vt_vec_free(&p->ibuf);
+            memset(p, 0, sizeof *p);
+        } else {
+            struct vt_node *nd = &model->nodes[keys[i].node];
+            if (nd->primitive_count == 0)
+                nd->first_primitive = model->prim_count;
+            nd->primitive_count++;
+            model->prim_count++;
+        }
+        i = j;
+    }
+    model->stats.degenerate_faces = b.degenerate;
+
+done:
+    free(keys);
+    free(b.canon);
+    free(b.seg_face_base);
+    free(b.nc.face_n);
+    free(b.nc.face_sg);
+    free(b.nc.inc_off);
+    free(b.nc.inc_face);
+    free(b.nc.inc_w);
+    free(b.head);
+    vt_vec_free(&b.chain);
+    vt_vec_free(&b.vpos);
+    vt_tri_scratch_free(&b.tri);
+    free(b.poly_idx);
+    free(b.poly_vid);
+    free(b.tris);
+    return st;
+}

@@ -1,0 +1,491 @@
+/* The conversion pipeline: OBJ, its MTL files and textures, to a model ready to write. */
+#include "internal.h"
+#include "stb_impl.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define MTL_MAX_BYTES   (64u << 20)
+#define IMAGE_MAX_BYTES (256u << 20)
+
+static struct vt_limits effective_limits(const struct vt_convert_options *opts)
+{
+    struct vt_limits lim = vt_limits_default();
+    if (opts) {
+        const struct vt_limits *l = &opts->limits;
+        if (l->max_input_bytes) lim.max_input_bytes = l->max_input_bytes;
+        if (l->max_vertices) lim.max_vertices = l->max_vertices;
+        if (l->max_triangles) lim.max_triangles = l->max_triangles;
+        if (l->max_face_vertices) lim.max_face_vertices = l->max_face_vertices;
+        if (l->max_materials) lim.max_materials = l->max_materials;
+        if (l->max_line_length) lim.max_line_length = l->max_line_length;
+        if (l->max_texture_pixels) lim.max_texture_pixels = l->max_texture_pixels;
+    }
+    return lim;
+}
+
+static void material_free(struct vt_material *m)
+{
+    free(m->name);
+    free(m->source);
+    for (int s = 0; s < VT_TEX_SLOT_COUNT; s++)
+        free(m->tex[s].name);
+}
+
+/* Copies src into dst, duplicating its strings. */
+static bool material_copy(struct vt_material *dst, const struct vt_material *src)
+{
+    *dst = *src;
+    dst->name = vt_strndup(src->name, strlen(src->name));
+    dst->source = src->source ? vt_strndup(src->source, strlen(src->source)) : NULL;
+    bool ok = dst->name && (!src->source || dst->source);
+    for (int s = 0; s < VT_TEX_SLOT_COUNT; s++) {
+        dst->tex[s].name = NULL;
+        if (src->tex[s].name) {
+            dst->tex[s].name = vt_strndup(src->tex[s].name, strlen(src->tex[s].name));
+            ok &= dst->tex[s].name != NULL;
+        }
+    }
+    return ok;
+}
+
+static bool default_material(struct vt_material *m, const char *name)
+{
+    memset(m, 0, sizeof *m);
+    m->name = vt_strndup(name, strlen(name));
+    m->illum = -1;
+    for (int s = 0; s < VT_TEX_SLOT_COUNT; s++)
+        m->tex[s].file = -1;
+    return m->name != NULL;
+}
+
+static void check_material(struct vt_model *model, struct vt_material *m)
+{
+    const char *f = m->source ? m->source : "";
+    if (m->has_kd && m->kd[0] == 0 && m->kd[1] == 0 && m->kd[2] == 0 && m->tex[VT_TEX_KD].name) {
+        vt_warn(&model->warnings, VT_WARN_MATERIAL, f, m->line, 0,
+                "material '%s': Kd 0 0 0 would blacken its map_Kd texture; using Kd 1 1 1",
+                m->name);
+        m->kd[0] = m->kd[1] = m->kd[2] = 1.0f;
+    }
+    /* The Tr rule: `d` is opacity and wins when both are present. Alone, `Tr` is transparency
+     * (1 - d) as most exporters write it; but `Tr 1` alone would make the material invisible,
+     * which is what the exporters that write Tr as opacity mean by opaque, so it is read so. */
+    if (!m->has_d && m->has_tr) {
+        if (m->tr >= 1.0f) {
+            vt_warn(&model->warnings, VT_WARN_MATERIAL, f, m->line, 0,
+                    "material '%s': 'Tr 1' alone would make it fully transparent; read as "
+                    "opaque (Tr written as opacity)",
+                    m->name);
+            m->d = 1.0f;
+        } else {
+            m->d = 1.0f - m->tr;
+        }
+        m->has_d = true;
+    }
+    if (m->has_d && m->d <= 0.0f)
+        vt_warn(&model->warnings, VT_WARN_MATERIAL, f, m->line, 0,
+                "material '%s' is fully transparent (d 0)", m->name);
+}
+
+static enum vt_status load_materials(struct vt_model *model, const struct vt_obj *obj,
+                                     const struct vt_fileset *files,
+                                     const struct vt_limits *lim, uint32_t **map_out,
+                                     struct vt_error *err)
+{
+    struct vt_mtl mtl = {0};
+    enum vt_status st = VT_OK;
+    for (uint32_t i = 0; i < obj->mtllibs.count; i++) {
+        const char *ref = obj->mtllibs.names[i];
+        long fi = vt_fileset_resolve(files, obj->name, ref);
+        if (fi < 0) {
+            vt_warn(&model->warnings, VT_WARN_MISSING_FILE, obj->name, obj->mtllib_lines[i], 0,
+                    "material library '%s' not found among the model's files", ref);
+            continue;
+        }
+        uint8_t *data;
+        size_t size;
+        struct vt_error rerr = {0};
+        if (vt_fileset_read(files, (size_t)fi, &data, &size, MTL_MAX_BYTES, &rerr) != VT_OK) {
+            vt_warn(&model->warnings, VT_WARN_MISSING_FILE, obj->name, obj->mtllib_lines[i], 0,
+                    "material library '%s' could not be read: %s", ref, rerr.message);
+            continue;
+        }
+        st = vt_mtl_parse(&mtl, vt_fileset_name(files, (size_t)fi), data, size, files, lim,
+                          &model->warnings, err);
+        free(data);
+        if (st != VT_OK)
+            goto fail;
+    }
+
+    uint32_t n = obj->materials.count;
+    uint32_t *map = malloc((n ? n : 1) * sizeof *map);
+    model->materials = calloc((size_t)n + 1, sizeof *model->materials);
+    if (!map || !model->materials) {
+        free(map);
+        st = vt_fail_nomem(err);
+        goto fail;
+    }
+    for (uint32_t i = 0; i < n; i++) {
+        const char *name = obj->materials.names[i];
+        const struct vt_material *found = NULL;
+        for (size_t k = 0; k < mtl.count; k++) {
+            if (strcmp(mtl.items[k].name, name) == 0)
+                found = &mtl.items[k]; /* a later definition replaces an earlier one */
+        }
+        struct vt_material *m = &model->materials[model->material_count];
+        bool ok;
+        if (found) {
+            ok = material_copy(m, found);
+        } else {
+            ok = default_material(m, name);
+            vt_warn(&model->warnings, VT_WARN_UNKNOWN_MATERIAL, obj->name, 0, 0,
+                    "material '%s' is used but not defined%s; using a default material", name,
+                    obj->mtllibs.count ? " in the material libraries" : " (no mtllib)");
+        }
+        if (!ok) {
+            free(map);
+            st = vt_fail_nomem(err);
+            goto fail;
+        }
+        model->material_count++;
+        if (found)
+            check_material(model, m);
+        map[i] = model->material_count - 1;
+    }
+    if (!default_material(&model->materials[model->material_count], "default")) {
+        free(map);
+        st = vt_fail_nomem(err);
+        goto fail;
+    }
+    model->material_count++;
+    *map_out = map;
+fail:
+    vt_mtl_finish(&mtl);
+    return st;
+}
+
+static bool is_png(const uint8_t *d, size_t n)
+{
+    return n >= 8 && memcmp(d, "\x89PNG\r\n\x1a\n", 8) == 0;
+}
+
+static bool is_jpeg(const uint8_t *d, size_t n)
+{
+    return n >= 3 && d[0] == 0xff && d[1] == 0xd8 && d[2] == 0xff;
+}
+
+static const char *base_of(const char *s)
+{
+    const char *b = strrchr(s, '/');
+    return b ? b + 1 : s;
+}
+
+/* A file name for the texture next to the model: its basename, made unique and safe. */
+static char *output_name(const struct vt_model *model, const char *name, const char *ext)
+{
+    char stem[128];
+    const char *b = base_of(name);
+    size_t n = 0;
+    for (const char *p = b; *p && n + 1 < sizeof stem; p++) {
+        unsigned char c = (unsigned char)*p;
+        stem[n++] = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+                            c == '-' || c == '_' || c == '.'
+                        ? (char)c
+                        : '_';
+    }
+    stem[n] = 0;
+    char *dot = strrchr(stem, '.');
+    if (dot && dot != stem)
+        *dot = 0;
+    if (!stem[0] || strcmp(stem, "model") == 0)
+        snprintf(stem, sizeof stem, "texture");
+    char buf[160];
+    for (unsigned k = 0;; k++) {
+        if (k == 0)
+            snprintf(buf, sizeof buf, "%s.%s", stem, ext);
+        else
+            snprintf(buf, sizeof buf, "%s-%u.%s", stem, k, ext);
+        bool taken = false;
+        for (uint32_t i = 0; i < model->texture_count && !taken; i++)
+            taken = strcmp(model->textures[i].out_name, buf) == 0;
+        if (!taken)
+            return vt_strndup(buf, strlen(buf));
+    }
+}
+
+static const char *const slot_names[VT_TEX_SLOT_COUNT] = {
+    "map_Ka", "map_Kd", "map_Ks", "map_Ns", "map_d", "bump", "disp",
+    "refl",   "map_Ke", "map_Pr", "map_Pm", "map_Ps", "norm",
+};
+
+/* Textures that glTF can show: base colour, normal (norm or bump), emissive. */
+static bool slot_used(int s)
+{
+    return s == VT_TEX_KD || s == VT_TEX_NORM || s == VT_TEX_BUMP || s == VT_TEX_KE;
+}
+
+enum vt_status vt_textures_prepare(struct vt_model *model, const struct vt_limits *lim,
+                                   struct vt_error *err)
+{
+    for (int s = 0; s < VT_TEX_SLOT_COUNT; s++) {
+        model->material_texture[s] = malloc((model->material_count + 1) * sizeof(uint32_t));
+        if (!model->material_texture[s])
+            return vt_fail_nomem(err);
+        for (uint32_t m = 0; m < model->material_count; m++)
+            model->material_texture[s][m] = UINT32_MAX;
+    }
+    size_t cap = 0;
+    for (uint32_t m = 0; m < model->material_count; m++) {
+        struct vt_material *mat = &model->materials[m];
+        for (int s = 0; s < VT_TEX_SLOT_COUNT; s++) {
+            struct vt_texref *ref = &mat->tex[s];
+            if (ref->file < 0 || !slot_used(s))
+                continue;
+            if (s == VT_TEX_BUMP && mat->tex[VT_TEX_NORM].file >= 0)
+                continue; /* a real normal map wins over a bump map */
+            uint32_t found = UINT32_MAX;
+            for (uint32_t t = 0; t < model->texture_count; t++) {
+                if (model->textures[t].file == ref->file && model->textures[t].clamp == ref->clamp)
+                    found = t;
+            }
+            if (found == UINT32_MAX) {
+                /* Same image with another wrap mode shares the converted bytes' name. */
+                uint8_t *data;
+                size_t size;
+                struct vt_error rerr = {0};
+                const char *fname = vt_fileset_name(model->files, (size_t)ref->file);
+                if (vt_fileset_read(model->files, (size_t)ref->file, &data, &size,
+                                    IMAGE_MAX_BYTES, &rerr) != VT_OK) {
+                    vt_warn(&model->warnings, VT_WARN_TEXTURE, mat->source, mat->line, 0,
+                            "texture '%s' could not be read: %s", fname, rerr.message);
+                    ref->file = -1;
+                    continue;
+                }
+                int w = 0, h = 0, comp = 0;
+                if (!vt_image_info(data, size, &w, &h, &comp)) {
+                    vt_warn(&model->warnings, VT_WARN_TEXTURE, mat->source, mat->line, 0,
+                            "texture '%s' (%s of material '%s') is not a PNG, JPEG, BMP or TGA "
+                            "image stb_image can read (%s); ignored",
+                            fname, slot_names[s], mat->name, vt_image_failure());
+                    free(data);
+                    ref->file = -1;
+                    continue;
+                }
+                if ((uint64_t)w * (uint64_t)h > lim->max_texture_pixels) {
+                    free(data);
+                    return vt_fail(err, VT_ERR_LIMIT, fname, 0, 0,
+                                   "texture is %dx%d, more than %llu pixels; raise "
+                                   "max_texture_pixels",
+                                   w, h, (unsigned long long)lim->max_texture_pixels);
+                }
+                if (!vt_grow((void **)&model->textures, &cap, model->texture_count + 1,
+                             sizeof *model->textures)) {
+                    free(data);
+                    return vt_fail_nomem(err);
+                }
+                struct vt_texture tx;
+                memset(&tx, 0, sizeof tx);
+                tx.file = ref->file;
+                tx.clamp = ref->clamp;
+                tx.name = vt_strndup(fname, strlen(fname));
+                if (is_png(data, size) || is_jpeg(data, size)) {
+                    bool png = is_png(data, size);
+                    tx.mime = vt_strndup(png ? "image/png" : "image/jpeg", png ? 9 : 10);
+                    tx.out_name = output_name(model, fname, png ? "png" : "jpg");
+                } else {
+                    tx.png = vt_image_to_png(data, size, &tx.png_size);
+                    if (!tx.png) {
+                        vt_warn(&model->warnings, VT_WARN_TEXTURE, mat->source, mat->line, 0,
+                                "texture '%s' could not be decoded (%s); ignored", fname,
+                                vt_image_failure());
+                        free(data);
+                        free(tx.name);
+                        ref->file = -1;
+                        continue;
+                    }
+                    tx.mime = vt_strndup("image/png", 9);
+                    tx.out_name = output_name(model, fname, "png");
+                }
+                free(data);
+                if (!tx.name || !tx.mime || !tx.out_name) {
+                    free(tx.name);
+                    free(tx.mime);
+                    free(tx.out_name);
+                    free(tx.png);
+                    return vt_fail_nomem(err);
+                }
+                model->textures[model->texture_count] = tx;
+                found = model->texture_count++;
+            }
+            model->material_texture[s][m] = found;
+        }
+    }
+    return VT_OK;
+}
+
+enum vt_status vt_model_convert(struct vt_model **out, const struct vt_fileset *files,
+                                const char *obj_name, const struct vt_convert_options *opts,
+                                struct vt_error *err)
+{
+    if (err)
+        memset(err, 0, sizeof *err);
+    if (!out || !files || !obj_name)
+        return vt_fail(err, VT_ERR_INVALID, NULL, 0, 0, "missing argument");
+    *out = NULL;
+    long idx = -1;
+    for (size_t i = 0; i < files->count && idx < 0; i++) {
+        if (strcmp(files->entries[i].name, obj_name) == 0)
+            idx = (long)i;
+    }
+    if (idx < 0)
+        return vt_fail(err, VT_ERR_IO, obj_name, 0, 0, "no such file in the model's files");
+    struct vt_limits lim = effective_limits(opts);
+
+    struct vt_model *model = calloc(1, sizeof *model);
+    if (!model)
+        return vt_fail_nomem(err);
+    model->files = files;
+    model->source_name = vt_strndup(obj_name, strlen(obj_name));
+    struct vt_obj obj;
+    uint32_t *map = NULL;
+    enum vt_status st = vt_obj_parse(&obj, files, (size_t)idx, opts, err);
+    if (st != VT_OK) {
+        vt_model_destroy(model);
+        return st;
+    }
+    vt_warnings_append(&model->warnings, &obj.warnings, 0);
+    if ((st = load_materials(model, &obj, files, &lim, &map, err)) != VT_OK)
+        goto fail;
+    if ((st = vt_mesh_build(model, &obj, map, opts, err)) != VT_OK)
+        goto fail;
+    if (model->prim_count == 0) {
+        st = vt_fail(err, VT_ERR_EMPTY, obj.name, 0, 0,
+                     "no faces, lines or points to convert (%llu v, %llu faces of which %llu "
+                     "degenerate)",
+                     (unsigned long long)obj.position_count, (unsigned long long)obj.faces,
+                     (unsigned long long)(obj.degenerate + model->stats.degenerate_faces));
+        goto fail;
+    }
+    if ((st = vt_textures_prepare(model, &lim, err)) != VT_OK)
+        goto fail;
+
+    struct vt_model_stats *s = &model->stats;
+    s->positions = obj.position_count;
+    s->texcoords = obj.texcoord_count;
+    s->normals = obj.normal_count;
+    s->colors = obj.has_colors ? obj.position_count : 0;
+    s->faces = obj.faces;
+    s->degenerate_faces += obj.degenerate;
+    if (s->degenerate_faces > obj.degenerate)
+        vt_warn(&model->warnings, VT_WARN_DEGENERATE_FACE, obj.name, 0, 0,
+                "%llu faces with no area dropped",
+                (unsigned long long)(s->degenerate_faces - obj.degenerate));
+    for (int a = 0; a < 3; a++) {
+        s->bbox_min[a] = model->prims[0].min[a];
+        s->bbox_max[a] = model->prims[0].max[a];
+    }
+    for (uint32_t i = 0; i < model->prim_count; i++) {
+        const struct vt_primitive *p = &model->prims[i];
+        s->vertices += p->vertex_count;
+        if (p->mode == 4)
+            s->triangles += p->index_count / 3;
+        else if (p->mode == 1)
+            s->lines += p->index_count / 2;
+        else
+            s->points += p->index_count;
+        for (int a = 0; a < 3; a++) {
+            if (p->min[a] < s->bbox_min[a])
+                s->bbox_min[a] = p->min[a];
+            if (p->max[a] > s->bbox_max[a])
+                s->bbox_max[a] = p->max[a];
+        }
+    }
+    s->nodes = model->node_count;
+    s->primitives = model->prim_count;
+    bool *used = calloc(model->material_count, 1);
+    if (used) {
+        for (uint32_t i = 0; i < model->prim_count; i++)
+            used[model->prims[i].material] = true;
+        for (uint32_t i = 0; i < model->material_count; i++)
+            s->materials += used[i];
+        free(used);
+    }
+    s->textures = model->texture_count;
+    s->warnings = model->warnings.total;
+    free(map);
+    vt_obj_finish(&obj);
+    *out = model;
+    return VT_OK;
+fail:
+    free(map);
+    vt_obj_finish(&obj);
+    vt_model_destroy(model);
+    return st;
+}
+
+void vt_model_stats(const struct vt_model *model, struct vt_model_stats *stats)
+{
+    if (model && stats)
+        *stats = model->stats;
+}
+
+size_t vt_model_warning_count(const struct vt_model *model)
+{
+    return model ? model->warnings.count : 0;
+}
+
+const struct vt_warning *vt_model_warning(const struct vt_model *model, size_t index)
+{
+    return model && index < model->warnings.count ? &model->warnings.items[index] : NULL;
+}
+
+size_t vt_model_material_count(const struct vt_model *model)
+{
+    return model ? model->material_count : 0;
+}
+
+const char *vt_model_material_name(const struct vt_model *model, size_t index)
+{
+    return model && index < model->material_count ? model->materials[index].name : NULL;
+}
+
+size_t vt_model_texture_count(const struct vt_model *model)
+{
+    return model ? model->texture_count : 0;
+}
+
+const char *vt_model_texture_name(const struct vt_model *model, size_t index)
+{
+    return model && index < model->texture_count ? model->textures[index].name : NULL;
+}
+
+void vt_model_destroy(struct vt_model *model)
+{
+    if (!model)
+        return;
+    for (uint32_t i = 0; i < model->node_count; i++)
+        free(model->nodes[i].name);
+    free(model->nodes);
+    for (uint32_t i = 0; i < model->prim_count; i++) {
+        vt_vec_free(&model->prims[i].vbuf);
+        vt_vec_free(&model->prims[i].ibuf);
+    }
+    free(model->prims);
+    for (uint32_t i = 0; i < model->material_count; i++)
+        material_free(&model->materials[i]);
+    free(model->materials);
+    for (int s = 0; s < VT_TEX_SLOT_COUNT; s++)
+        free(model->material_texture[s]);
+    for (uint32_t i = 0; i < model->texture_count; i++) {
+        free(model->textures[i].name);
+        free(model->textures[i].out_name);
+        free(model->textures[i].mime);
+        free(model->textures[i].png);
+    }
+    free(model->textures);
+    vt_warnings_free(&model->warnings);
+    free(model->source_name);
+    free(model);
+}

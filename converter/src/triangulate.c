@@ -1,0 +1,196 @@
+/* Polygon triangulation.
+ *
+ * Browser loaders fan every polygon from its first vertex, which folds concave polygons over
+ * themselves. Here a polygon is projected onto its best-fit plane (the Newell normal's
+ * dominant axis) and, unless it is convex, ear-clipped. Work is O(n) for convex polygons and
+ * O(n * r) for concave ones (r reflex vertices); memory is a scratch buffer reused across
+ * polygons, never a stack array sized by the input. */
+#include "internal.h"
+
+#include <math.h>
+#include <stdlib.h>
+
+void vt_polygon_normal(const float *pos, const uint32_t *idx, uint32_t n, float out[3])
+{
+    double nx = 0, ny = 0, nz = 0;
+    const float *a = pos + 3 * (size_t)idx[n - 1];
+    for (uint32_t i = 0; i < n; i++) {
+        const float *b = pos + 3 * (size_t)idx[i];
+        nx += ((double)a[1] - b[1]) * ((double)a[2] + b[2]);
+        ny += ((double)a[2] - b[2]) * ((double)a[0] + b[0]);
+        nz += ((double)a[0] - b[0]) * ((double)a[1] + b[1]);
+        a = b;
+    }
+    out[0] = (float)nx;
+    out[1] = (float)ny;
+    out[2] = (float)nz;
+}
+
+static bool scratch_reserve(struct vt_tri_scratch *s, uint32_t n)
+{
+    if (n <= s->cap)
+        return true;
+    uint32_t cap = s->cap ? s->cap : 64;
+    while (cap < n)
+        cap *= 2;
+    float *xy = realloc(s->xy, (size_t)cap * 2 * sizeof *xy);
+    if (xy)
+        s->xy = xy;
+    uint32_t *next = realloc(s->next, (size_t)cap * sizeof *next);
+    if (next)
+        s->next = next;
+    uint32_t *prev = realloc(s->prev, (size_t)cap * sizeof *prev);
+    if (prev)
+        s->prev = prev;
+    uint8_t *reflex = realloc(s->reflex, cap);
+    if (reflex)
+        s->reflex = reflex;
+    if (!xy || !next || !prev || !reflex)
+        return false;
+    s->cap = cap;
+    return true;
+}
+
+void vt_tri_scratch_free(struct vt_tri_scratch *s)
+{
+    free(s->xy);
+    free(s->next);
+    free(s->prev);
+    free(s->reflex);
+    s->xy = NULL;
+    s->next = s->prev = NULL;
+    s->reflex = NULL;
+    s->cap = 0;
+}
+
+static inline double cross2(const float *xy, uint32_t a, uint32_t b, uint32_t c)
+{
+    double ax = xy[2 * a], ay = xy[2 * a + 1];
+    return ((double)xy[2 * b] - ax) * ((double)xy[2 * c + 1] - ay) -
+           ((double)xy[2 * b + 1] - ay) * ((double)xy[2 * c] - ax);
+}
+
+static bool same_point(const float *xy, uint32_t a, uint32_t b)
+{
+    return xy[2 * a] == xy[2 * b] && xy[2 * a + 1] == xy[2 * b + 1];
+}
+
+/* Is p inside or on triangle abc (counter-clockwise)? */
+static bool in_triangle(const float *xy, uint32_t a, uint32_t b, uint32_t c, uint32_t p)
+{
+    return cross2(xy, a, b, p) >= 0 && cross2(xy, b, c, p) >= 0 && cross2(xy, c, a, p) >= 0;
+}
+
+uint32_t vt_triangulate(const float *pos, const uint32_t *idx, uint32_t n, uint32_t *tris,
+                        struct vt_tri_scratch *s)
+{
+    if (n < 3)
+        return 0;
+    float nrm[3];
+    vt_polygon_normal(pos, idx, n, nrm);
+    float ax = fabsf(nrm[0]), ay = fabsf(nrm[1]), az = fabsf(nrm[2]);
+    if (!(ax + ay + az > 0) || !isfinite(ax + ay + az))
+        return 0; /* zero area: degenerate */
+    if (n == 3) {
+        tris[0] = 0;
+        tris[1] = 1;
+        tris[2] = 2;
+        return 1;
+    }
+    if (!scratch_reserve(s, n))
+        return UINT32_MAX;
+    /* Drop the dominant axis; keep the winding counter-clockwise in 2D. */
+    int u, v;
+    bool flip;
+    if (az >= ax && az >= ay) {
+        u = 0;
+        v = 1;
+        flip = nrm[2] < 0;
+    } else if (ax >= ay) {
+        u = 1;
+        v = 2;
+        flip = nrm[0] < 0;
+    } else {
+        u = 2;
+        v = 0;
+        flip = nrm[1] < 0;
+    }
+    float *xy = s->xy;
+    for (uint32_t i = 0; i < n; i++) {
+        const float *p = pos + 3 * (size_t)idx[i];
+        xy[2 * i] = p[u];
+        xy[2 * i + 1] = flip ? -p[v] : p[v];
+    }
+
+    /* Convex (no reflex corner): fan. */
+    bool convex = true;
+    for (uint32_t i = 0; i < n && convex; i++) {
+        uint32_t a = i ? i - 1 : n - 1, c = i + 1 < n ? i + 1 : 0;
+        if (cross2(xy, a, i, c) < 0)
+            convex = false;
+    }
+    uint32_t t = 0;
+    if (convex) {
+        for (uint32_t i = 1; i + 1 < n; i++) {
+            if (cross2(xy, 0, i, i + 1) == 0)
+                continue; /* collinear corner: no area */
+            tris[3 * t] = 0;
+            tris[3 * t + 1] = i;
+            tris[3 * t + 2] = i + 1;
+            t++;
+        }
+        return t;
+    }
+
+    uint32_t *next = s->next, *prev = s->prev;
+    uint8_t *reflex = s->reflex;
+    for (uint32_t i = 0; i < n; i++) {
+        next[i] = i + 1 < n ? i + 1 : 0;
+        prev[i] = i ? i - 1 : n - 1;
+    }
+    for (uint32_t i = 0; i < n; i++)
+        reflex[i] = cross2(xy, prev[i], i, next[i]) < 0;
+
+    uint32_t remaining = n, cur = 0, misses = 0;
+    while (remaining > 3) {
+        uint32_t a = prev[cur], c = next[cur];
+        bool ear = !reflex[cur];
+        if (ear) {
+            for (uint32_t k = next[c]; k != a; k = next[k]) {
+                if (reflex[k] && !same_point(xy, k, a) && !same_point(xy, k, cur) &&
+                    !same_point(xy, k, c) && in_triangle(xy, a, cur, c, k)) {
+                    ear = false;
+                    break;
+                }
+            }
+        }
+        /* A polygon that crosses itself may have no ear left: clip anyway so that the loop
+         * ends; the output then covers the polygon as well as it can be. */
+        if (ear || misses > remaining) {
+            if (cross2(xy, a, cur, c) != 0) {
+                tris[3 * t] = a;
+                tris[3 * t + 1] = cur;
+                tris[3 * t + 2] = c;
+                t++;
+            }
+            next[a] = c;
+            prev[c] = a;
+            remaining--;
+            reflex[a] = cross2(xy, prev[a], a, c) < 0;
+            reflex[c] = cross2(xy, a, c, next[c]) < 0;
+            cur = a;
+            misses = 0;
+        } else {
+            cur = c;
+            misses++;
+        }
+    }
+    uint32_t a = prev[cur], c = next[cur];
+    if (cross2(xy, a, cur, c) != 0) {
+        tris[3 * t] = a;
+        tris[3 * t + 1] = cur;
+        tris[3 * t + 2] = c;
+        t++;
+    }
+    return t;
+}

@@ -1,0 +1,355 @@
+/* vitrine: convert OBJ/MTL models to glTF 2.0 from the command line. */
+#define _GNU_SOURCE
+#include <vitrine/vitrine.h>
+
+#include <cjson/cJSON.h>
+#include <errno.h>
+#include <getopt.h>
+#include <stdbool.h>
+#include <libgen.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+static const char usage[] =
+    "usage: vitrine convert IN.obj [-o DIR] [--glb] [options]\n"
+    "       vitrine info IN.obj [--json] [options]\n"
+    "\n"
+    "convert writes DIR/model.gltf + DIR/model.bin and the textures (or DIR/model.glb with\n"
+    "--glb); DIR defaults to the input's name without .obj, in the current directory.\n"
+    "info prints the same summary without writing anything.\n"
+    "\n"
+    "options:\n"
+    "  -o, --output DIR            output directory\n"
+    "      --glb                   write one binary .glb with the textures embedded\n"
+    "      --crease-angle DEG      for files without 's': smooth across edges under DEG\n"
+    "                              degrees (default 60; 0 makes every face flat)\n"
+    "      --threads N             parser threads (default: one per CPU)\n"
+    "      --json                  print the summary as JSON\n"
+    "  -q, --quiet                 print errors only\n"
+    "      --limit-input-bytes N   (default 4G)      --limit-vertices N    (default 100M)\n"
+    "      --limit-triangles N     (default 100M)    --limit-face-vertices N (default 10000)\n"
+    "      --limit-materials N     (default 10000)   --limit-line-length N (default 1M)\n"
+    "      --limit-texture-pixels N (default 64M, i.e. 8192x8192)\n"
+    "  numbers take K, M and G suffixes (powers of 1024 for bytes, of 1000 for counts).\n";
+
+enum {
+    OPT_GLB = 256,
+    OPT_CREASE,
+    OPT_THREADS,
+    OPT_JSON,
+    OPT_L_INPUT,
+    OPT_L_VERTS,
+    OPT_L_TRIS,
+    OPT_L_FACEV,
+    OPT_L_MATS,
+    OPT_L_LINE,
+    OPT_L_TEXPX,
+};
+
+static bool parse_count(const char *s, bool bytes, uint64_t *out)
+{
+    char *end;
+    errno = 0;
+    unsigned long long v = strtoull(s, &end, 10);
+    if (errno || end == s || s[0] == '-')
+        return false;
+    uint64_t mul = 1, k = bytes ? 1024 : 1000;
+    if (*end == 'k' || *end == 'K')
+        mul = k;
+    else if (*end == 'm' || *end == 'M')
+        mul = k * k;
+    else if (*end == 'g' || *end == 'G')
+        mul = k * k * k;
+    else if (*end)
+        return false;
+    if (mul > 1 && end[1])
+        return false;
+    if (v > UINT64_MAX / mul)
+        return false;
+    *out = v * mul;
+    return *out > 0;
+}
+
+struct progress {
+    bool on;
+    double start;
+    int last;
+};
+
+static double now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
+}
+
+static int on_progress(void *user, uint64_t done, uint64_t total)
+{
+    struct progress *p = user;
+    if (!p->on || total == 0)
+        return 0;
+    int pct = (int)(done * 100 / total);
+    if (pct == p->last)
+        return 0;
+    p->last = pct;
+    int bar = pct * 30 / 100;
+    fprintf(stderr, "\rparsing [%.*s%*s] %3d%%  %llu/%llu MB", bar,
+            "##############################", 30 - bar, "", pct,
+            (unsigned long long)(done >> 20), (unsigned long long)(total >> 20));
+    if (done >= total)
+        fputs("\r\033[K", stderr);
+    return 0;
+}
+
+static void print_group(uint64_t v, char *buf, size_t n)
+{
+    char tmp[32];
+    snprintf(tmp, sizeof tmp, "%llu", (unsigned long long)v);
+    size_t len = strlen(tmp), o = 0;
+    for (size_t i = 0; i < len && o + 2 < n; i++) {
+        if (i && (len - i) % 3 == 0)
+            buf[o++] = ',';
+        buf[o++] = tmp[i];
+    }
+    buf[o] = 0;
+}
+
+static void print_summary(const char *name, const struct vt_model *m)
+{
+    struct vt_model_stats s;
+    vt_model_stats(m, &s);
+    char a[32], b[32], c[32], d[32];
+    print_group(s.vertices, a, sizeof a);
+    print_group(s.triangles, b, sizeof b);
+    print_group(s.lines, c, sizeof c);
+    print_group(s.points, d, sizeof d);
+    printf("%s: %s vertices, %s triangles, %s line segments, %s points\n", name, a, b, c, d);
+    printf("  %u nodes, %u primitives, %u materials, %u textures\n", s.nodes, s.primitives,
+           s.materials, s.textures);
+    printf("  bounding box [%g %g %g] .. [%g %g %g]\n", s.bbox_min[0], s.bbox_min[1],
+           s.bbox_min[2], s.bbox_max[0], s.bbox_max[1], s.bbox_max[2]);
+    size_t nm = vt_model_material_count(m);
+    if (nm > 1) {
+        printf("  materials:");
+        for (size_t i = 0; i + 1 < nm && i < 20; i++)
+            printf("%s %s", i ? "," : "", vt_model_material_name(m, i));
+        printf("%s\n", nm > 21 ? ", ..." : "");
+    }
+    size_t nt = vt_model_texture_count(m);
+    if (nt) {
+        printf("  textures:");
+        for (size_t i = 0; i < nt && i < 20; i++)
+            printf("%s %s", i ? "," : "", vt_model_texture_name(m, i));
+        printf("%s\n", nt > 20 ? ", ..." : "");
+    }
+    if (s.degenerate_faces)
+        printf("  %llu degenerate faces dropped\n", (unsigned long long)s.degenerate_faces);
+    size_t nw = vt_model_warning_count(m);
+    if (s.warnings) {
+        printf("  %llu warning%s%s\n", (unsigned long long)s.warnings, s.warnings == 1 ? "" : "s",
+               s.warnings > nw ? " (first ones below)" : ":");
+        for (size_t i = 0; i < nw && i < 50; i++) {
+            const struct vt_warning *w = vt_model_warning(m, i);
+            if (w->line && w->column)
+                printf("    %s:%u:%u: %s\n", w->file, w->line, w->column, w->message);
+            else if (w->line)
+                printf("    %s:%u: %s\n", w->file, w->line, w->message);
+            else
+                printf("    %s: %s\n", w->file, w->message);
+        }
+        if (nw > 50)
+            printf("    ... %zu more in the manifest's extras\n", nw - 50);
+    }
+}
+
+static void print_json(const struct vt_model *m)
+{
+    char *manifest = vt_gltf_manifest(m, NULL);
+    cJSON *root = manifest ? cJSON_Parse(manifest) : NULL;
+    free(manifest);
+    cJSON *asset = cJSON_GetObjectItem(root, "asset");
+    cJSON *extras = cJSON_GetObjectItem(asset, "extras");
+    cJSON *vx = cJSON_DetachItemFromObject(extras, "vitrine");
+    if (!vx) {
+        cJSON_Delete(root);
+        printf("{}\n");
+        return;
+    }
+    cJSON *mats = cJSON_AddArrayToObject(vx, "materials");
+    for (size_t i = 0; i + 1 < vt_model_material_count(m); i++)
+        cJSON_AddItemToArray(mats, cJSON_CreateString(vt_model_material_name(m, i)));
+    cJSON *texs = cJSON_AddArrayToObject(vx, "textures");
+    for (size_t i = 0; i < vt_model_texture_count(m); i++)
+        cJSON_AddItemToArray(texs, cJSON_CreateString(vt_model_texture_name(m, i)));
+    char *s = cJSON_Print(vx);
+    if (s)
+        printf("%s\n", s);
+    free(s);
+    cJSON_Delete(vx);
+    cJSON_Delete(root);
+}
+
+int main(int argc, char **argv)
+{
+    if (argc < 2 || strcmp(argv[1], "-h") == 0 || strcmp(argv[1], "--help") == 0) {
+        fputs(usage, argc < 2 ? stderr : stdout);
+        return argc < 2 ? 2 : 0;
+    }
+    if (strcmp(argv[1], "--version") == 0) {
+        printf("vitrine %s\n", VT_VERSION_STRING);
+        return 0;
+    }
+    const char *cmd = argv[1];
+    bool convert = strcmp(cmd, "convert") == 0;
+    if (!convert && strcmp(cmd, "info") != 0) {
+        fprintf(stderr, "vitrine: unknown command '%s'\n%s", cmd, usage);
+        return 2;
+    }
+    static const struct option longopts[] = {
+        {"output", required_argument, NULL, 'o'},
+        {"quiet", no_argument, NULL, 'q'},
+        {"glb", no_argument, NULL, OPT_GLB},
+        {"crease-angle", required_argument, NULL, OPT_CREASE},
+        {"threads", required_argument, NULL, OPT_THREADS},
+        {"json", no_argument, NULL, OPT_JSON},
+        {"limit-input-bytes", required_argument, NULL, OPT_L_INPUT},
+        {"limit-vertices", required_argument, NULL, OPT_L_VERTS},
+        {"limit-triangles", required_argument, NULL, OPT_L_TRIS},
+        {"limit-face-vertices", required_argument, NULL, OPT_L_FACEV},
+        {"limit-materials", required_argument, NULL, OPT_L_MATS},
+        {"limit-line-length", required_argument, NULL, OPT_L_LINE},
+        {"limit-texture-pixels", required_argument, NULL, OPT_L_TEXPX},
+        {"help", no_argument, NULL, 'h'},
+        {NULL, 0, NULL, 0},
+    };
+    struct vt_convert_options opts;
+    memset(&opts, 0, sizeof opts);
+    const char *outdir = NULL;
+    bool glb = false, json = false, quiet = false;
+    int c;
+    optind = 2;
+    while ((c = getopt_long(argc, argv, "o:qh", longopts, NULL)) != -1) {
+        uint64_t v = 0;
+        bool bytes = c == OPT_L_INPUT || c == OPT_L_LINE;
+        if (c >= OPT_L_INPUT && c <= OPT_L_TEXPX) {
+            if (!parse_count(optarg, bytes, &v) || ((c == OPT_L_FACEV || c == OPT_L_MATS ||
+                                                     c == OPT_L_LINE) &&
+                                                    v > UINT32_MAX)) {
+                fprintf(stderr, "vitrine: bad number '%s' for --%s\n", optarg,
+                        longopts[c - OPT_GLB + 2].name);
+                return 2;
+            }
+        }
+        switch (c) {
+        case 'o': outdir = optarg; break;
+        case 'q': quiet = true; break;
+        case 'h': fputs(usage, stdout); return 0;
+        case OPT_GLB: glb = true; break;
+        case OPT_JSON: json = true; break;
+        case OPT_CREASE: {
+            char *end;
+            double d = strtod(optarg, &end);
+            if (*end || !(d >= 0 && d <= 180)) {
+                fprintf(stderr, "vitrine: --crease-angle takes degrees from 0 to 180\n");
+                return 2;
+            }
+            opts.crease_angle_deg = d == 0 ? -1 : d;
+            break;
+        }
+        case OPT_THREADS: {
+            char *end;
+            long t = strtol(optarg, &end, 10);
+            if (*end || t < 1 || t > 64) {
+                fprintf(stderr, "vitrine: --threads takes 1 to 64\n");
+                return 2;
+            }
+            opts.threads = (unsigned)t;
+            break;
+        }
+        case OPT_L_INPUT: opts.limits.max_input_bytes = v; break;
+        case OPT_L_VERTS: opts.limits.max_vertices = v; break;
+        case OPT_L_TRIS: opts.limits.max_triangles = v; break;
+        case OPT_L_FACEV: opts.limits.max_face_vertices = (uint32_t)v; break;
+        case OPT_L_MATS: opts.limits.max_materials = (uint32_t)v; break;
+        case OPT_L_LINE: opts.limits.max_line_length = (uint32_t)v; break;
+        case OPT_L_TEXPX: opts.limits.max_texture_pixels = v; break;
+        default: fputs(usage, stderr); return 2;
+        }
+    }
+    if (optind + 1 != argc) {
+        fprintf(stderr, "vitrine: %s takes one input file\n%s", cmd, usage);
+        return 2;
+    }
+    const char *input = argv[optind];
+    char *d1 = strdup(input), *b1 = strdup(input);
+    if (!d1 || !b1)
+        return 3;
+    const char *dir = dirname(d1), *base = basename(b1);
+    char *defout = NULL;
+    if (convert && !outdir) {
+        size_t n = strlen(base);
+        defout = malloc(n + 8);
+        if (!defout)
+            return 3;
+        memcpy(defout, base, n + 1);
+        if (n > 4 && strcasecmp(defout + n - 4, ".obj") == 0)
+            defout[n - 4] = 0;
+        else
+            strcat(defout, ".gltf");
+        outdir = defout;
+    }
+
+    struct vt_error err;
+    memset(&err, 0, sizeof err);
+    char msg[1024];
+    struct vt_fileset *files = NULL;
+    struct vt_model *model = NULL;
+    int rc = 0;
+    struct stat sb;
+    if (stat(input, &sb) != 0 || !S_ISREG(sb.st_mode)) {
+        fprintf(stderr, "%s: %s\n", input, errno ? strerror(errno) : "not a regular file");
+        rc = 1;
+        goto out;
+    }
+    struct progress prog = {isatty(2) && !quiet && !json && sb.st_size > (16 << 20), now(), -1};
+    opts.progress = on_progress;
+    opts.progress_user = &prog;
+    double t0 = now();
+    if (vt_fileset_open_dir(&files, dir, &err) != VT_OK ||
+        vt_model_convert(&model, files, base, &opts, &err) != VT_OK) {
+        if (prog.on)
+            fputs("\r\033[K", stderr);
+        /* Errors name the file as the user gave it. */
+        if (strcmp(err.file, base) == 0)
+            snprintf(err.file, sizeof err.file, "%s", input);
+        fprintf(stderr, "%s\n", vt_error_string(&err, msg, sizeof msg));
+        rc = err.status == VT_ERR_NOMEM ? 3 : 1;
+        goto out;
+    }
+    if (convert) {
+        if (vt_gltf_write(model, outdir, glb ? VT_GLTF_BINARY : VT_GLTF_SEPARATE, &err) !=
+            VT_OK) {
+            fprintf(stderr, "%s\n", vt_error_string(&err, msg, sizeof msg));
+            rc = 1;
+            goto out;
+        }
+    }
+    if (json)
+        print_json(model);
+    else if (!quiet)
+        print_summary(input, model);
+    if (convert && !quiet && !json)
+        printf("wrote %s/%s in %.2f s\n", outdir, glb ? "model.glb" : "model.gltf",
+               now() - t0);
+out:
+    vt_model_destroy(model);
+    vt_fileset_destroy(files);
+    free(d1);
+    free(b1);
+    free(defout);
+    return rc;
+}

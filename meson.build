@@ -1,0 +1,29 @@
+project('vitrine', 'c',
+  version : '0.1.0',
+  license : 'MIT',
+  meson_version : '>= 1.0.0',
+  default_options : [
+    'c_std=gnu11',
+    'warning_level=3',
+    'werror=true',
+    'buildtype=debugoptimized',
+    'b_ndebug=if-release',
+  ])
+
+cc = meson.get_compiler('c')
+add_project_arguments(
+  cc.get_supported_arguments([
+    '-Wshadow', '-Wstrict-prototypes', '-Wmissing-prototypes',
+    '-Wpointer-arith', '-Wformat=2', '-Wvla', '-Wimplicit-fallthrough',
+    '-Wno-unused-parameter',
+  ]),
+  language : 'c')
+
+m_dep = cc.find_library('m', required : false)
+thread_dep = dependency('threads')
+cjson_dep = dependency('libcjson')
+zlib_dep = dependency('zlib')
+stb_dep = dependency('stb')
+
+subdir('converter')
+subdir('tests')

@@ -1,0 +1,1 @@
+# Test suites are added below as they exist.

@@ -1,1 +1,22 @@
-# Test suites are added below as they exist.
+# Test suites: unit (cmocka), corpus (../shared/corpus + glTF validator), hostile (tests/hostile),
+# fuzz (replay of the fuzz corpus). Each lives in its own folder.
+python3 = find_program('python3')
+node = find_program('node', required : false)
+
+corpus_dir = get_option('corpus_dir')
+if corpus_dir == ''
+  corpus_dir = meson.project_source_root() / '..' / 'shared' / 'corpus'
+endif
+
+test_env = environment()
+test_env.set('VITRINE', vitrine_exe.full_path())
+test_env.set('VITRINE_SOURCE_ROOT', meson.project_source_root())
+test_env.set('VITRINE_CORPUS', corpus_dir)
+test_env.set('ASAN_OPTIONS', 'halt_on_error=1:abort_on_error=1:detect_leaks=1')
+test_env.set('UBSAN_OPTIONS', 'halt_on_error=1:print_stacktrace=1')
+
+foreach d : ['unit', 'corpus', 'hostile', 'fuzz']
+  if import('fs').exists(d / 'meson.build')
+    subdir(d)
+  endif
+endforeach

@@ -255,7 +255,7 @@ static cJSON *material_json(const struct vt_model *m, uint32_t i, bool *uses_tra
 static const char *const warning_codes[VT_WARN_CODE_COUNT] = {
     "unknown_statement", "unsupported_statement", "degenerate_face", "missing_file",
     "unknown_material",  "material",              "texture",         "reference",
-    "syntax",
+    "syntax",            "index",
 };
 
 static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan *p, bool glb,
@@ -376,7 +376,13 @@ static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan 
     }
     if (m->texture_count) {
         cJSON *samplers = cJSON_AddArrayToObject(root, "samplers");
+        int sampler_of[2] = {-1, -1}; /* repeat, clamp: only those in use */
+        for (uint32_t t = 0; t < m->texture_count; t++)
+            sampler_of[m->textures[t].clamp] = 0;
         for (int clamp = 0; clamp < 2; clamp++) {
+            if (sampler_of[clamp] < 0)
+                continue;
+            sampler_of[clamp] = cJSON_GetArraySize(samplers);
             cJSON *sm = cJSON_CreateObject();
             cJSON_AddNumberToObject(sm, "magFilter", 9729);  /* LINEAR */
             cJSON_AddNumberToObject(sm, "minFilter", 9987);  /* LINEAR_MIPMAP_LINEAR */
@@ -400,7 +406,7 @@ static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan 
             }
             cJSON_AddItemToArray(images, img);
             cJSON *tex = cJSON_CreateObject();
-            cJSON_AddNumberToObject(tex, "sampler", tx->clamp ? 1 : 0);
+            cJSON_AddNumberToObject(tex, "sampler", sampler_of[tx->clamp]);
             cJSON_AddNumberToObject(tex, "source", t);
             cJSON_AddItemToArray(textures, tex);
         }

@@ -48,6 +48,8 @@ struct chunk {
     uint64_t nv, nvt, nvn;
     bool has_colors, has_smoothing, has_negative;
     uint64_t max_v, max_vt, max_vn;
+    uint64_t bad_attr; /* vt/vn indices dropped for pointing at nothing */
+    uint32_t warned_line;
     struct vt_obj_chunk out;
     struct vt_segment *segs;
     size_t seg_count, seg_cap;
@@ -327,6 +329,19 @@ static inline bool parse_index(struct chunk *c, const char *ls, const char **pp,
         chunk_fail(c, VT_ERR_PARSE, ls, start, "%s index 0 is invalid (OBJ indices start at 1)",
                    attr_what[attr]);
         return false;
+    }
+    if (attr != 0 && ((neg && c->base_known && v > count) || (!neg && c->locate && v > total))) {
+        /* Texture coordinates and normals are optional: a corner that names one the file
+         * does not have keeps its position and loses that attribute. */
+        c->bad_attr++;
+        if (c->locate && c->warned_line != c->line && (c->warned_line = c->line))
+            vt_warn(&c->warnings, VT_WARN_INDEX, c->file, c->line, (uint32_t)(start - ls) + 1,
+                    "%s index %s%llu out of range (%llu %s%s); ignored", attr_what[attr],
+                    neg ? "-" : "", (unsigned long long)v,
+                    (unsigned long long)(neg ? count : total), attr_noun[attr],
+                    neg ? " so far" : "");
+        *out = 0;
+        return true;
     }
     if (!neg) {
         if (VT_UNLIKELY(v > c->lim->max_vertices || (c->locate && v > total))) {
@@ -913,8 +928,10 @@ static const char *resolve_name(const struct chunk *c, uint32_t id, const char *
     return c->names.names[id];
 }
 
-static enum vt_status merge(struct vt_obj *obj, struct chunk *cs, uint32_t n, struct vt_error *err)
+static enum vt_status merge(struct vt_obj *obj, struct chunk *cs, uint32_t n, uint64_t *bad_attr,
+                            struct vt_error *err)
 {
+    uint64_t obj_bad_attr = 0;
     struct chunk *c0 = &cs[0];
     uint64_t nv = 0, nvt = 0, nvn = 0;
     bool colors = false;
@@ -998,8 +1015,12 @@ static enum vt_status merge(struct vt_obj *obj, struct chunk *cs, uint32_t n, st
                     if (f[a] & NEG_FLAG) {
                         int64_t g = (int64_t)base[a] + (int64_t)(f[a] & ~NEG_FLAG) -
                                     (int64_t)NEG_BIAS;
-                        if (g < 1 || (uint64_t)g > tot[a])
-                            return VT_ERR_PARSE; /* located by the caller's rescan */
+                        if (g < 1 || (uint64_t)g > tot[a]) {
+                            if (a == 0)
+                                return VT_ERR_PARSE; /* located by the caller's rescan */
+                            g = 0;
+                            obj_bad_attr++;
+                        }
                         f[a] = (uint32_t)g;
                     }
                 }
@@ -1065,7 +1086,29 @@ static enum vt_status merge(struct vt_obj *obj, struct chunk *cs, uint32_t n, st
         line_base += c->line;
     }
     obj->total_lines = line_base;
+    *bad_attr = obj_bad_attr;
     return VT_OK;
+}
+
+/* Drops vt/vn indices past the final counts (forward references that never came). */
+static uint64_t drop_bad_attrs(struct vt_obj *obj)
+{
+    uint64_t dropped = 0;
+    for (uint32_t i = 0; i < obj->chunk_count; i++) {
+        struct vt_corner *k = obj->chunks[i].corners.data;
+        size_t kn = obj->chunks[i].corners.size / sizeof *k;
+        for (size_t j = 0; j < kn; j++) {
+            if (k[j].vt > obj->texcoord_count) {
+                k[j].vt = 0;
+                dropped++;
+            }
+            if (k[j].vn > obj->normal_count) {
+                k[j].vn = 0;
+                dropped++;
+            }
+        }
+    }
+    return dropped;
 }
 
 static bool indices_in_range(const struct chunk *cs, uint32_t n)
@@ -1080,7 +1123,7 @@ static bool indices_in_range(const struct chunk *cs, uint32_t n)
     if (nv + nvt + nvn > cs[0].lim->max_vertices || prims > cs[0].lim->max_triangles)
         return false;
     for (uint32_t i = 0; i < n; i++) {
-        if (cs[i].max_v > nv || cs[i].max_vt > nvt || cs[i].max_vn > nvn)
+        if (cs[i].max_v > nv)
             return false;
     }
     return true;
@@ -1105,6 +1148,27 @@ static enum vt_status locate_error(const struct vt_source *src, const char *file
     if (st == VT_OK)
         st = vt_fail(err, VT_ERR_PARSE, file, 0, 0, "index out of range");
     return st;
+}
+
+static int warning_cmp(const void *pa, const void *pb)
+{
+    const struct vt_warning *a = pa, *b = pb;
+    if (a->line != b->line)
+        return a->line < b->line ? -1 : 1;
+    if (a->column != b->column)
+        return a->column < b->column ? -1 : 1;
+    /* Same place: any fixed order will do. */
+    return a->message < b->message ? -1 : a->message > b->message;
+}
+
+/* Warnings in file order, whichever pass found them (lines of 0 last: they are summaries). */
+static void sort_warnings(struct vt_warnings *w)
+{
+    for (size_t i = 0; i < w->count; i++)
+        w->items[i].line = w->items[i].line ? w->items[i].line : UINT32_MAX;
+    qsort(w->items, w->count, sizeof *w->items, warning_cmp);
+    for (size_t i = 0; i < w->count; i++)
+        w->items[i].line = w->items[i].line == UINT32_MAX ? 0 : w->items[i].line;
 }
 
 static unsigned pick_threads(const struct vt_convert_options *opts, uint64_t size)
@@ -1230,12 +1294,49 @@ enum vt_status vt_obj_parse(struct vt_obj *obj, const struct vt_fileset *files, 
         }
         st = locate_error(&src, file, &lim, nv, nvt, nvn, err);
     }
+    uint64_t bad_attr = 0;
+    bool attr_oob = false;
+    for (unsigned i = 0; i < n; i++)
+        bad_attr += cs[i].bad_attr;
     if (st == VT_OK) {
-        st = merge(obj, cs, n, err);
+        st = merge(obj, cs, n, &bad_attr, err);
         if (st == VT_ERR_PARSE)
             st = locate_error(&src, file, &lim, obj->position_count, obj->texcoord_count,
                               obj->normal_count, err);
+        for (unsigned i = 0; i < n; i++)
+            attr_oob |= cs[i].max_vt > obj->texcoord_count || cs[i].max_vn > obj->normal_count;
     }
+    if (st == VT_OK && (bad_attr || attr_oob)) {
+        drop_bad_attrs(obj);
+        if (src.size <= (64u << 20)) {
+            /* Small enough to scan again for where each one is. */
+            struct chunk c;
+            chunk_init(&c, &src, file, &lim, 0, src.size);
+            c.locate = true;
+            c.tot_v = obj->position_count;
+            c.tot_vt = obj->texcoord_count;
+            c.tot_vn = obj->normal_count;
+            chunk_run(&c);
+            struct vt_warnings only = {0};
+            for (size_t i = 0; i < c.warnings.count; i++) {
+                const struct vt_warning *w = &c.warnings.items[i];
+                if (w->code == VT_WARN_INDEX)
+                    vt_warn(&only, VT_WARN_INDEX, w->file, w->line, w->column, "%s",
+                            w->message);
+            }
+            only.total = only.per_code[VT_WARN_INDEX] = c.warnings.per_code[VT_WARN_INDEX];
+            vt_warnings_append(&obj->warnings, &only, 0);
+            chunk_free(&c);
+        } else {
+            vt_warn(&obj->warnings, VT_WARN_INDEX, file, 0, 0,
+                    "face corners name texture coordinates or normals the file does not have "
+                    "(%llu texture coordinates, %llu normals); ignored for those corners",
+                    (unsigned long long)obj->texcoord_count,
+                    (unsigned long long)obj->normal_count);
+        }
+    }
+    if (st == VT_OK)
+        sort_warnings(&obj->warnings);
     /* merge() copied names it needs into obj's own tables (nodes, materials, mtllibs). */
     for (unsigned i = 0; i < n; i++)
         chunk_free(&cs[i]);

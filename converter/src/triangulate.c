@@ -21,6 +21,32 @@ void vt_polygon_normal(const float *pos, const uint32_t *idx, uint32_t n, float 
         nz += ((double)a[0] - b[0]) * ((double)a[1] + b[1]);
         a = b;
     }
+    /* A self-intersecting polygon (a bow-tie quad) can have no net area though its parts
+     * have some: then take the normal of its largest fan triangle. */
+    double len = sqrt(nx * nx + ny * ny + nz * nz);
+    if (n > 3) {
+        const float *o = pos + 3 * (size_t)idx[0];
+        double best = 0, sum = 0, bx = 0, by = 0, bz = 0;
+        for (uint32_t i = 1; i + 1 < n; i++) {
+            const float *p = pos + 3 * (size_t)idx[i], *q = pos + 3 * (size_t)idx[i + 1];
+            double ux = (double)p[0] - o[0], uy = (double)p[1] - o[1], uz = (double)p[2] - o[2];
+            double vx = (double)q[0] - o[0], vy = (double)q[1] - o[1], vz = (double)q[2] - o[2];
+            double cx = uy * vz - uz * vy, cy = uz * vx - ux * vz, cz = ux * vy - uy * vx;
+            double l = sqrt(cx * cx + cy * cy + cz * cz);
+            sum += l;
+            if (l > best) {
+                best = l;
+                bx = cx;
+                by = cy;
+                bz = cz;
+            }
+        }
+        if (len <= 1e-6 * sum) {
+            nx = bx;
+            ny = by;
+            nz = bz;
+        }
+    }
     out[0] = (float)nx;
     out[1] = (float)ny;
     out[2] = (float)nz;

@@ -19,6 +19,11 @@ add_project_arguments(
   ]),
   language : 'c')
 
+if get_option('fuzzing')
+  # Coverage for libFuzzer in every object; the fuzz target itself links the fuzzer.
+  add_project_arguments('-fsanitize=fuzzer-no-link', language : 'c')
+endif
+
 m_dep = cc.find_library('m', required : false)
 thread_dep = dependency('threads')
 cjson_dep = dependency('libcjson')

@@ -740,6 +740,8 @@ static void *chunk_run(void *arg)
     size_t bufcap = BUF_MIN;
     while (bufcap < (size_t)c->lim->max_line_length + 4096)
         bufcap *= 2;
+    if (c->end - c->begin < bufcap)
+        bufcap = (size_t)(c->end - c->begin) + 16; /* small input: one read holds it all */
     c->buf = malloc(bufcap);
     if (!c->buf) {
         chunk_fail(c, VT_ERR_NOMEM, NULL, NULL, "out of memory");
@@ -797,15 +799,27 @@ static void *chunk_run(void *arg)
             }
         }
         char *end = b + avail;
+        /* Text has no NUL bytes; one in a line would cut names and numbers short. */
+        char *nul = memchr(p, 0, (size_t)(end - p));
         for (;;) {
             char *nl = memchr(p, '\n', (size_t)(end - p));
             if (!nl)
                 break;
+            if (VT_UNLIKELY(nul && nul < nl)) {
+                c->line++;
+                chunk_fail(c, VT_ERR_PARSE, p, nul, "NUL byte in text (is this a binary file?)");
+                goto out;
+            }
             if (handle_line(c, p, nl) != VT_OK)
                 goto out;
             p = nl + 1;
         }
         if (eof) {
+            if (VT_UNLIKELY(nul && nul >= p)) {
+                c->line++;
+                chunk_fail(c, VT_ERR_PARSE, p, nul, "NUL byte in text (is this a binary file?)");
+                goto out;
+            }
             if (p < end && handle_line(c, p, end) != VT_OK)
                 goto out;
             flush_join(c);

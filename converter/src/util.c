@@ -172,7 +172,7 @@ uint32_t vt_strtab_find(const struct vt_strtab *t, const char *name, size_t len)
     uint32_t j = (uint32_t)h & (t->slot_count - 1);
     while (t->slots[j]) {
         const char *s = t->names[t->slots[j] - 1];
-        if (strncmp(s, name, len) == 0 && s[len] == 0)
+        if (strlen(s) == len && memcmp(s, name, len) == 0)
             return t->slots[j] - 1;
         j = (j + 1) & (t->slot_count - 1);
     }

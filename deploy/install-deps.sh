@@ -1,0 +1,30 @@
+#!/bin/sh
+# Installs what Vitrine needs on Debian 12 from Debian's packages (and npm for the tests).
+#   deploy/install-deps.sh          build and run
+#   deploy/install-deps.sh --test   also the test tools (cmocka, clang for the fuzzer, node)
+set -eu
+SUDO=
+if [ "$(id -u)" -ne 0 ]; then SUDO=sudo; fi
+
+BUILD="gcc meson ninja-build pkg-config libcjson-dev zlib1g-dev libstb-dev"
+TEST="libcmocka-dev clang python3 time"
+
+pkgs=$BUILD
+if [ "${1:-}" = "--test" ]; then
+    pkgs="$pkgs $TEST"
+    # Node runs the Khronos glTF validator; Debian's nodejs and npm will do where none is.
+    command -v node >/dev/null 2>&1 || pkgs="$pkgs nodejs"
+    command -v npm >/dev/null 2>&1 || pkgs="$pkgs npm"
+fi
+
+missing=
+for p in $pkgs; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "ok installed" || missing="$missing $p"
+done
+# A node/npm found on PATH but not from Debian counts as present.
+if [ -n "$missing" ]; then
+    echo "installing:$missing"
+    $SUDO env DEBIAN_FRONTEND=noninteractive apt-get update -qq
+    # shellcheck disable=SC2086
+    $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $missing
+fi

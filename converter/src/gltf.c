@@ -89,7 +89,13 @@ static bool plan(const struct vt_model *m, bool glb, const size_t *img_sizes,
     return true;
 }
 
-static cJSON *add_view(cJSON *views, uint64_t off, uint64_t len, uint32_t stride, int target)
+/* cJSON arrays are lists: their size is counted, not stored. Keep our own counts. */
+struct counts {
+    int views, accessors, meshes;
+};
+
+static int add_view(cJSON *views, struct counts *n, uint64_t off, uint64_t len,
+                    uint32_t stride, int target)
 {
     cJSON *v = cJSON_CreateObject();
     cJSON_AddNumberToObject(v, "buffer", 0);
@@ -101,11 +107,11 @@ static cJSON *add_view(cJSON *views, uint64_t off, uint64_t len, uint32_t stride
     if (target)
         cJSON_AddNumberToObject(v, "target", target);
     cJSON_AddItemToArray(views, v);
-    return v;
+    return n->views++;
 }
 
-static int add_accessor(cJSON *accs, int view, uint64_t off, int ctype, uint64_t count,
-                        const char *type)
+static int add_accessor(cJSON *accs, struct counts *n, int view, uint64_t off, int ctype,
+                        uint64_t count, const char *type, cJSON **item)
 {
     cJSON *a = cJSON_CreateObject();
     cJSON_AddNumberToObject(a, "bufferView", view);
@@ -115,7 +121,9 @@ static int add_accessor(cJSON *accs, int view, uint64_t off, int ctype, uint64_t
     cJSON_AddNumberToObject(a, "count", (double)count);
     cJSON_AddStringToObject(a, "type", type);
     cJSON_AddItemToArray(accs, a);
-    return cJSON_GetArraySize(accs) - 1;
+    if (item)
+        *item = a;
+    return n->accessors++;
 }
 
 static cJSON *mtl_extras(const struct vt_material *m)
@@ -312,6 +320,7 @@ static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan 
     cJSON *meshes = cJSON_AddArrayToObject(root, "meshes");
     cJSON *accs = cJSON_AddArrayToObject(root, "accessors");
     cJSON *views = cJSON_AddArrayToObject(root, "bufferViews");
+    struct counts cnt = {0, 0, 0};
 
     for (uint32_t n = 0; n < m->node_count; n++) {
         const struct vt_node *nd = &m->nodes[n];
@@ -324,44 +333,46 @@ static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan 
             for (uint32_t k = 0; k < nd->primitive_count; k++) {
                 uint32_t pi = nd->first_primitive + k;
                 const struct vt_primitive *pr = &m->prims[pi];
-                int vview = cJSON_GetArraySize(views);
-                add_view(views, p->vert_off[pi], pr->vertex_count * pr->layout.stride,
-                         pr->layout.stride, GL_ARRAY_BUFFER);
-                int iview = cJSON_GetArraySize(views);
-                add_view(views, p->idx_off[pi], pr->index_count * pr->index_size, 0,
-                         GL_ELEMENT_ARRAY);
+                int vview = add_view(views, &cnt, p->vert_off[pi],
+                                     pr->vertex_count * pr->layout.stride, pr->layout.stride,
+                                     GL_ARRAY_BUFFER);
+                int iview = add_view(views, &cnt, p->idx_off[pi],
+                                     pr->index_count * pr->index_size, 0, GL_ELEMENT_ARRAY);
                 cJSON *prim = cJSON_CreateObject();
                 cJSON *attrs = cJSON_AddObjectToObject(prim, "attributes");
-                int pa = add_accessor(accs, vview, 0, GL_FLOAT, pr->vertex_count, "VEC3");
-                cJSON *pacc = cJSON_GetArrayItem(accs, pa);
+                cJSON *pacc = NULL;
+                int pa = add_accessor(accs, &cnt, vview, 0, GL_FLOAT, pr->vertex_count, "VEC3",
+                                      &pacc);
                 cJSON_AddItemToObject(pacc, "min", num_array(pr->min, 3));
                 cJSON_AddItemToObject(pacc, "max", num_array(pr->max, 3));
                 cJSON_AddNumberToObject(attrs, "POSITION", pa);
-                if (pr->layout.normal_offset >= 0)
-                    cJSON_AddNumberToObject(attrs, "NORMAL",
-                                            add_accessor(accs, vview,
-                                                         (uint64_t)pr->layout.normal_offset,
-                                                         GL_FLOAT, pr->vertex_count, "VEC3"));
-                if (pr->layout.texcoord_offset >= 0)
-                    cJSON_AddNumberToObject(attrs, "TEXCOORD_0",
-                                            add_accessor(accs, vview,
-                                                         (uint64_t)pr->layout.texcoord_offset,
-                                                         GL_FLOAT, pr->vertex_count, "VEC2"));
-                if (pr->layout.color_offset >= 0)
-                    cJSON_AddNumberToObject(attrs, "COLOR_0",
-                                            add_accessor(accs, vview,
-                                                         (uint64_t)pr->layout.color_offset,
-                                                         GL_FLOAT, pr->vertex_count, "VEC3"));
+                struct {
+                    const char *name;
+                    int32_t off;
+                    const char *type;
+                } attr[] = {
+                    {"NORMAL", pr->layout.normal_offset, "VEC3"},
+                    {"TEXCOORD_0", pr->layout.texcoord_offset, "VEC2"},
+                    {"COLOR_0", pr->layout.color_offset, "VEC3"},
+                };
+                for (size_t q = 0; q < VT_ARRAY_LEN(attr); q++) {
+                    if (attr[q].off >= 0)
+                        cJSON_AddNumberToObject(attrs, attr[q].name,
+                                                add_accessor(accs, &cnt, vview,
+                                                             (uint64_t)attr[q].off, GL_FLOAT,
+                                                             pr->vertex_count, attr[q].type,
+                                                             NULL));
+                }
                 cJSON_AddNumberToObject(
                     prim, "indices",
-                    add_accessor(accs, iview, 0,
+                    add_accessor(accs, &cnt, iview, 0,
                                  pr->index_size == 2 ? GL_UNSIGNED_SHORT : GL_UNSIGNED_INT,
-                                 pr->index_count, "SCALAR"));
+                                 pr->index_count, "SCALAR", NULL));
                 cJSON_AddNumberToObject(prim, "material", p->mat_index[pr->material]);
                 cJSON_AddNumberToObject(prim, "mode", pr->mode);
                 cJSON_AddItemToArray(prims, prim);
             }
-            cJSON_AddNumberToObject(node, "mesh", cJSON_GetArraySize(meshes));
+            cJSON_AddNumberToObject(node, "mesh", cnt.meshes++);
             cJSON_AddItemToArray(meshes, mesh);
         }
         cJSON_AddItemToArray(scene_nodes, cJSON_CreateNumber(n));
@@ -382,7 +393,7 @@ static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan 
         for (int clamp = 0; clamp < 2; clamp++) {
             if (sampler_of[clamp] < 0)
                 continue;
-            sampler_of[clamp] = cJSON_GetArraySize(samplers);
+            sampler_of[clamp] = clamp && sampler_of[0] >= 0 ? 1 : 0;
             cJSON *sm = cJSON_CreateObject();
             cJSON_AddNumberToObject(sm, "magFilter", 9729);  /* LINEAR */
             cJSON_AddNumberToObject(sm, "minFilter", 9987);  /* LINEAR_MIPMAP_LINEAR */
@@ -397,9 +408,9 @@ static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan 
             cJSON *img = cJSON_CreateObject();
             cJSON_AddStringToObject(img, "name", tx->name);
             if (glb) {
-                cJSON_AddNumberToObject(img, "bufferView", cJSON_GetArraySize(views));
+                cJSON_AddNumberToObject(img, "bufferView",
+                                        add_view(views, &cnt, p->img_off[t], p->img_len[t], 0, 0));
                 cJSON_AddStringToObject(img, "mimeType", tx->mime);
-                add_view(views, p->img_off[t], p->img_len[t], 0, 0);
             } else {
                 cJSON_AddStringToObject(img, "uri", tx->out_name);
                 cJSON_AddStringToObject(img, "mimeType", tx->mime);

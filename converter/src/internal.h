@@ -33,7 +33,8 @@ enum vt_status vt_fail_nomem(struct vt_error *err);
 struct vt_vec {
     void *data;
     size_t size;     /* bytes used */
-    size_t capacity; /* bytes mapped */
+    size_t capacity; /* bytes allocated */
+    bool mapped;     /* large: mmap'd; small: malloc'd */
 };
 
 bool vt_vec_reserve(struct vt_vec *v, size_t bytes); /* capacity >= bytes */

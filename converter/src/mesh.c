@@ -13,14 +13,20 @@
 
 struct normals_ctx {
     bool active;
-    bool by_group;      /* smoothing groups rule; else crease angle */
-    float cos_crease;   /* smooth if dot(n1, n2) >= this */
-    bool flat;          /* crease < 0: every face flat */
-    float *face_n;      /* unit normal per face (0 if degenerate) */
-    uint32_t *face_sg;  /* smoothing group per face, when by_group */
-    uint32_t *inc_off;  /* per canonical position: start in inc_face */
-    uint32_t *inc_face; /* incident faces */
-    float *inc_w;       /* corner angle of the face at that position */
+    bool by_group;       /* smoothing groups rule; else crease angle */
+    float cos_crease;    /* smooth if dot(n1, n2) >= this */
+    bool flat;           /* crease < 0: every face flat */
+    float *face_n;       /* unit normal per face (0 if degenerate); freed after clustering */
+    uint32_t *face_sg;   /* smoothing group per face, when by_group */
+    uint32_t *inc_off;   /* per canonical position: start in inc_face */
+    uint32_t *inc_face;  /* faces meeting at each position */
+    float *inc_w;        /* corner angle of the face there; freed after clustering */
+    /* The faces at a position that smooth with each other form a cluster; its corners share
+     * one normal. cl_base[p] is the first of p's cluster normals, inc_cl the cluster of each
+     * incidence. */
+    uint16_t *inc_cl;
+    uint32_t *cl_base;
+    float *cl_n;
 };
 
 struct build {
@@ -118,14 +124,145 @@ static float corner_angle(const float *pos, uint32_t a, uint32_t o, uint32_t c)
     const float *p = pos + 3 * (size_t)o, *pa = pos + 3 * (size_t)a, *pc = pos + 3 * (size_t)c;
     float u[3] = {pa[0] - p[0], pa[1] - p[1], pa[2] - p[2]};
     float v[3] = {pc[0] - p[0], pc[1] - p[1], pc[2] - p[2]};
-    normalise3(u);
-    normalise3(v);
-    float d = u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
-    if (!(d > -1.0f))
-        d = -1.0f;
-    if (d > 1.0f)
-        d = 1.0f;
+    float uu = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
+    float vv = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+    float uv = u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+    float l = sqrtf(uu * vv);
+    if (!(l > 0))
+        return 0;
+    float d = uv / l;
+    d = d < -1.0f ? -1.0f : d > 1.0f ? 1.0f : d;
     return acosf(d);
+}
+
+/* Above this many faces at one position, clustering goes by distinct normals (or smoothing
+ * groups) instead of face pairs, so that hostile fans cost O(d log d), not O(d^2). */
+#define BIG_VALENCE 64
+#define BIG_DISTINCT 256
+
+struct big_entry {
+    uint32_t key[3]; /* smoothing group, or the normal's bits */
+    uint32_t j;      /* incidence index */
+};
+
+struct big_scratch {
+    struct big_entry *e;
+    size_t cap;
+};
+
+static int big_cmp(const void *pa, const void *pb)
+{
+    const struct big_entry *a = pa, *b = pb;
+    for (int i = 0; i < 3; i++) {
+        if (a->key[i] != b->key[i])
+            return a->key[i] < b->key[i] ? -1 : 1;
+    }
+    return a->j < b->j ? -1 : a->j > b->j;
+}
+
+static bool push_cluster(struct normals_ctx *nc, size_t *count, size_t *cap, const float n[3])
+{
+    if (*count == *cap) {
+        float *n2 = realloc(nc->cl_n, *cap * 2 * 3 * sizeof(float));
+        if (!n2)
+            return false;
+        nc->cl_n = n2;
+        *cap *= 2;
+    }
+    float v[3] = {n[0], n[1], n[2]};
+    normalise3(v);
+    if (v[0] == 0 && v[1] == 0 && v[2] == 0)
+        v[2] = 1.0f;
+    memcpy(nc->cl_n + 3 * *count, v, 12);
+    (*count)++;
+    return true;
+}
+
+static bool cluster_big(struct normals_ctx *nc, uint32_t o, uint32_t d, size_t *count,
+                        size_t *cap, struct big_scratch *sc)
+{
+    if (!vt_grow((void **)&sc->e, &sc->cap, d, sizeof *sc->e))
+        return false;
+    struct big_entry *e = sc->e;
+    for (uint32_t j = 0; j < d; j++) {
+        uint32_t f = nc->inc_face[o + j];
+        if (nc->by_group && nc->face_sg[f] != 0) {
+            /* A NaN pattern in the middle: never equal to a normal's bits. */
+            e[j].key[0] = nc->face_sg[f];
+            e[j].key[1] = 0xffffffffu;
+            e[j].key[2] = 0;
+        } else {
+            memcpy(e[j].key, nc->face_n + 3 * (size_t)f, 12); /* flat faces: by normal */
+        }
+        e[j].j = j;
+    }
+    qsort(e, d, sizeof *e, big_cmp);
+    size_t base = *count;
+    /* Runs of equal keys. */
+    uint32_t runs = 0;
+    for (uint32_t a = 0; a < d; a++)
+        runs += a == 0 || memcmp(e[a].key, e[a - 1].key, 12) != 0;
+    bool pairwise = !nc->by_group && runs <= BIG_DISTINCT;
+    float (*rn)[3] = NULL, *rw = NULL;
+    if (pairwise) {
+        rn = malloc(runs * sizeof *rn);
+        rw = malloc(runs * sizeof *rw);
+        if (!rn || !rw) {
+            free(rn);
+            free(rw);
+            return false;
+        }
+        uint32_t r = 0;
+        for (uint32_t a = 0; a < d; a++) {
+            if (a && memcmp(e[a].key, e[a - 1].key, 12) == 0) {
+                rw[r - 1] += nc->inc_w[o + e[a].j];
+                continue;
+            }
+            memcpy(rn[r], nc->face_n + 3 * (size_t)nc->inc_face[o + e[a].j], 12);
+            rw[r] = nc->inc_w[o + e[a].j];
+            r++;
+        }
+    }
+    uint32_t r = 0, cl = 0;
+    for (uint32_t a = 0; a < d; a++) {
+        bool start = a == 0 || memcmp(e[a].key, e[a - 1].key, 12) != 0;
+        if (start) {
+            float sum[3] = {0, 0, 0};
+            if (pairwise) {
+                for (uint32_t q = 0; q < runs; q++) {
+                    if (rn[r][0] * rn[q][0] + rn[r][1] * rn[q][1] + rn[r][2] * rn[q][2] >=
+                            nc->cos_crease || q == r) {
+                        sum[0] += rw[q] * rn[q][0];
+                        sum[1] += rw[q] * rn[q][1];
+                        sum[2] += rw[q] * rn[q][2];
+                    }
+                }
+            } else {
+                /* A smoothing group's faces, or (too many distinct normals, or group 0)
+                 * faces of one normal: sum the run. */
+                for (uint32_t b = a; b < d && memcmp(e[b].key, e[a].key, 12) == 0; b++) {
+                    const float *fn = nc->face_n + 3 * (size_t)nc->inc_face[o + e[b].j];
+                    float w = nc->inc_w[o + e[b].j];
+                    sum[0] += w * fn[0];
+                    sum[1] += w * fn[1];
+                    sum[2] += w * fn[2];
+                }
+            }
+            if (*count - base < UINT16_MAX - 1) {
+                if (!push_cluster(nc, count, cap, sum)) {
+                    free(rn);
+                    free(rw);
+                    return false;
+                }
+            }
+            cl = (uint32_t)(*count - base - 1);
+            r++;
+        }
+        nc->inc_cl[o + e[a].j] = (uint16_t)cl;
+    }
+    free(rn);
+    free(rw);
+    return true;
 }
 
 /* Face normals and, unless everything is flat, which faces meet at each position. */
@@ -217,6 +354,83 @@ static enum vt_status prepare_normals(struct build *b, const struct vt_convert_o
         }
     }
     free(fill);
+
+    /* Clusters: at each position, corners whose faces smooth with the same set of faces share
+     * a normal. With smoothing groups the set is the faces of the same (non-zero) group; with
+     * the crease angle, the faces within it of this corner's face. */
+    nc->cl_base = malloc((np + 1) * sizeof *nc->cl_base);
+    nc->inc_cl = malloc((total_corners ? total_corners : 1) * sizeof *nc->inc_cl);
+    size_t cl_cap = np + 16, cl_count = 0;
+    nc->cl_n = malloc(cl_cap * 3 * sizeof(float));
+    if (!nc->cl_base || !nc->inc_cl || !nc->cl_n)
+        return vt_fail_nomem(err);
+    struct big_scratch big = {0};
+    for (uint64_t p = 0; p < np; p++) {
+        uint32_t o = nc->inc_off[p], d = nc->inc_off[p + 1] - o;
+        nc->cl_base[p] = (uint32_t)cl_count;
+        const uint32_t *fs = nc->inc_face + o;
+        if (d > BIG_VALENCE) {
+            if (!cluster_big(nc, o, d, &cl_count, &cl_cap, &big)) {
+                free(big.e);
+                return vt_fail_nomem(err);
+            }
+            continue;
+        }
+        for (uint32_t i = 0; i < d; i++) {
+            const float *fi = nc->face_n + 3 * (size_t)fs[i];
+            float sum[3] = {0, 0, 0};
+            bool smooth = nc->by_group ? nc->face_sg[fs[i]] != 0 : true;
+            for (uint32_t j = 0; j < d; j++) {
+                const float *fj = nc->face_n + 3 * (size_t)fs[j];
+                bool with;
+                if (j == i)
+                    with = true;
+                else if (!smooth)
+                    with = false;
+                else if (nc->by_group)
+                    with = nc->face_sg[fs[j]] == nc->face_sg[fs[i]];
+                else
+                    with = fi[0] * fj[0] + fi[1] * fj[1] + fi[2] * fj[2] >= nc->cos_crease;
+                if (!with)
+                    continue;
+                float w = nc->inc_w[o + j];
+                sum[0] += w * fj[0];
+                sum[1] += w * fj[1];
+                sum[2] += w * fj[2];
+            }
+            normalise3(sum);
+            if (sum[0] == 0 && sum[1] == 0 && sum[2] == 0)
+                memcpy(sum, fi, 12);
+            if (sum[0] == 0 && sum[1] == 0 && sum[2] == 0)
+                sum[2] = 1.0f;
+            /* The same set of faces, summed in the same order, gives the same bits: corners
+             * that smooth together find each other's cluster. */
+            uint32_t c = 0, nclusters = (uint32_t)(cl_count - nc->cl_base[p]);
+            while (c < nclusters &&
+                   memcmp(nc->cl_n + 3 * ((size_t)nc->cl_base[p] + c), sum, 12) != 0)
+                c++;
+            if (c == nclusters) {
+                if (c >= UINT16_MAX) {
+                    c = UINT16_MAX - 1; /* absurd valence: share the last cluster */
+                } else {
+                    if (cl_count == cl_cap) {
+                        cl_cap *= 2;
+                        float *n2 = realloc(nc->cl_n, cl_cap * 3 * sizeof(float));
+                        if (!n2)
+                            return vt_fail_nomem(err);
+                        nc->cl_n = n2;
+                    }
+                    memcpy(nc->cl_n + 3 * cl_count, sum, 12);
+                    cl_count++;
+                }
+            }
+            nc->inc_cl[o + i] = (uint16_t)c;
+        }
+    }
+    free(big.e);
+    nc->cl_base[np] = (uint32_t)cl_count;
+    free(nc->inc_w);
+    nc->inc_w = NULL;
     return VT_OK;
 }
 
@@ -224,31 +438,29 @@ static enum vt_status prepare_normals(struct build *b, const struct vt_convert_o
 static void computed_normal(const struct build *b, uint64_t f, uint32_t cp, float out[3])
 {
     const struct normals_ctx *nc = &b->nc;
-    const float *fn = nc->face_n + 3 * f;
-    bool smooth = nc->by_group ? nc->face_sg[f] != 0 : !nc->flat;
-    if (!smooth) {
-        memcpy(out, fn, 12);
+    if (nc->flat) {
+        memcpy(out, nc->face_n + 3 * f, 12);
     } else {
-        float s[3] = {0, 0, 0};
-        uint32_t sg = nc->by_group ? nc->face_sg[f] : 0;
-        for (uint32_t i = nc->inc_off[cp]; i < nc->inc_off[cp + 1]; i++) {
-            uint32_t g = nc->inc_face[i];
-            const float *gn = nc->face_n + 3 * (size_t)g;
-            if (nc->by_group) {
-                if (nc->face_sg[g] != sg)
-                    continue;
-            } else if (g != f && fn[0] * gn[0] + fn[1] * gn[1] + fn[2] * gn[2] < nc->cos_crease) {
-                continue;
+        uint32_t o = nc->inc_off[cp], e = nc->inc_off[cp + 1];
+        uint32_t i = o;
+        if (e - o <= 16) {
+            while (i < e && nc->inc_face[i] != (uint32_t)f)
+                i++;
+        } else {
+            /* Incidences were filled in face order: binary search. */
+            uint32_t lo = o, hi = e;
+            while (lo < hi) {
+                uint32_t mid = lo + (hi - lo) / 2;
+                if (nc->inc_face[mid] < (uint32_t)f)
+                    lo = mid + 1;
+                else
+                    hi = mid;
             }
-            float w = nc->inc_w[i];
-            s[0] += w * gn[0];
-            s[1] += w * gn[1];
-            s[2] += w * gn[2];
+            i = lo;
         }
-        normalise3(s);
-        if (s[0] == 0 && s[1] == 0 && s[2] == 0)
-            memcpy(s, fn, 12);
-        memcpy(out, s, 12);
+        if (i >= e || nc->inc_face[i] != (uint32_t)f)
+            i = o; /* cannot happen: every corner was counted */
+        memcpy(out, nc->cl_n + 3 * ((size_t)nc->cl_base[cp] + nc->inc_cl[i]), 12);
     }
     if (out[0] == 0 && out[1] == 0 && out[2] == 0)
         out[2] = 1.0f;
@@ -569,6 +781,9 @@ done:
     free(b.nc.inc_off);
     free(b.nc.inc_face);
     free(b.nc.inc_w);
+    free(b.nc.inc_cl);
+    free(b.nc.cl_base);
+    free(b.nc.cl_n);
     free(b.head);
     vt_vec_free(&b.chain);
     vt_vec_free(&b.vpos);

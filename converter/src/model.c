@@ -21,6 +21,7 @@ static struct vt_limits effective_limits(const struct vt_convert_options *opts)
         if (l->max_materials) lim.max_materials = l->max_materials;
         if (l->max_line_length) lim.max_line_length = l->max_line_length;
         if (l->max_texture_pixels) lim.max_texture_pixels = l->max_texture_pixels;
+        if (l->max_groups) lim.max_groups = l->max_groups;
     }
     return lim;
 }

@@ -54,6 +54,7 @@ struct chunk {
     struct vt_segment *segs;
     size_t seg_count, seg_cap;
     struct vt_strtab names;
+    struct vt_strtab node_keys; /* distinct (o, g) pairs, to enforce max_groups */
     struct vt_strtab mtllibs;
     uint32_t *mtllib_lines;
     size_t mtllib_lines_cap;
@@ -140,9 +141,28 @@ static bool new_segment(struct chunk *c, uint8_t kind)
     return true;
 }
 
+static bool count_node(struct chunk *c)
+{
+    char key[32];
+    int n = snprintf(key, sizeof key, "%x/%x", c->st_obj, c->st_grp);
+    if (vt_strtab_intern(&c->node_keys, key, (size_t)n) == UINT32_MAX) {
+        chunk_fail(c, VT_ERR_NOMEM, NULL, NULL, "out of memory");
+        return false;
+    }
+    if (c->node_keys.count > c->lim->max_groups) {
+        chunk_fail(c, VT_ERR_LIMIT, NULL, NULL,
+                   "more than %u distinct objects and groups; raise max_groups",
+                   c->lim->max_groups);
+        return false;
+    }
+    return true;
+}
+
 static inline struct vt_segment *current_segment(struct chunk *c, uint8_t kind)
 {
     if (VT_UNLIKELY(c->seg_count == 0 || c->dirty || c->segs[c->seg_count - 1].kind != kind)) {
+        if (!count_node(c))
+            return NULL;
         if (c->seg_count && c->segs[c->seg_count - 1].elem_count == 0) {
             /* Nothing was added under the previous state: reuse the segment. */
             c->seg_count--;
@@ -383,7 +403,8 @@ static enum vt_status parse_element(struct chunk *c, const char *ls, const char 
     static const char *const kw[3] = {"f", "l", "p"};
     struct vt_segment *seg = current_segment(c, kind);
     if (!seg)
-        return chunk_fail(c, VT_ERR_NOMEM, NULL, NULL, "out of memory");
+        return c->status != VT_OK ? c->status
+                                  : chunk_fail(c, VT_ERR_NOMEM, NULL, NULL, "out of memory");
     size_t corner0 = c->out.corners.size;
     uint32_t n = 0, no_vt = 0, no_vn = 0;
     const uint32_t maxn = c->lim->max_face_vertices;
@@ -853,6 +874,7 @@ static void chunk_free(struct chunk *c)
     vt_vec_free(&c->out.sizes);
     free(c->segs);
     vt_strtab_free(&c->names);
+    vt_strtab_free(&c->node_keys);
     vt_strtab_free(&c->mtllibs);
     free(c->mtllib_lines);
     vt_warnings_free(&c->warnings);
@@ -1214,6 +1236,7 @@ enum vt_status vt_obj_parse(struct vt_obj *obj, const struct vt_fileset *files, 
         if (l->max_materials) lim.max_materials = l->max_materials;
         if (l->max_line_length) lim.max_line_length = l->max_line_length;
         if (l->max_texture_pixels) lim.max_texture_pixels = l->max_texture_pixels;
+        if (l->max_groups) lim.max_groups = l->max_groups;
     }
     if (lim.max_vertices > (uint64_t)NEG_BIAS - 1)
         lim.max_vertices = NEG_BIAS - 1; /* indices must fit the 32-bit corner fields */
@@ -1314,6 +1337,8 @@ enum vt_status vt_obj_parse(struct vt_obj *obj, const struct vt_fileset *files, 
         bad_attr += cs[i].bad_attr;
     if (st == VT_OK) {
         st = merge(obj, cs, n, &bad_attr, err);
+        if (st == VT_OK && obj->nodes.count > lim.max_groups)
+            st = VT_ERR_PARSE; /* over the limit only together: find where */
         if (st == VT_ERR_PARSE)
             st = locate_error(&src, file, &lim, obj->position_count, obj->texcoord_count,
                               obj->normal_count, err);

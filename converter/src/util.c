@@ -71,34 +71,51 @@ bool vt_vec_reserve(struct vt_vec *v, size_t bytes)
 {
     if (bytes <= v->capacity)
         return true;
-    size_t cap = v->capacity ? v->capacity : 64u << 10;
+    size_t cap = v->capacity ? v->capacity : 256;
     while (cap < bytes) {
         if (cap > SIZE_MAX / 2)
             return false;
         cap *= 2;
     }
+    if (cap < VT_HUGE) {
+        /* Small arrays (a model has many) stay on the heap. */
+        void *p = realloc(v->data, cap);
+        if (!p)
+            return false;
+        v->data = p;
+        v->capacity = cap;
+        return true;
+    }
     void *p;
-    if (!v->data)
-        p = mmap(NULL, cap, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
-    else
+    if (v->mapped) {
         p = mremap(v->data, v->capacity, cap, MREMAP_MAYMOVE);
+    } else {
+        p = mmap(NULL, cap, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+        if (p != MAP_FAILED && v->data) {
+            memcpy(p, v->data, v->size);
+            free(v->data);
+        }
+    }
     if (p == MAP_FAILED)
         return false;
     /* First-touch page faults dominate the parser's time on these machines; huge pages cut
      * their number by 512. */
-    if (cap >= VT_HUGE)
-        madvise(p, cap, MADV_HUGEPAGE);
+    madvise(p, cap, MADV_HUGEPAGE);
     v->data = p;
     v->capacity = cap;
+    v->mapped = true;
     return true;
 }
 
 void vt_vec_free(struct vt_vec *v)
 {
-    if (v->data)
+    if (v->mapped)
         munmap(v->data, v->capacity);
+    else
+        free(v->data);
     v->data = NULL;
     v->size = v->capacity = 0;
+    v->mapped = false;
 }
 
 bool vt_grow(void **items, size_t *cap, size_t need, size_t item_size)
@@ -290,5 +307,6 @@ struct vt_limits vt_limits_default(void)
         .max_materials = 10000,
         .max_line_length = 1u << 20,
         .max_texture_pixels = 8192ull * 8192ull,
+        .max_groups = 65536,
     };
 }

@@ -72,6 +72,7 @@ struct vt_limits {
     uint32_t max_materials;     /* newmtl records over all MTL files [10,000] */
     uint32_t max_line_length;   /* bytes of one logical line (continuations joined) [1 MiB] */
     uint64_t max_texture_pixels; /* width * height of one texture [8192 * 8192] */
+    uint32_t max_groups;        /* distinct objects/groups, each a glTF node [65,536] */
 };
 
 /* The defaults as one struct, for printing. */

@@ -159,7 +159,7 @@ struct vt_obj {
     struct vt_vec positions;       /* float[3] */
     struct vt_vec colors;          /* float[3], empty unless some v has colour */
     struct vt_vec texcoords;       /* float[2] */
-    struct vt_vec normals;         /* float[3] */
+    struct vt_vec normals;         /* float[3], unit length (0 0 0 where the file's was not) */
     uint64_t position_count, texcoord_count, normal_count;
     bool has_colors;
     bool has_smoothing;            /* any `s` statement */

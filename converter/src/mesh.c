@@ -77,7 +77,14 @@ static enum vt_status fold_positions(struct build *b, struct vt_error *err)
             memcpy(key + 3, col + 3 * i, 12);
             kl = 24;
         }
-        uint64_t h = vt_hash_bytes(key, kl) & (slots - 1);
+        uint32_t w[6];
+        memcpy(w, key, kl);
+        uint64_t h = ((uint64_t)w[0] * 0x9e3779b97f4a7c15ull) ^ ((uint64_t)w[1] * 0xc2b2ae3d27d4eb4full) ^
+                     ((uint64_t)w[2] * 0x165667b19e3779f9ull);
+        if (kl > 12)
+            h ^= ((uint64_t)w[3] * 0x27d4eb2f165667c5ull) ^ ((uint64_t)w[4] * 0x94d049bb133111ebull) ^
+                 ((uint64_t)w[5] * 0xbf58476d1ce4e5b9ull);
+        h = (h ^ (h >> 29)) & (slots - 1);
         for (;;) {
             uint32_t e = tab[h];
             if (!e) {
@@ -431,6 +438,12 @@ static enum vt_status prepare_normals(struct build *b, const struct vt_convert_o
     nc->cl_base[np] = (uint32_t)cl_count;
     free(nc->inc_w);
     nc->inc_w = NULL;
+    /* Corners now find their normal through their cluster; face normals are no longer
+     * needed (the build computes one itself for a corner whose normal is broken). */
+    free(nc->face_n);
+    nc->face_n = NULL;
+    free(nc->face_sg);
+    nc->face_sg = NULL;
     return VT_OK;
 }
 
@@ -492,7 +505,12 @@ static inline uint32_t dedup(struct build *b, struct vt_primitive *p, const uint
     const uint8_t *base = p->vbuf.data;
     const uint32_t *chain = b->chain.data;
     for (uint32_t id = b->head[cp]; id; id = chain[id - 1]) {
-        if (memcmp(base + (size_t)(id - 1) * stride, v, stride) == 0)
+        const uint8_t *u = base + (size_t)(id - 1) * stride;
+        /* Constant sizes let the compiler inline the compare. */
+        bool same = stride == 32   ? memcmp(u, v, 32) == 0
+                    : stride == 24 ? memcmp(u, v, 24) == 0
+                                   : memcmp(u, v, stride) == 0;
+        if (same)
             return id - 1;
     }
     uint8_t *dst = vt_vec_push(&p->vbuf, stride);
@@ -587,8 +605,7 @@ static enum vt_status build_primitive(struct build *b, struct vt_primitive *p,
                 if (has_n) {
                     float nn[3];
                     if (c->vn) {
-                        memcpy(nn, b->nrm + 3 * (size_t)(c->vn - 1), 12);
-                        normalise3(nn);
+                        memcpy(nn, b->nrm + 3 * (size_t)(c->vn - 1), 12); /* unit already */
                     } else if (b->nc.active) {
                         computed_normal(b, f, cp, nn);
                     } else {

@@ -8,6 +8,7 @@
  * the final count), the file is scanned again sequentially to report its exact location. */
 #include "internal.h"
 
+#include <math.h>
 #include <pthread.h>
 #include <stdatomic.h>
 #include <stdio.h>
@@ -1374,8 +1375,22 @@ enum vt_status vt_obj_parse(struct vt_obj *obj, const struct vt_fileset *files, 
                     (unsigned long long)obj->normal_count);
         }
     }
-    if (st == VT_OK)
+    if (st == VT_OK) {
         sort_warnings(&obj->warnings);
+        /* glTF wants unit normals; files often hold others. Once per record, not per use. */
+        float *nrm = obj->normals.data;
+        for (uint64_t i = 0; i < obj->normal_count; i++, nrm += 3) {
+            float l = sqrtf(nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]);
+            if (l > 0 && isfinite(l)) {
+                float r = 1.0f / l;
+                nrm[0] *= r;
+                nrm[1] *= r;
+                nrm[2] *= r;
+            } else {
+                nrm[0] = nrm[1] = nrm[2] = 0; /* replaced by the face's normal later */
+            }
+        }
+    }
     /* merge() copied names it needs into obj's own tables (nodes, materials, mtllibs). */
     for (unsigned i = 0; i < n; i++)
         chunk_free(&cs[i]);

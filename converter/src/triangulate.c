@@ -23,8 +23,20 @@ void vt_polygon_normal(const float *pos, const uint32_t *idx, uint32_t n, float 
     }
     /* A self-intersecting polygon (a bow-tie quad) can have no net area though its parts
      * have some: then take the normal of its largest fan triangle. */
-    double len = sqrt(nx * nx + ny * ny + nz * nz);
+    double len2 = nx * nx + ny * ny + nz * nz;
+    double edges2 = 0; /* sum of squared edge lengths: the polygon's scale, squared */
     if (n > 3) {
+        const float *e0 = pos + 3 * (size_t)idx[n - 1];
+        for (uint32_t i = 0; i < n; i++) {
+            const float *e1 = pos + 3 * (size_t)idx[i];
+            double dx = (double)e1[0] - e0[0], dy = (double)e1[1] - e0[1],
+                   dz = (double)e1[2] - e0[2];
+            edges2 += dx * dx + dy * dy + dz * dz;
+            e0 = e1;
+        }
+    }
+    if (n > 3 && len2 <= 1e-12 * edges2 * edges2) {
+        double len = sqrt(len2);
         const float *o = pos + 3 * (size_t)idx[0];
         double best = 0, sum = 0, bx = 0, by = 0, bz = 0;
         for (uint32_t i = 1; i + 1 < n; i++) {
@@ -122,6 +134,42 @@ uint32_t vt_triangulate(const float *pos, const uint32_t *idx, uint32_t n, uint3
         tris[1] = 1;
         tris[2] = 2;
         return 1;
+    }
+    if (n == 4) {
+        /* Most polygons are quads: decide with the corners' turn signs in 3D. */
+        double c[4];
+        int neg = 0, reflex = 0;
+        for (uint32_t i = 0; i < 4; i++) {
+            const float *p0 = pos + 3 * (size_t)idx[(i + 3) & 3], *p1 = pos + 3 * (size_t)idx[i],
+                        *p2 = pos + 3 * (size_t)idx[(i + 1) & 3];
+            double ux = (double)p1[0] - p0[0], uy = (double)p1[1] - p0[1],
+                   uz = (double)p1[2] - p0[2];
+            double vx = (double)p2[0] - p1[0], vy = (double)p2[1] - p1[1],
+                   vz = (double)p2[2] - p1[2];
+            c[i] = (uy * vz - uz * vy) * nrm[0] + (uz * vx - ux * vz) * nrm[1] +
+                   (ux * vy - uy * vx) * nrm[2];
+            if (c[i] < 0) {
+                neg++;
+                reflex = (int)i;
+            }
+        }
+        if (neg <= 1) {
+            uint32_t r = (uint32_t)reflex; /* split at the reflex corner, if any */
+            uint32_t t = 0;
+            if (c[(r + 1) & 3] != 0) {
+                tris[0] = r;
+                tris[1] = (r + 1) & 3;
+                tris[2] = (r + 2) & 3;
+                t++;
+            }
+            if (c[(r + 3) & 3] != 0) {
+                tris[3 * t] = r;
+                tris[3 * t + 1] = (r + 2) & 3;
+                tris[3 * t + 2] = (r + 3) & 3;
+                t++;
+            }
+            return t;
+        }
     }
     if (!scratch_reserve(s, n))
         return UINT32_MAX;

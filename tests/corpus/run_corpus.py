@@ -132,6 +132,14 @@ def main():
                         problems.append(f"{field}: ours {value}, tinyobjloader and fast_obj "
                                         f"{want}")
                 outputs[name] = os.path.join(out, "model.gltf")
+                # The same model as one .glb, textures embedded.
+                glb = out + "-glb"
+                q = subprocess.run([vitrine, "convert", os.path.join(corpus, name), "-o", glb,
+                                    "--glb", "-q"], capture_output=True, text=True, timeout=120)
+                if q.returncode != 0:
+                    problems.append(f"--glb failed (rc={q.returncode}): {q.stderr.strip()}")
+                else:
+                    outputs[name + " (glb)"] = os.path.join(glb, "model.glb")
             if problems:
                 failed += 1
                 print(f"FAIL {name}: " + "; ".join(problems))

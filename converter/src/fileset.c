@@ -135,6 +135,14 @@ static long find_exact(const struct vt_fileset *set, const char *name, bool noca
 
 long vt_fileset_resolve(const struct vt_fileset *set, const char *from, const char *ref)
 {
+    return vt_fileset_resolve_how(set, from, ref, NULL);
+}
+
+long vt_fileset_resolve_how(const struct vt_fileset *set, const char *from, const char *ref,
+                            enum vt_resolve_how *how)
+{
+    if (how)
+        *how = VT_RESOLVED_EXACT;
     if (!set || !ref || !*ref)
         return -1;
     size_t rn = strlen(ref), fn = from ? strlen(from) : 0;
@@ -160,6 +168,8 @@ long vt_fileset_resolve(const struct vt_fileset *set, const char *from, const ch
                 hit = find_exact(set, norm, nocase);
             if (hit < 0 && dn > 0 && vt_path_normalise(ref, joined))
                 hit = find_exact(set, joined, nocase);
+            if (hit >= 0 && nocase && how)
+                *how = VT_RESOLVED_NOCASE;
         }
     }
     if (hit < 0) {
@@ -171,6 +181,8 @@ long vt_fileset_resolve(const struct vt_fileset *set, const char *from, const ch
                 if (strcasecmp(base_name(set->entries[i].name), b) == 0)
                     hit = (long)i;
             }
+            if (hit >= 0 && how)
+                *how = VT_RESOLVED_BASENAME;
         }
     }
 done:

@@ -115,6 +115,11 @@ struct vt_fileset {
  * drive letter, ".."). out must hold strlen(ref) + 1 bytes. */
 bool vt_path_normalise(const char *ref, char *out);
 
+enum vt_resolve_how { VT_RESOLVED_EXACT, VT_RESOLVED_NOCASE, VT_RESOLVED_BASENAME };
+/* vt_fileset_resolve, also saying which rule matched. */
+long vt_fileset_resolve_how(const struct vt_fileset *set, const char *from, const char *ref,
+                            enum vt_resolve_how *how);
+
 /* Opens an entry for streaming: fills fd (-1 for memory entries). */
 struct vt_source {
     int fd;

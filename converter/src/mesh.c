@@ -42,6 +42,10 @@ struct build {
     uint32_t *poly_idx, *poly_vid, *tris;
     size_t poly_cap;
     uint64_t degenerate;
+    /* progress: corners done of all, reported through opts->progress every so often */
+    const struct vt_convert_options *opts;
+    uint64_t corners_done, corners_total, next_report;
+    bool cancelled;
 };
 
 static void normalise3(float v[3])
@@ -676,7 +680,15 @@ static enum vt_status build_primitive(struct build *b, struct vt_primitive *p,
                     out[oi++] = b->poly_vid[j];
             }
             k += n;
+            b->corners_done += n;
+            if (VT_UNLIKELY(b->corners_done >= b->next_report)) {
+                b->next_report = b->corners_done + (1u << 20);
+                if (b->opts->progress(b->opts->progress_user, b->corners_done, b->corners_total))
+                    b->cancelled = true;
+            }
         }
+        if (VT_UNLIKELY(b->cancelled))
+            return vt_fail(err, VT_ERR_CANCELLED, obj->name, 0, 0, "cancelled");
     }
     /* Reset the chain heads this primitive touched. */
     const uint32_t *vp = b->vpos.data;
@@ -725,6 +737,10 @@ enum vt_status vt_mesh_build(struct vt_model *model, const struct vt_obj *obj,
             need_normals |= seg->corners_without_vn > 0;
         }
     }
+    b.opts = opts;
+    for (size_t s = 0; s < obj->segment_count; s++)
+        b.corners_total += obj->segments[s].corner_count;
+    b.next_report = opts && opts->progress ? 0 : UINT64_MAX;
     if ((st = fold_positions(&b, err)) != VT_OK)
         goto done;
     if (need_normals && (st = prepare_normals(&b, opts, faces, err)) != VT_OK)

@@ -99,7 +99,13 @@ static enum vt_status load_materials(struct vt_model *model, const struct vt_obj
     enum vt_status st = VT_OK;
     for (uint32_t i = 0; i < obj->mtllibs.count; i++) {
         const char *ref = obj->mtllibs.names[i];
-        long fi = vt_fileset_resolve(files, obj->name, ref);
+        enum vt_resolve_how how;
+        long fi = vt_fileset_resolve_how(files, obj->name, ref, &how);
+        if (fi >= 0 && how == VT_RESOLVED_BASENAME)
+            vt_warn(&model->warnings, VT_WARN_REFERENCE, obj->name, obj->mtllib_lines[i], 0,
+                    "material library '%s' is not a path inside the model's files; using '%s', "
+                    "found by its name",
+                    ref, vt_fileset_name(files, (size_t)fi));
         if (fi < 0) {
             vt_warn(&model->warnings, VT_WARN_MISSING_FILE, obj->name, obj->mtllib_lines[i], 0,
                     "material library '%s' not found among the model's files", ref);
@@ -326,6 +332,21 @@ enum vt_status vt_textures_prepare(struct vt_model *model, const struct vt_limit
     return VT_OK;
 }
 
+/* One progress bar over the stages: reading the OBJ is the first 60 %, building the rest. */
+struct stage_progress {
+    const struct vt_convert_options *user;
+    double from, span;
+};
+
+static int stage_report(void *p, uint64_t done, uint64_t total)
+{
+    const struct stage_progress *sp = p;
+    double f = total ? (double)done / (double)total : 1.0;
+    uint64_t scale = 1000000;
+    return sp->user->progress(sp->user->progress_user,
+                              (uint64_t)((sp->from + sp->span * f) * (double)scale), scale);
+}
+
 enum vt_status vt_model_convert(struct vt_model **out, const struct vt_fileset *files,
                                 const char *obj_name, const struct vt_convert_options *opts,
                                 struct vt_error *err)
@@ -351,6 +372,14 @@ enum vt_status vt_model_convert(struct vt_model **out, const struct vt_fileset *
     model->source_name = vt_strndup(obj_name, strlen(obj_name));
     struct vt_obj obj;
     uint32_t *map = NULL;
+    struct vt_convert_options staged;
+    struct stage_progress sp = {opts, 0.0, 0.6};
+    if (opts && opts->progress) {
+        staged = *opts;
+        staged.progress = stage_report;
+        staged.progress_user = &sp;
+        opts = &staged;
+    }
     enum vt_status st = vt_obj_parse(&obj, files, (size_t)idx, opts, err);
     if (st != VT_OK) {
         vt_model_destroy(model);
@@ -359,8 +388,14 @@ enum vt_status vt_model_convert(struct vt_model **out, const struct vt_fileset *
     vt_warnings_append(&model->warnings, &obj.warnings, 0);
     if ((st = load_materials(model, &obj, files, &lim, &map, err)) != VT_OK)
         goto fail;
+    sp.from = 0.6;
+    sp.span = 0.4;
     if ((st = vt_mesh_build(model, &obj, map, opts, err)) != VT_OK)
         goto fail;
+    if (opts && opts->progress && sp.user->progress(sp.user->progress_user, 1, 1)) {
+        st = vt_fail(err, VT_ERR_CANCELLED, obj.name, 0, 0, "cancelled");
+        goto fail;
+    }
     if (model->prim_count == 0) {
         st = vt_fail(err, VT_ERR_EMPTY, obj.name, 0, 0,
                      "no faces, lines or points to convert (%llu v, %llu faces of which %llu "

@@ -97,9 +97,8 @@ static int on_progress(void *user, uint64_t done, uint64_t total)
         return 0;
     p->last = pct;
     int bar = pct * 30 / 100;
-    fprintf(stderr, "\rparsing [%.*s%*s] %3d%%  %llu/%llu MB", bar,
-            "##############################", 30 - bar, "", pct,
-            (unsigned long long)(done >> 20), (unsigned long long)(total >> 20));
+    fprintf(stderr, "\rconverting [%.*s%*s] %3d%%  %.1f s", bar, "##############################",
+            30 - bar, "", pct, now() - p->start);
     if (done >= total)
         fputs("\r\033[K", stderr);
     return 0;

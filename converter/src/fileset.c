@@ -323,8 +323,8 @@ enum vt_status vt_fileset_open_dir(struct vt_fileset **out, const char *dir, str
     return VT_OK;
 }
 
-enum vt_status vt_fileset_source(const struct vt_fileset *set, size_t index,
-                                 struct vt_source *src, struct vt_error *err)
+enum vt_status vt_fileset_source(const struct vt_fileset *set, size_t index, struct vt_source *src,
+                                 struct vt_error *err)
 {
     const struct vt_fileset_entry *e = &set->entries[index];
     memset(src, 0, sizeof *src);
@@ -392,8 +392,8 @@ enum vt_status vt_fileset_read(const struct vt_fileset *set, size_t index, uint8
     if (max_bytes && src.size > max_bytes) {
         vt_source_close(&src);
         return vt_fail(err, VT_ERR_LIMIT, src.name, 0, 0,
-                       "file is %llu bytes, over the limit of %llu",
-                       (unsigned long long)src.size, (unsigned long long)max_bytes);
+                       "file is %llu bytes, over the limit of %llu", (unsigned long long)src.size,
+                       (unsigned long long)max_bytes);
     }
     uint8_t *buf = malloc(src.size + 1);
     if (!buf) {

@@ -22,7 +22,7 @@ struct layout_plan {
     uint64_t *vert_off, *idx_off; /* per primitive, in the binary buffer */
     uint64_t *img_off, *img_len;  /* per texture (GLB only) */
     uint64_t total;
-    uint32_t *mat_index;          /* model material -> glTF material, UINT32_MAX unused */
+    uint32_t *mat_index; /* model material -> glTF material, UINT32_MAX unused */
     uint32_t mat_count;
 };
 
@@ -48,8 +48,7 @@ static void plan_free(struct layout_plan *p)
     free(p->mat_index);
 }
 
-static bool plan(const struct vt_model *m, bool glb, const size_t *img_sizes,
-                 struct layout_plan *p)
+static bool plan(const struct vt_model *m, bool glb, const size_t *img_sizes, struct layout_plan *p)
 {
     memset(p, 0, sizeof *p);
     p->vert_off = calloc(m->prim_count + 1, sizeof *p->vert_off);
@@ -94,8 +93,8 @@ struct counts {
     int views, accessors, meshes;
 };
 
-static int add_view(cJSON *views, struct counts *n, uint64_t off, uint64_t len,
-                    uint32_t stride, int target)
+static int add_view(cJSON *views, struct counts *n, uint64_t off, uint64_t len, uint32_t stride,
+                    int target)
 {
     cJSON *v = cJSON_CreateObject();
     cJSON_AddNumberToObject(v, "buffer", 0);
@@ -144,11 +143,16 @@ static cJSON *mtl_extras(const struct vt_material *m)
         bool has;
         float v;
     } sc[] = {
-        {"Ns", m->has_ns, m->ns},         {"Ni", m->has_ni, m->ni},
-        {"d", m->has_d, m->d},            {"Tr", m->has_tr, m->tr},
-        {"Pr", m->has_pr, m->pr},         {"Pm", m->has_pm, m->pm},
-        {"Ps", m->has_ps, m->ps},         {"Pc", m->has_pc, m->pc},
-        {"Pcr", m->has_pcr, m->pcr},      {"aniso", m->has_aniso, m->aniso},
+        {"Ns", m->has_ns, m->ns},
+        {"Ni", m->has_ni, m->ni},
+        {"d", m->has_d, m->d},
+        {"Tr", m->has_tr, m->tr},
+        {"Pr", m->has_pr, m->pr},
+        {"Pm", m->has_pm, m->pm},
+        {"Ps", m->has_ps, m->ps},
+        {"Pc", m->has_pc, m->pc},
+        {"Pcr", m->has_pcr, m->pcr},
+        {"aniso", m->has_aniso, m->aniso},
         {"anisor", m->has_anisor, m->anisor},
     };
     for (size_t i = 0; i < VT_ARRAY_LEN(sc); i++) {
@@ -158,7 +162,7 @@ static cJSON *mtl_extras(const struct vt_material *m)
     if (m->has_illum)
         cJSON_AddNumberToObject(x, "illum", m->illum);
     static const char *const slots[VT_TEX_SLOT_COUNT] = {
-        "map_Ka", "map_Kd", "map_Ks", "map_Ns", "map_d", "bump", "disp",
+        "map_Ka", "map_Kd", "map_Ks", "map_Ns", "map_d",  "bump", "disp",
         "refl",   "map_Ke", "map_Pr", "map_Pm", "map_Ps", "norm",
     };
     for (int s = 0; s < VT_TEX_SLOT_COUNT; s++) {
@@ -175,8 +179,8 @@ static float clamp01(float v)
     return v < 0 ? 0 : v > 1 ? 1 : v;
 }
 
-static cJSON *texture_info(const struct vt_model *m, const struct vt_texref *ref,
-                           uint32_t tex, bool *uses_transform)
+static cJSON *texture_info(const struct vt_model *m, const struct vt_texref *ref, uint32_t tex,
+                           bool *uses_transform)
 {
     cJSON *ti = cJSON_CreateObject();
     cJSON_AddNumberToObject(ti, "index", tex);
@@ -261,9 +265,16 @@ static cJSON *material_json(const struct vt_model *m, uint32_t i, bool *uses_tra
 }
 
 static const char *const warning_codes[VT_WARN_CODE_COUNT] = {
-    "unknown_statement", "unsupported_statement", "degenerate_face", "missing_file",
-    "unknown_material",  "material",              "texture",         "reference",
-    "syntax",            "index",
+    "unknown_statement",
+    "unsupported_statement",
+    "degenerate_face",
+    "missing_file",
+    "unknown_material",
+    "material",
+    "texture",
+    "reference",
+    "syntax",
+    "index",
 };
 
 static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan *p, bool glb,
@@ -333,16 +344,16 @@ static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan 
             for (uint32_t k = 0; k < nd->primitive_count; k++) {
                 uint32_t pi = nd->first_primitive + k;
                 const struct vt_primitive *pr = &m->prims[pi];
-                int vview = add_view(views, &cnt, p->vert_off[pi],
-                                     pr->vertex_count * pr->layout.stride, pr->layout.stride,
-                                     GL_ARRAY_BUFFER);
-                int iview = add_view(views, &cnt, p->idx_off[pi],
-                                     pr->index_count * pr->index_size, 0, GL_ELEMENT_ARRAY);
+                int vview =
+                    add_view(views, &cnt, p->vert_off[pi], pr->vertex_count * pr->layout.stride,
+                             pr->layout.stride, GL_ARRAY_BUFFER);
+                int iview = add_view(views, &cnt, p->idx_off[pi], pr->index_count * pr->index_size,
+                                     0, GL_ELEMENT_ARRAY);
                 cJSON *prim = cJSON_CreateObject();
                 cJSON *attrs = cJSON_AddObjectToObject(prim, "attributes");
                 cJSON *pacc = NULL;
-                int pa = add_accessor(accs, &cnt, vview, 0, GL_FLOAT, pr->vertex_count, "VEC3",
-                                      &pacc);
+                int pa =
+                    add_accessor(accs, &cnt, vview, 0, GL_FLOAT, pr->vertex_count, "VEC3", &pacc);
                 cJSON_AddItemToObject(pacc, "min", num_array(pr->min, 3));
                 cJSON_AddItemToObject(pacc, "max", num_array(pr->max, 3));
                 cJSON_AddNumberToObject(attrs, "POSITION", pa);
@@ -360,8 +371,7 @@ static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan 
                         cJSON_AddNumberToObject(attrs, attr[q].name,
                                                 add_accessor(accs, &cnt, vview,
                                                              (uint64_t)attr[q].off, GL_FLOAT,
-                                                             pr->vertex_count, attr[q].type,
-                                                             NULL));
+                                                             pr->vertex_count, attr[q].type, NULL));
                 }
                 cJSON_AddNumberToObject(
                     prim, "indices",
@@ -395,8 +405,8 @@ static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan 
                 continue;
             sampler_of[clamp] = clamp && sampler_of[0] >= 0 ? 1 : 0;
             cJSON *sm = cJSON_CreateObject();
-            cJSON_AddNumberToObject(sm, "magFilter", 9729);  /* LINEAR */
-            cJSON_AddNumberToObject(sm, "minFilter", 9987);  /* LINEAR_MIPMAP_LINEAR */
+            cJSON_AddNumberToObject(sm, "magFilter", 9729); /* LINEAR */
+            cJSON_AddNumberToObject(sm, "minFilter", 9987); /* LINEAR_MIPMAP_LINEAR */
             cJSON_AddNumberToObject(sm, "wrapS", clamp ? 33071 : 10497);
             cJSON_AddNumberToObject(sm, "wrapT", clamp ? 33071 : 10497);
             cJSON_AddItemToArray(samplers, sm);
@@ -501,8 +511,7 @@ static bool out_commit(struct out_file *o)
     }
     o->fd = -1;
     if (ok && rename(o->tmp, o->final) != 0) {
-        vt_fail(o->err, VT_ERR_IO, o->final, 0, 0, "cannot rename into place: %s",
-                strerror(errno));
+        vt_fail(o->err, VT_ERR_IO, o->final, 0, 0, "cannot rename into place: %s", strerror(errno));
         ok = false;
     }
     if (!ok && o->tmp)
@@ -525,8 +534,8 @@ static void out_abort(struct out_file *o)
     o->fd = -1;
 }
 
-static bool write_buffers(const struct vt_model *m, const struct layout_plan *p,
-                          struct out_file *o, uint8_t **imgs, const size_t *img_sizes)
+static bool write_buffers(const struct vt_model *m, const struct layout_plan *p, struct out_file *o,
+                          uint8_t **imgs, const size_t *img_sizes)
 {
     uint64_t off = 0;
     for (uint32_t i = 0; i < m->prim_count; i++) {
@@ -576,8 +585,8 @@ char *vt_gltf_manifest(const struct vt_model *model, struct vt_error *err)
     return s;
 }
 
-enum vt_status vt_gltf_write(const struct vt_model *m, const char *dir,
-                             enum vt_gltf_layout layout, struct vt_error *err)
+enum vt_status vt_gltf_write(const struct vt_model *m, const char *dir, enum vt_gltf_layout layout,
+                             struct vt_error *err)
 {
     if (!m || !dir)
         return vt_fail(err, VT_ERR_INVALID, NULL, 0, 0, "missing argument");

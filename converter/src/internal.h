@@ -24,8 +24,8 @@
 /* ---- errors ---- */
 
 /* Fills err (may be NULL) and returns status. */
-enum vt_status vt_fail(struct vt_error *err, enum vt_status status, const char *file,
-                       uint32_t line, uint32_t column, const char *fmt, ...) VT_PRINTF(6, 7);
+enum vt_status vt_fail(struct vt_error *err, enum vt_status status, const char *file, uint32_t line,
+                       uint32_t column, const char *fmt, ...) VT_PRINTF(6, 7);
 enum vt_status vt_fail_nomem(struct vt_error *err);
 
 /* ---- big growable arrays: mmap-backed, grown with mremap (no copy), huge-page friendly ---- */
@@ -99,11 +99,11 @@ int vt_parse_float(const char **p, const char *end, float *out);
 /* ---- file sets ---- */
 
 struct vt_fileset_entry {
-    char *name;      /* normalised relative name */
-    char *path;      /* on disk, or NULL for memory */
+    char *name; /* normalised relative name */
+    char *path; /* on disk, or NULL for memory */
     const uint8_t *data;
     size_t size;
-    bool owned;      /* data is ours to free */
+    bool owned; /* data is ours to free */
 };
 
 struct vt_fileset {
@@ -127,8 +127,8 @@ struct vt_source {
     uint64_t size;
     const char *name;
 };
-enum vt_status vt_fileset_source(const struct vt_fileset *set, size_t index,
-                                 struct vt_source *src, struct vt_error *err);
+enum vt_status vt_fileset_source(const struct vt_fileset *set, size_t index, struct vt_source *src,
+                                 struct vt_error *err);
 void vt_source_close(struct vt_source *src);
 /* Reads up to n bytes at offset; returns bytes read, or -1 on error. */
 long vt_source_pread(const struct vt_source *src, void *buf, size_t n, uint64_t offset);
@@ -145,9 +145,9 @@ struct vt_corner {
 struct vt_segment {
     uint32_t chunk;
     uint8_t kind;
-    uint32_t node;     /* index into obj->nodes */
-    uint32_t material; /* index into obj->usemtl names, UINT32_MAX = none */
-    uint32_t smooth;   /* smoothing group, 0 = off */
+    uint32_t node;                       /* index into obj->nodes */
+    uint32_t material;                   /* index into obj->usemtl names, UINT32_MAX = none */
+    uint32_t smooth;                     /* smoothing group, 0 = off */
     uint64_t first_elem, elem_count;     /* in the chunk's element array */
     uint64_t first_corner, corner_count; /* in the chunk's corner array */
     uint64_t prims;                      /* triangles (upper bound), segments or points */
@@ -160,22 +160,22 @@ struct vt_obj_chunk {
 };
 
 struct vt_obj {
-    const char *name;              /* file name in the set */
-    struct vt_vec positions;       /* float[3] */
-    struct vt_vec colors;          /* float[3], empty unless some v has colour */
-    struct vt_vec texcoords;       /* float[2] */
-    struct vt_vec normals;         /* float[3], unit length (0 0 0 where the file's was not) */
+    const char *name;        /* file name in the set */
+    struct vt_vec positions; /* float[3] */
+    struct vt_vec colors;    /* float[3], empty unless some v has colour */
+    struct vt_vec texcoords; /* float[2] */
+    struct vt_vec normals;   /* float[3], unit length (0 0 0 where the file's was not) */
     uint64_t position_count, texcoord_count, normal_count;
     bool has_colors;
-    bool has_smoothing;            /* any `s` statement */
+    bool has_smoothing; /* any `s` statement */
     struct vt_obj_chunk *chunks;
     uint32_t chunk_count;
     struct vt_segment *segments;
     size_t segment_count;
-    struct vt_strtab nodes;        /* "object" or "object/group" display names */
-    struct vt_strtab materials;    /* usemtl names */
-    struct vt_strtab mtllibs;      /* mtllib references, in order */
-    uint32_t *mtllib_lines;        /* line of the first mention of each */
+    struct vt_strtab nodes;     /* "object" or "object/group" display names */
+    struct vt_strtab materials; /* usemtl names */
+    struct vt_strtab mtllibs;   /* mtllib references, in order */
+    uint32_t *mtllib_lines;     /* line of the first mention of each */
     uint64_t faces, lines, points, degenerate;
     uint64_t total_lines;
     struct vt_warnings warnings;
@@ -188,13 +188,25 @@ void vt_obj_finish(struct vt_obj *obj);
 /* ---- MTL ---- */
 
 enum vt_tex_slot {
-    VT_TEX_KA, VT_TEX_KD, VT_TEX_KS, VT_TEX_NS, VT_TEX_D, VT_TEX_BUMP, VT_TEX_DISP, VT_TEX_REFL,
-    VT_TEX_KE, VT_TEX_PR, VT_TEX_PM, VT_TEX_PS, VT_TEX_NORM, VT_TEX_SLOT_COUNT
+    VT_TEX_KA,
+    VT_TEX_KD,
+    VT_TEX_KS,
+    VT_TEX_NS,
+    VT_TEX_D,
+    VT_TEX_BUMP,
+    VT_TEX_DISP,
+    VT_TEX_REFL,
+    VT_TEX_KE,
+    VT_TEX_PR,
+    VT_TEX_PM,
+    VT_TEX_PS,
+    VT_TEX_NORM,
+    VT_TEX_SLOT_COUNT
 };
 
 struct vt_texref {
-    char *name;          /* as written (after options) */
-    long file;           /* index in the file set, -1 if missing */
+    char *name; /* as written (after options) */
+    long file;  /* index in the file set, -1 if missing */
     float scale[3], offset[3];
     bool has_scale, has_offset;
     bool clamp;
@@ -204,7 +216,7 @@ struct vt_texref {
 
 struct vt_material {
     char *name;
-    char *source;        /* MTL file name */
+    char *source; /* MTL file name */
     uint32_t line;
     float ka[3], kd[3], ks[3], ke[3];
     float ns, ni, d, tr;
@@ -221,10 +233,9 @@ struct vt_mtl {
 };
 
 /* Parses MTL text into mtl (appending). Errors are fatal only for limits. */
-enum vt_status vt_mtl_parse(struct vt_mtl *mtl, const char *name, const uint8_t *data,
-                            size_t size, const struct vt_fileset *files,
-                            const struct vt_limits *limits, struct vt_warnings *warnings,
-                            struct vt_error *err);
+enum vt_status vt_mtl_parse(struct vt_mtl *mtl, const char *name, const uint8_t *data, size_t size,
+                            const struct vt_fileset *files, const struct vt_limits *limits,
+                            struct vt_warnings *warnings, struct vt_error *err);
 void vt_mtl_finish(struct vt_mtl *mtl);
 /* Parses texture options and the file name from a map_* argument string. */
 bool vt_texref_parse(struct vt_texref *ref, const char *args, size_t len);
@@ -232,7 +243,7 @@ bool vt_texref_parse(struct vt_texref *ref, const char *args, size_t len);
 /* ---- triangulation ---- */
 
 struct vt_tri_scratch {
-    float *xy;        /* projected 2D points */
+    float *xy; /* projected 2D points */
     uint32_t *next, *prev;
     uint8_t *reflex;
     uint32_t cap;
@@ -272,11 +283,11 @@ struct vt_node {
 };
 
 struct vt_texture {
-    char *name;        /* name in the file set */
+    char *name; /* name in the file set */
     long file;
-    char *out_name;    /* name written next to the model */
+    char *out_name; /* name written next to the model */
     char *mime;
-    uint8_t *png;      /* converted data when not PNG/JPEG, else NULL (copied as is) */
+    uint8_t *png; /* converted data when not PNG/JPEG, else NULL (copied as is) */
     size_t png_size;
     bool clamp;
 };

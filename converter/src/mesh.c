@@ -13,14 +13,14 @@
 
 struct normals_ctx {
     bool active;
-    bool by_group;       /* smoothing groups rule; else crease angle */
-    float cos_crease;    /* smooth if dot(n1, n2) >= this */
-    bool flat;           /* crease < 0: every face flat */
-    float *face_n;       /* unit normal per face (0 if degenerate); freed after clustering */
-    uint32_t *face_sg;   /* smoothing group per face, when by_group */
-    uint32_t *inc_off;   /* per canonical position: start in inc_face */
-    uint32_t *inc_face;  /* faces meeting at each position */
-    float *inc_w;        /* corner angle of the face there; freed after clustering */
+    bool by_group;      /* smoothing groups rule; else crease angle */
+    float cos_crease;   /* smooth if dot(n1, n2) >= this */
+    bool flat;          /* crease < 0: every face flat */
+    float *face_n;      /* unit normal per face (0 if degenerate); freed after clustering */
+    uint32_t *face_sg;  /* smoothing group per face, when by_group */
+    uint32_t *inc_off;  /* per canonical position: start in inc_face */
+    uint32_t *inc_face; /* faces meeting at each position */
+    float *inc_w;       /* corner angle of the face there; freed after clustering */
     /* The faces at a position that smooth with each other form a cluster; its corners share
      * one normal. cl_base[p] is the first of p's cluster normals, inc_cl the cluster of each
      * incidence. */
@@ -83,10 +83,12 @@ static enum vt_status fold_positions(struct build *b, struct vt_error *err)
         }
         uint32_t w[6];
         memcpy(w, key, kl);
-        uint64_t h = ((uint64_t)w[0] * 0x9e3779b97f4a7c15ull) ^ ((uint64_t)w[1] * 0xc2b2ae3d27d4eb4full) ^
+        uint64_t h = ((uint64_t)w[0] * 0x9e3779b97f4a7c15ull) ^
+                     ((uint64_t)w[1] * 0xc2b2ae3d27d4eb4full) ^
                      ((uint64_t)w[2] * 0x165667b19e3779f9ull);
         if (kl > 12)
-            h ^= ((uint64_t)w[3] * 0x27d4eb2f165667c5ull) ^ ((uint64_t)w[4] * 0x94d049bb133111ebull) ^
+            h ^= ((uint64_t)w[3] * 0x27d4eb2f165667c5ull) ^
+                 ((uint64_t)w[4] * 0x94d049bb133111ebull) ^
                  ((uint64_t)w[5] * 0xbf58476d1ce4e5b9ull);
         h = (h ^ (h >> 29)) & (slots - 1);
         for (;;) {
@@ -148,7 +150,7 @@ static float corner_angle(const float *pos, uint32_t a, uint32_t o, uint32_t c)
 
 /* Above this many faces at one position, clustering goes by distinct normals (or smoothing
  * groups) instead of face pairs, so that hostile fans cost O(d log d), not O(d^2). */
-#define BIG_VALENCE 64
+#define BIG_VALENCE  64
 #define BIG_DISTINCT 256
 
 struct big_entry {
@@ -189,8 +191,8 @@ static bool push_cluster(struct normals_ctx *nc, size_t *count, size_t *cap, con
     return true;
 }
 
-static bool cluster_big(struct normals_ctx *nc, uint32_t o, uint32_t d, size_t *count,
-                        size_t *cap, struct big_scratch *sc)
+static bool cluster_big(struct normals_ctx *nc, uint32_t o, uint32_t d, size_t *count, size_t *cap,
+                        struct big_scratch *sc)
 {
     if (!vt_grow((void **)&sc->e, &sc->cap, d, sizeof *sc->e))
         return false;
@@ -214,7 +216,7 @@ static bool cluster_big(struct normals_ctx *nc, uint32_t o, uint32_t d, size_t *
     for (uint32_t a = 0; a < d; a++)
         runs += a == 0 || memcmp(e[a].key, e[a - 1].key, 12) != 0;
     bool pairwise = !nc->by_group && runs <= BIG_DISTINCT;
-    float (*rn)[3] = NULL, *rw = NULL;
+    float(*rn)[3] = NULL, *rw = NULL;
     if (pairwise) {
         rn = malloc(runs * sizeof *rn);
         rw = malloc(runs * sizeof *rw);
@@ -242,7 +244,8 @@ static bool cluster_big(struct normals_ctx *nc, uint32_t o, uint32_t d, size_t *
             if (pairwise) {
                 for (uint32_t q = 0; q < runs; q++) {
                     if (rn[r][0] * rn[q][0] + rn[r][1] * rn[q][1] + rn[r][2] * rn[q][2] >=
-                            nc->cos_crease || q == r) {
+                            nc->cos_crease ||
+                        q == r) {
                         sum[0] += rw[q] * rn[q][0];
                         sum[1] += rw[q] * rn[q][1];
                         sum[2] += rw[q] * rn[q][2];
@@ -502,8 +505,8 @@ static int key_cmp(const void *pa, const void *pb)
 }
 
 /* Looks up or adds the vertex in `v` (stride bytes) at canonical position cp. */
-static inline uint32_t dedup(struct build *b, struct vt_primitive *p, const uint8_t *v,
-                             uint32_t cp, bool *nomem)
+static inline uint32_t dedup(struct build *b, struct vt_primitive *p, const uint8_t *v, uint32_t cp,
+                             bool *nomem)
 {
     uint32_t stride = p->layout.stride;
     const uint8_t *base = p->vbuf.data;

@@ -14,14 +14,22 @@ static struct vt_limits effective_limits(const struct vt_convert_options *opts)
     struct vt_limits lim = vt_limits_default();
     if (opts) {
         const struct vt_limits *l = &opts->limits;
-        if (l->max_input_bytes) lim.max_input_bytes = l->max_input_bytes;
-        if (l->max_vertices) lim.max_vertices = l->max_vertices;
-        if (l->max_triangles) lim.max_triangles = l->max_triangles;
-        if (l->max_face_vertices) lim.max_face_vertices = l->max_face_vertices;
-        if (l->max_materials) lim.max_materials = l->max_materials;
-        if (l->max_line_length) lim.max_line_length = l->max_line_length;
-        if (l->max_texture_pixels) lim.max_texture_pixels = l->max_texture_pixels;
-        if (l->max_groups) lim.max_groups = l->max_groups;
+        if (l->max_input_bytes)
+            lim.max_input_bytes = l->max_input_bytes;
+        if (l->max_vertices)
+            lim.max_vertices = l->max_vertices;
+        if (l->max_triangles)
+            lim.max_triangles = l->max_triangles;
+        if (l->max_face_vertices)
+            lim.max_face_vertices = l->max_face_vertices;
+        if (l->max_materials)
+            lim.max_materials = l->max_materials;
+        if (l->max_line_length)
+            lim.max_line_length = l->max_line_length;
+        if (l->max_texture_pixels)
+            lim.max_texture_pixels = l->max_texture_pixels;
+        if (l->max_groups)
+            lim.max_groups = l->max_groups;
     }
     return lim;
 }
@@ -91,9 +99,8 @@ static void check_material(struct vt_model *model, struct vt_material *m)
 }
 
 static enum vt_status load_materials(struct vt_model *model, const struct vt_obj *obj,
-                                     const struct vt_fileset *files,
-                                     const struct vt_limits *lim, uint32_t **map_out,
-                                     struct vt_error *err)
+                                     const struct vt_fileset *files, const struct vt_limits *lim,
+                                     uint32_t **map_out, struct vt_error *err)
 {
     struct vt_mtl mtl = {0};
     enum vt_status st = VT_OK;
@@ -223,7 +230,7 @@ static char *output_name(const struct vt_model *model, const char *name, const c
 }
 
 static const char *const slot_names[VT_TEX_SLOT_COUNT] = {
-    "map_Ka", "map_Kd", "map_Ks", "map_Ns", "map_d", "bump", "disp",
+    "map_Ka", "map_Kd", "map_Ks", "map_Ns", "map_d",  "bump", "disp",
     "refl",   "map_Ke", "map_Pr", "map_Pm", "map_Ps", "norm",
 };
 
@@ -263,8 +270,8 @@ enum vt_status vt_textures_prepare(struct vt_model *model, const struct vt_limit
                 size_t size;
                 struct vt_error rerr = {0};
                 const char *fname = vt_fileset_name(model->files, (size_t)ref->file);
-                if (vt_fileset_read(model->files, (size_t)ref->file, &data, &size,
-                                    IMAGE_MAX_BYTES, &rerr) != VT_OK) {
+                if (vt_fileset_read(model->files, (size_t)ref->file, &data, &size, IMAGE_MAX_BYTES,
+                                    &rerr) != VT_OK) {
                     vt_warn(&model->warnings, VT_WARN_TEXTURE, mat->source, mat->line, 0,
                             "texture '%s' could not be read: %s", fname, rerr.message);
                     ref->file = -1;

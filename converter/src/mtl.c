@@ -64,9 +64,9 @@ struct opt_spec {
 };
 
 static const struct opt_spec tex_opts[] = {
-    {"-blendu", 1, 1, false}, {"-blendv", 1, 1, false}, {"-boost", 1, 1, true},
-    {"-mm", 1, 2, true},      {"-o", 1, 3, true},       {"-s", 1, 3, true},
-    {"-t", 1, 3, true},       {"-texres", 1, 1, false}, {"-clamp", 1, 1, false},
+    {"-blendu", 1, 1, false}, {"-blendv", 1, 1, false},  {"-boost", 1, 1, true},
+    {"-mm", 1, 2, true},      {"-o", 1, 3, true},        {"-s", 1, 3, true},
+    {"-t", 1, 3, true},       {"-texres", 1, 1, false},  {"-clamp", 1, 1, false},
     {"-bm", 1, 1, true},      {"-imfchan", 1, 1, false}, {"-type", 1, 1, false},
     {"-cc", 1, 1, false},
 };
@@ -155,12 +155,12 @@ struct slot_kw {
 };
 
 static const struct slot_kw slot_kws[] = {
-    {"map_Ka", VT_TEX_KA},    {"map_Kd", VT_TEX_KD},     {"map_Ks", VT_TEX_KS},
-    {"map_Ns", VT_TEX_NS},    {"map_d", VT_TEX_D},       {"map_Tr", VT_TEX_D},
+    {"map_Ka", VT_TEX_KA},     {"map_Kd", VT_TEX_KD},     {"map_Ks", VT_TEX_KS},
+    {"map_Ns", VT_TEX_NS},     {"map_d", VT_TEX_D},       {"map_Tr", VT_TEX_D},
     {"map_bump", VT_TEX_BUMP}, {"map_Bump", VT_TEX_BUMP}, {"bump", VT_TEX_BUMP},
-    {"norm", VT_TEX_NORM},    {"map_norm", VT_TEX_NORM}, {"disp", VT_TEX_DISP},
-    {"refl", VT_TEX_REFL},    {"map_refl", VT_TEX_REFL}, {"map_Ke", VT_TEX_KE},
-    {"map_Pr", VT_TEX_PR},    {"map_Pm", VT_TEX_PM},     {"map_Ps", VT_TEX_PS},
+    {"norm", VT_TEX_NORM},     {"map_norm", VT_TEX_NORM}, {"disp", VT_TEX_DISP},
+    {"refl", VT_TEX_REFL},     {"map_refl", VT_TEX_REFL}, {"map_Ke", VT_TEX_KE},
+    {"map_Pr", VT_TEX_PR},     {"map_Pm", VT_TEX_PM},     {"map_Ps", VT_TEX_PS},
 };
 
 /* Statements we know and deliberately do not use. */
@@ -191,10 +191,9 @@ static bool kw_eq(const char *k, size_t n, const char *s)
     return strlen(s) == n && memcmp(k, s, n) == 0;
 }
 
-enum vt_status vt_mtl_parse(struct vt_mtl *mtl, const char *name, const uint8_t *data,
-                            size_t size, const struct vt_fileset *files,
-                            const struct vt_limits *limits, struct vt_warnings *warnings,
-                            struct vt_error *err)
+enum vt_status vt_mtl_parse(struct vt_mtl *mtl, const char *name, const uint8_t *data, size_t size,
+                            const struct vt_fileset *files, const struct vt_limits *limits,
+                            struct vt_warnings *warnings, struct vt_error *err)
 {
     const char *p = (const char *)data, *end = p + size;
     if (size >= 3 && (uint8_t)p[0] == 0xef && (uint8_t)p[1] == 0xbb && (uint8_t)p[2] == 0xbf)
@@ -310,11 +309,16 @@ enum vt_status vt_mtl_parse(struct vt_mtl *mtl, const char *name, const uint8_t 
             float *dst;
             bool *has;
         } scalars[] = {
-            {"Ns", &cur->ns, &cur->has_ns},       {"Ni", &cur->ni, &cur->has_ni},
-            {"d", &cur->d, &cur->has_d},          {"Tr", &cur->tr, &cur->has_tr},
-            {"Pr", &cur->pr, &cur->has_pr},       {"Pm", &cur->pm, &cur->has_pm},
-            {"Ps", &cur->ps, &cur->has_ps},       {"Pc", &cur->pc, &cur->has_pc},
-            {"Pcr", &cur->pcr, &cur->has_pcr},    {"aniso", &cur->aniso, &cur->has_aniso},
+            {"Ns", &cur->ns, &cur->has_ns},
+            {"Ni", &cur->ni, &cur->has_ni},
+            {"d", &cur->d, &cur->has_d},
+            {"Tr", &cur->tr, &cur->has_tr},
+            {"Pr", &cur->pr, &cur->has_pr},
+            {"Pm", &cur->pm, &cur->has_pm},
+            {"Ps", &cur->ps, &cur->has_ps},
+            {"Pc", &cur->pc, &cur->has_pc},
+            {"Pcr", &cur->pcr, &cur->has_pcr},
+            {"aniso", &cur->aniso, &cur->has_aniso},
             {"anisor", &cur->anisor, &cur->has_anisor},
         };
         bool done = false;

@@ -333,8 +333,7 @@ static inline bool parse_index(struct chunk *c, const char *ls, const char **pp,
             chunk_fail(c, VT_ERR_PARSE, ls, start, "missing %s index in '%s'", attr_what[attr],
                        what);
         else
-            chunk_fail(c, VT_ERR_PARSE, ls, start, "invalid %s index '%s'", attr_what[attr],
-                       tok);
+            chunk_fail(c, VT_ERR_PARSE, ls, start, "invalid %s index '%s'", attr_what[attr], tok);
         return false;
     }
     uint64_t v = 0;
@@ -398,8 +397,8 @@ static inline bool parse_index(struct chunk *c, const char *ls, const char **pp,
     return true;
 }
 
-static enum vt_status parse_element(struct chunk *c, const char *ls, const char *p,
-                                    const char *end, uint8_t kind)
+static enum vt_status parse_element(struct chunk *c, const char *ls, const char *p, const char *end,
+                                    uint8_t kind)
 {
     static const char *const kw[3] = {"f", "l", "p"};
     struct vt_segment *seg = current_segment(c, kind);
@@ -551,8 +550,7 @@ static enum vt_status add_mtllib(struct chunk *c, const char *s, size_t n)
     return VT_OK;
 }
 
-static enum vt_status parse_mtllib(struct chunk *c, const char *ls, const char *p,
-                                   const char *end)
+static enum vt_status parse_mtllib(struct chunk *c, const char *ls, const char *p, const char *end)
 {
     const char *s;
     size_t n;
@@ -595,9 +593,9 @@ static bool kw_is(const char *p, size_t n, const char *kw)
 }
 
 static const char *const freeform_kw[] = {
-    "vp",   "cstype", "deg",  "bmat", "step", "curv",    "curv2",    "surf",     "parm",
-    "trim", "hole",   "scrv", "sp",   "end",  "con",     "mg",       "ctech",    "stech",
-    "bevel", "c_interp", "d_interp", "lod", "shadow_obj", "trace_obj", "maplib", "usemap", "res",
+    "vp",    "cstype",   "deg",      "bmat", "step",       "curv",      "curv2",  "surf",   "parm",
+    "trim",  "hole",     "scrv",     "sp",   "end",        "con",       "mg",     "ctech",  "stech",
+    "bevel", "c_interp", "d_interp", "lod",  "shadow_obj", "trace_obj", "maplib", "usemap", "res",
 };
 
 static enum vt_status parse_statement(struct chunk *c, const char *ls, const char *end)
@@ -672,9 +670,8 @@ static enum vt_status parse_statement(struct chunk *c, const char *ls, const cha
             if (i != n || v >= ST_NONE) {
                 char tok[48];
                 token_text(tok, sizeof tok, s, end);
-                vt_warn(&c->warnings, VT_WARN_SYNTAX, c->file, c->line,
-                        (uint32_t)(s - ls) + 1, "smoothing group '%s' is not a number; using 1",
-                        tok);
+                vt_warn(&c->warnings, VT_WARN_SYNTAX, c->file, c->line, (uint32_t)(s - ls) + 1,
+                        "smoothing group '%s' is not a number; using 1", tok);
                 v = 1;
             }
             g = (uint32_t)v;
@@ -692,15 +689,17 @@ static enum vt_status parse_statement(struct chunk *c, const char *ls, const cha
     token_text(tok, sizeof tok, kw, end);
     if (kw_is(kw, kn, "call") || kw_is(kw, kn, "csh")) {
         vt_warn(&c->warnings, VT_WARN_UNSUPPORTED_STATEMENT, c->file, c->line,
-                (uint32_t)(kw - ls) + 1, "'%s' ignored: OBJ includes and shell commands are "
-                "never run", tok);
+                (uint32_t)(kw - ls) + 1,
+                "'%s' ignored: OBJ includes and shell commands are "
+                "never run",
+                tok);
         return VT_OK;
     }
     for (size_t i = 0; i < VT_ARRAY_LEN(freeform_kw); i++) {
         if (kw_is(kw, kn, freeform_kw[i])) {
             vt_warn(&c->warnings, VT_WARN_UNSUPPORTED_STATEMENT, c->file, c->line,
-                    (uint32_t)(kw - ls) + 1,
-                    "'%s' ignored: free-form geometry is not supported", tok);
+                    (uint32_t)(kw - ls) + 1, "'%s' ignored: free-form geometry is not supported",
+                    tok);
             return VT_OK;
         }
     }
@@ -810,7 +809,8 @@ static void *chunk_run(void *arg)
         }
         /* A lone CR ends a line (old Mac files): turn it into LF. A CR as the last byte may
          * still be followed by LF in the next read, unless this is the end. */
-        for (char *q = memchr(b, '\r', avail); q; q = memchr(q + 1, '\r', (size_t)(b + avail - q - 1))) {
+        for (char *q = memchr(b, '\r', avail); q;
+             q = memchr(q + 1, '\r', (size_t)(b + avail - q - 1))) {
             if (q + 1 < b + avail) {
                 if (q[1] != '\n')
                     *q = '\n';
@@ -851,8 +851,7 @@ static void *chunk_run(void *arg)
         if (keep > c->lim->max_line_length) {
             c->line++;
             chunk_fail(c, VT_ERR_LIMIT, NULL, NULL,
-                       "line longer than %u bytes; raise max_line_length",
-                       c->lim->max_line_length);
+                       "line longer than %u bytes; raise max_line_length", c->lim->max_line_length);
             break;
         }
         memmove(b, p, keep);
@@ -1050,8 +1049,8 @@ static enum vt_status merge(struct vt_obj *obj, struct chunk *cs, uint32_t n, ui
                 uint32_t *f = &k[j].v;
                 for (int a = 0; a < 3; a++) {
                     if (f[a] & NEG_FLAG) {
-                        int64_t g = (int64_t)base[a] + (int64_t)(f[a] & ~NEG_FLAG) -
-                                    (int64_t)NEG_BIAS;
+                        int64_t g =
+                            (int64_t)base[a] + (int64_t)(f[a] & ~NEG_FLAG) - (int64_t)NEG_BIAS;
                         if (g < 1 || (uint64_t)g > tot[a]) {
                             if (a == 0)
                                 return VT_ERR_PARSE; /* located by the caller's rescan */
@@ -1230,14 +1229,22 @@ enum vt_status vt_obj_parse(struct vt_obj *obj, const struct vt_fileset *files, 
     struct vt_limits lim = vt_limits_default();
     if (opts) {
         const struct vt_limits *l = &opts->limits;
-        if (l->max_input_bytes) lim.max_input_bytes = l->max_input_bytes;
-        if (l->max_vertices) lim.max_vertices = l->max_vertices;
-        if (l->max_triangles) lim.max_triangles = l->max_triangles;
-        if (l->max_face_vertices) lim.max_face_vertices = l->max_face_vertices;
-        if (l->max_materials) lim.max_materials = l->max_materials;
-        if (l->max_line_length) lim.max_line_length = l->max_line_length;
-        if (l->max_texture_pixels) lim.max_texture_pixels = l->max_texture_pixels;
-        if (l->max_groups) lim.max_groups = l->max_groups;
+        if (l->max_input_bytes)
+            lim.max_input_bytes = l->max_input_bytes;
+        if (l->max_vertices)
+            lim.max_vertices = l->max_vertices;
+        if (l->max_triangles)
+            lim.max_triangles = l->max_triangles;
+        if (l->max_face_vertices)
+            lim.max_face_vertices = l->max_face_vertices;
+        if (l->max_materials)
+            lim.max_materials = l->max_materials;
+        if (l->max_line_length)
+            lim.max_line_length = l->max_line_length;
+        if (l->max_texture_pixels)
+            lim.max_texture_pixels = l->max_texture_pixels;
+        if (l->max_groups)
+            lim.max_groups = l->max_groups;
     }
     if (lim.max_vertices > (uint64_t)NEG_BIAS - 1)
         lim.max_vertices = NEG_BIAS - 1; /* indices must fit the 32-bit corner fields */
@@ -1361,8 +1368,7 @@ enum vt_status vt_obj_parse(struct vt_obj *obj, const struct vt_fileset *files, 
             for (size_t i = 0; i < c.warnings.count; i++) {
                 const struct vt_warning *w = &c.warnings.items[i];
                 if (w->code == VT_WARN_INDEX)
-                    vt_warn(&only, VT_WARN_INDEX, w->file, w->line, w->column, "%s",
-                            w->message);
+                    vt_warn(&only, VT_WARN_INDEX, w->file, w->line, w->column, "%s", w->message);
             }
             only.total = only.per_code[VT_WARN_INDEX] = c.warnings.per_code[VT_WARN_INDEX];
             vt_warnings_append(&obj->warnings, &only, 0);
@@ -1371,8 +1377,7 @@ enum vt_status vt_obj_parse(struct vt_obj *obj, const struct vt_fileset *files, 
             vt_warn(&obj->warnings, VT_WARN_INDEX, file, 0, 0,
                     "face corners name texture coordinates or normals the file does not have "
                     "(%llu texture coordinates, %llu normals); ignored for those corners",
-                    (unsigned long long)obj->texcoord_count,
-                    (unsigned long long)obj->normal_count);
+                    (unsigned long long)obj->texcoord_count, (unsigned long long)obj->normal_count);
         }
     }
     if (st == VT_OK) {

@@ -23,8 +23,8 @@ const char *vt_status_name(enum vt_status status)
     return "unknown";
 }
 
-enum vt_status vt_fail(struct vt_error *err, enum vt_status status, const char *file,
-                       uint32_t line, uint32_t column, const char *fmt, ...)
+enum vt_status vt_fail(struct vt_error *err, enum vt_status status, const char *file, uint32_t line,
+                       uint32_t column, const char *fmt, ...)
 {
     if (!err)
         return status;

@@ -129,8 +129,8 @@ static void print_summary(const char *name, const struct vt_model *m)
     printf("%s: %s vertices, %s triangles, %s line segments, %s points\n", name, a, b, c, d);
     printf("  %u nodes, %u primitives, %u materials, %u textures\n", s.nodes, s.primitives,
            s.materials, s.textures);
-    printf("  bounding box [%g %g %g] .. [%g %g %g]\n", s.bbox_min[0], s.bbox_min[1],
-           s.bbox_min[2], s.bbox_max[0], s.bbox_max[1], s.bbox_max[2]);
+    printf("  bounding box [%g %g %g] .. [%g %g %g]\n", s.bbox_min[0], s.bbox_min[1], s.bbox_min[2],
+           s.bbox_max[0], s.bbox_max[1], s.bbox_max[2]);
     size_t nm = vt_model_material_count(m);
     if (nm > 1) {
         printf("  materials:");
@@ -235,9 +235,8 @@ int main(int argc, char **argv)
         uint64_t v = 0;
         bool bytes = c == OPT_L_INPUT || c == OPT_L_LINE;
         if (c >= OPT_L_INPUT && c <= OPT_L_TEXPX) {
-            if (!parse_count(optarg, bytes, &v) || ((c == OPT_L_FACEV || c == OPT_L_MATS ||
-                                                     c == OPT_L_LINE) &&
-                                                    v > UINT32_MAX)) {
+            if (!parse_count(optarg, bytes, &v) ||
+                ((c == OPT_L_FACEV || c == OPT_L_MATS || c == OPT_L_LINE) && v > UINT32_MAX)) {
                 fprintf(stderr, "vitrine: bad number '%s' for --%s\n", optarg,
                         longopts[c - OPT_GLB + 2].name);
                 return 2;
@@ -330,8 +329,7 @@ int main(int argc, char **argv)
         goto out;
     }
     if (convert) {
-        if (vt_gltf_write(model, outdir, glb ? VT_GLTF_BINARY : VT_GLTF_SEPARATE, &err) !=
-            VT_OK) {
+        if (vt_gltf_write(model, outdir, glb ? VT_GLTF_BINARY : VT_GLTF_SEPARATE, &err) != VT_OK) {
             fprintf(stderr, "%s\n", vt_error_string(&err, msg, sizeof msg));
             rc = 1;
             goto out;
@@ -342,8 +340,7 @@ int main(int argc, char **argv)
     else if (!quiet)
         print_summary(input, model);
     if (convert && !quiet && !json)
-        printf("wrote %s/%s in %.2f s\n", outdir, glb ? "model.glb" : "model.gltf",
-               now() - t0);
+        printf("wrote %s/%s in %.2f s\n", outdir, glb ? "model.glb" : "model.gltf", now() - t0);
 out:
     vt_model_destroy(model);
     vt_fileset_destroy(files);

@@ -64,15 +64,15 @@ const char *vt_error_string(const struct vt_error *err, char *buf, size_t size);
 
 /* Limits on hostile input. Zero in any field means its default (in brackets). */
 struct vt_limits {
-    uint64_t max_input_bytes;   /* bytes of the OBJ file [4 GiB] */
-    uint64_t max_vertices;      /* v + vt + vn records together [100,000,000] */
-    uint64_t max_triangles;     /* triangles after triangulation, plus line segments and points
-                                   [100,000,000] */
-    uint32_t max_face_vertices; /* corners of one face or polyline [10,000] */
-    uint32_t max_materials;     /* newmtl records over all MTL files [10,000] */
-    uint32_t max_line_length;   /* bytes of one logical line (continuations joined) [1 MiB] */
+    uint64_t max_input_bytes;    /* bytes of the OBJ file [4 GiB] */
+    uint64_t max_vertices;       /* v + vt + vn records together [100,000,000] */
+    uint64_t max_triangles;      /* triangles after triangulation, plus line segments and points
+                                    [100,000,000] */
+    uint32_t max_face_vertices;  /* corners of one face or polyline [10,000] */
+    uint32_t max_materials;      /* newmtl records over all MTL files [10,000] */
+    uint32_t max_line_length;    /* bytes of one logical line (continuations joined) [1 MiB] */
     uint64_t max_texture_pixels; /* width * height of one texture [8192 * 8192] */
-    uint32_t max_groups;        /* distinct objects/groups, each a glTF node [65,536] */
+    uint32_t max_groups;         /* distinct objects/groups, each a glTF node [65,536] */
 };
 
 /* The defaults as one struct, for printing. */
@@ -85,8 +85,7 @@ struct vt_fileset;
 
 /* A file set over a directory tree (regular files only, symbolic links to directories are not
  * followed, at most 8 levels and 100,000 files). Caller owns *out (vt_fileset_destroy). */
-enum vt_status vt_fileset_open_dir(struct vt_fileset **out, const char *dir,
-                                   struct vt_error *err);
+enum vt_status vt_fileset_open_dir(struct vt_fileset **out, const char *dir, struct vt_error *err);
 
 /* An empty in-memory file set; add files with vt_fileset_add_memory. */
 enum vt_status vt_fileset_create(struct vt_fileset **out);
@@ -131,11 +130,11 @@ enum vt_warning_code {
     VT_WARN_DEGENERATE_FACE,
     VT_WARN_MISSING_FILE,
     VT_WARN_UNKNOWN_MATERIAL,
-    VT_WARN_MATERIAL,              /* suspicious material values */
-    VT_WARN_TEXTURE,               /* texture unreadable or not an image */
-    VT_WARN_REFERENCE,             /* a path that may not leave the model's files */
-    VT_WARN_SYNTAX,                /* tolerated oddities (extra values, ...) */
-    VT_WARN_INDEX,                 /* a vt or vn index with no such record: ignored */
+    VT_WARN_MATERIAL,  /* suspicious material values */
+    VT_WARN_TEXTURE,   /* texture unreadable or not an image */
+    VT_WARN_REFERENCE, /* a path that may not leave the model's files */
+    VT_WARN_SYNTAX,    /* tolerated oddities (extra values, ...) */
+    VT_WARN_INDEX,     /* a vt or vn index with no such record: ignored */
     VT_WARN_CODE_COUNT
 };
 
@@ -153,14 +152,14 @@ struct vt_model;
 struct vt_model_stats {
     uint64_t positions, texcoords, normals, colors; /* records in the OBJ */
     uint64_t faces;                                 /* polygons as written */
-    uint64_t vertices;      /* output vertices after merging */
+    uint64_t vertices;                              /* output vertices after merging */
     uint64_t triangles;
-    uint64_t lines;         /* line segments */
+    uint64_t lines; /* line segments */
     uint64_t points;
     uint64_t degenerate_faces;
     uint32_t nodes, primitives, materials, textures;
     float bbox_min[3], bbox_max[3]; /* over the positions that faces, lines and points use */
-    uint64_t warnings;      /* all warnings, including those not kept in the list */
+    uint64_t warnings;              /* all warnings, including those not kept in the list */
 };
 
 /* Parses `obj_name` from `files` and everything it references, and builds the model.

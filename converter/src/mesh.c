@@ -8,6 +8,10 @@
 #include "internal.h"
 
 #include <math.h>
+#include <pthread.h>
+#include <stdatomic.h>
+#include <sys/mman.h>
+#include <unistd.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -35,17 +39,17 @@ struct build {
     uint32_t *canon; /* canonical position index per position (0-based) */
     uint64_t *seg_face_base;
     struct normals_ctx nc;
-    /* dedup */
-    uint32_t *head; /* per canonical position: vertex id + 1 */
-    struct vt_vec chain, vpos;
-    struct vt_tri_scratch tri;
-    uint32_t *poly_idx, *poly_vid, *tris;
+    uint32_t *head; /* the first worker's merge table: per canonical position, vertex id + 1 */
+    uint32_t *poly_idx, *poly_vid, *tris; /* scratch for prepare_normals */
     size_t poly_cap;
     uint64_t degenerate;
     /* progress: corners done of all, reported through opts->progress every so often */
     const struct vt_convert_options *opts;
-    uint64_t corners_done, corners_total, next_report;
-    bool cancelled;
+    uint64_t corners_done, corners_total;
+    atomic_int cancel;
+    unsigned threads;
+    uint32_t *head2; /* the second worker's merge table */
+    bool split;      /* the primitive being built is split between two workers */
 };
 
 static void normalise3(float v[3])
@@ -504,35 +508,300 @@ static int key_cmp(const void *pa, const void *pb)
     return a->seg < b->seg ? -1 : a->seg > b->seg;
 }
 
-/* Looks up or adds the vertex in `v` (stride bytes) at canonical position cp. */
-static inline uint32_t dedup(struct build *b, struct vt_primitive *p, const uint8_t *v, uint32_t cp,
-                             bool *nomem)
+/* One thread's share of a primitive: a run of its elements, with its own merge table. Two
+ * workers split a big primitive in halves; the second's vertices are then merged into the
+ * first's, which gives exactly the vertices and indices one worker would have made. */
+struct worker {
+    struct build *b;
+    const struct vt_attr_layout *L;
+    uint8_t kind;
+    const struct prim_key *keys;
+    size_t s0, s1;   /* keys[s0] .. keys[s1] inclusive */
+    uint64_t e0, e1; /* first element in keys[s0]'s segment, end element in keys[s1]'s */
+    uint64_t k0;     /* corner offset of element e0 in keys[s0]'s segment */
+    uint32_t *head;  /* per canonical position: vertex id + 1 */
+    struct vt_vec chain, vpos;
+    uint8_t *vout; /* vertex output */
+    uint64_t nv;
+    uint32_t *iout; /* index output */
+    uint64_t ni;
+    struct vt_tri_scratch tri;
+    uint32_t *poly_idx, *poly_vid, *tris;
+    size_t poly_cap;
+    float min[3], max[3];
+    uint64_t degenerate, corners_done;
+    bool report; /* runs on the calling thread: may call the progress callback */
+    enum vt_status st;
+};
+
+static bool worker_poly_reserve(struct worker *w, size_t n)
 {
-    uint32_t stride = p->layout.stride;
-    const uint8_t *base = p->vbuf.data;
-    const uint32_t *chain = b->chain.data;
-    for (uint32_t id = b->head[cp]; id; id = chain[id - 1]) {
-        const uint8_t *u = base + (size_t)(id - 1) * stride;
-        /* Constant sizes let the compiler inline the compare. */
-        bool same = stride == 32   ? memcmp(u, v, 32) == 0
-                    : stride == 24 ? memcmp(u, v, 24) == 0
-                                   : memcmp(u, v, stride) == 0;
-        if (same)
+    if (n <= w->poly_cap)
+        return true;
+    size_t cap = w->poly_cap ? w->poly_cap : 64;
+    while (cap < n)
+        cap *= 2;
+    uint32_t *i = realloc(w->poly_idx, cap * sizeof *i);
+    if (i)
+        w->poly_idx = i;
+    uint32_t *v = realloc(w->poly_vid, cap * sizeof *v);
+    if (v)
+        w->poly_vid = v;
+    uint32_t *t = realloc(w->tris, cap * 3 * sizeof *t);
+    if (t)
+        w->tris = t;
+    if (!i || !v || !t)
+        return false;
+    w->poly_cap = cap;
+    return true;
+}
+
+static void worker_free(struct worker *w)
+{
+    vt_vec_free(&w->chain);
+    vt_vec_free(&w->vpos);
+    vt_tri_scratch_free(&w->tri);
+    free(w->poly_idx);
+    free(w->poly_vid);
+    free(w->tris);
+}
+
+static inline bool same_vertex(const uint8_t *u, const uint8_t *v, uint32_t stride)
+{
+    /* Constant sizes let the compiler inline the compare. */
+    return stride == 32   ? memcmp(u, v, 32) == 0
+           : stride == 24 ? memcmp(u, v, 24) == 0
+                          : memcmp(u, v, stride) == 0;
+}
+
+/* Looks up or adds the vertex `v` (stride bytes) at canonical position cp. */
+static inline uint32_t dedup(struct worker *w, const uint8_t *v, uint32_t cp, bool *nomem)
+{
+    uint32_t stride = w->L->stride;
+    const uint32_t *chain = w->chain.data;
+    for (uint32_t id = w->head[cp]; id; id = chain[id - 1]) {
+        if (same_vertex(w->vout + (size_t)(id - 1) * stride, v, stride))
             return id - 1;
     }
-    uint8_t *dst = vt_vec_push(&p->vbuf, stride);
-    uint32_t *c = vt_vec_push(&b->chain, sizeof *c);
-    uint32_t *vp = vt_vec_push(&b->vpos, sizeof *vp);
-    if (!dst || !c || !vp) {
+    uint32_t *c = vt_vec_push(&w->chain, sizeof *c);
+    uint32_t *vp = vt_vec_push(&w->vpos, sizeof *vp);
+    if (!c || !vp) {
         *nomem = true;
         return 0;
     }
-    memcpy(dst, v, stride);
-    uint32_t id = (uint32_t)p->vertex_count++;
-    *c = b->head[cp];
-    b->head[cp] = id + 1;
+    uint32_t id = (uint32_t)w->nv++;
+    memcpy(w->vout + (size_t)id * stride, v, stride);
+    *c = w->head[cp];
+    w->head[cp] = id + 1;
     *vp = cp;
     return id;
+}
+
+static void *worker_run(void *arg)
+{
+    struct worker *w = arg;
+    struct build *b = w->b;
+    const struct vt_obj *obj = b->obj;
+    const struct vt_attr_layout *L = w->L;
+    const uint8_t kind = w->kind;
+    const bool has_n = L->normal_offset >= 0, has_uv = L->texcoord_offset >= 0;
+    uint32_t *out = w->iout;
+    uint64_t oi = 0;
+    uint8_t vtx[64];
+    memset(vtx, 0, sizeof vtx);
+    bool nomem = false;
+    uint64_t next_report = w->report && b->opts && b->opts->progress ? 0 : UINT64_MAX;
+    for (int a = 0; a < 3; a++) {
+        w->min[a] = INFINITY;
+        w->max[a] = -INFINITY;
+    }
+    for (size_t si = w->s0; si <= w->s1; si++) {
+        const struct vt_segment *seg = &obj->segments[w->keys[si].seg];
+        const struct vt_obj_chunk *ch = &obj->chunks[seg->chunk];
+        uint64_t e = si == w->s0 ? w->e0 : 0;
+        uint64_t eend = si == w->s1 ? w->e1 : seg->elem_count;
+        const struct vt_corner *k = (const struct vt_corner *)ch->corners.data + seg->first_corner +
+                                    (si == w->s0 ? w->k0 : 0);
+        const uint32_t *sz = (const uint32_t *)ch->sizes.data + seg->first_elem;
+        uint64_t f = b->seg_face_base[w->keys[si].seg] + e;
+        for (; e < eend; e++, f++) {
+            uint32_t n = sz[e];
+            if (!worker_poly_reserve(w, n)) {
+                w->st = VT_ERR_NOMEM;
+                return NULL;
+            }
+            float face_n[3];
+            bool have_face_n = false;
+            for (uint32_t j = 0; j < n; j++) {
+                const struct vt_corner *c = &k[j];
+                uint32_t pi = c->v - 1;
+                uint32_t cp = b->canon[pi];
+                w->poly_idx[j] = pi;
+                const float *pp = b->pos + 3 * (size_t)pi;
+                memcpy(vtx, pp, 12);
+                for (int a = 0; a < 3; a++) {
+                    w->min[a] = pp[a] < w->min[a] ? pp[a] : w->min[a];
+                    w->max[a] = pp[a] > w->max[a] ? pp[a] : w->max[a];
+                }
+                if (has_n) {
+                    float nn[3];
+                    if (c->vn)
+                        memcpy(nn, b->nrm + 3 * (size_t)(c->vn - 1), 12); /* unit already */
+                    else if (b->nc.active)
+                        computed_normal(b, f, cp, nn);
+                    else
+                        nn[0] = nn[1] = nn[2] = 0;
+                    if (nn[0] == 0 && nn[1] == 0 && nn[2] == 0) {
+                        /* A zero or broken normal in the file: use the face's. */
+                        if (!have_face_n) {
+                            for (uint32_t q = 0; q < n; q++)
+                                w->poly_idx[q] = k[q].v - 1;
+                            vt_polygon_normal(b->pos, w->poly_idx, n, face_n);
+                            normalise3(face_n);
+                            if (face_n[0] == 0 && face_n[1] == 0 && face_n[2] == 0)
+                                face_n[2] = 1.0f;
+                            have_face_n = true;
+                        }
+                        memcpy(nn, face_n, 12);
+                    }
+                    memcpy(vtx + L->normal_offset, nn, 12);
+                }
+                if (has_uv) {
+                    float t[2] = {0, 0};
+                    if (c->vt) {
+                        const float *uv = b->uv + 2 * (size_t)(c->vt - 1);
+                        t[0] = uv[0];
+                        t[1] = 1.0f - uv[1]; /* OBJ's v runs up, glTF's down */
+                    }
+                    memcpy(vtx + L->texcoord_offset, t, 8);
+                }
+                if (L->color_offset >= 0) {
+                    float cc[3];
+                    memcpy(cc, b->col + 3 * (size_t)pi, 12);
+                    for (int a = 0; a < 3; a++)
+                        cc[a] = cc[a] < 0 ? 0 : cc[a] > 1 ? 1 : cc[a];
+                    memcpy(vtx + L->color_offset, cc, 12);
+                }
+                w->poly_vid[j] = dedup(w, vtx, cp, &nomem);
+                if (VT_UNLIKELY(nomem)) {
+                    w->st = VT_ERR_NOMEM;
+                    return NULL;
+                }
+            }
+            if (kind == VT_ELEM_FACE) {
+                uint32_t t = vt_triangulate(b->pos, w->poly_idx, n, w->tris, &w->tri);
+                if (t == UINT32_MAX) {
+                    w->st = VT_ERR_NOMEM;
+                    return NULL;
+                }
+                uint32_t kept = 0;
+                for (uint32_t q = 0; q < t; q++) {
+                    uint32_t i0 = w->poly_vid[w->tris[3 * q]];
+                    uint32_t i1 = w->poly_vid[w->tris[3 * q + 1]];
+                    uint32_t i2 = w->poly_vid[w->tris[3 * q + 2]];
+                    if (i0 == i1 || i1 == i2 || i0 == i2)
+                        continue;
+                    out[oi++] = i0;
+                    out[oi++] = i1;
+                    out[oi++] = i2;
+                    kept++;
+                }
+                if (kept == 0)
+                    w->degenerate++;
+            } else if (kind == VT_ELEM_LINE) {
+                for (uint32_t j = 0; j + 1 < n; j++) {
+                    if (w->poly_vid[j] == w->poly_vid[j + 1])
+                        continue;
+                    out[oi++] = w->poly_vid[j];
+                    out[oi++] = w->poly_vid[j + 1];
+                }
+            } else {
+                for (uint32_t j = 0; j < n; j++)
+                    out[oi++] = w->poly_vid[j];
+            }
+            k += n;
+            w->corners_done += n;
+            if (VT_UNLIKELY(w->corners_done >= next_report)) {
+                /* The other worker's share is about as far along. */
+                uint64_t done = b->corners_done + w->corners_done * (b->split ? 2 : 1);
+                next_report = w->corners_done + (1u << 20);
+                if (b->opts->progress(b->opts->progress_user, done, b->corners_total)) {
+                    w->st = VT_ERR_CANCELLED;
+                    atomic_store(&b->cancel, 1);
+                }
+            }
+            if (VT_UNLIKELY(atomic_load_explicit(&b->cancel, memory_order_relaxed))) {
+                w->st = VT_ERR_CANCELLED;
+                return NULL;
+            }
+        }
+    }
+    w->ni = oi;
+    return NULL;
+}
+
+/* Per element: primitives it makes at most. */
+static inline uint64_t elem_prims(uint8_t kind, uint32_t n)
+{
+    return kind == VT_ELEM_FACE ? n - 2 : kind == VT_ELEM_LINE ? n - 1 : n;
+}
+
+static inline uint64_t prims_indices(uint8_t kind, uint64_t prims)
+{
+    return kind == VT_ELEM_FACE ? prims * 3 : kind == VT_ELEM_LINE ? prims * 2 : prims;
+}
+
+/* Merges worker B's vertices into A's (p->vbuf) and appends B's remapped indices. */
+static bool merge_workers(struct worker *A, struct worker *B, struct vt_primitive *p)
+{
+    uint32_t stride = A->L->stride;
+    uint32_t *remap = malloc((B->nv ? B->nv : 1) * sizeof *remap);
+    if (!remap)
+        return false;
+    const uint32_t *bpos = B->vpos.data;
+    bool nomem = false;
+    uintptr_t released = 0;
+    for (uint64_t i = 0; i < B->nv; i++) {
+        /* dedup() copies into A->vout + A->nv * stride, which never lies past B's vertex i. */
+        const uint8_t *v = B->vout + i * stride;
+        uint8_t tmp[64];
+        memcpy(tmp, v, stride);
+        remap[i] = dedup(A, tmp, bpos[i], &nomem);
+        if (nomem) {
+            free(remap);
+            return false;
+        }
+        if (p->vbuf.mapped && (i & 0xffff) == 0xffff) {
+            /* Pages of B's copy already moved, and not yet reached by the merged vertices,
+             * hold nothing: give them back as we go, so that merging costs no extra memory. */
+            uintptr_t from = ((uintptr_t)(A->vout + A->nv * stride) + 4095) & ~(uintptr_t)4095;
+            uintptr_t to = (uintptr_t)(B->vout + (i + 1) * stride) & ~(uintptr_t)4095;
+            if (from < released)
+                from = released;
+            if (to > from + (1u << 20)) {
+                madvise((void *)from, to - from, MADV_DONTNEED);
+                released = to;
+            }
+        }
+    }
+    uint32_t *dst = A->iout + A->ni;
+    for (uint64_t i = 0; i < B->ni; i++)
+        dst[i] = remap[B->iout[i]];
+    A->ni += B->ni;
+    free(remap);
+    for (int a = 0; a < 3; a++) {
+        A->min[a] = B->min[a] < A->min[a] ? B->min[a] : A->min[a];
+        A->max[a] = B->max[a] > A->max[a] ? B->max[a] : A->max[a];
+    }
+    A->degenerate += B->degenerate;
+    /* Give back the pages of B's copy beyond the merged vertices. */
+    uintptr_t from = ((uintptr_t)(A->vout + A->nv * stride) + 4095) & ~(uintptr_t)4095;
+    if (from < released)
+        from = released;
+    uintptr_t to = (uintptr_t)(B->vout + B->nv * stride) & ~(uintptr_t)4095;
+    if (p->vbuf.mapped && to > from)
+        madvise((void *)from, to - from, MADV_DONTNEED);
+    return true;
 }
 
 static enum vt_status build_primitive(struct build *b, struct vt_primitive *p,
@@ -550,11 +819,10 @@ static enum vt_status build_primitive(struct build *b, struct vt_primitive *p,
         prims += s->prims;
     }
     has_uv &= obj->texcoord_count > 0;
-    bool has_n = kind == VT_ELEM_FACE;
     struct vt_attr_layout *L = &p->layout;
     L->stride = 12;
     L->normal_offset = L->texcoord_offset = L->color_offset = -1;
-    if (has_n) {
+    if (kind == VT_ELEM_FACE) {
         L->normal_offset = (int32_t)L->stride;
         L->stride += 12;
     }
@@ -567,138 +835,106 @@ static enum vt_status build_primitive(struct build *b, struct vt_primitive *p,
         L->stride += 12;
     }
     p->mode = kind == VT_ELEM_FACE ? 4 : kind == VT_ELEM_LINE ? 1 : 0;
-    uint64_t max_idx = kind == VT_ELEM_FACE ? prims * 3 : kind == VT_ELEM_LINE ? prims * 2 : prims;
     if (!vt_vec_reserve(&p->vbuf, corners * L->stride) ||
-        !vt_vec_reserve(&p->ibuf, max_idx * sizeof(uint32_t)) ||
-        !vt_vec_reserve(&b->chain, corners * sizeof(uint32_t)) ||
-        !vt_vec_reserve(&b->vpos, corners * sizeof(uint32_t)))
+        !vt_vec_reserve(&p->ibuf, prims_indices(kind, prims) * sizeof(uint32_t)))
         return vt_fail_nomem(err);
-    b->chain.size = b->vpos.size = 0;
-    uint32_t *out = p->ibuf.data;
-    uint64_t oi = 0;
-    uint8_t vtx[64];
-    memset(vtx, 0, sizeof vtx);
-    bool nomem = false;
-    for (int a = 0; a < 3; a++) {
-        p->min[a] = INFINITY;
-        p->max[a] = -INFINITY;
-    }
 
-    for (size_t si = 0; si < nkeys; si++) {
-        const struct vt_segment *seg = &obj->segments[keys[si].seg];
-        const struct vt_obj_chunk *ch = &obj->chunks[seg->chunk];
-        const struct vt_corner *k = (const struct vt_corner *)ch->corners.data + seg->first_corner;
-        const uint32_t *sz = (const uint32_t *)ch->sizes.data + seg->first_elem;
-        uint64_t f = b->seg_face_base[keys[si].seg];
-        for (uint64_t e = 0; e < seg->elem_count; e++, f++) {
-            uint32_t n = sz[e];
-            if (!poly_reserve(b, n))
-                return vt_fail_nomem(err);
-            float face_n[3];
-            bool have_face_n = false;
-            for (uint32_t j = 0; j < n; j++) {
-                const struct vt_corner *c = &k[j];
-                uint32_t pi = c->v - 1;
-                uint32_t cp = b->canon[pi];
-                b->poly_idx[j] = pi;
-                const float *pp = b->pos + 3 * (size_t)pi;
-                memcpy(vtx, pp, 12);
-                for (int a = 0; a < 3; a++) {
-                    if (pp[a] < p->min[a])
-                        p->min[a] = pp[a];
-                    if (pp[a] > p->max[a])
-                        p->max[a] = pp[a];
-                }
-                if (has_n) {
-                    float nn[3];
-                    if (c->vn) {
-                        memcpy(nn, b->nrm + 3 * (size_t)(c->vn - 1), 12); /* unit already */
-                    } else if (b->nc.active) {
-                        computed_normal(b, f, cp, nn);
-                    } else {
-                        nn[0] = nn[1] = nn[2] = 0;
+    struct worker w[2];
+    memset(w, 0, sizeof w);
+    for (int i = 0; i < 2; i++) {
+        w[i].b = b;
+        w[i].L = L;
+        w[i].kind = kind;
+        w[i].keys = keys;
+    }
+    struct worker *A = &w[0], *B = &w[1];
+    A->s0 = 0;
+    A->s1 = nkeys - 1;
+    A->e1 = obj->segments[keys[nkeys - 1].seg].elem_count;
+    A->head = b->head;
+    A->vout = p->vbuf.data;
+    A->iout = p->ibuf.data;
+    A->report = true;
+    b->split = false;
+
+    /* Big primitives: split at the element where half the corners are done. */
+    if (b->threads > 1 && corners >= (1u << 18)) {
+        if (!b->head2)
+            b->head2 = calloc(obj->position_count ? obj->position_count : 1, sizeof *b->head2);
+        if (b->head2) {
+            uint64_t half = corners / 2, seen = 0, prims_a = 0;
+            bool found = false;
+            for (size_t si = 0; si < nkeys && !found; si++) {
+                const struct vt_segment *seg = &obj->segments[keys[si].seg];
+                const uint32_t *sz =
+                    (const uint32_t *)obj->chunks[seg->chunk].sizes.data + seg->first_elem;
+                uint64_t kc = 0;
+                for (uint64_t e = 0; e < seg->elem_count; e++) {
+                    if (seen >= half && (si > 0 || e > 0)) {
+                        A->s1 = si;
+                        A->e1 = e;
+                        B->s0 = si;
+                        B->e0 = e;
+                        B->k0 = kc;
+                        found = true;
+                        break;
                     }
-                    if (nn[0] == 0 && nn[1] == 0 && nn[2] == 0) {
-                        /* A zero or broken normal in the file: use the face's. */
-                        if (!have_face_n) {
-                            for (uint32_t q = 0; q < n; q++)
-                                b->poly_idx[q] = k[q].v - 1;
-                            vt_polygon_normal(b->pos, b->poly_idx, n, face_n);
-                            normalise3(face_n);
-                            if (face_n[0] == 0 && face_n[1] == 0 && face_n[2] == 0)
-                                face_n[2] = 1.0f;
-                            have_face_n = true;
-                        }
-                        memcpy(nn, face_n, 12);
-                    }
-                    memcpy(vtx + L->normal_offset, nn, 12);
+                    seen += sz[e];
+                    kc += sz[e];
+                    prims_a += elem_prims(kind, sz[e]);
                 }
-                if (has_uv) {
-                    float t[2] = {0, 0};
-                    if (c->vt) {
-                        const float *s = b->uv + 2 * (size_t)(c->vt - 1);
-                        t[0] = s[0];
-                        t[1] = 1.0f - s[1]; /* OBJ's v runs up, glTF's down */
-                    }
-                    memcpy(vtx + L->texcoord_offset, t, 8);
-                }
-                if (obj->has_colors) {
-                    float cc[3];
-                    memcpy(cc, b->col + 3 * (size_t)pi, 12);
-                    for (int a = 0; a < 3; a++)
-                        cc[a] = cc[a] < 0 ? 0 : cc[a] > 1 ? 1 : cc[a];
-                    memcpy(vtx + L->color_offset, cc, 12);
-                }
-                b->poly_vid[j] = dedup(b, p, vtx, cp, &nomem);
-                if (VT_UNLIKELY(nomem))
-                    return vt_fail_nomem(err);
             }
-            if (kind == VT_ELEM_FACE) {
-                uint32_t t = vt_triangulate(b->pos, b->poly_idx, n, b->tris, &b->tri);
-                if (t == UINT32_MAX)
-                    return vt_fail_nomem(err);
-                uint32_t kept = 0;
-                for (uint32_t q = 0; q < t; q++) {
-                    uint32_t i0 = b->poly_vid[b->tris[3 * q]];
-                    uint32_t i1 = b->poly_vid[b->tris[3 * q + 1]];
-                    uint32_t i2 = b->poly_vid[b->tris[3 * q + 2]];
-                    if (i0 == i1 || i1 == i2 || i0 == i2)
-                        continue;
-                    out[oi++] = i0;
-                    out[oi++] = i1;
-                    out[oi++] = i2;
-                    kept++;
-                }
-                if (kept == 0)
-                    b->degenerate++;
-            } else if (kind == VT_ELEM_LINE) {
-                for (uint32_t j = 0; j + 1 < n; j++) {
-                    if (b->poly_vid[j] == b->poly_vid[j + 1])
-                        continue;
-                    out[oi++] = b->poly_vid[j];
-                    out[oi++] = b->poly_vid[j + 1];
-                }
-            } else {
-                for (uint32_t j = 0; j < n; j++)
-                    out[oi++] = b->poly_vid[j];
-            }
-            k += n;
-            b->corners_done += n;
-            if (VT_UNLIKELY(b->corners_done >= b->next_report)) {
-                b->next_report = b->corners_done + (1u << 20);
-                if (b->opts->progress(b->opts->progress_user, b->corners_done, b->corners_total))
-                    b->cancelled = true;
+            if (found) {
+                B->s1 = nkeys - 1;
+                B->e1 = obj->segments[keys[nkeys - 1].seg].elem_count;
+                B->head = b->head2;
+                B->vout = (uint8_t *)p->vbuf.data + seen * L->stride;
+                B->iout = (uint32_t *)p->ibuf.data + prims_indices(kind, prims_a);
+                b->split = true;
             }
         }
-        if (VT_UNLIKELY(b->cancelled))
-            return vt_fail(err, VT_ERR_CANCELLED, obj->name, 0, 0, "cancelled");
     }
-    /* Reset the chain heads this primitive touched. */
-    const uint32_t *vp = b->vpos.data;
-    for (uint64_t i = 0; i < p->vertex_count; i++)
-        b->head[vp[i]] = 0;
+    uint64_t share[2] = {b->split ? corners / 2 + 1 : corners, corners};
+    enum vt_status st = VT_OK;
+    for (int i = 0; i < (b->split ? 2 : 1); i++) {
+        if (!vt_vec_reserve(&w[i].chain, share[i] * sizeof(uint32_t)) ||
+            !vt_vec_reserve(&w[i].vpos, share[i] * sizeof(uint32_t)))
+            st = VT_ERR_NOMEM;
+    }
+    if (st == VT_OK) {
+        pthread_t tid;
+        bool threaded = b->split && pthread_create(&tid, NULL, worker_run, B) == 0;
+        worker_run(A);
+        if (threaded)
+            pthread_join(tid, NULL);
+        else if (b->split)
+            worker_run(B);
+        st = A->st != VT_OK ? A->st : B->st;
+    }
+    if (st == VT_OK && b->split && !merge_workers(A, B, p))
+        st = VT_ERR_NOMEM;
+    /* Reset the chain heads the workers touched. */
+    for (int i = 0; i < 2; i++) {
+        const uint32_t *vp = w[i].vpos.data;
+        for (uint64_t v = 0; v < w[i].vpos.size / sizeof(uint32_t); v++)
+            w[i].head[vp[v]] = 0;
+    }
+    b->degenerate += A->degenerate;
+    b->corners_done += corners;
+    memcpy(p->min, A->min, sizeof p->min);
+    memcpy(p->max, A->max, sizeof p->max);
+    p->vertex_count = A->nv;
+    p->vbuf.size = A->nv * L->stride;
+    uint64_t oi = A->ni;
+    worker_free(&w[0]);
+    worker_free(&w[1]);
+    if (st == VT_ERR_NOMEM)
+        return vt_fail_nomem(err);
+    if (st == VT_ERR_CANCELLED)
+        return vt_fail(err, VT_ERR_CANCELLED, obj->name, 0, 0, "cancelled");
 
     p->index_count = oi;
+    uint32_t *out = p->ibuf.data;
     if (p->vertex_count <= 65535) {
         uint16_t *o16 = p->ibuf.data;
         for (uint64_t i = 0; i < oi; i++)
@@ -743,7 +979,12 @@ enum vt_status vt_mesh_build(struct vt_model *model, const struct vt_obj *obj,
     b.opts = opts;
     for (size_t s = 0; s < obj->segment_count; s++)
         b.corners_total += obj->segments[s].corner_count;
-    b.next_report = opts && opts->progress ? 0 : UINT64_MAX;
+    if (opts && opts->threads)
+        b.threads = opts->threads;
+    else {
+        long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
+        b.threads = ncpu > 0 ? (unsigned)ncpu : 1;
+    }
     if ((st = fold_positions(&b, err)) != VT_OK)
         goto done;
     if (need_normals && (st = prepare_normals(&b, opts, faces, err)) != VT_OK)
@@ -821,9 +1062,7 @@ done:
     free(b.nc.cl_base);
     free(b.nc.cl_n);
     free(b.head);
-    vt_vec_free(&b.chain);
-    vt_vec_free(&b.vpos);
-    vt_tri_scratch_free(&b.tri);
+    free(b.head2);
     free(b.poly_idx);
     free(b.poly_vid);
     free(b.tris);

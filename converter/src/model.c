@@ -190,6 +190,58 @@ static bool is_jpeg(const uint8_t *d, size_t n)
     return n >= 3 && d[0] == 0xff && d[1] == 0xd8 && d[2] == 0xff;
 }
 
+static uint32_t be32(const uint8_t *p)
+{
+    return (uint32_t)p[0] << 24 | (uint32_t)p[1] << 16 | (uint32_t)p[2] << 8 | p[3];
+}
+
+/* Width and height as an image's header states them (PNG, JPEG, BMP); false if unknown. */
+static bool header_size(const uint8_t *d, size_t n, uint64_t *w, uint64_t *h)
+{
+    if (n >= 24 && is_png(d, n)) {
+        *w = be32(d + 16);
+        *h = be32(d + 20);
+        return true;
+    }
+    if (n >= 26 && d[0] == 'B' && d[1] == 'M') {
+        int32_t bw, bh;
+        memcpy(&bw, d + 18, 4);
+        memcpy(&bh, d + 22, 4);
+        *w = (uint64_t)(bw < 0 ? -(int64_t)bw : bw);
+        *h = (uint64_t)(bh < 0 ? -(int64_t)bh : bh);
+        return true;
+    }
+    if (is_jpeg(d, n)) {
+        /* Walk the markers to the first start-of-frame. */
+        size_t i = 2;
+        while (i + 9 < n) {
+            if (d[i] != 0xff) {
+                i++;
+                continue;
+            }
+            uint8_t m = d[i + 1];
+            if (m == 0xff) {
+                i++;
+                continue;
+            }
+            if (m == 0xd8 || (m >= 0xd0 && m <= 0xd7) || m == 0x01) {
+                i += 2;
+                continue;
+            }
+            size_t len = (size_t)d[i + 2] << 8 | d[i + 3];
+            if (m >= 0xc0 && m <= 0xcf && m != 0xc4 && m != 0xc8 && m != 0xcc) {
+                *h = (uint64_t)d[i + 5] << 8 | d[i + 6];
+                *w = (uint64_t)d[i + 7] << 8 | d[i + 8];
+                return true;
+            }
+            if (len < 2)
+                return false;
+            i += 2 + len;
+        }
+    }
+    return false;
+}
+
 static const char *base_of(const char *s)
 {
     const char *b = strrchr(s, '/');
@@ -278,6 +330,18 @@ enum vt_status vt_textures_prepare(struct vt_model *model, const struct vt_limit
                     continue;
                 }
                 int w = 0, h = 0, comp = 0;
+                uint64_t hw = 0, hh = 0;
+                /* The header's claim, before any decoder sees the bytes. */
+                if (header_size(data, size, &hw, &hh) &&
+                    (hw * hh > lim->max_texture_pixels || hw > VT_IMAGE_MAX_SIDE ||
+                     hh > VT_IMAGE_MAX_SIDE)) {
+                    free(data);
+                    return vt_fail(err, VT_ERR_LIMIT, fname, 0, 0,
+                                   "texture is %llux%llu, over max_texture_pixels (%llu) or %d "
+                                   "pixels on a side",
+                                   (unsigned long long)hw, (unsigned long long)hh,
+                                   (unsigned long long)lim->max_texture_pixels, VT_IMAGE_MAX_SIDE);
+                }
                 if (!vt_image_info(data, size, &w, &h, &comp)) {
                     vt_warn(&model->warnings, VT_WARN_TEXTURE, mat->source, mat->line, 0,
                             "texture '%s' (%s of material '%s') is not a PNG, JPEG, BMP or TGA "

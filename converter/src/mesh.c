@@ -177,27 +177,41 @@ static int big_cmp(const void *pa, const void *pb)
     return a->j < b->j ? -1 : a->j > b->j;
 }
 
-static bool push_cluster(struct normals_ctx *nc, size_t *count, size_t *cap, const float n[3])
+/* Cluster normals of a range of positions (one per thread). */
+struct cluster_job {
+    struct normals_ctx *nc;
+    uint64_t p0, p1;
+    float *n;
+    size_t count, cap;
+    struct big_scratch big;
+    bool nomem;
+};
+
+static bool push_cluster(struct cluster_job *j, const float n[3], bool normalise)
 {
-    if (*count == *cap) {
-        float *n2 = realloc(nc->cl_n, *cap * 2 * 3 * sizeof(float));
+    if (j->count == j->cap) {
+        float *n2 = realloc(j->n, j->cap * 2 * 3 * sizeof(float));
         if (!n2)
             return false;
-        nc->cl_n = n2;
-        *cap *= 2;
+        j->n = n2;
+        j->cap *= 2;
     }
     float v[3] = {n[0], n[1], n[2]};
-    normalise3(v);
-    if (v[0] == 0 && v[1] == 0 && v[2] == 0)
-        v[2] = 1.0f;
-    memcpy(nc->cl_n + 3 * *count, v, 12);
-    (*count)++;
+    if (normalise) {
+        normalise3(v);
+        if (v[0] == 0 && v[1] == 0 && v[2] == 0)
+            v[2] = 1.0f;
+    }
+    memcpy(j->n + 3 * j->count, v, 12);
+    j->count++;
     return true;
 }
 
-static bool cluster_big(struct normals_ctx *nc, uint32_t o, uint32_t d, size_t *count, size_t *cap,
-                        struct big_scratch *sc)
+static bool cluster_big(struct cluster_job *job, uint32_t o, uint32_t d)
 {
+    struct normals_ctx *nc = job->nc;
+    struct big_scratch *sc = &job->big;
+    size_t *count = &job->count;
     if (!vt_grow((void **)&sc->e, &sc->cap, d, sizeof *sc->e))
         return false;
     struct big_entry *e = sc->e;
@@ -267,7 +281,7 @@ static bool cluster_big(struct normals_ctx *nc, uint32_t o, uint32_t d, size_t *
                 }
             }
             if (*count - base < UINT16_MAX - 1) {
-                if (!push_cluster(nc, count, cap, sum)) {
+                if (!push_cluster(job, sum, true)) {
                     free(rn);
                     free(rw);
                     return false;
@@ -281,6 +295,73 @@ static bool cluster_big(struct normals_ctx *nc, uint32_t o, uint32_t d, size_t *
     free(rn);
     free(rw);
     return true;
+}
+
+/* Clusters: at each position, corners whose faces smooth with the same set of faces share a
+ * normal. With smoothing groups the set is the faces of the same (non-zero) group; with the
+ * crease angle, the faces within it of this corner's face. One job takes a range of positions;
+ * its cl_base entries count from its own first cluster. */
+static void *cluster_run(void *arg)
+{
+    struct cluster_job *job = arg;
+    struct normals_ctx *nc = job->nc;
+    for (uint64_t p = job->p0; p < job->p1; p++) {
+        uint32_t o = nc->inc_off[p], d = nc->inc_off[p + 1] - o;
+        nc->cl_base[p] = (uint32_t)job->count;
+        const uint32_t *fs = nc->inc_face + o;
+        if (d > BIG_VALENCE) {
+            if (!cluster_big(job, o, d)) {
+                job->nomem = true;
+                return NULL;
+            }
+            continue;
+        }
+        for (uint32_t i = 0; i < d; i++) {
+            const float *fi = nc->face_n + 3 * (size_t)fs[i];
+            float sum[3] = {0, 0, 0};
+            bool smooth = nc->by_group ? nc->face_sg[fs[i]] != 0 : true;
+            for (uint32_t j = 0; j < d; j++) {
+                const float *fj = nc->face_n + 3 * (size_t)fs[j];
+                bool with;
+                if (j == i)
+                    with = true;
+                else if (!smooth)
+                    with = false;
+                else if (nc->by_group)
+                    with = nc->face_sg[fs[j]] == nc->face_sg[fs[i]];
+                else
+                    with = fi[0] * fj[0] + fi[1] * fj[1] + fi[2] * fj[2] >= nc->cos_crease;
+                if (!with)
+                    continue;
+                float w = nc->inc_w[o + j];
+                sum[0] += w * fj[0];
+                sum[1] += w * fj[1];
+                sum[2] += w * fj[2];
+            }
+            normalise3(sum);
+            if (sum[0] == 0 && sum[1] == 0 && sum[2] == 0)
+                memcpy(sum, fi, 12);
+            if (sum[0] == 0 && sum[1] == 0 && sum[2] == 0)
+                sum[2] = 1.0f;
+            /* The same set of faces, summed in the same order, gives the same bits: corners
+             * that smooth together find each other's cluster. */
+            uint32_t c = 0, nclusters = (uint32_t)(job->count - nc->cl_base[p]);
+            while (c < nclusters && memcmp(job->n + 3 * ((size_t)nc->cl_base[p] + c), sum, 12) != 0)
+                c++;
+            if (c == nclusters) {
+                if (c >= UINT16_MAX) {
+                    c = UINT16_MAX - 1; /* absurd valence: share the last cluster */
+                } else {
+                    if (!push_cluster(job, sum, false)) {
+                        job->nomem = true;
+                        return NULL;
+                    }
+                }
+            }
+            nc->inc_cl[o + i] = (uint16_t)c;
+        }
+    }
+    return NULL;
 }
 
 /* Face normals and, unless everything is flat, which faces meet at each position. */
@@ -373,80 +454,53 @@ static enum vt_status prepare_normals(struct build *b, const struct vt_convert_o
     }
     free(fill);
 
-    /* Clusters: at each position, corners whose faces smooth with the same set of faces share
-     * a normal. With smoothing groups the set is the faces of the same (non-zero) group; with
-     * the crease angle, the faces within it of this corner's face. */
     nc->cl_base = malloc((np + 1) * sizeof *nc->cl_base);
     nc->inc_cl = malloc((total_corners ? total_corners : 1) * sizeof *nc->inc_cl);
-    size_t cl_cap = np + 16, cl_count = 0;
-    nc->cl_n = malloc(cl_cap * 3 * sizeof(float));
-    if (!nc->cl_base || !nc->inc_cl || !nc->cl_n)
+    if (!nc->cl_base || !nc->inc_cl)
         return vt_fail_nomem(err);
-    struct big_scratch big = {0};
-    for (uint64_t p = 0; p < np; p++) {
-        uint32_t o = nc->inc_off[p], d = nc->inc_off[p + 1] - o;
-        nc->cl_base[p] = (uint32_t)cl_count;
-        const uint32_t *fs = nc->inc_face + o;
-        if (d > BIG_VALENCE) {
-            if (!cluster_big(nc, o, d, &cl_count, &cl_cap, &big)) {
-                free(big.e);
-                return vt_fail_nomem(err);
-            }
-            continue;
-        }
-        for (uint32_t i = 0; i < d; i++) {
-            const float *fi = nc->face_n + 3 * (size_t)fs[i];
-            float sum[3] = {0, 0, 0};
-            bool smooth = nc->by_group ? nc->face_sg[fs[i]] != 0 : true;
-            for (uint32_t j = 0; j < d; j++) {
-                const float *fj = nc->face_n + 3 * (size_t)fs[j];
-                bool with;
-                if (j == i)
-                    with = true;
-                else if (!smooth)
-                    with = false;
-                else if (nc->by_group)
-                    with = nc->face_sg[fs[j]] == nc->face_sg[fs[i]];
-                else
-                    with = fi[0] * fj[0] + fi[1] * fj[1] + fi[2] * fj[2] >= nc->cos_crease;
-                if (!with)
-                    continue;
-                float w = nc->inc_w[o + j];
-                sum[0] += w * fj[0];
-                sum[1] += w * fj[1];
-                sum[2] += w * fj[2];
-            }
-            normalise3(sum);
-            if (sum[0] == 0 && sum[1] == 0 && sum[2] == 0)
-                memcpy(sum, fi, 12);
-            if (sum[0] == 0 && sum[1] == 0 && sum[2] == 0)
-                sum[2] = 1.0f;
-            /* The same set of faces, summed in the same order, gives the same bits: corners
-             * that smooth together find each other's cluster. */
-            uint32_t c = 0, nclusters = (uint32_t)(cl_count - nc->cl_base[p]);
-            while (c < nclusters &&
-                   memcmp(nc->cl_n + 3 * ((size_t)nc->cl_base[p] + c), sum, 12) != 0)
-                c++;
-            if (c == nclusters) {
-                if (c >= UINT16_MAX) {
-                    c = UINT16_MAX - 1; /* absurd valence: share the last cluster */
-                } else {
-                    if (cl_count == cl_cap) {
-                        cl_cap *= 2;
-                        float *n2 = realloc(nc->cl_n, cl_cap * 3 * sizeof(float));
-                        if (!n2)
-                            return vt_fail_nomem(err);
-                        nc->cl_n = n2;
-                    }
-                    memcpy(nc->cl_n + 3 * cl_count, sum, 12);
-                    cl_count++;
-                }
-            }
-            nc->inc_cl[o + i] = (uint16_t)c;
+    /* Positions are independent here: two threads take half each. */
+    struct cluster_job jobs[2];
+    memset(jobs, 0, sizeof jobs);
+    unsigned nj = b->threads > 1 && np >= (1u << 16) ? 2 : 1;
+    for (unsigned i = 0; i < nj; i++) {
+        jobs[i].nc = nc;
+        jobs[i].p0 = np * i / nj;
+        jobs[i].p1 = np * (i + 1) / nj;
+        jobs[i].cap = (jobs[i].p1 - jobs[i].p0) + 16;
+        jobs[i].n = malloc(jobs[i].cap * 3 * sizeof(float));
+        if (!jobs[i].n)
+            jobs[i].nomem = true;
+    }
+    pthread_t tid;
+    bool threaded =
+        nj == 2 && !jobs[1].nomem && pthread_create(&tid, NULL, cluster_run, &jobs[1]) == 0;
+    if (!jobs[0].nomem)
+        cluster_run(&jobs[0]);
+    if (threaded)
+        pthread_join(tid, NULL);
+    else if (nj == 2 && !jobs[1].nomem)
+        cluster_run(&jobs[1]);
+    bool nomem = jobs[0].nomem || jobs[1].nomem;
+    if (!nomem && nj == 2) {
+        /* The second half's clusters follow the first's. */
+        for (uint64_t p = jobs[1].p0; p < jobs[1].p1; p++)
+            nc->cl_base[p] += (uint32_t)jobs[0].count;
+        float *n2 = realloc(jobs[0].n, (jobs[0].count + jobs[1].count + 1) * 3 * sizeof(float));
+        if (n2) {
+            jobs[0].n = n2;
+            memcpy(n2 + 3 * jobs[0].count, jobs[1].n, jobs[1].count * 3 * sizeof(float));
+            jobs[0].count += jobs[1].count;
+        } else {
+            nomem = true;
         }
     }
-    free(big.e);
-    nc->cl_base[np] = (uint32_t)cl_count;
+    for (unsigned i = 0; i < 2; i++)
+        free(jobs[i].big.e);
+    free(jobs[1].n);
+    nc->cl_n = jobs[0].n;
+    if (nomem)
+        return vt_fail_nomem(err);
+    nc->cl_base[np] = (uint32_t)jobs[0].count;
     free(nc->inc_w);
     nc->inc_w = NULL;
     /* Corners now find their normal through their cluster; face normals are no longer

@@ -177,9 +177,15 @@ long vt_fileset_resolve_how(const struct vt_fileset *set, const char *from, cons
          * basename is what they meant. Prefer a file in the referring file's directory. */
         const char *b = base_name(ref);
         if (*b && strcmp(b, ".") != 0 && strcmp(b, "..") != 0) {
-            for (size_t i = 0; i < set->count && hit < 0; i++) {
-                if (strcasecmp(base_name(set->entries[i].name), b) == 0)
-                    hit = (long)i;
+            size_t dn = from ? (size_t)(base_name(from) - from) : 0;
+            for (int pass = 0; pass < 2 && hit < 0; pass++) {
+                for (size_t i = 0; i < set->count && hit < 0; i++) {
+                    const char *name = set->entries[i].name;
+                    const char *nb = base_name(name);
+                    bool here = (size_t)(nb - name) == dn && strncmp(name, from, dn) == 0;
+                    if ((pass == 1 || here) && strcasecmp(nb, b) == 0)
+                        hit = (long)i;
+                }
             }
             if (hit >= 0 && how)
                 *how = VT_RESOLVED_BASENAME;
@@ -212,7 +218,14 @@ enum vt_status vt_fileset_add_memory(struct vt_fileset *set, const char *name, c
     char *norm = malloc(strlen(name) + 1);
     if (!norm)
         return VT_ERR_NOMEM;
-    if (!vt_path_normalise(name, norm)) {
+    /* Upload names are the set's own: refuse any ".." rather than resolve it. */
+    bool dotdot = false;
+    for (const char *q = name; *q; q++) {
+        if (q[0] == '.' && q[1] == '.' && (q == name || is_sep(q[-1])) &&
+            (q[2] == 0 || is_sep(q[2])))
+            dotdot = true;
+    }
+    if (dotdot || !vt_path_normalise(name, norm)) {
         free(norm);
         return VT_ERR_INVALID;
     }

@@ -26,6 +26,14 @@ struct layout_plan {
     uint32_t mat_count;
 };
 
+/* glTF is UTF-8; names from OBJ and MTL files may not be. */
+static void add_str(cJSON *obj, const char *key, const char *value)
+{
+    char *u = vt_utf8_dup(value ? value : "");
+    cJSON_AddStringToObject(obj, key, u ? u : "");
+    free(u);
+}
+
 static uint64_t align4(uint64_t v)
 {
     return (v + 3) & ~(uint64_t)3;
@@ -118,7 +126,7 @@ static int add_accessor(cJSON *accs, struct counts *n, int view, uint64_t off, i
         cJSON_AddNumberToObject(a, "byteOffset", (double)off);
     cJSON_AddNumberToObject(a, "componentType", ctype);
     cJSON_AddNumberToObject(a, "count", (double)count);
-    cJSON_AddStringToObject(a, "type", type);
+    add_str(a, "type", type);
     cJSON_AddItemToArray(accs, a);
     if (item)
         *item = a;
@@ -129,7 +137,7 @@ static cJSON *mtl_extras(const struct vt_material *m)
 {
     cJSON *x = cJSON_CreateObject();
     if (m->source)
-        cJSON_AddStringToObject(x, "file", m->source);
+        add_str(x, "file", m->source);
     if (m->has_ka)
         cJSON_AddItemToObject(x, "Ka", num_array(m->ka, 3));
     if (m->has_kd)
@@ -167,7 +175,7 @@ static cJSON *mtl_extras(const struct vt_material *m)
     };
     for (int s = 0; s < VT_TEX_SLOT_COUNT; s++) {
         if (m->tex[s].name)
-            cJSON_AddStringToObject(x, slots[s], m->tex[s].name);
+            add_str(x, slots[s], m->tex[s].name);
     }
     cJSON *e = cJSON_CreateObject();
     cJSON_AddItemToObject(e, "mtl", x);
@@ -204,7 +212,7 @@ static cJSON *material_json(const struct vt_model *m, uint32_t i, bool *uses_tra
 {
     const struct vt_material *mt = &m->materials[i];
     cJSON *j = cJSON_CreateObject();
-    cJSON_AddStringToObject(j, "name", mt->name);
+    add_str(j, "name", mt->name);
     cJSON *pbr = cJSON_CreateObject();
     uint32_t kd_tex = m->material_texture[VT_TEX_KD][i];
     float base[4];
@@ -257,7 +265,7 @@ static cJSON *material_json(const struct vt_model *m, uint32_t i, bool *uses_tra
                               texture_info(m, &mt->tex[VT_TEX_KE], etex, uses_transform));
     }
     if (alpha < 1.0f)
-        cJSON_AddStringToObject(j, "alphaMode", "BLEND");
+        add_str(j, "alphaMode", "BLEND");
     /* OBJ says nothing about back faces, and exporters' winding is often inconsistent. */
     cJSON_AddTrueToObject(j, "doubleSided");
     cJSON_AddItemToObject(j, "extras", mtl_extras(mt));
@@ -282,14 +290,14 @@ static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan 
 {
     cJSON *root = cJSON_CreateObject();
     cJSON *asset = cJSON_AddObjectToObject(root, "asset");
-    cJSON_AddStringToObject(asset, "version", "2.0");
-    cJSON_AddStringToObject(asset, "generator", "Vitrine " VT_VERSION_STRING);
+    add_str(asset, "version", "2.0");
+    add_str(asset, "generator", "Vitrine " VT_VERSION_STRING);
 
     /* What the viewer and the API need without reading the buffers. */
     const struct vt_model_stats *s = &m->stats;
     cJSON *extras = cJSON_AddObjectToObject(asset, "extras");
     cJSON *vx = cJSON_AddObjectToObject(extras, "vitrine");
-    cJSON_AddStringToObject(vx, "source", m->source_name ? m->source_name : "");
+    add_str(vx, "source", m->source_name ? m->source_name : "");
     cJSON *bbox = cJSON_AddObjectToObject(vx, "bbox");
     cJSON_AddItemToObject(bbox, "min", num_array(s->bbox_min, 3));
     cJSON_AddItemToObject(bbox, "max", num_array(s->bbox_max, 3));
@@ -311,13 +319,13 @@ static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan 
     for (size_t i = 0; i < m->warnings.count; i++) {
         const struct vt_warning *w = &m->warnings.items[i];
         cJSON *o = cJSON_CreateObject();
-        cJSON_AddStringToObject(o, "code", warning_codes[w->code]);
-        cJSON_AddStringToObject(o, "file", w->file);
+        add_str(o, "code", warning_codes[w->code]);
+        add_str(o, "file", w->file);
         if (w->line)
             cJSON_AddNumberToObject(o, "line", w->line);
         if (w->column)
             cJSON_AddNumberToObject(o, "column", w->column);
-        cJSON_AddStringToObject(o, "message", w->message);
+        add_str(o, "message", w->message);
         cJSON_AddItemToArray(warns, o);
     }
     cJSON_AddNumberToObject(vx, "warnings_total", (double)m->warnings.total);
@@ -336,10 +344,10 @@ static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan 
     for (uint32_t n = 0; n < m->node_count; n++) {
         const struct vt_node *nd = &m->nodes[n];
         cJSON *node = cJSON_CreateObject();
-        cJSON_AddStringToObject(node, "name", nd->name);
+        add_str(node, "name", nd->name);
         if (nd->primitive_count) {
             cJSON *mesh = cJSON_CreateObject();
-            cJSON_AddStringToObject(mesh, "name", nd->name);
+            add_str(mesh, "name", nd->name);
             cJSON *prims = cJSON_AddArrayToObject(mesh, "primitives");
             for (uint32_t k = 0; k < nd->primitive_count; k++) {
                 uint32_t pi = nd->first_primitive + k;
@@ -416,14 +424,14 @@ static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan 
         for (uint32_t t = 0; t < m->texture_count; t++) {
             const struct vt_texture *tx = &m->textures[t];
             cJSON *img = cJSON_CreateObject();
-            cJSON_AddStringToObject(img, "name", tx->name);
+            add_str(img, "name", tx->name);
             if (glb) {
                 cJSON_AddNumberToObject(img, "bufferView",
                                         add_view(views, &cnt, p->img_off[t], p->img_len[t], 0, 0));
-                cJSON_AddStringToObject(img, "mimeType", tx->mime);
+                add_str(img, "mimeType", tx->mime);
             } else {
-                cJSON_AddStringToObject(img, "uri", tx->out_name);
-                cJSON_AddStringToObject(img, "mimeType", tx->mime);
+                add_str(img, "uri", tx->out_name);
+                add_str(img, "mimeType", tx->mime);
             }
             cJSON_AddItemToArray(images, img);
             cJSON *tex = cJSON_CreateObject();
@@ -440,7 +448,7 @@ static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan 
     cJSON *buf = cJSON_CreateObject();
     cJSON_AddNumberToObject(buf, "byteLength", (double)p->total);
     if (!glb)
-        cJSON_AddStringToObject(buf, "uri", bin_uri);
+        add_str(buf, "uri", bin_uri);
     cJSON_AddItemToArray(buffers, buf);
     return root;
 }
@@ -671,6 +679,8 @@ enum vt_status vt_gltf_write(const struct vt_model *m, const char *dir, enum vt_
             goto done;
         }
         for (uint32_t t = 0; t < m->texture_count; t++) {
+            if (m->textures[t].shares)
+                continue; /* written once, for the texture it shares the file with */
             if (!out_open(&o, dir, m->textures[t].out_name, err) ||
                 !out_write(&o, imgs[t], img_sizes[t])) {
                 out_abort(&o);

@@ -686,6 +686,9 @@ static void *worker_run(void *arg)
             }
             float face_n[3];
             bool have_face_n = false;
+            uint64_t nv0 = w->nv; /* to take back the vertices of an element that is dropped */
+            float fmin[3] = {INFINITY, INFINITY, INFINITY},
+                  fmax[3] = {-INFINITY, -INFINITY, -INFINITY};
             for (uint32_t j = 0; j < n; j++) {
                 const struct vt_corner *c = &k[j];
                 uint32_t pi = c->v - 1;
@@ -694,8 +697,8 @@ static void *worker_run(void *arg)
                 const float *pp = b->pos + 3 * (size_t)pi;
                 memcpy(vtx, pp, 12);
                 for (int a = 0; a < 3; a++) {
-                    w->min[a] = pp[a] < w->min[a] ? pp[a] : w->min[a];
-                    w->max[a] = pp[a] > w->max[a] ? pp[a] : w->max[a];
+                    fmin[a] = pp[a] < fmin[a] ? pp[a] : fmin[a];
+                    fmax[a] = pp[a] > fmax[a] ? pp[a] : fmax[a];
                 }
                 if (has_n) {
                     float nn[3];
@@ -742,6 +745,7 @@ static void *worker_run(void *arg)
                     return NULL;
                 }
             }
+            uint64_t oi0 = oi;
             if (kind == VT_ELEM_FACE) {
                 uint32_t t = vt_triangulate(b->pos, w->poly_idx, n, w->tris, &w->tri);
                 if (t == UINT32_MAX) {
@@ -772,6 +776,20 @@ static void *worker_run(void *arg)
             } else {
                 for (uint32_t j = 0; j < n; j++)
                     out[oi++] = w->poly_vid[j];
+            }
+            if (oi == oi0) {
+                /* Nothing drawn: its new vertices (the last ones made, each at the head of
+                 * its chain) go too, and it does not count towards the bounding box. */
+                const uint32_t *chain = w->chain.data, *vp = w->vpos.data;
+                for (uint64_t id = w->nv; id-- > nv0;)
+                    w->head[vp[id]] = chain[id];
+                w->chain.size = w->vpos.size = nv0 * sizeof(uint32_t);
+                w->nv = nv0;
+            } else {
+                for (int a = 0; a < 3; a++) {
+                    w->min[a] = fmin[a] < w->min[a] ? fmin[a] : w->min[a];
+                    w->max[a] = fmax[a] > w->max[a] ? fmax[a] : w->max[a];
+                }
             }
             k += n;
             w->corners_done += n;
@@ -1085,8 +1103,11 @@ enum vt_status vt_mesh_build(struct vt_model *model, const struct vt_obj *obj,
             j++;
         struct vt_primitive *p = &model->prims[model->prim_count];
         p->material = keys[i].material == UINT32_MAX ? default_material : keys[i].material;
-        if ((st = build_primitive(&b, p, keys + i, j - i, err)) != VT_OK)
+        if ((st = build_primitive(&b, p, keys + i, j - i, err)) != VT_OK) {
+            vt_vec_free(&p->vbuf); /* not counted in prim_count yet: ours to free */
+            vt_vec_free(&p->ibuf);
             goto done;
+        }
         if (p->index_count == 0) {
             /* Everything in it was degenerate. */
             vt_vec_free(&p->vbuf);

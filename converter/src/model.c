@@ -316,8 +316,43 @@ enum vt_status vt_textures_prepare(struct vt_model *model, const struct vt_limit
                 if (model->textures[t].file == ref->file && model->textures[t].clamp == ref->clamp)
                     found = t;
             }
+            uint32_t same_file = UINT32_MAX;
+            for (uint32_t t = 0; t < model->texture_count; t++) {
+                if (model->textures[t].file == ref->file)
+                    same_file = t;
+            }
+            if (found == UINT32_MAX && same_file != UINT32_MAX) {
+                /* The same image with another wrap mode: another texture, the same file. */
+                const struct vt_texture *o = &model->textures[same_file];
+                if (!vt_grow((void **)&model->textures, &cap, model->texture_count + 1,
+                             sizeof *model->textures))
+                    return vt_fail_nomem(err);
+                o = &model->textures[same_file];
+                struct vt_texture tx;
+                memset(&tx, 0, sizeof tx);
+                tx.file = o->file;
+                tx.clamp = ref->clamp;
+                tx.shares = same_file + 1;
+                tx.name = vt_strndup(o->name, strlen(o->name));
+                tx.mime = vt_strndup(o->mime, strlen(o->mime));
+                tx.out_name = vt_strndup(o->out_name, strlen(o->out_name));
+                if (o->png) {
+                    tx.png = malloc(o->png_size);
+                    if (tx.png)
+                        memcpy(tx.png, o->png, o->png_size);
+                    tx.png_size = o->png_size;
+                }
+                if (!tx.name || !tx.mime || !tx.out_name || (o->png && !tx.png)) {
+                    free(tx.name);
+                    free(tx.mime);
+                    free(tx.out_name);
+                    free(tx.png);
+                    return vt_fail_nomem(err);
+                }
+                model->textures[model->texture_count] = tx;
+                found = model->texture_count++;
+            }
             if (found == UINT32_MAX) {
-                /* Same image with another wrap mode shares the converted bytes' name. */
                 uint8_t *data;
                 size_t size;
                 struct vt_error rerr = {0};

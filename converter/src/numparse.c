@@ -6,6 +6,7 @@
 #include "internal.h"
 
 #include <math.h>
+#include <stdbool.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -103,25 +104,37 @@ int vt_parse_float(const char **pp, const char *end, float *out)
     }
     *pp = p;
 
-    double d;
     if (mant == 0) {
-        d = 0.0;
-    } else if (exact && mant <= (1ull << 53) && exp10 >= -22 && exp10 <= 22) {
-        d = (double)mant;
-        d = exp10 < 0 ? d / pow10_tab[-exp10] : d * pow10_tab[exp10];
-    } else {
-        /* Rare: long or extreme numbers. strtod is exact; the token was validated above. */
-        size_t n = (size_t)(p - start);
-        char buf[512];
-        if (n >= sizeof buf)
-            return 1;
-        memcpy(buf, start, n);
-        buf[n] = 0;
-        d = strtod(buf, NULL);
-        if (neg)
-            d = -d; /* strtod already applied the sign; undo the one below */
+        *out = neg ? -0.0f : 0.0f;
+        return 0;
     }
-    float f = (float)(neg ? -d : d);
+    if (exact && mant <= (1ull << 53) && exp10 >= -22 && exp10 <= 22) {
+        /* Clinger: both operands exact, so d is the correctly rounded double. Rounding it to
+         * float is then correct unless d sits exactly on a float midpoint (the true value
+         * may be on either side of it), or is a float subnormal. */
+        double d = (double)mant;
+        d = exp10 < 0 ? d / pow10_tab[-exp10] : d * pow10_tab[exp10];
+        uint64_t bits;
+        memcpy(&bits, &d, sizeof bits);
+        bool midpoint = (bits & 0x1fffffffull) == 0x10000000ull;
+        if (!midpoint && d >= 0x1p-126 && d < 0x1p127) {
+            float f = (float)(neg ? -d : d);
+            *out = f;
+            return 0;
+        }
+    }
+    /* Rare: long, extreme or ambiguous numbers. strtof rounds once, exactly; the token has
+     * been validated above, so it reads what we read. */
+    size_t n = (size_t)(p - start);
+    char small[128];
+    char *buf = n < sizeof small ? small : malloc(n + 1);
+    if (!buf)
+        return 1;
+    memcpy(buf, start, n);
+    buf[n] = 0;
+    float f = strtof(buf, NULL);
+    if (buf != small)
+        free(buf);
     if (!isfinite(f))
         return 2;
     *out = f;

@@ -364,11 +364,23 @@ static inline bool parse_index(struct chunk *c, const char *ls, const char **pp,
         return true;
     }
     if (!neg) {
-        if (VT_UNLIKELY(v > c->lim->max_vertices || (c->locate && v > total))) {
-            chunk_fail(c, VT_ERR_PARSE, ls, start, "%s index %llu out of range (%llu %s)",
-                       attr_what[attr], (unsigned long long)v,
-                       (unsigned long long)(c->locate ? total : count), attr_noun[attr]);
+        if (VT_UNLIKELY(c->locate && v > total)) {
+            char tok[48];
+            token_text(tok, sizeof tok, start, p);
+            chunk_fail(c, VT_ERR_PARSE, ls, start, "%s index %s out of range (%llu %s)",
+                       attr_what[attr], tok, (unsigned long long)total, attr_noun[attr]);
             return false;
+        }
+        if (VT_UNLIKELY(v > c->lim->max_vertices)) {
+            if (attr != 0) {
+                c->bad_attr++; /* dropped; the rescan reports where */
+                *out = 0;
+                return true;
+            }
+            /* Cannot be valid; the rescan after parsing says where, with the file's total. */
+            c->max_v = UINT64_MAX;
+            *out = 1;
+            return true;
         }
         uint64_t *mx = attr == 0 ? &c->max_v : attr == 1 ? &c->max_vt : &c->max_vn;
         if (v > *mx)
@@ -714,6 +726,10 @@ static enum vt_status parse_statement(struct chunk *c, const char *ls, const cha
 static enum vt_status handle_line(struct chunk *c, const char *ls, const char *le)
 {
     c->line++;
+    if (VT_UNLIKELY((size_t)(le - ls) > c->lim->max_line_length))
+        return chunk_fail(c, VT_ERR_LIMIT, NULL, NULL,
+                          "line longer than %u bytes; raise max_line_length",
+                          c->lim->max_line_length);
     const char *e = le;
     if (e > ls && e[-1] == '\r')
         e--;
@@ -1200,6 +1216,8 @@ static int warning_cmp(const void *pa, const void *pb)
 /* Warnings in file order, whichever pass found them (lines of 0 last: they are summaries). */
 static void sort_warnings(struct vt_warnings *w)
 {
+    if (w->count < 2)
+        return;
     for (size_t i = 0; i < w->count; i++)
         w->items[i].line = w->items[i].line ? w->items[i].line : UINT32_MAX;
     qsort(w->items, w->count, sizeof *w->items, warning_cmp);

@@ -310,3 +310,46 @@ struct vt_limits vt_limits_default(void)
         .max_groups = 65536,
     };
 }
+
+/* Length of the valid UTF-8 sequence at p (1-4), or 0. */
+static size_t utf8_seq(const unsigned char *p)
+{
+    unsigned c = p[0];
+    if (c < 0x80)
+        return 1;
+    size_t n = c >= 0xc2 && c <= 0xdf ? 2 : c >= 0xe0 && c <= 0xef ? 3 : c >= 0xf0 && c <= 0xf4 ? 4 : 0;
+    for (size_t i = 1; i < n; i++) {
+        if ((p[i] & 0xc0) != 0x80)
+            return 0;
+    }
+    if (n == 3 && ((c == 0xe0 && p[1] < 0xa0) || (c == 0xed && p[1] >= 0xa0)))
+        return 0; /* overlong, surrogate */
+    if (n == 4 && ((c == 0xf0 && p[1] < 0x90) || (c == 0xf4 && p[1] >= 0x90)))
+        return 0; /* overlong, past U+10FFFF */
+    return n;
+}
+
+char *vt_utf8_dup(const char *s)
+{
+    const unsigned char *p = (const unsigned char *)s;
+    size_t n = strlen(s);
+    char *out = malloc(2 * n + 1);
+    if (!out)
+        return NULL;
+    size_t o = 0;
+    while (*p) {
+        size_t k = utf8_seq(p);
+        if (k) {
+            memcpy(out + o, p, k);
+            o += k;
+            p += k;
+        } else {
+            /* Not UTF-8: old exporters write Latin-1, so read the byte as that. */
+            out[o++] = (char)(0xc0 | (*p >> 6));
+            out[o++] = (char)(0x80 | (*p & 0x3f));
+            p++;
+        }
+    }
+    out[o] = 0;
+    return out;
+}

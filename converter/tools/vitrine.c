@@ -178,12 +178,20 @@ static void print_json(const struct vt_model *m)
         printf("{}\n");
         return;
     }
+    /* Names from the manifest: the materials in use, the images written (UTF-8 there). */
     cJSON *mats = cJSON_AddArrayToObject(vx, "materials");
-    for (size_t i = 0; i + 1 < vt_model_material_count(m); i++)
-        cJSON_AddItemToArray(mats, cJSON_CreateString(vt_model_material_name(m, i)));
+    cJSON *it;
+    cJSON_ArrayForEach(it, cJSON_GetObjectItem(root, "materials"))
+    {
+        cJSON *n = cJSON_GetObjectItem(it, "name");
+        cJSON_AddItemToArray(mats, cJSON_CreateString(cJSON_GetStringValue(n)));
+    }
     cJSON *texs = cJSON_AddArrayToObject(vx, "textures");
-    for (size_t i = 0; i < vt_model_texture_count(m); i++)
-        cJSON_AddItemToArray(texs, cJSON_CreateString(vt_model_texture_name(m, i)));
+    cJSON_ArrayForEach(it, cJSON_GetObjectItem(root, "images"))
+    {
+        cJSON *n = cJSON_GetObjectItem(it, "name");
+        cJSON_AddItemToArray(texs, cJSON_CreateString(cJSON_GetStringValue(n)));
+    }
     char *s = cJSON_Print(vx);
     if (s)
         printf("%s\n", s);

@@ -21,6 +21,14 @@
 #define VT_UNLIKELY(x) (x)
 #endif
 
+/* ---- options ---- */
+
+/* The caller's limits with zero fields replaced by the defaults. */
+struct vt_limits vt_limits_effective(const struct vt_convert_options *opts);
+
+/* The rest of a line [p, end) as a name: blanks trimmed, an inline " #comment" dropped. */
+void vt_text_rest(const char *p, const char *end, const char **s, size_t *n);
+
 /* ---- errors ---- */
 
 /* Fills err (may be NULL) and returns status. */

@@ -15,6 +15,12 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* Per-polygon scratch: position indices, vertex ids, triangles. */
+struct poly_scratch {
+    uint32_t *idx, *vid, *tris;
+    size_t cap;
+};
+
 struct normals_ctx {
     bool active;
     bool by_group;      /* smoothing groups rule; else crease angle */
@@ -40,8 +46,7 @@ struct build {
     uint64_t *seg_face_base;
     struct normals_ctx nc;
     uint32_t *head; /* the first worker's merge table: per canonical position, vertex id + 1 */
-    uint32_t *poly_idx, *poly_vid, *tris; /* scratch for prepare_normals */
-    size_t poly_cap;
+    struct poly_scratch poly; /* for prepare_normals */
     uint64_t degenerate;
     /* progress: corners done of all, reported through opts->progress every so often */
     const struct vt_convert_options *opts;
@@ -114,26 +119,34 @@ static enum vt_status fold_positions(struct build *b, struct vt_error *err)
     return VT_OK;
 }
 
-static bool poly_reserve(struct build *b, size_t n)
+static bool poly_reserve(struct poly_scratch *ps, size_t n)
 {
-    if (n <= b->poly_cap)
+    if (n <= ps->cap)
         return true;
-    size_t cap = b->poly_cap ? b->poly_cap : 64;
+    size_t cap = ps->cap ? ps->cap : 64;
     while (cap < n)
         cap *= 2;
-    uint32_t *i = realloc(b->poly_idx, cap * sizeof *i);
+    uint32_t *i = realloc(ps->idx, cap * sizeof *i);
     if (i)
-        b->poly_idx = i;
-    uint32_t *v = realloc(b->poly_vid, cap * sizeof *v);
+        ps->idx = i;
+    uint32_t *v = realloc(ps->vid, cap * sizeof *v);
     if (v)
-        b->poly_vid = v;
-    uint32_t *t = realloc(b->tris, cap * 3 * sizeof *t);
+        ps->vid = v;
+    uint32_t *t = realloc(ps->tris, cap * 3 * sizeof *t);
     if (t)
-        b->tris = t;
+        ps->tris = t;
     if (!i || !v || !t)
         return false;
-    b->poly_cap = cap;
+    ps->cap = cap;
     return true;
+}
+
+static void poly_free(struct poly_scratch *ps)
+{
+    free(ps->idx);
+    free(ps->vid);
+    free(ps->tris);
+    memset(ps, 0, sizeof *ps);
 }
 
 static float corner_angle(const float *pos, uint32_t a, uint32_t o, uint32_t c)
@@ -401,12 +414,12 @@ static enum vt_status prepare_normals(struct build *b, const struct vt_convert_o
         uint64_t f = b->seg_face_base[s];
         for (uint64_t e = 0; e < seg->elem_count; e++, f++) {
             uint32_t n = sz[e];
-            if (!poly_reserve(b, n))
+            if (!poly_reserve(&b->poly, n))
                 return vt_fail_nomem(err);
             for (uint32_t j = 0; j < n; j++)
-                b->poly_idx[j] = k[j].v - 1;
+                b->poly.idx[j] = k[j].v - 1;
             float *fn = nc->face_n + 3 * f;
-            vt_polygon_normal(b->pos, b->poly_idx, n, fn);
+            vt_polygon_normal(b->pos, b->poly.idx, n, fn);
             normalise3(fn);
             if (nc->by_group)
                 nc->face_sg[f] = seg->smooth;
@@ -580,44 +593,21 @@ struct worker {
     uint32_t *iout; /* index output */
     uint64_t ni;
     struct vt_tri_scratch tri;
-    uint32_t *poly_idx, *poly_vid, *tris;
-    size_t poly_cap;
+    struct poly_scratch poly;
     float min[3], max[3];
     uint64_t degenerate, corners_done;
     bool report; /* runs on the calling thread: may call the progress callback */
     enum vt_status st;
 };
 
-static bool worker_poly_reserve(struct worker *w, size_t n)
-{
-    if (n <= w->poly_cap)
-        return true;
-    size_t cap = w->poly_cap ? w->poly_cap : 64;
-    while (cap < n)
-        cap *= 2;
-    uint32_t *i = realloc(w->poly_idx, cap * sizeof *i);
-    if (i)
-        w->poly_idx = i;
-    uint32_t *v = realloc(w->poly_vid, cap * sizeof *v);
-    if (v)
-        w->poly_vid = v;
-    uint32_t *t = realloc(w->tris, cap * 3 * sizeof *t);
-    if (t)
-        w->tris = t;
-    if (!i || !v || !t)
-        return false;
-    w->poly_cap = cap;
-    return true;
-}
-
 static void worker_free(struct worker *w)
 {
     vt_vec_free(&w->chain);
     vt_vec_free(&w->vpos);
     vt_tri_scratch_free(&w->tri);
-    free(w->poly_idx);
-    free(w->poly_vid);
-    free(w->tris);
+    free(w->poly.idx);
+    free(w->poly.vid);
+    free(w->poly.tris);
 }
 
 static inline bool same_vertex(const uint8_t *u, const uint8_t *v, uint32_t stride)
@@ -680,7 +670,7 @@ static void *worker_run(void *arg)
         uint64_t f = b->seg_face_base[w->keys[si].seg] + e;
         for (; e < eend; e++, f++) {
             uint32_t n = sz[e];
-            if (!worker_poly_reserve(w, n)) {
+            if (!poly_reserve(&w->poly, n)) {
                 w->st = VT_ERR_NOMEM;
                 return NULL;
             }
@@ -693,7 +683,7 @@ static void *worker_run(void *arg)
                 const struct vt_corner *c = &k[j];
                 uint32_t pi = c->v - 1;
                 uint32_t cp = b->canon[pi];
-                w->poly_idx[j] = pi;
+                w->poly.idx[j] = pi;
                 const float *pp = b->pos + 3 * (size_t)pi;
                 memcpy(vtx, pp, 12);
                 for (int a = 0; a < 3; a++) {
@@ -712,8 +702,8 @@ static void *worker_run(void *arg)
                         /* A zero or broken normal in the file: use the face's. */
                         if (!have_face_n) {
                             for (uint32_t q = 0; q < n; q++)
-                                w->poly_idx[q] = k[q].v - 1;
-                            vt_polygon_normal(b->pos, w->poly_idx, n, face_n);
+                                w->poly.idx[q] = k[q].v - 1;
+                            vt_polygon_normal(b->pos, w->poly.idx, n, face_n);
                             normalise3(face_n);
                             if (face_n[0] == 0 && face_n[1] == 0 && face_n[2] == 0)
                                 face_n[2] = 1.0f;
@@ -739,7 +729,7 @@ static void *worker_run(void *arg)
                         cc[a] = cc[a] < 0 ? 0 : cc[a] > 1 ? 1 : cc[a];
                     memcpy(vtx + L->color_offset, cc, 12);
                 }
-                w->poly_vid[j] = dedup(w, vtx, cp, &nomem);
+                w->poly.vid[j] = dedup(w, vtx, cp, &nomem);
                 if (VT_UNLIKELY(nomem)) {
                     w->st = VT_ERR_NOMEM;
                     return NULL;
@@ -747,16 +737,16 @@ static void *worker_run(void *arg)
             }
             uint64_t oi0 = oi;
             if (kind == VT_ELEM_FACE) {
-                uint32_t t = vt_triangulate(b->pos, w->poly_idx, n, w->tris, &w->tri);
+                uint32_t t = vt_triangulate(b->pos, w->poly.idx, n, w->poly.tris, &w->tri);
                 if (t == UINT32_MAX) {
                     w->st = VT_ERR_NOMEM;
                     return NULL;
                 }
                 uint32_t kept = 0;
                 for (uint32_t q = 0; q < t; q++) {
-                    uint32_t i0 = w->poly_vid[w->tris[3 * q]];
-                    uint32_t i1 = w->poly_vid[w->tris[3 * q + 1]];
-                    uint32_t i2 = w->poly_vid[w->tris[3 * q + 2]];
+                    uint32_t i0 = w->poly.vid[w->poly.tris[3 * q]];
+                    uint32_t i1 = w->poly.vid[w->poly.tris[3 * q + 1]];
+                    uint32_t i2 = w->poly.vid[w->poly.tris[3 * q + 2]];
                     if (i0 == i1 || i1 == i2 || i0 == i2)
                         continue;
                     out[oi++] = i0;
@@ -768,14 +758,14 @@ static void *worker_run(void *arg)
                     w->degenerate++;
             } else if (kind == VT_ELEM_LINE) {
                 for (uint32_t j = 0; j + 1 < n; j++) {
-                    if (w->poly_vid[j] == w->poly_vid[j + 1])
+                    if (w->poly.vid[j] == w->poly.vid[j + 1])
                         continue;
-                    out[oi++] = w->poly_vid[j];
-                    out[oi++] = w->poly_vid[j + 1];
+                    out[oi++] = w->poly.vid[j];
+                    out[oi++] = w->poly.vid[j + 1];
                 }
             } else {
                 for (uint32_t j = 0; j < n; j++)
-                    out[oi++] = w->poly_vid[j];
+                    out[oi++] = w->poly.vid[j];
             }
             if (oi == oi0) {
                 /* Nothing drawn: its new vertices (the last ones made, each at the head of
@@ -1138,8 +1128,6 @@ done:
     free(b.nc.cl_n);
     free(b.head);
     free(b.head2);
-    free(b.poly_idx);
-    free(b.poly_vid);
-    free(b.tris);
+    poly_free(&b.poly);
     return st;
 }

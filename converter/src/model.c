@@ -9,31 +9,6 @@
 #define MTL_MAX_BYTES   (64u << 20)
 #define IMAGE_MAX_BYTES (256u << 20)
 
-static struct vt_limits effective_limits(const struct vt_convert_options *opts)
-{
-    struct vt_limits lim = vt_limits_default();
-    if (opts) {
-        const struct vt_limits *l = &opts->limits;
-        if (l->max_input_bytes)
-            lim.max_input_bytes = l->max_input_bytes;
-        if (l->max_vertices)
-            lim.max_vertices = l->max_vertices;
-        if (l->max_triangles)
-            lim.max_triangles = l->max_triangles;
-        if (l->max_face_vertices)
-            lim.max_face_vertices = l->max_face_vertices;
-        if (l->max_materials)
-            lim.max_materials = l->max_materials;
-        if (l->max_line_length)
-            lim.max_line_length = l->max_line_length;
-        if (l->max_texture_pixels)
-            lim.max_texture_pixels = l->max_texture_pixels;
-        if (l->max_groups)
-            lim.max_groups = l->max_groups;
-    }
-    return lim;
-}
-
 static void material_free(struct vt_material *m)
 {
     free(m->name);
@@ -292,6 +267,20 @@ static bool slot_used(int s)
     return s == VT_TEX_KD || s == VT_TEX_NORM || s == VT_TEX_BUMP || s == VT_TEX_KE;
 }
 
+/* Appends tx (room already made) if all its strings were allocated; else frees them. */
+static bool add_texture(struct vt_model *model, struct vt_texture *tx, bool ok)
+{
+    if (!ok || !tx->name || !tx->mime || !tx->out_name) {
+        free(tx->name);
+        free(tx->mime);
+        free(tx->out_name);
+        free(tx->png);
+        return false;
+    }
+    model->textures[model->texture_count++] = *tx;
+    return true;
+}
+
 enum vt_status vt_textures_prepare(struct vt_model *model, const struct vt_limits *lim,
                                    struct vt_error *err)
 {
@@ -342,15 +331,9 @@ enum vt_status vt_textures_prepare(struct vt_model *model, const struct vt_limit
                         memcpy(tx.png, o->png, o->png_size);
                     tx.png_size = o->png_size;
                 }
-                if (!tx.name || !tx.mime || !tx.out_name || (o->png && !tx.png)) {
-                    free(tx.name);
-                    free(tx.mime);
-                    free(tx.out_name);
-                    free(tx.png);
+                if (!add_texture(model, &tx, !o->png || tx.png))
                     return vt_fail_nomem(err);
-                }
-                model->textures[model->texture_count] = tx;
-                found = model->texture_count++;
+                found = model->texture_count - 1;
             }
             if (found == UINT32_MAX) {
                 uint8_t *data;
@@ -422,15 +405,9 @@ enum vt_status vt_textures_prepare(struct vt_model *model, const struct vt_limit
                     tx.out_name = output_name(model, fname, "png");
                 }
                 free(data);
-                if (!tx.name || !tx.mime || !tx.out_name) {
-                    free(tx.name);
-                    free(tx.mime);
-                    free(tx.out_name);
-                    free(tx.png);
+                if (!add_texture(model, &tx, true))
                     return vt_fail_nomem(err);
-                }
-                model->textures[model->texture_count] = tx;
-                found = model->texture_count++;
+                found = model->texture_count - 1;
             }
             model->material_texture[s][m] = found;
         }
@@ -469,7 +446,7 @@ enum vt_status vt_model_convert(struct vt_model **out, const struct vt_fileset *
     }
     if (idx < 0)
         return vt_fail(err, VT_ERR_IO, obj_name, 0, 0, "no such file in the model's files");
-    struct vt_limits lim = effective_limits(opts);
+    struct vt_limits lim = vt_limits_effective(opts);
 
     struct vt_model *model = calloc(1, sizeof *model);
     if (!model)

@@ -20,21 +20,6 @@ static const char *skip_ws(const char *p, const char *end)
     return p;
 }
 
-/* Trims and drops an inline " #comment". */
-static void trim_rest(const char *p, const char *end, const char **s, size_t *n)
-{
-    p = skip_ws(p, end);
-    const char *e = p;
-    for (const char *q = p; q < end; q++) {
-        if (*q == '#' && (q == p || is_ws(q[-1])))
-            break;
-        if (!is_ws(*q))
-            e = q + 1;
-    }
-    *s = p;
-    *n = (size_t)(e - p);
-}
-
 static int parse_numbers(const char *p, const char *end, float *out, int max, bool *bad)
 {
     int n = 0;
@@ -138,7 +123,7 @@ bool vt_texref_parse(struct vt_texref *ref, const char *args, size_t len)
     }
     const char *s;
     size_t n;
-    trim_rest(p, end, &s, &n);
+    vt_text_rest(p, end, &s, &n);
     if (n >= 2 && ((s[0] == '"' && s[n - 1] == '"') || (s[0] == '\'' && s[n - 1] == '\''))) {
         s++;
         n -= 2;
@@ -236,7 +221,7 @@ enum vt_status vt_mtl_parse(struct vt_mtl *mtl, const char *name, const uint8_t 
         if (kw_eq(kw, kn, "newmtl")) {
             const char *s;
             size_t n;
-            trim_rest(q, le, &s, &n);
+            vt_text_rest(q, le, &s, &n);
             if (n == 0) {
                 vt_warn(warnings, VT_WARN_MATERIAL, name, line, col, "'newmtl' without a name");
                 cur = NULL;

@@ -495,21 +495,6 @@ static enum vt_status parse_element(struct chunk *c, const char *ls, const char 
     return VT_OK;
 }
 
-/* The rest of the line as a name: trimmed, an inline " #comment" removed. */
-static void rest_name(const char *p, const char *end, const char **ns, size_t *nl)
-{
-    p = skip_ws(p, end);
-    const char *e = p;
-    for (const char *q = p; q < end; q++) {
-        if (*q == '#' && (q == p || is_ws(q[-1])))
-            break;
-        if (!is_ws(*q))
-            e = q + 1;
-    }
-    *ns = p;
-    *nl = (size_t)(e - p);
-}
-
 static uint32_t intern_name(struct chunk *c, const char *s, size_t n)
 {
     uint32_t id = vt_strtab_intern(&c->names, s, n);
@@ -566,7 +551,7 @@ static enum vt_status parse_mtllib(struct chunk *c, const char *ls, const char *
 {
     const char *s;
     size_t n;
-    rest_name(p, end, &s, &n);
+    vt_text_rest(p, end, &s, &n);
     if (n == 0) {
         vt_warn(&c->warnings, VT_WARN_SYNTAX, c->file, c->line, (uint32_t)(p - ls) + 1,
                 "'mtllib' without a file name");
@@ -638,7 +623,7 @@ static enum vt_status parse_statement(struct chunk *c, const char *ls, const cha
     const char *s;
     size_t n;
     if (kn == 1 && kw[0] == 'o') {
-        rest_name(args, end, &s, &n);
+        vt_text_rest(args, end, &s, &n);
         uint32_t id = n ? intern_name(c, s, n) : ST_NONE;
         if (id == UINT32_MAX)
             return c->status;
@@ -648,7 +633,7 @@ static enum vt_status parse_statement(struct chunk *c, const char *ls, const cha
         return VT_OK;
     }
     if (kn == 1 && kw[0] == 'g') {
-        rest_name(args, end, &s, &n);
+        vt_text_rest(args, end, &s, &n);
         uint32_t id = n ? group_name(c, s, n) : ST_NONE;
         if (id == UINT32_MAX)
             return c->status;
@@ -657,7 +642,7 @@ static enum vt_status parse_statement(struct chunk *c, const char *ls, const cha
         return VT_OK;
     }
     if (kn == 6 && memcmp(kw, "usemtl", 6) == 0) {
-        rest_name(args, end, &s, &n);
+        vt_text_rest(args, end, &s, &n);
         uint32_t id = n ? intern_name(c, s, n) : ST_NONE;
         if (id == UINT32_MAX)
             return c->status;
@@ -669,7 +654,7 @@ static enum vt_status parse_statement(struct chunk *c, const char *ls, const cha
     }
     if (kn == 1 && kw[0] == 's') {
         c->has_smoothing = true;
-        rest_name(args, end, &s, &n);
+        vt_text_rest(args, end, &s, &n);
         uint32_t g = 0;
         if (n == 0) {
             vt_warn(&c->warnings, VT_WARN_SYNTAX, c->file, c->line, (uint32_t)(args - ls) + 1,
@@ -1244,26 +1229,7 @@ enum vt_status vt_obj_parse(struct vt_obj *obj, const struct vt_fileset *files, 
                             const struct vt_convert_options *opts, struct vt_error *err)
 {
     memset(obj, 0, sizeof *obj);
-    struct vt_limits lim = vt_limits_default();
-    if (opts) {
-        const struct vt_limits *l = &opts->limits;
-        if (l->max_input_bytes)
-            lim.max_input_bytes = l->max_input_bytes;
-        if (l->max_vertices)
-            lim.max_vertices = l->max_vertices;
-        if (l->max_triangles)
-            lim.max_triangles = l->max_triangles;
-        if (l->max_face_vertices)
-            lim.max_face_vertices = l->max_face_vertices;
-        if (l->max_materials)
-            lim.max_materials = l->max_materials;
-        if (l->max_line_length)
-            lim.max_line_length = l->max_line_length;
-        if (l->max_texture_pixels)
-            lim.max_texture_pixels = l->max_texture_pixels;
-        if (l->max_groups)
-            lim.max_groups = l->max_groups;
-    }
+    struct vt_limits lim = vt_limits_effective(opts);
     if (lim.max_vertices > (uint64_t)NEG_BIAS - 1)
         lim.max_vertices = NEG_BIAS - 1; /* indices must fit the 32-bit corner fields */
 

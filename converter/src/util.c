@@ -297,6 +297,44 @@ void vt_warnings_free(struct vt_warnings *w)
     memset(w, 0, sizeof *w);
 }
 
+struct vt_limits vt_limits_effective(const struct vt_convert_options *opts)
+{
+    struct vt_limits lim = vt_limits_default();
+    if (!opts)
+        return lim;
+    const struct vt_limits *l = &opts->limits;
+#define TAKE(f)                                                                                    \
+    if (l->f)                                                                                      \
+        lim.f = l->f;
+    TAKE(max_input_bytes)
+    TAKE(max_vertices)
+    TAKE(max_triangles)
+    TAKE(max_face_vertices)
+    TAKE(max_materials)
+    TAKE(max_line_length)
+    TAKE(max_texture_pixels)
+    TAKE(max_groups)
+#undef TAKE
+    return lim;
+}
+
+/* Trims and drops an inline " #comment" (a '#' at the start or after a blank). */
+void vt_text_rest(const char *p, const char *end, const char **s, size_t *n)
+{
+    while (p < end && (*p == ' ' || *p == '\t' || *p == '\r' || *p == '\f' || *p == '\v'))
+        p++;
+    const char *e = p;
+    for (const char *q = p; q < end; q++) {
+        bool ws = *q == ' ' || *q == '\t' || *q == '\r' || *q == '\f' || *q == '\v';
+        if (*q == '#' && (q == p || q[-1] == ' ' || q[-1] == '\t'))
+            break;
+        if (!ws)
+            e = q + 1;
+    }
+    *s = p;
+    *n = (size_t)(e - p);
+}
+
 struct vt_limits vt_limits_default(void)
 {
     return (struct vt_limits){
@@ -317,7 +355,10 @@ static size_t utf8_seq(const unsigned char *p)
     unsigned c = p[0];
     if (c < 0x80)
         return 1;
-    size_t n = c >= 0xc2 && c <= 0xdf ? 2 : c >= 0xe0 && c <= 0xef ? 3 : c >= 0xf0 && c <= 0xf4 ? 4 : 0;
+    size_t n = c >= 0xc2 && c <= 0xdf   ? 2
+               : c >= 0xe0 && c <= 0xef ? 3
+               : c >= 0xf0 && c <= 0xf4 ? 4
+                                        : 0;
     for (size_t i = 1; i < n; i++) {
         if ((p[i] & 0xc0) != 0x80)
             return 0;

@@ -22,7 +22,7 @@ libvitrine_sources = files(
 
 libvitrine = static_library('vitrine', libvitrine_sources,
   include_directories : vitrine_inc,
-  dependencies : [cjson_dep, m_dep, thread_dep],
+  dependencies : [cjson_dep, zlib_dep, m_dep, thread_dep],
   link_with : stb_lib,
   pic : true)
 

@@ -261,10 +261,10 @@ static enum vt_status scan_dir(struct vt_fileset *set, int dfd, const char *root
     while (st == VT_OK && (e = readdir(d))) {
         if (e->d_name[0] == '.' && (!e->d_name[1] || (e->d_name[1] == '.' && !e->d_name[2])))
             continue;
-        struct stat sb, lsb;
-        if (fstatat(dirfd(d), e->d_name, &lsb, AT_SYMLINK_NOFOLLOW) != 0)
-            continue;
-        if (fstatat(dirfd(d), e->d_name, &sb, 0) != 0)
+        /* Symbolic links are left out: one could name any file on the machine (l.mtl ->
+         * /etc/passwd), and a model's own files are never links in an upload. */
+        struct stat sb;
+        if (fstatat(dirfd(d), e->d_name, &sb, AT_SYMLINK_NOFOLLOW) != 0 || S_ISLNK(sb.st_mode))
             continue;
         size_t rl = strlen(rel), nl = strlen(e->d_name);
         char *name = malloc(rl + nl + 2);
@@ -276,7 +276,7 @@ static enum vt_status scan_dir(struct vt_fileset *set, int dfd, const char *root
             snprintf(name, rl + nl + 2, "%s/%s", rel, e->d_name);
         else
             memcpy(name, e->d_name, nl + 1);
-        if (S_ISDIR(sb.st_mode) && !S_ISLNK(lsb.st_mode)) {
+        if (S_ISDIR(sb.st_mode)) {
             if (depth < DIR_MAX_DEPTH) {
                 int sub = openat(dirfd(d), e->d_name, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
                 if (sub >= 0)
@@ -348,7 +348,8 @@ enum vt_status vt_fileset_source(const struct vt_fileset *set, size_t index, str
         src->size = e->size;
         return VT_OK;
     }
-    int fd = open(e->path, O_RDONLY | O_CLOEXEC);
+    /* O_NOFOLLOW: a file swapped for a link after the listing is still not followed. */
+    int fd = open(e->path, O_RDONLY | O_CLOEXEC | O_NOFOLLOW | O_NONBLOCK);
     if (fd < 0)
         return vt_fail(err, VT_ERR_IO, e->name, 0, 0, "cannot open: %s", strerror(errno));
     struct stat sb;

@@ -283,6 +283,7 @@ static const char *const warning_codes[VT_WARN_CODE_COUNT] = {
     "reference",
     "syntax",
     "index",
+    "triangulation",
 };
 
 static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan *p, bool glb,

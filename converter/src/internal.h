@@ -256,7 +256,9 @@ struct vt_tri_scratch {
     float *xy; /* projected 2D points */
     uint32_t *next, *prev;
     uint8_t *reflex;
+    uint32_t *rl; /* reflex corners */
     uint32_t cap;
+    bool over_budget; /* set when a polygon was too costly to ear-clip and was fanned */
 };
 
 /* Triangulates a polygon of n points (xyz, given by index into pos with stride 3 via idx[]).

@@ -47,14 +47,15 @@ struct build {
     struct normals_ctx nc;
     uint32_t *head; /* the first worker's merge table: per canonical position, vertex id + 1 */
     struct poly_scratch poly; /* for prepare_normals */
-    uint64_t degenerate;
+    uint64_t degenerate, fanned;
     /* progress: corners done of all, reported through opts->progress every so often */
     const struct vt_convert_options *opts;
     uint64_t corners_done, corners_total;
     atomic_int cancel;
     unsigned threads;
-    uint32_t *head2; /* the second worker's merge table */
-    bool split;      /* the primitive being built is split between two workers */
+    uint32_t *head2;       /* the second worker's merge table */
+    uint8_t *clen, *clen2; /* the workers' chain lengths */
+    bool split;            /* the primitive being built is split between two workers */
 };
 
 static void normalise3(float v[3])
@@ -587,7 +588,12 @@ struct worker {
     uint64_t e0, e1; /* first element in keys[s0]'s segment, end element in keys[s1]'s */
     uint64_t k0;     /* corner offset of element e0 in keys[s0]'s segment */
     uint32_t *head;  /* per canonical position: vertex id + 1 */
+    uint8_t *clen;   /* per canonical position: chain length, up to CHAIN_MAX */
     struct vt_vec chain, vpos;
+    /* Vertices at positions whose chain is full (the centre of a hostile fan has thousands of
+     * distinct vertices) go into a hash of their bytes instead. */
+    uint32_t *hslots; /* vertex id + 1; 0 empty, UINT32_MAX removed */
+    size_t hcap, hcount;
     uint8_t *vout; /* vertex output */
     uint64_t nv;
     uint32_t *iout; /* index output */
@@ -595,7 +601,7 @@ struct worker {
     struct vt_tri_scratch tri;
     struct poly_scratch poly;
     float min[3], max[3];
-    uint64_t degenerate, corners_done;
+    uint64_t degenerate, corners_done, fanned;
     bool report; /* runs on the calling thread: may call the progress callback */
     enum vt_status st;
 };
@@ -604,6 +610,7 @@ static void worker_free(struct worker *w)
 {
     vt_vec_free(&w->chain);
     vt_vec_free(&w->vpos);
+    free(w->hslots);
     vt_tri_scratch_free(&w->tri);
     free(w->poly.idx);
     free(w->poly.vid);
@@ -618,6 +625,41 @@ static inline bool same_vertex(const uint8_t *u, const uint8_t *v, uint32_t stri
                           : memcmp(u, v, stride) == 0;
 }
 
+#define CHAIN_MAX  32
+#define HSLOT_GONE UINT32_MAX
+
+static uint64_t vertex_hash(const uint8_t *v, uint32_t stride, uint32_t cp)
+{
+    return vt_hash_bytes(v, stride) ^ ((uint64_t)cp * 0x9e3779b97f4a7c15ull);
+}
+
+static bool hash_grow(struct worker *w)
+{
+    size_t cap = w->hcap ? w->hcap * 2 : 1024;
+    uint32_t *slots = calloc(cap, sizeof *slots);
+    if (!slots)
+        return false;
+    uint32_t stride = w->L->stride;
+    const uint32_t *vp = w->vpos.data;
+    size_t count = 0;
+    for (size_t i = 0; i < w->hcap; i++) {
+        uint32_t e = w->hslots[i];
+        if (!e || e == HSLOT_GONE)
+            continue;
+        uint64_t h = vertex_hash(w->vout + (size_t)(e - 1) * stride, stride, vp[e - 1]);
+        size_t j = h & (cap - 1);
+        while (slots[j])
+            j = (j + 1) & (cap - 1);
+        slots[j] = e;
+        count++;
+    }
+    free(w->hslots);
+    w->hslots = slots;
+    w->hcap = cap;
+    w->hcount = count;
+    return true;
+}
+
 /* Looks up or adds the vertex `v` (stride bytes) at canonical position cp. */
 static inline uint32_t dedup(struct worker *w, const uint8_t *v, uint32_t cp, bool *nomem)
 {
@@ -627,6 +669,22 @@ static inline uint32_t dedup(struct worker *w, const uint8_t *v, uint32_t cp, bo
         if (same_vertex(w->vout + (size_t)(id - 1) * stride, v, stride))
             return id - 1;
     }
+    bool full = w->clen[cp] >= CHAIN_MAX;
+    uint64_t h = 0;
+    if (VT_UNLIKELY(full)) {
+        h = vertex_hash(v, stride, cp);
+        const uint32_t *vpos = w->vpos.data;
+        for (size_t j = h & (w->hcap - 1); w->hcap && w->hslots[j]; j = (j + 1) & (w->hcap - 1)) {
+            uint32_t e = w->hslots[j];
+            if (e != HSLOT_GONE && vpos[e - 1] == cp &&
+                same_vertex(w->vout + (size_t)(e - 1) * stride, v, stride))
+                return e - 1;
+        }
+        if ((w->hcount + 1) * 2 > w->hcap && !hash_grow(w)) {
+            *nomem = true;
+            return 0;
+        }
+    }
     uint32_t *c = vt_vec_push(&w->chain, sizeof *c);
     uint32_t *vp = vt_vec_push(&w->vpos, sizeof *vp);
     if (!c || !vp) {
@@ -635,10 +693,40 @@ static inline uint32_t dedup(struct worker *w, const uint8_t *v, uint32_t cp, bo
     }
     uint32_t id = (uint32_t)w->nv++;
     memcpy(w->vout + (size_t)id * stride, v, stride);
-    *c = w->head[cp];
-    w->head[cp] = id + 1;
     *vp = cp;
+    if (!full) {
+        *c = w->head[cp];
+        w->head[cp] = id + 1;
+        w->clen[cp]++;
+    } else {
+        *c = 0;
+        size_t j = h & (w->hcap - 1);
+        while (w->hslots[j] && w->hslots[j] != HSLOT_GONE)
+            j = (j + 1) & (w->hcap - 1);
+        if (!w->hslots[j])
+            w->hcount++;
+        w->hslots[j] = id + 1;
+    }
     return id;
+}
+
+/* Takes back vertex `id`, the last one added. */
+static void undo_vertex(struct worker *w, uint32_t id)
+{
+    uint32_t cp = ((const uint32_t *)w->vpos.data)[id];
+    if (w->head[cp] == id + 1) {
+        w->head[cp] = ((const uint32_t *)w->chain.data)[id];
+        w->clen[cp]--;
+        return;
+    }
+    uint32_t stride = w->L->stride;
+    uint64_t h = vertex_hash(w->vout + (size_t)id * stride, stride, cp);
+    for (size_t j = h & (w->hcap - 1); w->hcap && w->hslots[j]; j = (j + 1) & (w->hcap - 1)) {
+        if (w->hslots[j] == id + 1) {
+            w->hslots[j] = HSLOT_GONE;
+            return;
+        }
+    }
 }
 
 static void *worker_run(void *arg)
@@ -742,6 +830,10 @@ static void *worker_run(void *arg)
                     w->st = VT_ERR_NOMEM;
                     return NULL;
                 }
+                if (VT_UNLIKELY(w->tri.over_budget)) {
+                    w->fanned++;
+                    w->tri.over_budget = false;
+                }
                 uint32_t kept = 0;
                 for (uint32_t q = 0; q < t; q++) {
                     uint32_t i0 = w->poly.vid[w->poly.tris[3 * q]];
@@ -770,9 +862,8 @@ static void *worker_run(void *arg)
             if (oi == oi0) {
                 /* Nothing drawn: its new vertices (the last ones made, each at the head of
                  * its chain) go too, and it does not count towards the bounding box. */
-                const uint32_t *chain = w->chain.data, *vp = w->vpos.data;
                 for (uint64_t id = w->nv; id-- > nv0;)
-                    w->head[vp[id]] = chain[id];
+                    undo_vertex(w, (uint32_t)id);
                 w->chain.size = w->vpos.size = nv0 * sizeof(uint32_t);
                 w->nv = nv0;
             } else {
@@ -856,6 +947,7 @@ static bool merge_workers(struct worker *A, struct worker *B, struct vt_primitiv
         A->max[a] = B->max[a] > A->max[a] ? B->max[a] : A->max[a];
     }
     A->degenerate += B->degenerate;
+    A->fanned += B->fanned;
     /* Give back the pages of B's copy beyond the merged vertices. */
     uintptr_t from = ((uintptr_t)(A->vout + A->nv * stride) + 4095) & ~(uintptr_t)4095;
     if (from < released)
@@ -914,6 +1006,7 @@ static enum vt_status build_primitive(struct build *b, struct vt_primitive *p,
     A->s1 = nkeys - 1;
     A->e1 = obj->segments[keys[nkeys - 1].seg].elem_count;
     A->head = b->head;
+    A->clen = b->clen;
     A->vout = p->vbuf.data;
     A->iout = p->ibuf.data;
     A->report = true;
@@ -921,9 +1014,12 @@ static enum vt_status build_primitive(struct build *b, struct vt_primitive *p,
 
     /* Big primitives: split at the element where half the corners are done. */
     if (b->threads > 1 && corners >= (1u << 18)) {
+        size_t np = obj->position_count ? obj->position_count : 1;
         if (!b->head2)
-            b->head2 = calloc(obj->position_count ? obj->position_count : 1, sizeof *b->head2);
-        if (b->head2) {
+            b->head2 = calloc(np, sizeof *b->head2);
+        if (!b->clen2)
+            b->clen2 = calloc(np, 1);
+        if (b->head2 && b->clen2) {
             uint64_t half = corners / 2, seen = 0, prims_a = 0;
             bool found = false;
             for (size_t si = 0; si < nkeys && !found; si++) {
@@ -950,6 +1046,7 @@ static enum vt_status build_primitive(struct build *b, struct vt_primitive *p,
                 B->s1 = nkeys - 1;
                 B->e1 = obj->segments[keys[nkeys - 1].seg].elem_count;
                 B->head = b->head2;
+                B->clen = b->clen2;
                 B->vout = (uint8_t *)p->vbuf.data + seen * L->stride;
                 B->iout = (uint32_t *)p->ibuf.data + prims_indices(kind, prims_a);
                 b->split = true;
@@ -978,10 +1075,13 @@ static enum vt_status build_primitive(struct build *b, struct vt_primitive *p,
     /* Reset the chain heads the workers touched. */
     for (int i = 0; i < 2; i++) {
         const uint32_t *vp = w[i].vpos.data;
-        for (uint64_t v = 0; v < w[i].vpos.size / sizeof(uint32_t); v++)
+        for (uint64_t v = 0; v < w[i].vpos.size / sizeof(uint32_t); v++) {
             w[i].head[vp[v]] = 0;
+            w[i].clen[vp[v]] = 0;
+        }
     }
     b->degenerate += A->degenerate;
+    b->fanned += A->fanned;
     b->corners_done += corners;
     memcpy(p->min, A->min, sizeof p->min);
     memcpy(p->max, A->max, sizeof p->max);
@@ -1052,8 +1152,9 @@ enum vt_status vt_mesh_build(struct vt_model *model, const struct vt_obj *obj,
     if (need_normals && (st = prepare_normals(&b, opts, faces, err)) != VT_OK)
         goto done;
     b.head = calloc(obj->position_count ? obj->position_count : 1, sizeof *b.head);
+    b.clen = calloc(obj->position_count ? obj->position_count : 1, 1);
     keys = malloc((obj->segment_count ? obj->segment_count : 1) * sizeof *keys);
-    if (!b.head || !keys) {
+    if (!b.head || !b.clen || !keys) {
         st = vt_fail_nomem(err);
         goto done;
     }
@@ -1113,6 +1214,12 @@ enum vt_status vt_mesh_build(struct vt_model *model, const struct vt_obj *obj,
         i = j;
     }
     model->stats.degenerate_faces = b.degenerate;
+    if (b.fanned)
+        vt_warn(&model->warnings, VT_WARN_TRIANGULATION, obj->name, 0, 0,
+                "%llu polygon%s too costly to ear-clip (hundreds of thousands of corners, many "
+                "reflex) %s fan-triangulated instead; concave parts may overlap",
+                (unsigned long long)b.fanned, b.fanned == 1 ? "" : "s",
+                b.fanned == 1 ? "was" : "were");
 
 done:
     free(keys);
@@ -1128,6 +1235,8 @@ done:
     free(b.nc.cl_n);
     free(b.head);
     free(b.head2);
+    free(b.clen);
+    free(b.clen2);
     poly_free(&b.poly);
     return st;
 }

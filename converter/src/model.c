@@ -5,6 +5,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <zlib.h>
 
 #define MTL_MAX_BYTES   (64u << 20)
 #define IMAGE_MAX_BYTES (256u << 20)
@@ -49,7 +50,7 @@ static void check_material(struct vt_model *model, struct vt_material *m)
     const char *f = m->source ? m->source : "";
     if (m->has_kd && m->kd[0] == 0 && m->kd[1] == 0 && m->kd[2] == 0 && m->tex[VT_TEX_KD].name) {
         vt_warn(&model->warnings, VT_WARN_MATERIAL, f, m->line, 0,
-                "material '%s': Kd 0 0 0 would blacken its map_Kd texture; using Kd 1 1 1",
+                "material '%.200s': Kd 0 0 0 would blacken its map_Kd texture; using Kd 1 1 1",
                 m->name);
         m->kd[0] = m->kd[1] = m->kd[2] = 1.0f;
     }
@@ -59,7 +60,7 @@ static void check_material(struct vt_model *model, struct vt_material *m)
     if (!m->has_d && m->has_tr) {
         if (m->tr >= 1.0f) {
             vt_warn(&model->warnings, VT_WARN_MATERIAL, f, m->line, 0,
-                    "material '%s': 'Tr 1' alone would make it fully transparent; read as "
+                    "material '%.200s': 'Tr 1' alone would make it fully transparent; read as "
                     "opaque (Tr written as opacity)",
                     m->name);
             m->d = 1.0f;
@@ -70,7 +71,7 @@ static void check_material(struct vt_model *model, struct vt_material *m)
     }
     if (m->has_d && m->d <= 0.0f)
         vt_warn(&model->warnings, VT_WARN_MATERIAL, f, m->line, 0,
-                "material '%s' is fully transparent (d 0)", m->name);
+                "material '%.200s' is fully transparent (d 0)", m->name);
 }
 
 static enum vt_status load_materials(struct vt_model *model, const struct vt_obj *obj,
@@ -85,12 +86,12 @@ static enum vt_status load_materials(struct vt_model *model, const struct vt_obj
         long fi = vt_fileset_resolve_how(files, obj->name, ref, &how);
         if (fi >= 0 && how == VT_RESOLVED_BASENAME)
             vt_warn(&model->warnings, VT_WARN_REFERENCE, obj->name, obj->mtllib_lines[i], 0,
-                    "material library '%s' is not a path inside the model's files; using '%s', "
+                    "material library '%.200s' is not a path inside the model's files; using '%s', "
                     "found by its name",
                     ref, vt_fileset_name(files, (size_t)fi));
         if (fi < 0) {
             vt_warn(&model->warnings, VT_WARN_MISSING_FILE, obj->name, obj->mtllib_lines[i], 0,
-                    "material library '%s' not found among the model's files", ref);
+                    "material library '%.200s' not found among the model's files", ref);
             continue;
         }
         uint8_t *data;
@@ -98,7 +99,7 @@ static enum vt_status load_materials(struct vt_model *model, const struct vt_obj
         struct vt_error rerr = {0};
         if (vt_fileset_read(files, (size_t)fi, &data, &size, MTL_MAX_BYTES, &rerr) != VT_OK) {
             vt_warn(&model->warnings, VT_WARN_MISSING_FILE, obj->name, obj->mtllib_lines[i], 0,
-                    "material library '%s' could not be read: %s", ref, rerr.message);
+                    "material library '%.200s' could not be read: %s", ref, rerr.message);
             continue;
         }
         st = vt_mtl_parse(&mtl, vt_fileset_name(files, (size_t)fi), data, size, files, lim,
@@ -130,7 +131,7 @@ static enum vt_status load_materials(struct vt_model *model, const struct vt_obj
         } else {
             ok = default_material(m, name);
             vt_warn(&model->warnings, VT_WARN_UNKNOWN_MATERIAL, obj->name, 0, 0,
-                    "material '%s' is used but not defined%s; using a default material", name,
+                    "material '%.200s' is used but not defined%s; using a default material", name,
                     obj->mtllibs.count ? " in the material libraries" : " (no mtllib)");
         }
         if (!ok) {
@@ -215,6 +216,131 @@ static bool header_size(const uint8_t *d, size_t n, uint64_t *w, uint64_t *h)
         }
     }
     return false;
+}
+
+/* What stb_image's header check cannot see: a PNG whose chunks, CRCs or compressed pixels
+ * are broken, a JPEG cut short, a BMP whose pixels are missing. PNG and JPEG are copied to the
+ * output as they are, so a viewer would meet the damage. NULL if none is found. */
+static const char *png_problem(const uint8_t *d, size_t n)
+{
+    size_t i = 8;
+    uint32_t w = 0, h = 0;
+    unsigned depth = 0, ctype = 0, interlace = 0;
+    bool ihdr = false, idat = false, ended = false;
+    uint64_t expect = 0, got = 0;
+    z_stream zs;
+    memset(&zs, 0, sizeof zs);
+    if (inflateInit(&zs) != Z_OK)
+        return "out of memory";
+    const char *why = NULL;
+    uint8_t out[16384];
+    int zr = Z_OK;
+    while (!why && !ended) {
+        if (n - i < 12) {
+            why = "truncated (no IEND chunk)";
+            break;
+        }
+        uint32_t len = be32(d + i);
+        const uint8_t *type = d + i + 4;
+        if (len > n - i - 12) {
+            why = "truncated inside a chunk";
+            break;
+        }
+        if ((uint32_t)crc32(0, type, len + 4) != be32(d + i + 8 + len)) {
+            why = "a chunk's CRC is wrong";
+            break;
+        }
+        const uint8_t *data = d + i + 8;
+        if (!ihdr) {
+            if (memcmp(type, "IHDR", 4) != 0 || len != 13) {
+                why = "does not start with IHDR";
+                break;
+            }
+            ihdr = true;
+            w = be32(data);
+            h = be32(data + 4);
+            depth = data[8];
+            ctype = data[9];
+            interlace = data[12];
+            static const unsigned ch[7] = {1, 0, 3, 1, 2, 0, 4};
+            unsigned channels = ctype < 7 ? ch[ctype] : 0;
+            if (!channels || !w || !h || interlace > 1) {
+                why = "bad IHDR";
+                break;
+            }
+            uint64_t bits = (uint64_t)depth * channels;
+            static const unsigned x0[7] = {0, 4, 0, 2, 0, 1, 0}, y0[7] = {0, 0, 4, 0, 2, 0, 1},
+                                  dx[7] = {8, 8, 4, 4, 2, 2, 1}, dy[7] = {8, 8, 8, 4, 4, 2, 2};
+            for (int pass = 0; pass < (interlace ? 7 : 1); pass++) {
+                uint64_t pw =
+                    interlace ? (w > x0[pass] ? (w - x0[pass] + dx[pass] - 1) / dx[pass] : 0) : w;
+                uint64_t ph =
+                    interlace ? (h > y0[pass] ? (h - y0[pass] + dy[pass] - 1) / dy[pass] : 0) : h;
+                if (pw && ph)
+                    expect += ph * (1 + (pw * bits + 7) / 8);
+            }
+        } else if (memcmp(type, "IDAT", 4) == 0) {
+            idat = true;
+            zs.next_in = (Bytef *)data;
+            zs.avail_in = len;
+            while (zs.avail_in && zr == Z_OK) {
+                zs.next_out = out;
+                zs.avail_out = sizeof out;
+                zr = inflate(&zs, Z_NO_FLUSH);
+                got += sizeof out - zs.avail_out;
+                if (got > expect) {
+                    why = "more pixel data than its size";
+                    break;
+                }
+            }
+            if (!why && zr != Z_OK && zr != Z_STREAM_END)
+                why = "its compressed pixels are corrupt";
+        } else if (memcmp(type, "IEND", 4) == 0) {
+            ended = true;
+        }
+        i += 12 + (size_t)len;
+    }
+    if (!why && zr == Z_OK && idat) {
+        /* Flush what inflate holds back. */
+        do {
+            zs.next_out = out;
+            zs.avail_out = sizeof out;
+            zr = inflate(&zs, Z_FINISH);
+            got += sizeof out - zs.avail_out;
+        } while (zr == Z_OK && got <= expect);
+    }
+    if (!why && !idat)
+        why = "has no pixel data (IDAT)";
+    if (!why && (zr != Z_STREAM_END || got != expect))
+        why = "its pixel data is incomplete";
+    inflateEnd(&zs);
+    return why;
+}
+
+static const char *image_problem(const uint8_t *d, size_t n, int w, int h)
+{
+    if (is_png(d, n))
+        return png_problem(d, n);
+    if (is_jpeg(d, n)) {
+        /* An end-of-image marker near the end (exporters may append a few bytes after it). */
+        size_t from = n > 65536 ? n - 65536 : 0;
+        for (size_t i = n - 1; i > from; i--) {
+            if (d[i - 1] == 0xff && d[i] == 0xd9)
+                return NULL;
+        }
+        return "truncated (no end-of-image marker)";
+    }
+    if (n >= 34 && d[0] == 'B' && d[1] == 'M') {
+        uint32_t off =
+            (uint32_t)d[10] | (uint32_t)d[11] << 8 | (uint32_t)d[12] << 16 | (uint32_t)d[13] << 24;
+        unsigned bpp = d[28] | d[29] << 8;
+        uint32_t compression =
+            (uint32_t)d[30] | (uint32_t)d[31] << 8 | (uint32_t)d[32] << 16 | (uint32_t)d[33] << 24;
+        uint64_t row = ((uint64_t)w * bpp + 31) / 32 * 4;
+        if (compression == 0 && (uint64_t)off + row * (uint64_t)h > n)
+            return "truncated (its pixels are missing)";
+    }
+    return NULL;
 }
 
 static const char *base_of(const char *s)
@@ -343,7 +469,7 @@ enum vt_status vt_textures_prepare(struct vt_model *model, const struct vt_limit
                 if (vt_fileset_read(model->files, (size_t)ref->file, &data, &size, IMAGE_MAX_BYTES,
                                     &rerr) != VT_OK) {
                     vt_warn(&model->warnings, VT_WARN_TEXTURE, mat->source, mat->line, 0,
-                            "texture '%s' could not be read: %s", fname, rerr.message);
+                            "texture '%.200s' could not be read: %s", fname, rerr.message);
                     ref->file = -1;
                     continue;
                 }
@@ -360,11 +486,22 @@ enum vt_status vt_textures_prepare(struct vt_model *model, const struct vt_limit
                                    (unsigned long long)hw, (unsigned long long)hh,
                                    (unsigned long long)lim->max_texture_pixels, VT_IMAGE_MAX_SIDE);
                 }
-                if (!vt_image_info(data, size, &w, &h, &comp)) {
+                const char *why = NULL;
+                if (vt_image_info(data, size, &w, &h, &comp) &&
+                    (why = image_problem(data, size, w, h)) != NULL) {
                     vt_warn(&model->warnings, VT_WARN_TEXTURE, mat->source, mat->line, 0,
-                            "texture '%s' (%s of material '%s') is not a PNG, JPEG, BMP or TGA "
-                            "image stb_image can read (%s); ignored",
-                            fname, slot_names[s], mat->name, vt_image_failure());
+                            "texture '%.200s' (%s of material '%.200s') is %s; ignored", fname,
+                            slot_names[s], mat->name, why);
+                    free(data);
+                    ref->file = -1;
+                    continue;
+                }
+                if (!vt_image_info(data, size, &w, &h, &comp)) {
+                    vt_warn(
+                        &model->warnings, VT_WARN_TEXTURE, mat->source, mat->line, 0,
+                        "texture '%.200s' (%s of material '%.200s') is not a PNG, JPEG, BMP or TGA "
+                        "image stb_image can read (%s); ignored",
+                        fname, slot_names[s], mat->name, vt_image_failure());
                     free(data);
                     ref->file = -1;
                     continue;
@@ -394,7 +531,7 @@ enum vt_status vt_textures_prepare(struct vt_model *model, const struct vt_limit
                     tx.png = vt_image_to_png(data, size, &tx.png_size);
                     if (!tx.png) {
                         vt_warn(&model->warnings, VT_WARN_TEXTURE, mat->source, mat->line, 0,
-                                "texture '%s' could not be decoded (%s); ignored", fname,
+                                "texture '%.200s' could not be decoded (%s); ignored", fname,
                                 vt_image_failure());
                         free(data);
                         free(tx.name);

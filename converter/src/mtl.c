@@ -343,7 +343,7 @@ enum vt_status vt_mtl_parse(struct vt_mtl *mtl, const char *name, const uint8_t 
             struct vt_texref ref;
             if (!vt_texref_parse(&ref, q, (size_t)(le - q))) {
                 vt_warn(warnings, VT_WARN_TEXTURE, name, line, col,
-                        "'%s' without a file name; ignored", slot_kws[i].kw);
+                        "'%.200s' without a file name; ignored", slot_kws[i].kw);
                 continue;
             }
             struct vt_texref *dst = &cur->tex[slot_kws[i].slot];
@@ -353,12 +353,12 @@ enum vt_status vt_mtl_parse(struct vt_mtl *mtl, const char *name, const uint8_t 
             dst->file = vt_fileset_resolve_how(files, name, ref.name, &how);
             if (dst->file >= 0 && how == VT_RESOLVED_BASENAME)
                 vt_warn(warnings, VT_WARN_REFERENCE, name, line, col,
-                        "texture '%s' is not a path inside the model's files; using '%s', "
+                        "texture '%.200s' is not a path inside the model's files; using '%s', "
                         "found by its name",
                         ref.name, vt_fileset_name(files, (size_t)dst->file));
             if (dst->file < 0)
                 vt_warn(warnings, VT_WARN_MISSING_FILE, name, line, col,
-                        "texture '%s' (%s) not found among the model's files", ref.name,
+                        "texture '%.200s' (%s) not found among the model's files", ref.name,
                         slot_kws[i].kw);
         }
         if (done)

@@ -43,6 +43,10 @@ struct chunk {
     char *join;
     size_t join_len, join_cap;
     uint32_t join_line;
+    /* where each physical line starts in the joined one, to report errors where they are */
+    size_t *join_off;
+    uint32_t *join_lines;
+    size_t join_segs, join_segcap;
 
     /* output */
     struct vt_vec positions, colors, texcoords, normals;
@@ -102,7 +106,16 @@ static enum vt_status chunk_fail(struct chunk *c, enum vt_status st, const char 
     vsnprintf(msg, sizeof msg, fmt, ap);
     va_end(ap);
     uint32_t col = line_start && at ? (uint32_t)(at - line_start) + 1 : 0;
-    vt_fail(&c->err, st, c->file, c->line, col, "%s", msg);
+    uint32_t line = c->line;
+    if (line_start && line_start == c->join && at && c->join_segs) {
+        /* In a line joined from '\' continuations: back to the physical line. */
+        size_t off = (size_t)(at - line_start), k = 0;
+        while (k + 1 < c->join_segs && c->join_off[k + 1] <= off)
+            k++;
+        line = c->join_lines[k];
+        col = (uint32_t)(off - c->join_off[k]) + 1;
+    }
+    vt_fail(&c->err, st, c->file, line, col, "%s", msg);
     c->status = st;
     return st;
 }
@@ -151,7 +164,8 @@ static bool count_node(struct chunk *c)
         return false;
     }
     if (c->node_keys.count > c->lim->max_groups) {
-        chunk_fail(c, VT_ERR_LIMIT, NULL, NULL,
+        static const char one[] = " "; /* column 1: the statement that starts the group */
+        chunk_fail(c, VT_ERR_LIMIT, one, one,
                    "more than %u distinct objects and groups; raise max_groups",
                    c->lim->max_groups);
         return false;
@@ -342,7 +356,15 @@ static inline bool parse_index(struct chunk *c, const char *ls, const char **pp,
             v = v * 10 + (uint64_t)(*p - '0');
         p++;
     }
+    if (VT_UNLIKELY(p < end && !is_ws(*p) && *p != '/' && *p != '#')) {
+        char tok[48];
+        token_text(tok, sizeof tok, start, end);
+        chunk_fail(c, VT_ERR_PARSE, ls, start, "invalid %s index '%s'", attr_what[attr], tok);
+        return false;
+    }
     *pp = p;
+    char num[48]; /* the index as written, for messages */
+    token_text(num, sizeof num, neg ? start + 1 : start, p);
     uint64_t count = attr == 0 ? c->nv : attr == 1 ? c->nvt : c->nvn;
     uint64_t total = attr == 0 ? c->tot_v : attr == 1 ? c->tot_vt : c->tot_vn;
     if (VT_UNLIKELY(v == 0)) {
@@ -356,9 +378,9 @@ static inline bool parse_index(struct chunk *c, const char *ls, const char **pp,
         c->bad_attr++;
         if (c->locate && c->warned_line != c->line && (c->warned_line = c->line))
             vt_warn(&c->warnings, VT_WARN_INDEX, c->file, c->line, (uint32_t)(start - ls) + 1,
-                    "%s index %s%llu out of range (%llu %s%s); ignored", attr_what[attr],
-                    neg ? "-" : "", (unsigned long long)v,
-                    (unsigned long long)(neg ? count : total), attr_noun[attr],
+                    "%s index %s%s out of range (%llu %s%s); ignored", attr_what[attr],
+                    neg ? "-" : "", num, (unsigned long long)(neg ? count : total),
+                    attr_noun[attr],
                     neg ? " so far" : "");
         *out = 0;
         return true;
@@ -392,16 +414,16 @@ static inline bool parse_index(struct chunk *c, const char *ls, const char **pp,
     if (c->base_known) {
         if (VT_UNLIKELY(v > count)) {
             chunk_fail(c, VT_ERR_PARSE, ls, start,
-                       "relative %s index -%llu out of range (%llu %s so far)", attr_what[attr],
-                       (unsigned long long)v, (unsigned long long)count, attr_noun[attr]);
+                       "relative %s index -%s out of range (%llu %s so far)", attr_what[attr], num,
+                       (unsigned long long)count, attr_noun[attr]);
             return false;
         }
         *out = (uint32_t)(count - v + 1);
         return true;
     }
     if (VT_UNLIKELY(v > c->lim->max_vertices)) {
-        chunk_fail(c, VT_ERR_PARSE, ls, start, "relative %s index -%llu out of range",
-                   attr_what[attr], (unsigned long long)v);
+        chunk_fail(c, VT_ERR_PARSE, ls, start, "relative %s index -%s out of range",
+                   attr_what[attr], num);
         return false;
     }
     c->has_negative = true;
@@ -590,9 +612,12 @@ static bool kw_is(const char *p, size_t n, const char *kw)
 }
 
 static const char *const freeform_kw[] = {
-    "vp",    "cstype",   "deg",      "bmat", "step",       "curv",      "curv2",  "surf",   "parm",
-    "trim",  "hole",     "scrv",     "sp",   "end",        "con",       "mg",     "ctech",  "stech",
-    "bevel", "c_interp", "d_interp", "lod",  "shadow_obj", "trace_obj", "maplib", "usemap", "res",
+    "vp",   "cstype", "deg", "bmat", "step", "curv", "curv2", "surf", "parm",  "trim",
+    "hole", "scrv",   "sp",  "end",  "con",  "mg",   "ctech", "stech", "res",
+};
+
+static const char *const display_kw[] = {
+    "bevel", "c_interp", "d_interp", "lod", "shadow_obj", "trace_obj", "maplib", "usemap",
 };
 
 static enum vt_status parse_statement(struct chunk *c, const char *ls, const char *end)
@@ -695,8 +720,16 @@ static enum vt_status parse_statement(struct chunk *c, const char *ls, const cha
     for (size_t i = 0; i < VT_ARRAY_LEN(freeform_kw); i++) {
         if (kw_is(kw, kn, freeform_kw[i])) {
             vt_warn(&c->warnings, VT_WARN_UNSUPPORTED_STATEMENT, c->file, c->line,
-                    (uint32_t)(kw - ls) + 1, "'%s' ignored: free-form geometry is not supported",
-                    tok);
+                    (uint32_t)(kw - ls) + 1,
+                    "'%s' ignored: free-form curves and surfaces are not supported", tok);
+            return VT_OK;
+        }
+    }
+    for (size_t i = 0; i < VT_ARRAY_LEN(display_kw); i++) {
+        if (kw_is(kw, kn, display_kw[i])) {
+            vt_warn(&c->warnings, VT_WARN_UNSUPPORTED_STATEMENT, c->file, c->line,
+                    (uint32_t)(kw - ls) + 1,
+                    "'%s' ignored: display and rendering attributes are not supported", tok);
             return VT_OK;
         }
     }
@@ -712,7 +745,7 @@ static enum vt_status handle_line(struct chunk *c, const char *ls, const char *l
 {
     c->line++;
     if (VT_UNLIKELY((size_t)(le - ls) > c->lim->max_line_length))
-        return chunk_fail(c, VT_ERR_LIMIT, NULL, NULL,
+        return chunk_fail(c, VT_ERR_LIMIT, ls, ls + c->lim->max_line_length,
                           "line longer than %u bytes; raise max_line_length",
                           c->lim->max_line_length);
     const char *e = le;
@@ -724,12 +757,21 @@ static enum vt_status handle_line(struct chunk *c, const char *ls, const char *l
     size_t add = (size_t)(e - ls) - (cont ? 1 : 0);
     if (c->join_len == 0)
         c->join_line = c->line;
-    if (c->join_len + add + 1 > c->lim->max_line_length)
-        return chunk_fail(c, VT_ERR_LIMIT, NULL, NULL,
+    if (c->join_len + add + 1 > c->lim->max_line_length) {
+        c->line = c->join_len ? c->join_line : c->line; /* where the statement starts */
+        return chunk_fail(c, VT_ERR_LIMIT, ls, ls,
                           "line longer than %u bytes (with continuations); raise max_line_length",
                           c->lim->max_line_length);
-    if (!vt_grow((void **)&c->join, &c->join_cap, c->join_len + add + 1, 1))
+    }
+    if (c->join_len == 0)
+        c->join_segs = 0;
+    size_t segcap = c->join_segcap;
+    if (!vt_grow((void **)&c->join, &c->join_cap, c->join_len + add + 1, 1) ||
+        !vt_grow((void **)&c->join_off, &c->join_segcap, c->join_segs + 1, sizeof *c->join_off) ||
+        !vt_grow((void **)&c->join_lines, &segcap, c->join_segs + 1, sizeof *c->join_lines))
         return chunk_fail(c, VT_ERR_NOMEM, NULL, NULL, "out of memory");
+    c->join_off[c->join_segs] = c->join_len;
+    c->join_lines[c->join_segs++] = c->line;
     memcpy(c->join + c->join_len, ls, add);
     c->join_len += add;
     c->join[c->join_len++] = ' ';
@@ -851,7 +893,7 @@ static void *chunk_run(void *arg)
         keep = (size_t)(end - p);
         if (keep > c->lim->max_line_length) {
             c->line++;
-            chunk_fail(c, VT_ERR_LIMIT, NULL, NULL,
+            chunk_fail(c, VT_ERR_LIMIT, p, p + c->lim->max_line_length,
                        "line longer than %u bytes; raise max_line_length", c->lim->max_line_length);
             break;
         }
@@ -862,6 +904,11 @@ out:
     c->buf = NULL;
     free(c->join);
     c->join = NULL;
+    free(c->join_off);
+    free(c->join_lines);
+    c->join_off = NULL;
+    c->join_lines = NULL;
+    c->join_segcap = 0;
     return NULL;
 }
 
@@ -881,6 +928,8 @@ static void chunk_free(struct chunk *c)
     vt_warnings_free(&c->warnings);
     free(c->buf);
     free(c->join);
+    free(c->join_off);
+    free(c->join_lines);
 }
 
 static void chunk_init(struct chunk *c, const struct vt_source *src, const char *file,
@@ -1123,7 +1172,7 @@ static enum vt_status merge(struct vt_obj *obj, struct chunk *cs, uint32_t n, ui
         line_base += c->line;
     }
     obj->total_lines = line_base;
-    *bad_attr = obj_bad_attr;
+    *bad_attr += obj_bad_attr;
     return VT_OK;
 }
 
@@ -1273,6 +1322,8 @@ enum vt_status vt_obj_parse(struct vt_obj *obj, const struct vt_fileset *files, 
     }
     if (n == 0) { /* empty file */
         chunk_init(&cs[0], &src, file, &lim, 0, 0);
+        cs[0].cancel = &cancel;
+        cs[0].progress = &progress;
         n = 1;
     }
     for (unsigned i = 1; i < n; i++)

@@ -59,6 +59,14 @@ void vt_polygon_normal(const float *pos, const uint32_t *idx, uint32_t n, float 
             nz = bz;
         }
     }
+    /* Positions near FLT_MAX give an area past it: keep the direction, which is what every
+     * caller needs, within float range. */
+    double m = fmax(fabs(nx), fmax(fabs(ny), fabs(nz)));
+    if (m > 1e30) {
+        nx /= m;
+        ny /= m;
+        nz /= m;
+    }
     out[0] = (float)nx;
     out[1] = (float)ny;
     out[2] = (float)nz;
@@ -83,7 +91,10 @@ static bool scratch_reserve(struct vt_tri_scratch *s, uint32_t n)
     uint8_t *reflex = realloc(s->reflex, cap);
     if (reflex)
         s->reflex = reflex;
-    if (!xy || !next || !prev || !reflex)
+    uint32_t *rl = realloc(s->rl, (size_t)cap * 2 * sizeof *rl);
+    if (rl)
+        s->rl = rl;
+    if (!xy || !next || !prev || !reflex || !rl)
         return false;
     s->cap = cap;
     return true;
@@ -95,6 +106,8 @@ void vt_tri_scratch_free(struct vt_tri_scratch *s)
     free(s->next);
     free(s->prev);
     free(s->reflex);
+    free(s->rl);
+    s->rl = NULL;
     s->xy = NULL;
     s->next = s->prev = NULL;
     s->reflex = NULL;
@@ -216,27 +229,45 @@ uint32_t vt_triangulate(const float *pos, const uint32_t *idx, uint32_t n, uint3
         return t;
     }
 
-    uint32_t *next = s->next, *prev = s->prev;
-    uint8_t *reflex = s->reflex;
+    uint32_t *next = s->next, *prev = s->prev, *rl = s->rl;
+    uint8_t *reflex = s->reflex; /* bit 0: reflex now; bit 1: in the list rl */
     for (uint32_t i = 0; i < n; i++) {
         next[i] = i + 1 < n ? i + 1 : 0;
         prev[i] = i ? i - 1 : n - 1;
     }
-    for (uint32_t i = 0; i < n; i++)
+    /* Only reflex corners can lie inside an ear: test against those alone. */
+    uint32_t nr = 0;
+    for (uint32_t i = 0; i < n; i++) {
         reflex[i] = cross2(xy, prev[i], i, next[i]) < 0;
+        if (reflex[i]) {
+            reflex[i] |= 2;
+            rl[nr++] = i;
+        }
+    }
+    /* Hostile polygons (a million near-collinear corners) must not take hours: past this many
+     * tests the rest is fanned, and the caller is told. */
+    uint64_t budget = 100000000, tests = 0;
 
     uint32_t remaining = n, cur = 0, misses = 0;
     while (remaining > 3) {
         uint32_t a = prev[cur], c = next[cur];
-        bool ear = !reflex[cur];
+        bool ear = !(reflex[cur] & 1);
         if (ear) {
-            for (uint32_t k = next[c]; k != a; k = next[k]) {
-                if (reflex[k] && !same_point(xy, k, a) && !same_point(xy, k, cur) &&
-                    !same_point(xy, k, c) && in_triangle(xy, a, cur, c, k)) {
+            for (uint32_t q = 0; q < nr; q++) {
+                uint32_t k = rl[q];
+                if (!(reflex[k] & 1) || k == a || k == cur || k == c)
+                    continue;
+                tests++;
+                if (!same_point(xy, k, a) && !same_point(xy, k, cur) && !same_point(xy, k, c) &&
+                    in_triangle(xy, a, cur, c, k)) {
                     ear = false;
                     break;
                 }
             }
+        }
+        if (VT_UNLIKELY(tests > budget)) {
+            s->over_budget = true;
+            break;
         }
         /* A polygon that crosses itself may have no ear left: clip anyway so that the loop
          * ends; the output then covers the polygon as well as it can be. */
@@ -249,15 +280,49 @@ uint32_t vt_triangulate(const float *pos, const uint32_t *idx, uint32_t n, uint3
             }
             next[a] = c;
             prev[c] = a;
+            reflex[cur] = 0;
             remaining--;
-            reflex[a] = cross2(xy, prev[a], a, c) < 0;
-            reflex[c] = cross2(xy, a, c, next[c]) < 0;
+            uint32_t nb[2] = {a, c};
+            for (int q = 0; q < 2; q++) {
+                uint32_t x = nb[q];
+                bool r = cross2(xy, prev[x], x, next[x]) < 0;
+                reflex[x] = (uint8_t)((reflex[x] & 2) | r);
+                if (r && !(reflex[x] & 2)) {
+                    /* Only a self-crossing polygon turns a corner reflex again. */
+                    reflex[x] |= 2;
+                    rl[nr++] = x;
+                }
+            }
             cur = a;
             misses = 0;
+            if (nr > 64 && (remaining & 1023) == 0) {
+                /* Drop the corners that are no longer reflex from the list. */
+                uint32_t w = 0;
+                for (uint32_t q = 0; q < nr; q++) {
+                    if (reflex[rl[q]] & 1)
+                        rl[w++] = rl[q];
+                    else
+                        reflex[rl[q]] &= 1;
+                }
+                nr = w;
+            }
         } else {
             cur = c;
             misses++;
         }
+    }
+    if (remaining > 3) {
+        /* Over budget: fan what is left. */
+        uint32_t o = cur;
+        for (uint32_t y = next[o]; next[y] != o; y = next[y]) {
+            if (cross2(xy, o, y, next[y]) == 0)
+                continue;
+            tris[3 * t] = o;
+            tris[3 * t + 1] = y;
+            tris[3 * t + 2] = next[y];
+            t++;
+        }
+        return t;
     }
     uint32_t a = prev[cur], c = next[cur];
     if (cross2(xy, a, cur, c) != 0) {

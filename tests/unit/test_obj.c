@@ -167,10 +167,11 @@ static void obj_rejects_malformed_corners_with_column(void **state)
     } cases[] = {
         {"f 1 2 a", "m.obj:4:7: invalid vertex index 'a'"},
         {"f 1 2/x 3", "m.obj:4:7: invalid texture coordinate index 'x'"},
-        {"f 1 2 3x", "m.obj:4:8: unexpected 'x' in f vertex '3x'"},
+        {"f 1 2 3x", "m.obj:4:7: invalid vertex index '3x'"},
         {"f 1 2 3/1/1/1", "m.obj:4:12: unexpected '/' in f vertex '3/1/1/1'"},
-        {"f 1 2 1.5", "m.obj:4:8: unexpected '.' in f vertex '1.5'"},
-        {"l 1 2,3", "m.obj:4:6: unexpected ',' in l vertex '2,3'"},
+        {"f 1 2 1.5", "m.obj:4:7: invalid vertex index '1.5'"},
+        {"l 1 2,3", "m.obj:4:5: invalid vertex index '2,3'"},
+        {"f 0x1 2 3", "m.obj:4:3: invalid vertex index '0x1'"},
         {"v 1 2 x", "m.obj:4:7: invalid number 'x'"},
         {"vn 0 1", "m.obj:4:3: 'vn' needs 3 values, found 2"},
         {"vt", "m.obj:4:3: 'vt' needs at least 1 coordinate"},
@@ -498,10 +499,11 @@ static void obj_backslash_continuation_joins_lines(void **state)
     /* Lines after a continued statement keep their physical numbers. */
     expect_error("m.obj", "v 0 0 0\nf 1 \\\n 1 \\\n 1\nv x 0 0\n", VT_ERR_PARSE,
                  "m.obj:5:3: invalid number 'x'");
-    /* An error inside a continued statement is reported on its first line. */
+    /* An error inside a continued statement is reported where it is: line 3, column 4. */
     conv_text(&c, "v 0 0 0\nv 1 \\\n 0 x\nv 0 1 0\n", NULL);
     assert_int_equal(c.st, VT_ERR_PARSE);
-    assert_int_equal(c.err.line, 2);
+    assert_int_equal(c.err.line, 3);
+    assert_int_equal(c.err.column, 4);
     assert_string_equal(c.err.message, "invalid number 'x'");
     conv_free(&c);
 }

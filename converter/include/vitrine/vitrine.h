@@ -135,6 +135,7 @@ enum vt_warning_code {
     VT_WARN_REFERENCE, /* a path that may not leave the model's files */
     VT_WARN_SYNTAX,    /* tolerated oddities (extra values, ...) */
     VT_WARN_INDEX,     /* a vt or vn index with no such record: ignored */
+    VT_WARN_TRIANGULATION, /* a polygon too costly to ear-clip was fanned */
     VT_WARN_CODE_COUNT
 };
 

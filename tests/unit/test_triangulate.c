@@ -105,7 +105,7 @@ static void expect_covers(const struct poly *p, const char *what)
     double tol = 1e-4 * r.poly_area + 1e-9;
     if (fabs(r.area - r.poly_area) > tol)
         fail_msg("%s (%u vertices): triangles cover %.9g, the polygon has %.9g (%u triangles)",
-                 what, p->n, r.area, r.poly_area, p->n, r.count);
+                 what, p->n, r.area, r.poly_area, r.count);
     if (r.min_dot < 0.999)
         fail_msg("%s: a triangle is inverted or tilted (dot %.6f with the polygon normal)", what,
                  r.min_dot);

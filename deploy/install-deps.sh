@@ -7,7 +7,7 @@ SUDO=
 if [ "$(id -u)" -ne 0 ]; then SUDO=sudo; fi
 
 BUILD="gcc meson ninja-build pkg-config libcjson-dev zlib1g-dev libstb-dev"
-TEST="libcmocka-dev clang python3 time"
+TEST="libcmocka-dev clang python3 time strace"
 
 pkgs=$BUILD
 if [ "${1:-}" = "--test" ]; then

@@ -35,6 +35,8 @@ struct normals_ctx {
      * one normal. cl_base[p] is the first of p's cluster normals, inc_cl the cluster of each
      * incidence. */
     uint16_t *inc_cl;
+    uint32_t *slot;      /* per corner (global index): its incidence; until clustering ends */
+    uint16_t *corner_cl; /* per corner: its cluster at its position (after clustering) */
     uint32_t *cl_base;
     float *cl_n;
 };
@@ -44,6 +46,8 @@ struct build {
     const float *pos, *uv, *nrm, *col;
     uint32_t *canon; /* canonical position index per position (0-based) */
     uint64_t *seg_face_base;
+    uint64_t *chunk_base; /* global index of each chunk's first corner */
+    uint64_t all_corners;
     struct normals_ctx nc;
     uint32_t *head; /* the first worker's merge table: per canonical position, vertex id + 1 */
     struct poly_scratch poly; /* for prepare_normals */
@@ -439,9 +443,10 @@ static enum vt_status prepare_normals(struct build *b, const struct vt_convert_o
     for (uint64_t i = 0; i < np; i++)
         nc->inc_off[i + 1] += nc->inc_off[i];
     nc->inc_face = malloc((total_corners ? total_corners : 1) * sizeof *nc->inc_face);
+    nc->slot = malloc((b->all_corners ? b->all_corners : 1) * sizeof *nc->slot);
     nc->inc_w = malloc((total_corners ? total_corners : 1) * sizeof *nc->inc_w);
     uint32_t *fill = malloc((np ? np : 1) * sizeof *fill);
-    if (!nc->inc_face || !nc->inc_w || !fill) {
+    if (!nc->inc_face || !nc->inc_w || !nc->slot || !fill) {
         free(fill);
         return vt_fail_nomem(err);
     }
@@ -454,12 +459,14 @@ static enum vt_status prepare_normals(struct build *b, const struct vt_convert_o
         const struct vt_corner *k = (const struct vt_corner *)ch->corners.data + seg->first_corner;
         const uint32_t *sz = (const uint32_t *)ch->sizes.data + seg->first_elem;
         uint64_t f = b->seg_face_base[s];
+        uint64_t cg = b->chunk_base[seg->chunk] + seg->first_corner; /* global corner index */
         for (uint64_t e = 0; e < seg->elem_count; e++, f++) {
             uint32_t n = sz[e];
-            for (uint32_t j = 0; j < n; j++) {
+            for (uint32_t j = 0; j < n; j++, cg++) {
                 uint32_t cp = b->canon[k[j].v - 1];
                 uint32_t at = fill[cp]++;
                 nc->inc_face[at] = (uint32_t)f;
+                nc->slot[cg] = at;
                 nc->inc_w[at] = corner_angle(b->pos, k[j ? j - 1 : n - 1].v - 1, k[j].v - 1,
                                              k[j + 1 < n ? j + 1 : 0].v - 1);
             }
@@ -517,6 +524,23 @@ static enum vt_status prepare_normals(struct build *b, const struct vt_convert_o
     nc->cl_base[np] = (uint32_t)jobs[0].count;
     free(nc->inc_w);
     nc->inc_w = NULL;
+    /* Each corner's cluster, written over the slot array as it is read (a uint16 at 2c lies
+     * at or before the uint32 at 4c): corners need no search for their normal. */
+    uint16_t *ccl = (uint16_t *)nc->slot;
+    for (size_t s = 0; s < obj->segment_count; s++) {
+        const struct vt_segment *seg = &obj->segments[s];
+        uint64_t cg = b->chunk_base[seg->chunk] + seg->first_corner;
+        if (seg->kind != VT_ELEM_FACE)
+            continue;
+        for (uint64_t j = 0; j < seg->corner_count; j++, cg++)
+            ccl[cg] = nc->inc_cl[nc->slot[cg]];
+    }
+    nc->corner_cl = ccl;
+    nc->slot = NULL;
+    free(nc->inc_cl);
+    free(nc->inc_face);
+    nc->inc_cl = NULL;
+    nc->inc_face = NULL;
     /* Corners now find their normal through their cluster; face normals are no longer
      * needed (the build computes one itself for a corner whose normal is broken). */
     free(nc->face_n);
@@ -526,34 +550,15 @@ static enum vt_status prepare_normals(struct build *b, const struct vt_convert_o
     return VT_OK;
 }
 
-/* The normal of face f at canonical position cp, following the smoothing rules. */
-static void computed_normal(const struct build *b, uint64_t f, uint32_t cp, float out[3])
+/* The normal of face f's corner cg (global index) at canonical position cp. */
+static inline void computed_normal(const struct build *b, uint64_t f, uint64_t cg, uint32_t cp,
+                                   float out[3])
 {
     const struct normals_ctx *nc = &b->nc;
-    if (nc->flat) {
+    if (nc->flat)
         memcpy(out, nc->face_n + 3 * f, 12);
-    } else {
-        uint32_t o = nc->inc_off[cp], e = nc->inc_off[cp + 1];
-        uint32_t i = o;
-        if (e - o <= 16) {
-            while (i < e && nc->inc_face[i] != (uint32_t)f)
-                i++;
-        } else {
-            /* Incidences were filled in face order: binary search. */
-            uint32_t lo = o, hi = e;
-            while (lo < hi) {
-                uint32_t mid = lo + (hi - lo) / 2;
-                if (nc->inc_face[mid] < (uint32_t)f)
-                    lo = mid + 1;
-                else
-                    hi = mid;
-            }
-            i = lo;
-        }
-        if (i >= e || nc->inc_face[i] != (uint32_t)f)
-            i = o; /* cannot happen: every corner was counted */
-        memcpy(out, nc->cl_n + 3 * ((size_t)nc->cl_base[cp] + nc->inc_cl[i]), 12);
-    }
+    else
+        memcpy(out, nc->cl_n + 3 * ((size_t)nc->cl_base[cp] + nc->corner_cl[cg]), 12);
     if (out[0] == 0 && out[1] == 0 && out[2] == 0)
         out[2] = 1.0f;
 }
@@ -752,8 +757,9 @@ static void *worker_run(void *arg)
         const struct vt_obj_chunk *ch = &obj->chunks[seg->chunk];
         uint64_t e = si == w->s0 ? w->e0 : 0;
         uint64_t eend = si == w->s1 ? w->e1 : seg->elem_count;
-        const struct vt_corner *k = (const struct vt_corner *)ch->corners.data + seg->first_corner +
-                                    (si == w->s0 ? w->k0 : 0);
+        const struct vt_corner *k0 = ch->corners.data; /* for global corner indices */
+        const uint64_t kbase = b->chunk_base[seg->chunk];
+        const struct vt_corner *k = k0 + seg->first_corner + (si == w->s0 ? w->k0 : 0);
         const uint32_t *sz = (const uint32_t *)ch->sizes.data + seg->first_elem;
         uint64_t f = b->seg_face_base[w->keys[si].seg] + e;
         for (; e < eend; e++, f++) {
@@ -783,7 +789,7 @@ static void *worker_run(void *arg)
                     if (c->vn)
                         memcpy(nn, b->nrm + 3 * (size_t)(c->vn - 1), 12); /* unit already */
                     else if (b->nc.active)
-                        computed_normal(b, f, cp, nn);
+                        computed_normal(b, f, kbase + (uint64_t)(c - k0), cp, nn);
                     else
                         nn[0] = nn[1] = nn[2] = 0;
                     if (nn[0] == 0 && nn[1] == 0 && nn[2] == 0) {
@@ -1124,7 +1130,14 @@ enum vt_status vt_mesh_build(struct vt_model *model, const struct vt_obj *obj,
     struct prim_key *keys = NULL;
 
     b.seg_face_base = malloc((obj->segment_count + 1) * sizeof *b.seg_face_base);
-    if (!b.seg_face_base) {
+    b.chunk_base = malloc((obj->chunk_count + 1) * sizeof *b.chunk_base);
+    if (b.chunk_base) {
+        for (uint32_t i = 0; i < obj->chunk_count; i++) {
+            b.chunk_base[i] = b.all_corners;
+            b.all_corners += obj->chunks[i].corners.size / sizeof(struct vt_corner);
+        }
+    }
+    if (!b.seg_face_base || !b.chunk_base) {
         st = vt_fail_nomem(err);
         goto done;
     }
@@ -1229,6 +1242,9 @@ done:
     free(b.nc.face_sg);
     free(b.nc.inc_off);
     free(b.nc.inc_face);
+    free(b.nc.slot);
+    free(b.nc.corner_cl);
+    free(b.chunk_base);
     free(b.nc.inc_w);
     free(b.nc.inc_cl);
     free(b.nc.cl_base);

@@ -535,8 +535,12 @@ static enum vt_status prepare_normals(struct build *b, const struct vt_convert_o
         for (uint64_t j = 0; j < seg->corner_count; j++, cg++)
             ccl[cg] = nc->inc_cl[nc->slot[cg]];
     }
-    nc->corner_cl = ccl;
+    /* The upper half of the slot array held nothing now: give it back. */
+    uint16_t *shrunk = realloc(ccl, (b->all_corners ? b->all_corners : 1) * sizeof *ccl);
+    nc->corner_cl = shrunk ? shrunk : ccl;
     nc->slot = NULL;
+    free(nc->inc_off); /* cl_base is all a corner needs now */
+    nc->inc_off = NULL;
     free(nc->inc_cl);
     free(nc->inc_face);
     nc->inc_cl = NULL;
@@ -607,7 +611,7 @@ struct worker {
     struct poly_scratch poly;
     float min[3], max[3];
     uint64_t degenerate, corners_done, fanned;
-    bool report; /* runs on the calling thread: may call the progress callback */
+    bool report;          /* runs on the calling thread: may call the progress callback */
     enum vt_status st;
 };
 

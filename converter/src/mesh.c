@@ -60,6 +60,7 @@ struct build {
     uint32_t *head2;       /* the second worker's merge table */
     uint8_t *clen, *clen2; /* the workers' chain lengths */
     bool split;            /* the primitive being built is split between two workers */
+    bool consume;          /* one primitive uses every corner: pages of read corners can go */
 };
 
 static void normalise3(float v[3])
@@ -612,6 +613,7 @@ struct worker {
     float min[3], max[3];
     uint64_t degenerate, corners_done, fanned;
     bool report;          /* runs on the calling thread: may call the progress callback */
+    const char *released; /* with b->consume: corners before this were given back */
     enum vt_status st;
 };
 
@@ -764,6 +766,8 @@ static void *worker_run(void *arg)
         const struct vt_corner *k0 = ch->corners.data; /* for global corner indices */
         const uint64_t kbase = b->chunk_base[seg->chunk];
         const struct vt_corner *k = k0 + seg->first_corner + (si == w->s0 ? w->k0 : 0);
+        /* The first whole page of this segment's corners that is ours alone. */
+        w->released = (const char *)(((uintptr_t)k + 4095) & ~(uintptr_t)4095);
         const uint32_t *sz = (const uint32_t *)ch->sizes.data + seg->first_elem;
         uint64_t f = b->seg_face_base[w->keys[si].seg] + e;
         for (; e < eend; e++, f++) {
@@ -884,6 +888,14 @@ static void *worker_run(void *arg)
             }
             k += n;
             w->corners_done += n;
+            if (b->consume && (const char *)k >= w->released + (2u << 20)) {
+                /* This model's only primitive has read these corners for good: give their
+                 * pages back while the vertex and index buffers grow. Only whole pages past
+                 * this worker's first corner: the page it starts in may hold the other's. */
+                const char *to = (const char *)((uintptr_t)k & ~(uintptr_t)4095);
+                madvise((void *)w->released, (size_t)(to - w->released), MADV_DONTNEED);
+                w->released = to;
+            }
             if (VT_UNLIKELY(w->corners_done >= next_report)) {
                 /* The other worker's share is about as far along. */
                 uint64_t done = b->corners_done + w->corners_done * (b->split ? 2 : 1);
@@ -1189,6 +1201,11 @@ enum vt_status vt_mesh_build(struct vt_model *model, const struct vt_obj *obj,
             keys[i].material != keys[i - 1].material || keys[i].kind != keys[i - 1].kind)
             nprim++;
     }
+    /* A single primitive reads every corner exactly once, so their pages can be given back
+     * as it goes (large scans and meshes: the memory peak is here). */
+    b.consume = nprim == 1;
+    for (uint32_t i = 0; i < obj->chunk_count; i++)
+        b.consume &= obj->chunks[i].corners.mapped;
     model->prims = calloc(nprim ? nprim : 1, sizeof *model->prims);
     model->nodes = calloc(obj->nodes.count ? obj->nodes.count : 1, sizeof *model->nodes);
     if (!model->prims || !model->nodes) {

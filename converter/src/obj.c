@@ -55,6 +55,7 @@ struct chunk {
     uint64_t max_v, max_vt, max_vn;
     uint64_t bad_attr; /* vt/vn indices dropped for pointing at nothing */
     uint32_t warned_line;
+    bool relative_unknown; /* failed on a relative index whose base only a rescan knows */
     struct vt_obj_chunk out;
     struct vt_segment *segs;
     size_t seg_count, seg_cap;
@@ -422,6 +423,7 @@ static inline bool parse_index(struct chunk *c, const char *ls, const char **pp,
         return true;
     }
     if (VT_UNLIKELY(v > c->lim->max_vertices)) {
+        c->relative_unknown = true; /* the message needs the counts before this chunk */
         chunk_fail(c, VT_ERR_PARSE, ls, start, "relative %s index -%s out of range",
                    attr_what[attr], num);
         return false;
@@ -1355,8 +1357,7 @@ enum vt_status vt_obj_parse(struct vt_obj *obj, const struct vt_fileset *files, 
                 if (err->line)
                     err->line += line_base;
             }
-            if (!cs[i].base_known && st == VT_ERR_PARSE &&
-                strstr(cs[i].err.message, "relative") != NULL) {
+            if (cs[i].relative_unknown) {
                 /* Which earlier count a relative index needed is known only sequentially. */
                 st = locate_error(&src, file, &lim, UINT64_MAX >> 1, UINT64_MAX >> 1,
                                   UINT64_MAX >> 1, err);

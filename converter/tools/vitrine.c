@@ -34,6 +34,7 @@ static const char usage[] =
     "      --limit-triangles N     (default 100M)    --limit-face-vertices N (default 10000)\n"
     "      --limit-materials N     (default 10000)   --limit-line-length N (default 1M)\n"
     "      --limit-texture-pixels N (default 64M, i.e. 8192x8192)\n"
+    "      --limit-groups N        distinct objects/groups (default 65536)\n"
     "  numbers take K, M and G suffixes (powers of 1024 for bytes, of 1000 for counts).\n";
 
 enum {
@@ -48,6 +49,7 @@ enum {
     OPT_L_MATS,
     OPT_L_LINE,
     OPT_L_TEXPX,
+    OPT_L_GROUPS,
 };
 
 static bool parse_count(const char *s, bool bytes, uint64_t *out)
@@ -72,6 +74,30 @@ static bool parse_count(const char *s, bool bytes, uint64_t *out)
         return false;
     *out = v * mul;
     return *out > 0;
+}
+
+/* The library names its limits (max_vertices); say which flag raises one. */
+static const char *limit_hint(const struct vt_error *err)
+{
+    static const char *const map[][2] = {
+        {"max_input_bytes", " (--limit-input-bytes)"},
+        {"max_vertices", " (--limit-vertices)"},
+        {"max_triangles", " (--limit-triangles)"},
+        {"max_face_vertices", " (--limit-face-vertices)"},
+        {"max_materials", " (--limit-materials)"},
+        {"max_line_length", " (--limit-line-length)"},
+        {"max_texture_pixels", " (--limit-texture-pixels)"},
+        {"max_groups", " (--limit-groups)"},
+    };
+    if (err->status != VT_ERR_LIMIT)
+        return "";
+    for (size_t i = 0; i < sizeof map / sizeof map[0]; i++) {
+        const char *p = strstr(err->message, map[i][0]);
+        size_t n = strlen(map[i][0]);
+        if (p && (p[n] < 'a' || p[n] > 'z') && p[n] != '_')
+            return map[i][1];
+    }
+    return "";
 }
 
 struct progress {
@@ -230,6 +256,7 @@ int main(int argc, char **argv)
         {"limit-materials", required_argument, NULL, OPT_L_MATS},
         {"limit-line-length", required_argument, NULL, OPT_L_LINE},
         {"limit-texture-pixels", required_argument, NULL, OPT_L_TEXPX},
+        {"limit-groups", required_argument, NULL, OPT_L_GROUPS},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0},
     };
@@ -242,9 +269,10 @@ int main(int argc, char **argv)
     while ((c = getopt_long(argc, argv, "o:qh", longopts, NULL)) != -1) {
         uint64_t v = 0;
         bool bytes = c == OPT_L_INPUT || c == OPT_L_LINE;
-        if (c >= OPT_L_INPUT && c <= OPT_L_TEXPX) {
+        if (c >= OPT_L_INPUT && c <= OPT_L_GROUPS) {
             if (!parse_count(optarg, bytes, &v) ||
-                ((c == OPT_L_FACEV || c == OPT_L_MATS || c == OPT_L_LINE) && v > UINT32_MAX)) {
+                ((c == OPT_L_FACEV || c == OPT_L_MATS || c == OPT_L_LINE || c == OPT_L_GROUPS) &&
+                 v > UINT32_MAX)) {
                 fprintf(stderr, "vitrine: bad number '%s' for --%s\n", optarg,
                         longopts[c - OPT_GLB + 2].name);
                 return 2;
@@ -283,6 +311,7 @@ int main(int argc, char **argv)
         case OPT_L_MATS: opts.limits.max_materials = (uint32_t)v; break;
         case OPT_L_LINE: opts.limits.max_line_length = (uint32_t)v; break;
         case OPT_L_TEXPX: opts.limits.max_texture_pixels = v; break;
+        case OPT_L_GROUPS: opts.limits.max_groups = (uint32_t)v; break;
         default: fputs(usage, stderr); return 2;
         }
     }
@@ -332,7 +361,7 @@ int main(int argc, char **argv)
         /* Errors name the file as the user gave it. */
         if (strcmp(err.file, base) == 0)
             snprintf(err.file, sizeof err.file, "%s", input);
-        fprintf(stderr, "%s\n", vt_error_string(&err, msg, sizeof msg));
+        fprintf(stderr, "%s%s\n", vt_error_string(&err, msg, sizeof msg), limit_hint(&err));
         rc = err.status == VT_ERR_NOMEM ? 3 : 1;
         goto out;
     }

@@ -31,4 +31,5 @@ zlib_dep = dependency('zlib')
 stb_dep = dependency('stb')
 
 subdir('converter')
+subdir('server')
 subdir('tests')

@@ -1,0 +1,419 @@
+/* The model store: see store.h. */
+#define _GNU_SOURCE
+#include "store.h"
+
+#include <dirent.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/random.h>
+#include <unistd.h>
+
+struct vtd_store {
+    int root, models, tmp; /* directory fds */
+    char *root_path;
+};
+
+struct vtd_stage {
+    struct vtd_store *store;
+    int dir;
+    char id[VTD_ID_LEN + 1];
+    char *path;
+};
+
+static enum vt_status fail(struct vt_error *err, enum vt_status st, const char *what,
+                           const char *fmt, ...) __attribute__((format(printf, 4, 5)));
+
+static enum vt_status fail(struct vt_error *err, enum vt_status st, const char *what,
+                           const char *fmt, ...)
+{
+    if (!err)
+        return st;
+    memset(err, 0, sizeof *err);
+    err->status = st;
+    snprintf(err->file, sizeof err->file, "%s", what ? what : "");
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(err->message, sizeof err->message, fmt, ap);
+    va_end(ap);
+    return st;
+}
+
+bool vtd_id_valid(const char *id)
+{
+    if (!id)
+        return false;
+    size_t n = 0;
+    for (; id[n]; n++) {
+        char c = id[n];
+        if (!((c >= 'a' && c <= 'z') || (c >= '2' && c <= '7')) || n >= VTD_ID_LEN)
+            return false;
+    }
+    return n == VTD_ID_LEN;
+}
+
+bool vtd_name_valid(const char *name)
+{
+    if (!name || !name[0] || name[0] == '.')
+        return false;
+    size_t n = 0;
+    for (; name[n]; n++) {
+        unsigned char c = (unsigned char)name[n];
+        if (c == '/' || c == '\\' || c < 0x20 || c == 0x7f || n >= 200)
+            return false;
+    }
+    return true;
+}
+
+/* Removes everything below directory fd dir (not following links), then nothing else. */
+static void remove_tree_at(int parent, const char *name)
+{
+    int dir = openat(parent, name, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+    if (dir >= 0) {
+        DIR *d = fdopendir(dir);
+        if (d) {
+            struct dirent *e;
+            while ((e = readdir(d))) {
+                if (strcmp(e->d_name, ".") == 0 || strcmp(e->d_name, "..") == 0)
+                    continue;
+                if (unlinkat(dirfd(d), e->d_name, 0) != 0 && errno == EISDIR)
+                    remove_tree_at(dirfd(d), e->d_name);
+            }
+            closedir(d);
+        } else {
+            close(dir);
+        }
+    }
+    unlinkat(parent, name, AT_REMOVEDIR);
+}
+
+static int open_subdir(int parent, const char *name)
+{
+    if (mkdirat(parent, name, 0755) != 0 && errno != EEXIST)
+        return -1;
+    return openat(parent, name, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+}
+
+enum vt_status vtd_store_open(struct vtd_store **out, const char *root, struct vt_error *err)
+{
+    *out = NULL;
+    if (mkdir(root, 0755) != 0 && errno != EEXIST)
+        return fail(err, VT_ERR_IO, root, "cannot create the data directory: %s", strerror(errno));
+    struct vtd_store *s = calloc(1, sizeof *s);
+    if (!s)
+        return fail(err, VT_ERR_NOMEM, root, "out of memory");
+    s->models = s->tmp = -1;
+    s->root = open(root, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    s->root_path = strdup(root);
+    if (s->root < 0 || !s->root_path) {
+        enum vt_status st =
+            fail(err, VT_ERR_IO, root, "cannot open the data directory: %s", strerror(errno));
+        vtd_store_close(s);
+        return st;
+    }
+    s->models = open_subdir(s->root, "models");
+    s->tmp = open_subdir(s->root, "tmp");
+    if (s->models < 0 || s->tmp < 0) {
+        enum vt_status st =
+            fail(err, VT_ERR_IO, root, "cannot open models/ and tmp/: %s", strerror(errno));
+        vtd_store_close(s);
+        return st;
+    }
+    /* What an interrupted upload or delete left behind is never served: remove it. */
+    DIR *d = fdopendir(dup(s->tmp));
+    if (d) {
+        rewinddir(d); /* a dup shares the offset: start at the beginning */
+        struct dirent *e;
+        while ((e = readdir(d))) {
+            if (strcmp(e->d_name, ".") != 0 && strcmp(e->d_name, "..") != 0)
+                remove_tree_at(s->tmp, e->d_name);
+        }
+        closedir(d);
+    }
+    *out = s;
+    return VT_OK;
+}
+
+void vtd_store_close(struct vtd_store *s)
+{
+    if (!s)
+        return;
+    if (s->root >= 0)
+        close(s->root);
+    if (s->models >= 0)
+        close(s->models);
+    if (s->tmp >= 0)
+        close(s->tmp);
+    free(s->root_path);
+    free(s);
+}
+
+static bool new_id(char out[VTD_ID_LEN + 1])
+{
+    unsigned char r[16];
+    size_t got = 0;
+    while (got < sizeof r) {
+        ssize_t n = getrandom(r + got, sizeof r - got, 0);
+        if (n < 0) {
+            if (errno == EINTR)
+                continue;
+            return false;
+        }
+        got += (size_t)n;
+    }
+    static const char b32[] = "abcdefghijklmnopqrstuvwxyz234567";
+    for (int i = 0; i < VTD_ID_LEN; i++) {
+        int bit = i * 5;
+        unsigned v = (unsigned)r[bit / 8] << 8 | (bit / 8 + 1 < 16 ? r[bit / 8 + 1] : 0);
+        out[i] = b32[(v >> (11 - bit % 8)) & 31];
+    }
+    out[VTD_ID_LEN] = 0;
+    return true;
+}
+
+enum vt_status vtd_stage_begin(struct vtd_store *s, struct vtd_stage **out, struct vt_error *err)
+{
+    *out = NULL;
+    struct vtd_stage *g = calloc(1, sizeof *g);
+    if (!g)
+        return fail(err, VT_ERR_NOMEM, NULL, "out of memory");
+    g->store = s;
+    g->dir = -1;
+    for (int tries = 0; tries < 8 && g->dir < 0; tries++) {
+        if (!new_id(g->id))
+            break;
+        if (mkdirat(s->tmp, g->id, 0755) == 0)
+            g->dir = openat(s->tmp, g->id, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+        else if (errno != EEXIST)
+            break;
+    }
+    size_t n = strlen(s->root_path) + VTD_ID_LEN + 8;
+    g->path = malloc(n);
+    if (g->dir < 0 || !g->path) {
+        enum vt_status st =
+            fail(err, VT_ERR_IO, "tmp", "cannot create a staging directory: %s", strerror(errno));
+        free(g->path);
+        if (g->dir >= 0)
+            close(g->dir);
+        free(g);
+        return st;
+    }
+    snprintf(g->path, n, "%s/tmp/%s", s->root_path, g->id);
+    *out = g;
+    return VT_OK;
+}
+
+const char *vtd_stage_id(const struct vtd_stage *g)
+{
+    return g->id;
+}
+
+const char *vtd_stage_path(const struct vtd_stage *g)
+{
+    return g->path;
+}
+
+static bool write_all(int fd, const void *data, size_t n)
+{
+    const char *p = data;
+    while (n) {
+        ssize_t w = write(fd, p, n);
+        if (w < 0) {
+            if (errno == EINTR)
+                continue;
+            return false;
+        }
+        p += w;
+        n -= (size_t)w;
+    }
+    return true;
+}
+
+enum vt_status vtd_stage_write(struct vtd_stage *g, const char *name, const void *data, size_t n,
+                               struct vt_error *err)
+{
+    if (!vtd_name_valid(name))
+        return fail(err, VT_ERR_INVALID, name, "not a plain file name");
+    int fd = openat(g->dir, name, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
+    if (fd < 0)
+        return fail(err, VT_ERR_IO, name, "cannot create: %s", strerror(errno));
+    bool ok = write_all(fd, data, n);
+    int e = errno;
+    if (close(fd) != 0 && ok) {
+        ok = false;
+        e = errno;
+    }
+    if (!ok)
+        return fail(err, VT_ERR_IO, name, "write failed: %s", strerror(e));
+    return VT_OK;
+}
+
+/* fsyncs every regular file in dir, and dir itself. */
+static bool sync_dir(int dir)
+{
+    int d2 = dup(dir);
+    DIR *d = d2 >= 0 ? fdopendir(d2) : NULL;
+    if (!d) {
+        if (d2 >= 0)
+            close(d2);
+        return false;
+    }
+    rewinddir(d); /* a dup shares the offset: start at the beginning */
+    bool ok = true;
+    struct dirent *e;
+    while (ok && (e = readdir(d))) {
+        if (e->d_name[0] == '.' && (!e->d_name[1] || (e->d_name[1] == '.' && !e->d_name[2])))
+            continue;
+        struct stat lst;
+        if (fstatat(dir, e->d_name, &lst, AT_SYMLINK_NOFOLLOW) != 0) {
+            ok = false;
+            break;
+        }
+        if (!S_ISREG(lst.st_mode) && !S_ISDIR(lst.st_mode))
+            continue; /* links and others hold no data of ours; they are never served */
+        int fd = openat(dir, e->d_name, O_RDONLY | O_NOFOLLOW | O_CLOEXEC);
+        if (fd < 0) {
+            ok = false;
+            break;
+        }
+        struct stat st;
+        if (fstat(fd, &st) != 0)
+            ok = false;
+        else if (S_ISDIR(st.st_mode))
+            ok = sync_dir(fd);
+        else if (fsync(fd) != 0)
+            ok = false;
+        close(fd);
+    }
+    closedir(d);
+    return ok && fsync(dir) == 0;
+}
+
+enum vt_status vtd_stage_commit(struct vtd_stage *g, struct vt_error *err)
+{
+    struct vtd_store *s = g->store;
+    enum vt_status st = VT_OK;
+    /* A failed fsync is a failed upload: nothing is published that might not be on disk. */
+    if (!sync_dir(g->dir))
+        st = fail(err, VT_ERR_IO, g->id, "cannot flush the model to disk: %s", strerror(errno));
+    else if (renameat(s->tmp, g->id, s->models, g->id) != 0)
+        st = fail(err, VT_ERR_IO, g->id, "cannot publish: %s", strerror(errno));
+    else if (fsync(s->models) != 0)
+        st = fail(err, VT_ERR_IO, g->id, "cannot flush the models directory: %s", strerror(errno));
+    if (st != VT_OK) {
+        /* Not published (or not durably): take it back. */
+        if (faccessat(s->models, g->id, F_OK, AT_SYMLINK_NOFOLLOW) == 0)
+            remove_tree_at(s->models, g->id);
+        vtd_stage_abort(g);
+        return st;
+    }
+    close(g->dir);
+    free(g->path);
+    free(g);
+    return VT_OK;
+}
+
+void vtd_stage_abort(struct vtd_stage *g)
+{
+    if (!g)
+        return;
+    close(g->dir);
+    remove_tree_at(g->store->tmp, g->id);
+    free(g->path);
+    free(g);
+}
+
+static int id_cmp(const void *a, const void *b)
+{
+    return strcmp(*(char *const *)a, *(char *const *)b);
+}
+
+enum vt_status vtd_store_list(struct vtd_store *s, char ***ids, size_t *count, struct vt_error *err)
+{
+    *ids = NULL;
+    *count = 0;
+    int d2 = dup(s->models);
+    DIR *d = d2 >= 0 ? fdopendir(d2) : NULL;
+    if (!d) {
+        if (d2 >= 0)
+            close(d2);
+        return fail(err, VT_ERR_IO, "models", "cannot list: %s", strerror(errno));
+    }
+    rewinddir(d); /* a dup shares the offset: start at the beginning */
+    size_t n = 0, cap = 0;
+    char **v = NULL;
+    struct dirent *e;
+    enum vt_status st = VT_OK;
+    while ((e = readdir(d))) {
+        if (!vtd_id_valid(e->d_name))
+            continue;
+        if (n == cap) {
+            cap = cap ? cap * 2 : 16;
+            char **v2 = realloc(v, cap * sizeof *v2);
+            if (!v2) {
+                st = fail(err, VT_ERR_NOMEM, NULL, "out of memory");
+                break;
+            }
+            v = v2;
+        }
+        if (!(v[n] = strdup(e->d_name))) {
+            st = fail(err, VT_ERR_NOMEM, NULL, "out of memory");
+            break;
+        }
+        n++;
+    }
+    closedir(d);
+    if (st != VT_OK) {
+        for (size_t i = 0; i < n; i++)
+            free(v[i]);
+        free(v);
+        return st;
+    }
+    if (n)
+        qsort(v, n, sizeof *v, id_cmp);
+    *ids = v;
+    *count = n;
+    return VT_OK;
+}
+
+enum vt_status vtd_store_open_file(struct vtd_store *s, const char *id, const char *name, int *fd,
+                                   struct stat *st, struct vt_error *err)
+{
+    *fd = -1;
+    if (!vtd_id_valid(id))
+        return fail(err, VT_ERR_INVALID, id, "not a model id");
+    if (!vtd_name_valid(name))
+        return fail(err, VT_ERR_INVALID, name, "not a plain file name");
+    int dir = openat(s->models, id, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+    if (dir < 0)
+        return fail(err, VT_ERR_IO, id, "%s", strerror(errno));
+    int f = openat(dir, name, O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC);
+    int e = errno;
+    close(dir);
+    if (f < 0)
+        return fail(err, VT_ERR_IO, name, "%s", strerror(e));
+    if (fstat(f, st) != 0 || !S_ISREG(st->st_mode)) {
+        close(f);
+        return fail(err, VT_ERR_IO, name, "%s", strerror(ENOENT));
+    }
+    *fd = f;
+    return VT_OK;
+}
+
+enum vt_status vtd_store_remove(struct vtd_store *s, const char *id, struct vt_error *err)
+{
+    if (!vtd_id_valid(id))
+        return fail(err, VT_ERR_INVALID, id, "not a model id");
+    char gone[VTD_ID_LEN + 8];
+    snprintf(gone, sizeof gone, "del-%s", id);
+    /* One rename unpublishes it; the files go afterwards (or at the next start). */
+    if (renameat(s->models, id, s->tmp, gone) != 0)
+        return fail(err, VT_ERR_IO, id, "%s", strerror(errno));
+    if (fsync(s->models) != 0)
+        return fail(err, VT_ERR_IO, id, "cannot flush the models directory: %s", strerror(errno));
+    remove_tree_at(s->tmp, gone);
+    return VT_OK;
+}

@@ -1,0 +1,58 @@
+/* The model store: one directory per model under a data root, published all-or-nothing.
+ *
+ * Layout: ROOT/models/ID/... (published), ROOT/tmp/... (staging; emptied at open). A model is
+ * written into a stage (ROOT/tmp/ID), every file fsynced, then renamed into ROOT/models and the
+ * parent fsynced: a reader sees a whole model or none. Every path is opened relative to the root
+ * with openat and O_NOFOLLOW; ids and file names are checked before they are used, and names a
+ * client sent are never used as paths. */
+#ifndef VITRINE_SERVER_STORE_H
+#define VITRINE_SERVER_STORE_H
+
+#include <vitrine/vitrine.h>
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <sys/stat.h>
+
+#define VTD_ID_LEN 26 /* base32 of 128 random bits */
+
+struct vtd_store;
+struct vtd_stage;
+
+/* Opens (creating) the store at root and removes what interrupted stages left in ROOT/tmp.
+ * Caller owns *out (vtd_store_close). */
+enum vt_status vtd_store_open(struct vtd_store **out, const char *root, struct vt_error *err);
+void vtd_store_close(struct vtd_store *store); /* accepts NULL */
+
+/* True for ids this store makes: VTD_ID_LEN characters of [a-z2-7]. */
+bool vtd_id_valid(const char *id);
+/* True for a plain file name: 1-200 bytes, no '/', '\\', NUL or control bytes, not "." or "..",
+ * not starting with '.'. */
+bool vtd_name_valid(const char *name);
+
+/* A new stage with a fresh id. Caller owns *out: commit or abort it. */
+enum vt_status vtd_stage_begin(struct vtd_store *store, struct vtd_stage **out,
+                               struct vt_error *err);
+const char *vtd_stage_id(const struct vtd_stage *stage);
+/* The stage's directory as a path, for writers that take one (vt_gltf_write). */
+const char *vtd_stage_path(const struct vtd_stage *stage);
+/* Writes name (vtd_name_valid) with n bytes into the stage. */
+enum vt_status vtd_stage_write(struct vtd_stage *stage, const char *name, const void *data,
+                               size_t n, struct vt_error *err);
+/* fsyncs every file and the stage, renames it into place, fsyncs the models directory; then
+ * frees the stage. Only after this returns VT_OK is the model published. */
+enum vt_status vtd_stage_commit(struct vtd_stage *stage, struct vt_error *err);
+/* Removes the stage and everything in it; frees it. Accepts NULL. */
+void vtd_stage_abort(struct vtd_stage *stage);
+
+/* Ids of the published models, sorted. Caller frees the array and each id with free(). */
+enum vt_status vtd_store_list(struct vtd_store *store, char ***ids, size_t *count,
+                              struct vt_error *err);
+/* Opens a published model's file for reading (no links followed); fills st. VT_ERR_IO with
+ * errno ENOENT in err->message when it does not exist. */
+enum vt_status vtd_store_open_file(struct vtd_store *store, const char *id, const char *name,
+                                   int *fd, struct stat *st, struct vt_error *err);
+/* Unpublishes a model at once (rename out of models/), then removes its files. */
+enum vt_status vtd_store_remove(struct vtd_store *store, const char *id, struct vt_error *err);
+
+#endif

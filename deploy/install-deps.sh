@@ -6,7 +6,7 @@ set -eu
 SUDO=
 if [ "$(id -u)" -ne 0 ]; then SUDO=sudo; fi
 
-BUILD="gcc meson ninja-build pkg-config libcjson-dev zlib1g-dev libstb-dev"
+BUILD="gcc meson ninja-build pkg-config libcjson-dev zlib1g-dev libstb-dev libmicrohttpd-dev"
 TEST="libcmocka-dev clang python3 time strace"
 
 pkgs=$BUILD

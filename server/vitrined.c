@@ -235,6 +235,8 @@ static void *log_uri(void *cls, const char *uri, struct MHD_Connection *c)
     return rq;
 }
 
+static void mhd_error(void *cls, const char *fmt, va_list ap) __attribute__((format(printf, 2, 0)));
+
 static void mhd_error(void *cls, const char *fmt, va_list ap)
 {
     (void)cls;

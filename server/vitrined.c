@@ -31,6 +31,11 @@ struct request {
     struct timespec start;
     bool seen;    /* the handler has had its first call */
     bool bad_uri; /* the raw URI holds an encoded NUL, which decoding would cut it at */
+    unsigned status;
+    uint64_t bytes;
+    char method[16];
+    char uri[256]; /* as sent, shortened */
+    char from[64]; /* client address */
 };
 
 static const char usage[] =
@@ -52,7 +57,8 @@ static void common_headers(struct MHD_Response *r, const char *type)
     MHD_add_response_header(r, "X-Content-Type-Options", "nosniff");
 }
 
-static enum MHD_Result send_json(struct MHD_Connection *c, unsigned status, cJSON *body)
+static enum MHD_Result send_json(struct request *rq, struct MHD_Connection *c, unsigned status,
+                                 cJSON *body)
 {
     char *text = cJSON_PrintUnformatted(body);
     cJSON_Delete(body);
@@ -65,18 +71,20 @@ static enum MHD_Result send_json(struct MHD_Connection *c, unsigned status, cJSO
         return MHD_NO;
     }
     common_headers(r, "application/json");
+    rq->status = status;
+    rq->bytes = n;
     enum MHD_Result ok = MHD_queue_response(c, status, r);
     MHD_destroy_response(r);
     return ok;
 }
 
-static enum MHD_Result send_error(struct MHD_Connection *c, unsigned status, const char *code,
-                                  const char *message)
+static enum MHD_Result send_error(struct request *rq, struct MHD_Connection *c, unsigned status,
+                                  const char *code, const char *message)
 {
     cJSON *b = cJSON_CreateObject();
     cJSON_AddStringToObject(b, "error", code);
     cJSON_AddStringToObject(b, "message", message);
-    return send_json(c, status, b);
+    return send_json(rq, c, status, b);
 }
 
 static const char *content_type(const char *name)
@@ -98,13 +106,13 @@ static const char *content_type(const char *name)
     return "application/octet-stream";
 }
 
-static enum MHD_Result list_models(struct server *sv, struct MHD_Connection *c)
+static enum MHD_Result list_models(struct server *sv, struct request *rq, struct MHD_Connection *c)
 {
     char **ids;
     size_t n;
     struct vt_error err;
     if (vtd_store_list(sv->store, &ids, &n, &err) != VT_OK)
-        return send_error(c, MHD_HTTP_INTERNAL_SERVER_ERROR, "store", err.message);
+        return send_error(rq, c, MHD_HTTP_INTERNAL_SERVER_ERROR, "store", err.message);
     cJSON *b = cJSON_CreateObject();
     cJSON *arr = cJSON_AddArrayToObject(b, "models");
     for (size_t i = 0; i < n; i++) {
@@ -117,17 +125,17 @@ static enum MHD_Result list_models(struct server *sv, struct MHD_Connection *c)
         free(ids[i]);
     }
     free(ids);
-    return send_json(c, MHD_HTTP_OK, b);
+    return send_json(rq, c, MHD_HTTP_OK, b);
 }
 
-static enum MHD_Result serve_file(struct server *sv, struct MHD_Connection *c, const char *id,
-                                  const char *name)
+static enum MHD_Result serve_file(struct server *sv, struct request *rq, struct MHD_Connection *c,
+                                  const char *id, const char *name)
 {
     int fd;
     struct stat st;
     struct vt_error err;
     if (vtd_store_open_file(sv->store, id, name, &fd, &st, &err) != VT_OK)
-        return send_error(c, MHD_HTTP_NOT_FOUND, "not_found", "no such model or file");
+        return send_error(rq, c, MHD_HTTP_NOT_FOUND, "not_found", "no such model or file");
     /* Published files never change: served straight from the descriptor. */
     struct MHD_Response *r = MHD_create_response_from_fd((uint64_t)st.st_size, fd);
     if (!r) {
@@ -137,19 +145,21 @@ static enum MHD_Result serve_file(struct server *sv, struct MHD_Connection *c, c
     common_headers(r, content_type(name));
     MHD_add_response_header(r, MHD_HTTP_HEADER_CACHE_CONTROL,
                             "public, max-age=31536000, immutable");
+    rq->status = MHD_HTTP_OK;
+    rq->bytes = (uint64_t)st.st_size;
     enum MHD_Result ok = MHD_queue_response(c, MHD_HTTP_OK, r);
     MHD_destroy_response(r);
     return ok;
 }
 
-static enum MHD_Result route(struct server *sv, struct MHD_Connection *c, const char *method,
-                             const char *url)
+static enum MHD_Result route(struct server *sv, struct request *rq, struct MHD_Connection *c,
+                             const char *method, const char *url)
 {
     bool get = strcmp(method, "GET") == 0 || strcmp(method, "HEAD") == 0;
     if (strcmp(url, "/api/models") == 0 || strcmp(url, "/api/models/") == 0) {
         if (!get)
-            return send_error(c, MHD_HTTP_METHOD_NOT_ALLOWED, "method", "use GET");
-        return list_models(sv, c);
+            return send_error(rq, c, MHD_HTTP_METHOD_NOT_ALLOWED, "method", "use GET");
+        return list_models(sv, rq, c);
     }
     const char *prefix = "/api/models/";
     if (strncmp(url, prefix, strlen(prefix)) == 0) {
@@ -158,20 +168,20 @@ static enum MHD_Result route(struct server *sv, struct MHD_Connection *c, const 
         char id[VTD_ID_LEN + 1];
         size_t idn = slash ? (size_t)(slash - rest) : strlen(rest);
         if (idn != VTD_ID_LEN)
-            return send_error(c, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
+            return send_error(rq, c, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
         memcpy(id, rest, idn);
         id[idn] = 0;
         if (!vtd_id_valid(id))
-            return send_error(c, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
+            return send_error(rq, c, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
         if (!get)
-            return send_error(c, MHD_HTTP_METHOD_NOT_ALLOWED, "method", "use GET");
+            return send_error(rq, c, MHD_HTTP_METHOD_NOT_ALLOWED, "method", "use GET");
         /* The URL arrives percent-decoded and with dot segments kept: the name must be a plain
          * file name, checked by the store, or nothing is opened. */
         if (!slash || !vtd_name_valid(slash + 1))
-            return send_error(c, MHD_HTTP_NOT_FOUND, "not_found", "no such file");
-        return serve_file(sv, c, id, slash + 1);
+            return send_error(rq, c, MHD_HTTP_NOT_FOUND, "not_found", "no such file");
+        return serve_file(sv, rq, c, id, slash + 1);
     }
-    return send_error(c, MHD_HTTP_NOT_FOUND, "not_found", "no such resource");
+    return send_error(rq, c, MHD_HTTP_NOT_FOUND, "not_found", "no such resource");
 }
 
 static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const char *url,
@@ -184,6 +194,7 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
     struct request *rq = *con_cls; /* made by log_uri, which sees every request first */
     if (!rq)
         return MHD_NO;
+    snprintf(rq->method, sizeof rq->method, "%s", method);
     if (!rq->seen) {
         /* First call: only the headers. Answering on the second call keeps the connection
          * alive (0.9.75 closes it otherwise). */
@@ -196,8 +207,8 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
         return MHD_YES;
     }
     if (rq->bad_uri)
-        return send_error(c, MHD_HTTP_BAD_REQUEST, "bad_request", "NUL byte in the URL");
-    return route(sv, c, method, url);
+        return send_error(rq, c, MHD_HTTP_BAD_REQUEST, "bad_request", "NUL byte in the URL");
+    return route(sv, rq, c, method, url);
 }
 
 static void on_completed(void *cls, struct MHD_Connection *c, void **con_cls,
@@ -208,8 +219,11 @@ static void on_completed(void *cls, struct MHD_Connection *c, void **con_cls,
     struct request *rq = *con_cls;
     if (!rq)
         return;
-    fprintf(stderr, "req=%lu done=%s ms=%.1f\n", rq->id,
-            toe == MHD_REQUEST_TERMINATED_COMPLETED_OK ? "ok" : "aborted", ms_since(&rq->start));
+    /* One line per request: what, the answer, how long. */
+    fprintf(stderr, "req=%lu from=%s method=%s path=\"%s\" status=%u bytes=%llu ms=%.1f%s\n",
+            rq->id, rq->from, rq->method[0] ? rq->method : "-", rq->uri, rq->status,
+            (unsigned long long)rq->bytes, ms_since(&rq->start),
+            toe == MHD_REQUEST_TERMINATED_COMPLETED_OK ? "" : " aborted=1");
     free(rq);
     *con_cls = NULL;
 }
@@ -231,7 +245,10 @@ static void *log_uri(void *cls, const char *uri, struct MHD_Connection *c)
     rq->id = atomic_fetch_add(&sv->next_request, 1) + 1;
     clock_gettime(CLOCK_MONOTONIC, &rq->start);
     rq->bad_uri = strstr(uri, "%00") != NULL;
-    fprintf(stderr, "req=%lu from=%s uri=\"%.200s\"\n", rq->id, addr, uri);
+    snprintf(rq->uri, sizeof rq->uri, "%s", uri);
+    for (char *q = rq->uri; *q; q++)
+        *q = (*q < 0x20 || *q == '"' || *q == 0x7f) ? '?' : *q; /* one log line, whatever it is */
+    snprintf(rq->from, sizeof rq->from, "%s", addr);
     return rq;
 }
 
@@ -303,13 +320,14 @@ int main(int argc, char **argv)
     pthread_sigmask(SIG_BLOCK, &sigs, NULL);
     signal(SIGPIPE, SIG_IGN);
 
+    /* The logger first, so that libmicrohttpd's messages from the other options reach it. */
     struct MHD_Daemon *d = MHD_start_daemon(
         MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_EPOLL | MHD_USE_ERROR_LOG, 0, NULL, NULL,
-        on_request, &sv, MHD_OPTION_SOCK_ADDR, (struct sockaddr *)&sa, MHD_OPTION_CONNECTION_LIMIT,
-        (unsigned)512, MHD_OPTION_PER_IP_CONNECTION_LIMIT, (unsigned)64,
-        MHD_OPTION_CONNECTION_TIMEOUT, (unsigned)30, MHD_OPTION_NOTIFY_COMPLETED, on_completed,
-        NULL, MHD_OPTION_URI_LOG_CALLBACK, log_uri, &sv, MHD_OPTION_EXTERNAL_LOGGER, mhd_error,
-        NULL, MHD_OPTION_END);
+        on_request, &sv, MHD_OPTION_EXTERNAL_LOGGER, mhd_error, NULL, MHD_OPTION_SOCK_ADDR,
+        (struct sockaddr *)&sa, MHD_OPTION_CONNECTION_LIMIT, (unsigned)512,
+        MHD_OPTION_PER_IP_CONNECTION_LIMIT, (unsigned)64, MHD_OPTION_CONNECTION_TIMEOUT,
+        (unsigned)30, MHD_OPTION_NOTIFY_COMPLETED, on_completed, NULL, MHD_OPTION_URI_LOG_CALLBACK,
+        log_uri, &sv, MHD_OPTION_END);
     if (!d) {
         fprintf(stderr, "vitrined: cannot listen on %s: %s\n", listen_arg, strerror(errno));
         vtd_store_close(sv.store);

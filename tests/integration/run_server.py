@@ -123,7 +123,11 @@ def main():
             rc = None
         err = p.stderr.read()
         check("SIGTERM: exits 0", rc == 0, f"rc={rc}")
-        check("a log line per request", err.count("done=") >= 10, err[-300:])
+        lines = [l for l in err.splitlines() if l.startswith("req=")]
+        check("one log line per request, with status and time",
+              len(lines) >= 20 and all(" status=" in l and " ms=" in l for l in lines) and
+              any(f'path="/api/models/{ID}/model.bin" status=200 bytes=' in l for l in lines),
+              err[-400:])
         check("no sanitizer reports", "runtime error" not in err and "Sanitizer" not in err,
               err[-500:])
     print(f"{passed} passed, {failed} failed")

@@ -187,8 +187,7 @@ static float clamp01(float v)
     return v < 0 ? 0 : v > 1 ? 1 : v;
 }
 
-static cJSON *texture_info(const struct vt_model *m, const struct vt_texref *ref, uint32_t tex,
-                           bool *uses_transform)
+static cJSON *texture_info(const struct vt_texref *ref, uint32_t tex, bool *uses_transform)
 {
     cJSON *ti = cJSON_CreateObject();
     cJSON_AddNumberToObject(ti, "index", tex);
@@ -204,7 +203,6 @@ static cJSON *texture_info(const struct vt_model *m, const struct vt_texref *ref
         cJSON_AddItemToObject(ti, "extensions", ext);
         *uses_transform = true;
     }
-    (void)m;
     return ti;
 }
 
@@ -229,7 +227,7 @@ static cJSON *material_json(const struct vt_model *m, uint32_t i, bool *uses_tra
     cJSON_AddItemToObject(pbr, "baseColorFactor", num_array(base, 4));
     if (kd_tex != UINT32_MAX)
         cJSON_AddItemToObject(pbr, "baseColorTexture",
-                              texture_info(m, &mt->tex[VT_TEX_KD], kd_tex, uses_transform));
+                              texture_info(&mt->tex[VT_TEX_KD], kd_tex, uses_transform));
     cJSON_AddNumberToObject(pbr, "metallicFactor", mt->has_pm ? clamp01(mt->pm) : 0.0);
     double rough = 1.0;
     if (mt->has_pr)
@@ -246,7 +244,7 @@ static cJSON *material_json(const struct vt_model *m, uint32_t i, bool *uses_tra
         nref = &mt->tex[VT_TEX_BUMP];
     }
     if (ntex != UINT32_MAX) {
-        cJSON *ti = texture_info(m, nref, ntex, uses_transform);
+        cJSON *ti = texture_info(nref, ntex, uses_transform);
         if (nref->has_bm)
             cJSON_AddNumberToObject(ti, "scale", nref->bump_multiplier);
         cJSON_AddItemToObject(j, "normalTexture", ti);
@@ -262,7 +260,7 @@ static cJSON *material_json(const struct vt_model *m, uint32_t i, bool *uses_tra
             cJSON_AddItemToObject(j, "emissiveFactor", num_array(e, 3));
         }
         cJSON_AddItemToObject(j, "emissiveTexture",
-                              texture_info(m, &mt->tex[VT_TEX_KE], etex, uses_transform));
+                              texture_info(&mt->tex[VT_TEX_KE], etex, uses_transform));
     }
     if (alpha < 1.0f)
         add_str(j, "alphaMode", "BLEND");
@@ -543,10 +541,11 @@ static void out_abort(struct out_file *o)
     o->fd = -1;
 }
 
-static bool write_buffers(const struct vt_model *m, const struct layout_plan *p, struct out_file *o,
-                          uint8_t **imgs, const size_t *img_sizes)
+/* Writes the buffer in the order plan() laid it out: each primitive's vertices then indices,
+ * each padded to 4 bytes, then (GLB) the images. */
+static bool write_buffers(const struct vt_model *m, struct out_file *o, uint8_t **imgs,
+                          const size_t *img_sizes)
 {
-    uint64_t off = 0;
     for (uint32_t i = 0; i < m->prim_count; i++) {
         const struct vt_primitive *pr = &m->prims[i];
         uint64_t vl = pr->vertex_count * pr->layout.stride;
@@ -555,13 +554,11 @@ static bool write_buffers(const struct vt_model *m, const struct layout_plan *p,
         uint64_t il = pr->index_count * pr->index_size;
         if (!out_write(o, pr->ibuf.data, il) || !out_pad(o, il, 0))
             return false;
-        off = p->idx_off[i] + align4(il);
     }
     for (uint32_t t = 0; imgs && t < m->texture_count; t++) {
         if (!out_write(o, imgs[t], img_sizes[t]) || !out_pad(o, img_sizes[t], 0))
             return false;
     }
-    (void)off;
     return true;
 }
 
@@ -657,7 +654,7 @@ enum vt_status vt_gltf_write(const struct vt_model *m, const char *dir, enum vt_
         uint32_t bhdr[2] = {(uint32_t)p.total, 0x004E4942u};
         bool ok = out_write(&o, hdr, sizeof hdr) && out_write(&o, json, jl) &&
                   out_pad(&o, jl, ' ') && out_write(&o, bhdr, sizeof bhdr) &&
-                  write_buffers(m, &p, &o, imgs, img_sizes);
+                  write_buffers(m, &o, imgs, img_sizes);
         if (!ok || !out_commit(&o)) {
             if (!ok)
                 out_abort(&o);
@@ -670,7 +667,7 @@ enum vt_status vt_gltf_write(const struct vt_model *m, const char *dir, enum vt_
             st = VT_ERR_IO;
             goto done;
         }
-        if (!write_buffers(m, &p, &o, NULL, NULL)) {
+        if (!write_buffers(m, &o, NULL, NULL)) {
             out_abort(&o);
             st = VT_ERR_IO;
             goto done;

@@ -29,10 +29,8 @@ static int parse_numbers(const char *p, const char *end, float *out, int max, bo
         if (p >= end || *p == '#')
             break;
         float f;
-        const char *s = p;
         if (vt_parse_float(&p, end, &f) != 0 || (p < end && !is_ws(*p) && *p != '#')) {
             *bad = true;
-            (void)s;
             break;
         }
         if (n < max)

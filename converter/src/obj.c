@@ -364,8 +364,9 @@ static inline bool parse_index(struct chunk *c, const char *ls, const char **pp,
         return false;
     }
     *pp = p;
-    char num[48]; /* the index as written, for messages */
-    token_text(num, sizeof num, neg ? start + 1 : start, p);
+    /* The index as written, for messages: only made on the paths that report one (this
+     * function runs for every corner). */
+#define INDEX_TEXT(buf) token_text(buf, sizeof buf, neg ? start + 1 : start, p)
     uint64_t count = attr == 0 ? c->nv : attr == 1 ? c->nvt : c->nvn;
     uint64_t total = attr == 0 ? c->tot_v : attr == 1 ? c->tot_vt : c->tot_vn;
     if (VT_UNLIKELY(v == 0)) {
@@ -377,12 +378,14 @@ static inline bool parse_index(struct chunk *c, const char *ls, const char **pp,
         /* Texture coordinates and normals are optional: a corner that names one the file
          * does not have keeps its position and loses that attribute. */
         c->bad_attr++;
-        if (c->locate && c->warned_line != c->line && (c->warned_line = c->line))
+        if (c->locate && c->warned_line != c->line && (c->warned_line = c->line)) {
+            char num[48];
+            INDEX_TEXT(num);
             vt_warn(&c->warnings, VT_WARN_INDEX, c->file, c->line, (uint32_t)(start - ls) + 1,
                     "%s index %s%s out of range (%llu %s%s); ignored", attr_what[attr],
-                    neg ? "-" : "", num, (unsigned long long)(neg ? count : total),
-                    attr_noun[attr],
+                    neg ? "-" : "", num, (unsigned long long)(neg ? count : total), attr_noun[attr],
                     neg ? " so far" : "");
+        }
         *out = 0;
         return true;
     }
@@ -414,6 +417,8 @@ static inline bool parse_index(struct chunk *c, const char *ls, const char **pp,
     /* Relative: -1 is the last record defined so far. */
     if (c->base_known) {
         if (VT_UNLIKELY(v > count)) {
+            char num[48];
+            INDEX_TEXT(num);
             chunk_fail(c, VT_ERR_PARSE, ls, start,
                        "relative %s index -%s out of range (%llu %s so far)", attr_what[attr], num,
                        (unsigned long long)count, attr_noun[attr]);
@@ -423,6 +428,8 @@ static inline bool parse_index(struct chunk *c, const char *ls, const char **pp,
         return true;
     }
     if (VT_UNLIKELY(v > c->lim->max_vertices)) {
+        char num[48];
+        INDEX_TEXT(num);
         c->relative_unknown = true; /* the message needs the counts before this chunk */
         chunk_fail(c, VT_ERR_PARSE, ls, start, "relative %s index -%s out of range",
                    attr_what[attr], num);
@@ -432,6 +439,7 @@ static inline bool parse_index(struct chunk *c, const char *ls, const char **pp,
     *out = NEG_FLAG | (uint32_t)((int64_t)count - (int64_t)v + 1 + NEG_BIAS);
     return true;
 }
+#undef INDEX_TEXT
 
 static enum vt_status parse_element(struct chunk *c, const char *ls, const char *p, const char *end,
                                     uint8_t kind)
@@ -614,7 +622,7 @@ static bool kw_is(const char *p, size_t n, const char *kw)
 }
 
 static const char *const freeform_kw[] = {
-    "vp",   "cstype", "deg", "bmat", "step", "curv", "curv2", "surf", "parm",  "trim",
+    "vp",   "cstype", "deg", "bmat", "step", "curv", "curv2", "surf",  "parm", "trim",
     "hole", "scrv",   "sp",  "end",  "con",  "mg",   "ctech", "stech", "res",
 };
 

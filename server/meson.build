@@ -1,4 +1,7 @@
-# vitrined's parts. So far: the model store (crash-safe publishing, openat-only file access).
+# vitrined's parts: the model store (crash-safe publishing, openat-only file access), the
+# daemon, and the conversion worker it runs in a limited child process.
+zip_dep = dependency('libzip')
+
 vtd_store_lib = static_library('vtd_store', 'store.c',
   dependencies : vitrine_dep)
 vtd_store_dep = declare_dependency(
@@ -6,7 +9,17 @@ vtd_store_dep = declare_dependency(
   link_with : vtd_store_lib,
   dependencies : vitrine_dep)
 
+vitrined_worker_exe = executable('vitrined-worker', 'worker.c',
+  dependencies : [vtd_store_dep, cjson_dep, zip_dep, zlib_dep, thread_dep],
+  install : true,
+  install_dir : get_option('libexecdir'))
+
 mhd_dep = dependency('libmicrohttpd')
-vitrined_exe = executable('vitrined', 'vitrined.c',
+vitrined_exe = executable('vitrined', 'vitrined.c', 'config.c', 'jobs.c', 'catalog.c',
   dependencies : [vtd_store_dep, mhd_dep, cjson_dep, thread_dep],
+  c_args : [
+    '-DVTD_WEB_INSTALLED="@0@"'.format(get_option('prefix') / get_option('datadir') / 'vitrine' / 'web'),
+    '-DVTD_WEB_SOURCE="@0@"'.format(meson.project_source_root() / 'web'),
+    '-DVTD_LIBEXECDIR="@0@"'.format(get_option('prefix') / get_option('libexecdir')),
+  ],
   install : true)

@@ -2,6 +2,7 @@
 #define _GNU_SOURCE
 #include "store.h"
 
+#include <ctype.h>
 #include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
@@ -63,6 +64,27 @@ bool vtd_name_valid(const char *name)
     for (; name[n]; n++) {
         unsigned char c = (unsigned char)name[n];
         if (c == '/' || c == '\\' || c < 0x20 || c == 0x7f || n >= 200)
+            return false;
+    }
+    return true;
+}
+
+bool vtd_upload_name_safe(const char *name)
+{
+    size_t n = name ? strlen(name) : 0;
+    if (n == 0 || n > 1024 || name[0] == '/' || name[0] == '\\')
+        return false;
+    if (n >= 2 && name[1] == ':')
+        return false; /* C:\... */
+    for (size_t i = 0; i < n; i++) {
+        unsigned char c = (unsigned char)name[i];
+        if (c < 0x20 || c == 0x7f)
+            return false;
+        if (c == '%' && isxdigit((unsigned char)name[i + 1]) && isxdigit((unsigned char)name[i + 2]))
+            return false; /* percent-encoded: what it decodes to is not checked, so refuse it */
+        bool seg = i == 0 || name[i - 1] == '/' || name[i - 1] == '\\';
+        if (seg && c == '.' && name[i + 1] == '.' &&
+            (!name[i + 2] || name[i + 2] == '/' || name[i + 2] == '\\'))
             return false;
     }
     return true;
@@ -214,6 +236,15 @@ const char *vtd_stage_id(const struct vtd_stage *g)
 const char *vtd_stage_path(const struct vtd_stage *g)
 {
     return g->path;
+}
+
+int vtd_stage_subdir(struct vtd_stage *g, const char *name)
+{
+    if (!vtd_name_valid(name)) {
+        errno = EINVAL;
+        return -1;
+    }
+    return open_subdir(g->dir, name);
 }
 
 static bool write_all(int fd, const void *data, size_t n)
@@ -400,6 +431,42 @@ enum vt_status vtd_store_open_file(struct vtd_store *s, const char *id, const ch
         return fail(err, VT_ERR_IO, name, "%s", strerror(ENOENT));
     }
     *fd = f;
+    return VT_OK;
+}
+
+enum vt_status vtd_store_read_file(struct vtd_store *s, const char *id, const char *name,
+                                   char **data, size_t *size, size_t max, struct vt_error *err)
+{
+    *data = NULL;
+    *size = 0;
+    int fd;
+    struct stat st;
+    enum vt_status rc = vtd_store_open_file(s, id, name, &fd, &st, err);
+    if (rc != VT_OK)
+        return rc;
+    if ((uint64_t)st.st_size > max) {
+        close(fd);
+        return fail(err, VT_ERR_LIMIT, name, "larger than %zu bytes", max);
+    }
+    size_t n = (size_t)st.st_size;
+    char *buf = malloc(n + 1);
+    size_t got = 0;
+    while (buf && got < n) {
+        ssize_t r = pread(fd, buf + got, n - got, (off_t)got);
+        if (r < 0 && errno == EINTR)
+            continue;
+        if (r <= 0)
+            break;
+        got += (size_t)r;
+    }
+    close(fd);
+    if (!buf || got != n) {
+        free(buf);
+        return fail(err, buf ? VT_ERR_IO : VT_ERR_NOMEM, name, "cannot read");
+    }
+    buf[n] = 0;
+    *data = buf;
+    *size = n;
     return VT_OK;
 }
 

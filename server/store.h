@@ -30,12 +30,20 @@ bool vtd_id_valid(const char *id);
  * not starting with '.'. */
 bool vtd_name_valid(const char *name);
 
+/* True for a name a client may give a file of its upload (a multipart filename, a zip entry):
+ * relative, '/' or '\\'-separated, at most 1024 bytes, no ".." segment, no drive letter, no
+ * control bytes, no %XX escapes. Such names live only in the model's file set; they are never paths here. */
+bool vtd_upload_name_safe(const char *name);
+
 /* A new stage with a fresh id. Caller owns *out: commit or abort it. */
 enum vt_status vtd_stage_begin(struct vtd_store *store, struct vtd_stage **out,
                                struct vt_error *err);
 const char *vtd_stage_id(const struct vtd_stage *stage);
 /* The stage's directory as a path, for writers that take one (vt_gltf_write). */
 const char *vtd_stage_path(const struct vtd_stage *stage);
+/* Creates (if needed) and opens the stage's subdirectory `name` (vtd_name_valid); the caller
+ * closes the returned fd. -1 on failure, with errno set. */
+int vtd_stage_subdir(struct vtd_stage *stage, const char *name);
 /* Writes name (vtd_name_valid) with n bytes into the stage. */
 enum vt_status vtd_stage_write(struct vtd_stage *stage, const char *name, const void *data,
                                size_t n, struct vt_error *err);
@@ -52,6 +60,10 @@ enum vt_status vtd_store_list(struct vtd_store *store, char ***ids, size_t *coun
  * errno ENOENT in err->message when it does not exist. */
 enum vt_status vtd_store_open_file(struct vtd_store *store, const char *id, const char *name,
                                    int *fd, struct stat *st, struct vt_error *err);
+/* Reads a published model's whole file (at most max bytes) into a NUL-terminated buffer the
+ * caller frees. */
+enum vt_status vtd_store_read_file(struct vtd_store *store, const char *id, const char *name,
+                                   char **data, size_t *size, size_t max, struct vt_error *err);
 /* Unpublishes a model at once (rename out of models/), then removes its files. */
 enum vt_status vtd_store_remove(struct vtd_store *store, const char *id, struct vt_error *err);
 

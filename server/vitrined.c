@@ -1,14 +1,23 @@
-/* vitrined: serves the models of a store over HTTP (libmicrohttpd).
+/* vitrined: the Vitrine model server (libmicrohttpd).
  *
- * This first part serves what the store holds: the list of models and each model's files,
- * with exact content types and JSON errors. Uploads come next (issue 3). */
+ * One polling thread (epoll) answers every request; anything slow happens elsewhere. An upload
+ * is streamed into a stage of the store, then the connection is suspended while a worker thread
+ * runs vitrined-worker on it in a resource-limited child process; the stage is published (or
+ * removed) and the connection resumed with the answer. Files are served from descriptors, with
+ * ETags, ranges and precompressed gzip copies. See README.md and docs/api.md. */
 #define _GNU_SOURCE
+#include "catalog.h"
+#include "config.h"
+#include "jobs.h"
 #include "store.h"
 
 #include <arpa/inet.h>
 #include <cjson/cJSON.h>
+#include <dirent.h>
 #include <errno.h>
-#include <getopt.h>
+#include <fcntl.h>
+#include <libgen.h>
+#include <limits.h>
 #include <microhttpd.h>
 #include <netinet/in.h>
 #include <pthread.h>
@@ -21,28 +30,82 @@
 #include <time.h>
 #include <unistd.h>
 
+#ifndef VTD_WEB_INSTALLED
+#define VTD_WEB_INSTALLED "/usr/local/share/vitrine/web"
+#endif
+#ifndef VTD_WEB_SOURCE
+#define VTD_WEB_SOURCE ""
+#endif
+#ifndef VTD_LIBEXECDIR
+#define VTD_LIBEXECDIR "/usr/local/libexec"
+#endif
+
+/* A connection, tracked to enforce the header deadline (see sweeper). */
+struct conn {
+    int fd;
+    bool in_headers; /* waiting for (the rest of) a request's headers */
+    struct timespec since;
+    struct conn *prev, *next;
+};
+
 struct server {
+    struct vtd_config cfg;
     struct vtd_store *store;
+    struct vtd_catalog *catalog;
+    struct vtd_jobs *jobs;
+    struct MHD_Daemon *daemon;
+    int web; /* directory fd of the viewer's files, or -1 */
     atomic_ulong next_request;
+    pthread_mutex_t conns_lock;
+    struct conn *conns;
+    atomic_bool stopping;
+};
+
+enum upload_kind { UP_NONE, UP_RAW, UP_ZIP, UP_MULTIPART };
+
+struct upload_file {
+    char stored[16]; /* our name under original/ */
+    char *name;      /* the client's */
+    uint64_t size;
 };
 
 struct request {
     unsigned long id;
     struct timespec start;
-    bool seen;    /* the handler has had its first call */
-    bool bad_uri; /* the raw URI holds an encoded NUL, which decoding would cut it at */
+    struct server *sv;
+    struct MHD_Connection *c;
+    struct conn *conn;
+    bool seen;      /* the handler has had its first call */
+    bool bad_uri;   /* the raw URI holds an encoded NUL, which decoding would cut it at */
+    bool responded; /* a response is queued */
     unsigned status;
     uint64_t bytes;
     char method[16];
-    char uri[256]; /* as sent, shortened */
+    char uri[256]; /* as sent, shortened, for the log */
     char from[64]; /* client address */
-};
+    char note[96]; /* for the log: what happened */
 
-static const char usage[] =
-    "usage: vitrined [--listen HOST:PORT] [--data DIR]\n"
-    "  --listen HOST:PORT  address to serve on (default 127.0.0.1:8080; port 0 picks a free one,\n"
-    "                      printed at start)\n"
-    "  --data DIR          the model store (default ./data)\n";
+    /* An upload (POST /api/models). */
+    enum upload_kind kind;
+    struct vtd_stage *stage;
+    int original; /* fd of STAGE/original */
+    int out;      /* file being written */
+    uint64_t body_bytes;
+    struct MHD_PostProcessor *pp;
+    struct upload_file *files;
+    size_t nfiles;
+    char field_name[256], field_obj[256]; /* multipart form fields */
+    char *part_name;                      /* the client's name of the part being written */
+    unsigned status_err;                  /* an error found while reading the body */
+    char err_code[32], err_msg[512];
+    struct vtd_job job;
+    atomic_bool job_done;
+    bool job_queued;
+    unsigned reply_status;
+    char *reply; /* JSON */
+    char location[96];
+    unsigned retry_after;
+};
 
 static double ms_since(const struct timespec *t0)
 {
@@ -51,17 +114,29 @@ static double ms_since(const struct timespec *t0)
     return (double)(t.tv_sec - t0->tv_sec) * 1e3 + (double)(t.tv_nsec - t0->tv_nsec) / 1e6;
 }
 
+/* ---- Responses ---------------------------------------------------------------------------- */
+
 static void common_headers(struct MHD_Response *r, const char *type)
 {
-    MHD_add_response_header(r, MHD_HTTP_HEADER_CONTENT_TYPE, type);
+    if (type)
+        MHD_add_response_header(r, MHD_HTTP_HEADER_CONTENT_TYPE, type);
     MHD_add_response_header(r, "X-Content-Type-Options", "nosniff");
 }
 
-static enum MHD_Result send_json(struct request *rq, struct MHD_Connection *c, unsigned status,
-                                 cJSON *body)
+static enum MHD_Result queue(struct request *rq, unsigned status, struct MHD_Response *r,
+                             uint64_t bytes)
 {
-    char *text = cJSON_PrintUnformatted(body);
-    cJSON_Delete(body);
+    rq->status = status;
+    rq->bytes = bytes;
+    rq->responded = true;
+    enum MHD_Result ok = MHD_queue_response(rq->c, status, r);
+    MHD_destroy_response(r);
+    return ok;
+}
+
+static enum MHD_Result send_text_json(struct request *rq, unsigned status, char *text,
+                                      const char *location, unsigned retry_after)
+{
     if (!text)
         return MHD_NO;
     size_t n = strlen(text);
@@ -71,20 +146,67 @@ static enum MHD_Result send_json(struct request *rq, struct MHD_Connection *c, u
         return MHD_NO;
     }
     common_headers(r, "application/json");
-    rq->status = status;
-    rq->bytes = n;
-    enum MHD_Result ok = MHD_queue_response(c, status, r);
-    MHD_destroy_response(r);
-    return ok;
+    MHD_add_response_header(r, MHD_HTTP_HEADER_CACHE_CONTROL, "no-store");
+    if (location && *location)
+        MHD_add_response_header(r, MHD_HTTP_HEADER_LOCATION, location);
+    if (retry_after) {
+        char ra[16];
+        snprintf(ra, sizeof ra, "%u", retry_after);
+        MHD_add_response_header(r, MHD_HTTP_HEADER_RETRY_AFTER, ra);
+    }
+    if (status == MHD_HTTP_UNAUTHORIZED)
+        MHD_add_response_header(r, MHD_HTTP_HEADER_WWW_AUTHENTICATE, "Bearer realm=\"vitrine\"");
+    return queue(rq, status, r, n);
 }
 
-static enum MHD_Result send_error(struct request *rq, struct MHD_Connection *c, unsigned status,
-                                  const char *code, const char *message)
+static enum MHD_Result send_json(struct request *rq, unsigned status, cJSON *body)
+{
+    char *text = cJSON_PrintUnformatted(body);
+    cJSON_Delete(body);
+    return send_text_json(rq, status, text, NULL, 0);
+}
+
+static cJSON *error_body(const char *code, const char *message)
 {
     cJSON *b = cJSON_CreateObject();
     cJSON_AddStringToObject(b, "error", code);
     cJSON_AddStringToObject(b, "message", message);
-    return send_json(rq, c, status, b);
+    return b;
+}
+
+static enum MHD_Result send_error(struct request *rq, unsigned status, const char *code,
+                                  const char *message)
+{
+    snprintf(rq->note, sizeof rq->note, "error=%s", code);
+    if (status == MHD_HTTP_SERVICE_UNAVAILABLE)
+        return send_text_json(rq, status, cJSON_PrintUnformatted(error_body(code, message)), NULL,
+                              rq->retry_after ? rq->retry_after : 5);
+    return send_json(rq, status, error_body(code, message));
+}
+
+/* The one mapping from a failure's code (library status names and the upload's own) to HTTP. */
+static unsigned http_status_for(const char *code)
+{
+    static const struct {
+        const char *code;
+        unsigned status;
+    } map[] = {
+        {"parse", MHD_HTTP_BAD_REQUEST},
+        {"invalid", MHD_HTTP_BAD_REQUEST},
+        {"bad_upload", MHD_HTTP_BAD_REQUEST},
+        {"too_large", MHD_HTTP_CONTENT_TOO_LARGE},
+        {"unsupported", MHD_HTTP_UNSUPPORTED_MEDIA_TYPE},
+        {"limit", MHD_HTTP_UNPROCESSABLE_CONTENT},
+        {"empty", MHD_HTTP_UNPROCESSABLE_CONTENT},
+        {"no_obj", MHD_HTTP_UNPROCESSABLE_CONTENT},
+        {"nomem", MHD_HTTP_UNPROCESSABLE_CONTENT},
+        {"io", MHD_HTTP_INTERNAL_SERVER_ERROR},
+    };
+    for (size_t i = 0; i < sizeof map / sizeof map[0]; i++) {
+        if (strcmp(map[i].code, code) == 0)
+            return map[i].status;
+    }
+    return MHD_HTTP_INTERNAL_SERVER_ERROR;
 }
 
 static const char *content_type(const char *name)
@@ -97,6 +219,19 @@ static const char *content_type(const char *name)
         {".jpg", "image/jpeg"},
         {".jpeg", "image/jpeg"},
         {".json", "application/json"},
+        {".gz", "application/gzip"},
+        {".html", "text/html; charset=utf-8"},
+        {".js", "text/javascript; charset=utf-8"},
+        {".mjs", "text/javascript; charset=utf-8"},
+        {".css", "text/css; charset=utf-8"},
+        {".svg", "image/svg+xml"},
+        {".ico", "image/x-icon"},
+        {".txt", "text/plain; charset=utf-8"},
+        {".glsl", "text/plain; charset=utf-8"},
+        {".vert", "text/plain; charset=utf-8"},
+        {".frag", "text/plain; charset=utf-8"},
+        {".wasm", "application/wasm"},
+        {".map", "application/json"},
     };
     const char *dot = strrchr(name, '.');
     for (size_t i = 0; dot && i < sizeof map / sizeof map[0]; i++) {
@@ -106,82 +241,946 @@ static const char *content_type(const char *name)
     return "application/octet-stream";
 }
 
-static enum MHD_Result list_models(struct server *sv, struct request *rq, struct MHD_Connection *c)
+static const char *header(struct MHD_Connection *c, const char *name)
 {
-    char **ids;
-    size_t n;
-    struct vt_error err;
-    if (vtd_store_list(sv->store, &ids, &n, &err) != VT_OK)
-        return send_error(rq, c, MHD_HTTP_INTERNAL_SERVER_ERROR, "store", err.message);
-    cJSON *b = cJSON_CreateObject();
-    cJSON *arr = cJSON_AddArrayToObject(b, "models");
-    for (size_t i = 0; i < n; i++) {
-        cJSON *m = cJSON_CreateObject();
-        cJSON_AddStringToObject(m, "id", ids[i]);
-        char url[64];
-        snprintf(url, sizeof url, "/api/models/%s/model.gltf", ids[i]);
-        cJSON_AddStringToObject(m, "gltf", url);
-        cJSON_AddItemToArray(arr, m);
-        free(ids[i]);
-    }
-    free(ids);
-    return send_json(rq, c, MHD_HTTP_OK, b);
+    return MHD_lookup_connection_value(c, MHD_HEADER_KIND, name);
 }
 
-static enum MHD_Result serve_file(struct server *sv, struct request *rq, struct MHD_Connection *c,
-                                  const char *id, const char *name)
+/* True when the client accepts gzip (a "gzip" coding whose q is not 0). */
+static bool accepts_gzip(struct MHD_Connection *c)
+{
+    const char *ae = header(c, MHD_HTTP_HEADER_ACCEPT_ENCODING);
+    for (const char *p = ae; p && *p;) {
+        while (*p == ' ' || *p == ',')
+            p++;
+        const char *end = strchr(p, ',');
+        size_t n = end ? (size_t)(end - p) : strlen(p);
+        if (n >= 4 && strncasecmp(p, "gzip", 4) == 0 &&
+            (n == 4 || p[4] == ';' || p[4] == ' ')) {
+            const char *q = memchr(p, '=', n);
+            return !(q && strtod(q + 1, NULL) == 0);
+        }
+        p += n;
+    }
+    return false;
+}
+
+/* If-None-Match against our (strong) tag: a list of tags, weak ones compared weakly, or "*". */
+static bool etag_matches(const char *inm, const char *etag)
+{
+    size_t en = strlen(etag);
+    for (const char *p = inm; p && *p;) {
+        while (*p == ' ' || *p == ',')
+            p++;
+        if (*p == '*')
+            return true;
+        if (p[0] == 'W' && p[1] == '/')
+            p += 2;
+        if (strncmp(p, etag, en) == 0 && (p[en] == 0 || p[en] == ',' || p[en] == ' '))
+            return true;
+        const char *next = strchr(p, ',');
+        if (!next)
+            break;
+        p = next;
+    }
+    return false;
+}
+
+/* One "bytes=" range: 1 with [*from, *to] filled, 0 to ignore it (absent, several ranges or
+ * malformed: the whole file is sent), -1 when it cannot be satisfied. */
+static int parse_range(const char *h, uint64_t size, uint64_t *from, uint64_t *to)
+{
+    if (!h || strncmp(h, "bytes=", 6) != 0 || strchr(h, ','))
+        return 0;
+    const char *p = h + 6;
+    char *end;
+    if (*p == '-') {
+        if (p[1] < '0' || p[1] > '9')
+            return 0;
+        errno = 0;
+        unsigned long long n = strtoull(p + 1, &end, 10);
+        if (*end || errno)
+            return 0;
+        if (n == 0 || size == 0)
+            return -1;
+        *from = n >= size ? 0 : size - n;
+        *to = size - 1;
+        return 1;
+    }
+    if (*p < '0' || *p > '9')
+        return 0;
+    errno = 0;
+    unsigned long long a = strtoull(p, &end, 10);
+    if (errno || *end != '-')
+        return 0;
+    unsigned long long b = UINT64_MAX;
+    if (end[1]) {
+        if (end[1] < '0' || end[1] > '9')
+            return 0;
+        b = strtoull(end + 1, &end, 10);
+        if (*end || errno || b < a)
+            return 0;
+    }
+    if (a >= size)
+        return -1;
+    *from = a;
+    *to = b >= size ? size - 1 : b;
+    return 1;
+}
+
+struct file_opts {
+    const char *type;
+    const char *cache; /* Cache-Control */
+    const char *csp;   /* Content-Security-Policy, for HTML */
+    int gz_fd;         /* a gzip copy, or -1 */
+    struct stat gz_st;
+};
+
+/* Serves an open file (fd is taken): ETag/If-None-Match, Range, a gzip copy when accepted. */
+static enum MHD_Result serve_fd(struct request *rq, int fd, const struct stat *st,
+                                struct file_opts *o)
+{
+    struct MHD_Connection *c = rq->c;
+    const char *range = header(c, MHD_HTTP_HEADER_RANGE);
+    const char *if_range = header(c, MHD_HTTP_HEADER_IF_RANGE);
+    bool gz = o->gz_fd >= 0 && accepts_gzip(c) && !range;
+    char etag[96];
+    const struct stat *s = gz ? &o->gz_st : st;
+    snprintf(etag, sizeof etag, "\"%llx-%llx-%llx%s\"", (unsigned long long)s->st_ino,
+             (unsigned long long)s->st_size, (unsigned long long)s->st_mtim.tv_sec,
+             gz ? "-gz" : "");
+    if (gz) {
+        close(fd);
+        fd = o->gz_fd;
+        st = &o->gz_st;
+    } else if (o->gz_fd >= 0) {
+        close(o->gz_fd);
+    }
+    o->gz_fd = -1;
+    uint64_t size = (uint64_t)st->st_size, from = 0, to = size ? size - 1 : 0;
+    unsigned status = MHD_HTTP_OK;
+    struct MHD_Response *r;
+    const char *inm = header(c, MHD_HTTP_HEADER_IF_NONE_MATCH);
+    int rg = range && (!if_range || strcmp(if_range, etag) == 0)
+                 ? parse_range(range, size, &from, &to)
+                 : 0;
+    if (inm && etag_matches(inm, etag)) {
+        close(fd);
+        r = MHD_create_response_from_buffer(0, NULL, MHD_RESPMEM_PERSISTENT);
+        status = MHD_HTTP_NOT_MODIFIED;
+        size = 0;
+    } else if (rg < 0) {
+        close(fd);
+        rq->note[0] = 0;
+        char cr[48];
+        snprintf(cr, sizeof cr, "bytes */%llu", (unsigned long long)size);
+        cJSON *b = error_body("range", "the range is outside the file");
+        char *text = cJSON_PrintUnformatted(b);
+        cJSON_Delete(b);
+        r = text ? MHD_create_response_from_buffer(strlen(text), text, MHD_RESPMEM_MUST_FREE)
+                 : NULL;
+        if (!r) {
+            free(text);
+            return MHD_NO;
+        }
+        common_headers(r, "application/json");
+        MHD_add_response_header(r, MHD_HTTP_HEADER_CONTENT_RANGE, cr);
+        return queue(rq, MHD_HTTP_RANGE_NOT_SATISFIABLE, r, strlen(text));
+    } else {
+        if (rg > 0)
+            status = MHD_HTTP_PARTIAL_CONTENT;
+        uint64_t len = size ? to - from + 1 : 0;
+        r = MHD_create_response_from_fd_at_offset64(len, fd, from);
+        if (!r) {
+            close(fd);
+            return MHD_NO;
+        }
+        if (rg > 0) {
+            char cr[80];
+            snprintf(cr, sizeof cr, "bytes %llu-%llu/%llu", (unsigned long long)from,
+                     (unsigned long long)to, (unsigned long long)size);
+            MHD_add_response_header(r, MHD_HTTP_HEADER_CONTENT_RANGE, cr);
+        }
+        size = len;
+    }
+    if (!r)
+        return MHD_NO;
+    common_headers(r, status == MHD_HTTP_NOT_MODIFIED ? NULL : o->type);
+    MHD_add_response_header(r, MHD_HTTP_HEADER_ETAG, etag);
+    MHD_add_response_header(r, MHD_HTTP_HEADER_CACHE_CONTROL, o->cache);
+    MHD_add_response_header(r, MHD_HTTP_HEADER_ACCEPT_RANGES, "bytes");
+    if (gz)
+        MHD_add_response_header(r, MHD_HTTP_HEADER_CONTENT_ENCODING, "gzip");
+    if (o->gz_fd >= 0 || gz || o->csp == NULL)
+        MHD_add_response_header(r, MHD_HTTP_HEADER_VARY, "Accept-Encoding");
+    if (o->csp)
+        MHD_add_response_header(r, "Content-Security-Policy", o->csp);
+    return queue(rq, status, r, size);
+}
+
+/* ---- The API ------------------------------------------------------------------------------ */
+
+/* What the API shows of a model: its meta.json with urls and stats. */
+static cJSON *model_json(const cJSON *meta)
+{
+    cJSON *e = vtd_model_entry(meta);
+    if (!e)
+        return NULL;
+    cJSON *stats = cJSON_AddObjectToObject(e, "stats");
+    cJSON_AddItemToObject(stats, "counts", cJSON_DetachItemFromObject(e, "counts"));
+    cJSON_AddItemToObject(stats, "bbox", cJSON_DetachItemFromObject(e, "bbox"));
+    static const char *const keep[] = {"warnings", "materials", "textures", "obj", "upload",
+                                       "sizes"};
+    for (size_t i = 0; i < sizeof keep / sizeof keep[0]; i++) {
+        const cJSON *it = cJSON_GetObjectItem(meta, keep[i]);
+        if (it)
+            cJSON_AddItemToObject(e, keep[i], cJSON_Duplicate(it, 1));
+    }
+    return e;
+}
+
+static cJSON *read_meta(struct server *sv, const char *id)
+{
+    char *text = NULL;
+    size_t n = 0;
+    struct vt_error err;
+    if (vtd_store_read_file(sv->store, id, "meta.json", &text, &n, 1 << 24, &err) != VT_OK)
+        return NULL;
+    cJSON *m = cJSON_ParseWithLength(text, n);
+    free(text);
+    return m;
+}
+
+static bool parse_uint_arg(struct MHD_Connection *c, const char *key, size_t *out, size_t max)
+{
+    const char *v = MHD_lookup_connection_value(c, MHD_GET_ARGUMENT_KIND, key);
+    if (!v)
+        return true;
+    char *end;
+    errno = 0;
+    unsigned long long n = strtoull(v, &end, 10);
+    if (!*v || *end || errno || v[0] == '-' || n > max)
+        return false;
+    *out = (size_t)n;
+    return true;
+}
+
+static enum MHD_Result list_models(struct server *sv, struct request *rq)
+{
+    size_t offset = 0, limit = 50;
+    if (!parse_uint_arg(rq->c, "offset", &offset, SIZE_MAX / 2) ||
+        !parse_uint_arg(rq->c, "limit", &limit, sv->cfg.page_size) || limit == 0) {
+        char msg[128];
+        snprintf(msg, sizeof msg, "offset takes a number, limit a number from 1 to %u",
+                 sv->cfg.page_size);
+        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_request", msg);
+    }
+    cJSON *b = cJSON_CreateObject();
+    cJSON *arr = cJSON_AddArrayToObject(b, "models");
+    size_t total = vtd_catalog_page(sv->catalog, offset, limit, arr);
+    cJSON_AddNumberToObject(b, "total", (double)total);
+    cJSON_AddNumberToObject(b, "offset", (double)offset);
+    cJSON_AddNumberToObject(b, "limit", (double)limit);
+    if (offset + limit < total) {
+        char next[96];
+        snprintf(next, sizeof next, "/api/models?offset=%zu&limit=%zu", offset + limit, limit);
+        cJSON_AddStringToObject(b, "next", next);
+    } else {
+        cJSON_AddNullToObject(b, "next");
+    }
+    return send_json(rq, MHD_HTTP_OK, b);
+}
+
+static enum MHD_Result get_model(struct server *sv, struct request *rq, const char *id)
+{
+    cJSON *meta = read_meta(sv, id);
+    cJSON *m = meta ? model_json(meta) : NULL;
+    cJSON_Delete(meta);
+    if (!m)
+        return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
+    return send_json(rq, MHD_HTTP_OK, m);
+}
+
+static enum MHD_Result serve_model_file(struct server *sv, struct request *rq, const char *id,
+                                        const char *name)
 {
     int fd;
     struct stat st;
     struct vt_error err;
-    if (vtd_store_open_file(sv->store, id, name, &fd, &st, &err) != VT_OK)
-        return send_error(rq, c, MHD_HTTP_NOT_FOUND, "not_found", "no such model or file");
-    /* Published files never change: served straight from the descriptor. */
-    struct MHD_Response *r = MHD_create_response_from_fd((uint64_t)st.st_size, fd);
-    if (!r) {
-        close(fd);
+    if (strcmp(name, "meta.json") == 0 ||
+        vtd_store_open_file(sv->store, id, name, &fd, &st, &err) != VT_OK)
+        return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such model or file");
+    struct file_opts o = {content_type(name), "public, max-age=31536000, immutable", NULL, -1,
+                          {0}};
+    if (strcmp(name, "model.gltf") == 0 || strcmp(name, "model.bin") == 0) {
+        char gzname[32];
+        snprintf(gzname, sizeof gzname, "%s.gz", name);
+        if (vtd_store_open_file(sv->store, id, gzname, &o.gz_fd, &o.gz_st, &err) != VT_OK)
+            o.gz_fd = -1;
+    }
+    return serve_fd(rq, fd, &st, &o);
+}
+
+static bool token_ok(struct server *sv, struct MHD_Connection *c)
+{
+    if (!sv->cfg.token)
+        return true;
+    const char *auth = header(c, MHD_HTTP_HEADER_AUTHORIZATION);
+    if (!auth || strncasecmp(auth, "Bearer ", 7) != 0)
+        return false;
+    const char *given = auth + 7;
+    while (*given == ' ')
+        given++;
+    /* Compared in constant time for the token's length. */
+    size_t n = strlen(sv->cfg.token), m = strlen(given);
+    unsigned char diff = n != m;
+    for (size_t i = 0; i < n; i++)
+        diff |= (unsigned char)(sv->cfg.token[i] ^ (i < m ? given[i] : 0));
+    return diff == 0;
+}
+
+static enum MHD_Result delete_model(struct server *sv, struct request *rq, const char *id)
+{
+    struct vt_error err;
+    if (vtd_store_remove(sv->store, id, &err) != VT_OK) {
+        if (strstr(err.message, strerror(ENOENT)))
+            return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
+        fprintf(stderr, "vitrined: req=%lu delete %s: %s\n", rq->id, id, err.message);
+        return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "store", err.message);
+    }
+    vtd_catalog_remove(sv->catalog, id);
+    snprintf(rq->note, sizeof rq->note, "deleted=%s", id);
+    cJSON *b = cJSON_CreateObject();
+    cJSON_AddStringToObject(b, "deleted", id);
+    return send_json(rq, MHD_HTTP_OK, b);
+}
+
+/* ---- Uploads ------------------------------------------------------------------------------ */
+
+static void upload_fail(struct request *rq, unsigned status, const char *code, const char *fmt,
+                        ...) __attribute__((format(printf, 4, 5)));
+
+static void upload_fail(struct request *rq, unsigned status, const char *code, const char *fmt,
+                        ...)
+{
+    if (rq->status_err)
+        return;
+    rq->status_err = status;
+    snprintf(rq->err_code, sizeof rq->err_code, "%s", code);
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(rq->err_msg, sizeof rq->err_msg, fmt, ap);
+    va_end(ap);
+}
+
+static bool write_all(int fd, const char *p, size_t n)
+{
+    while (n) {
+        ssize_t w = write(fd, p, n);
+        if (w < 0 && errno == EINTR)
+            continue;
+        if (w <= 0)
+            return false;
+        p += w;
+        n -= (size_t)w;
+    }
+    return true;
+}
+
+/* Starts the next stored file of the upload (client name `name`). */
+static bool upload_open(struct request *rq, const char *name)
+{
+    struct server *sv = rq->sv;
+    if (rq->out >= 0) {
+        close(rq->out);
+        rq->out = -1;
+    }
+    if (rq->nfiles >= sv->cfg.max_files) {
+        upload_fail(rq, MHD_HTTP_CONTENT_TOO_LARGE, "too_large",
+                    "more than %u files in one upload (max-files)", sv->cfg.max_files);
+        return false;
+    }
+    if (!vtd_upload_name_safe(name)) {
+        upload_fail(rq, MHD_HTTP_BAD_REQUEST, "bad_filename",
+                    "refused file name '%.200s': names must be relative, without '..', "
+                    "drive letters, %%XX escapes or control characters",
+                    name);
+        return false;
+    }
+    struct upload_file *v = realloc(rq->files, (rq->nfiles + 1) * sizeof *v);
+    if (!v) {
+        upload_fail(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "nomem", "out of memory");
+        return false;
+    }
+    rq->files = v;
+    struct upload_file *f = &rq->files[rq->nfiles];
+    memset(f, 0, sizeof *f);
+    snprintf(f->stored, sizeof f->stored, "f%04zu", rq->nfiles + 1);
+    f->name = strdup(name);
+    rq->out = openat(rq->original, f->stored, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC,
+                     0644);
+    if (!f->name || rq->out < 0) {
+        free(f->name);
+        upload_fail(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "io", "cannot store the upload: %s",
+                    strerror(errno));
+        return false;
+    }
+    rq->nfiles++;
+    return true;
+}
+
+static bool upload_write(struct request *rq, const char *data, size_t n)
+{
+    if (rq->out < 0 || !rq->nfiles)
+        return false;
+    if (!write_all(rq->out, data, n)) {
+        upload_fail(rq, errno == EFBIG || errno == ENOSPC ? MHD_HTTP_INSUFFICIENT_STORAGE
+                                                          : MHD_HTTP_INTERNAL_SERVER_ERROR,
+                    "io", "cannot store the upload: %s", strerror(errno));
+        return false;
+    }
+    rq->files[rq->nfiles - 1].size += n;
+    return true;
+}
+
+static enum MHD_Result on_part(void *cls, enum MHD_ValueKind kind, const char *key,
+                               const char *filename, const char *ctype, const char *encoding,
+                               const char *data, uint64_t off, size_t size)
+{
+    struct request *rq = cls;
+    (void)kind;
+    (void)ctype;
+    (void)encoding;
+    if (!filename) {
+        /* A form field: name (display name) or obj (which OBJ to convert); others ignored. */
+        char *dst = key && !strcmp(key, "name") ? rq->field_name
+                    : key && !strcmp(key, "obj") ? rq->field_obj
+                                                 : NULL;
+        if (!dst)
+            return MHD_YES;
+        if (off + size >= sizeof rq->field_name) {
+            upload_fail(rq, MHD_HTTP_BAD_REQUEST, "bad_upload", "form field '%s' is too long",
+                        key);
+            return MHD_NO;
+        }
+        memcpy(dst + off, data, size);
+        dst[off + size] = 0;
+        return MHD_YES;
+    }
+    bool new_part = off == 0 && (!rq->part_name || strcmp(rq->part_name, filename) != 0 ||
+                                 (rq->nfiles && rq->files[rq->nfiles - 1].size > 0));
+    if (new_part) {
+        if (!*filename && size == 0)
+            return MHD_YES; /* an empty file input */
+        free(rq->part_name);
+        rq->part_name = strdup(filename);
+        if (!rq->part_name || !upload_open(rq, filename))
+            return MHD_NO;
+    }
+    return size == 0 || upload_write(rq, data, size) ? MHD_YES : MHD_NO;
+}
+
+static bool type_is(const char *ct, const char *want)
+{
+    size_t n = strlen(want);
+    return ct && strncasecmp(ct, want, n) == 0 && (ct[n] == 0 || ct[n] == ';' || ct[n] == ' ');
+}
+
+/* The first call of POST /api/models: headers only. Answers at once what needs no body. */
+static enum MHD_Result upload_begin(struct server *sv, struct request *rq)
+{
+    struct MHD_Connection *c = rq->c;
+    if (!token_ok(sv, c))
+        return send_error(rq, MHD_HTTP_UNAUTHORIZED, "token",
+                          "this server needs 'Authorization: Bearer TOKEN' to upload");
+    const char *cl = header(c, MHD_HTTP_HEADER_CONTENT_LENGTH);
+    if (cl) {
+        char *end;
+        errno = 0;
+        unsigned long long n = strtoull(cl, &end, 10);
+        if (!errno && *end == 0 && n > sv->cfg.max_upload) {
+            char msg[160];
+            snprintf(msg, sizeof msg, "the upload is %llu bytes; this server takes at most %llu",
+                     n, (unsigned long long)sv->cfg.max_upload);
+            return send_error(rq, MHD_HTTP_CONTENT_TOO_LARGE, "too_large", msg);
+        }
+    }
+    const char *ct = header(c, MHD_HTTP_HEADER_CONTENT_TYPE);
+    const char *ce = header(c, MHD_HTTP_HEADER_CONTENT_ENCODING);
+    const char *fname = MHD_lookup_connection_value(c, MHD_GET_ARGUMENT_KIND, "filename");
+    const char *deflt = NULL;
+    if (ce && strcasecmp(ce, "gzip") != 0 && strcasecmp(ce, "identity") != 0)
+        return send_error(rq, MHD_HTTP_UNSUPPORTED_MEDIA_TYPE, "unsupported",
+                          "Content-Encoding must be gzip or identity");
+    if (type_is(ct, "multipart/form-data")) {
+        rq->kind = UP_MULTIPART;
+    } else if (type_is(ct, "model/obj") || type_is(ct, "text/plain")) {
+        rq->kind = UP_RAW;
+        deflt = ce && !strcasecmp(ce, "gzip") ? "model.obj.gz" : "model.obj";
+    } else if (type_is(ct, "application/gzip") || type_is(ct, "application/x-gzip")) {
+        rq->kind = UP_RAW;
+        deflt = "model.obj.gz";
+    } else if (type_is(ct, "application/zip") || type_is(ct, "application/x-zip-compressed")) {
+        rq->kind = UP_ZIP;
+        deflt = "upload.zip";
+    } else {
+        char msg[300];
+        snprintf(msg, sizeof msg,
+                 "unsupported Content-Type '%.100s': send multipart/form-data, model/obj, "
+                 "application/gzip or application/zip",
+                 ct ? ct : "(none)");
+        return send_error(rq, MHD_HTTP_UNSUPPORTED_MEDIA_TYPE, "unsupported", msg);
+    }
+    if (vtd_jobs_full(sv->jobs)) {
+        rq->retry_after = 10;
+        return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "busy",
+                          "every converter is busy and the queue is full; try again shortly");
+    }
+    struct vt_error err;
+    if (vtd_stage_begin(sv->store, &rq->stage, &err) != VT_OK ||
+        (rq->original = vtd_stage_subdir(rq->stage, "original")) < 0) {
+        fprintf(stderr, "vitrined: req=%lu: %s\n", rq->id, err.message);
+        return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "store", "cannot stage the upload");
+    }
+    if (rq->kind == UP_MULTIPART) {
+        rq->pp = MHD_create_post_processor(c, 64 * 1024, on_part, rq);
+        if (!rq->pp)
+            return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_upload",
+                              "malformed multipart/form-data (no boundary?)");
+    } else {
+        if (!upload_open(rq, fname ? fname : deflt))
+            return send_error(rq, rq->status_err, rq->err_code, rq->err_msg);
+    }
+    return MHD_YES;
+}
+
+/* Body bytes of an upload: counted against max-upload whatever Content-Length said. A response
+ * cannot be queued while a body is arriving (libmicrohttpd 0.9.75): after an error the rest is
+ * dropped unread-into-anything and the error answered at its end; a client that keeps sending
+ * 64 MiB past the limit is disconnected. */
+static enum MHD_Result upload_body(struct server *sv, struct request *rq, const char *data,
+                                   size_t n)
+{
+    rq->body_bytes += n;
+    if (!rq->status_err) {
+        if (rq->body_bytes > sv->cfg.max_upload)
+            upload_fail(rq, MHD_HTTP_CONTENT_TOO_LARGE, "too_large",
+                        "the upload is larger than %llu bytes (max-upload)",
+                        (unsigned long long)sv->cfg.max_upload);
+        else if (rq->pp && MHD_post_process(rq->pp, data, n) != MHD_YES)
+            upload_fail(rq, MHD_HTTP_BAD_REQUEST, "bad_upload",
+                        "malformed multipart/form-data body");
+        else if (!rq->pp)
+            upload_write(rq, data, n);
+        if (rq->status_err) {
+            /* Nothing of this upload is kept from here on. */
+            if (rq->out >= 0)
+                close(rq->out);
+            rq->out = -1;
+            vtd_stage_abort(rq->stage);
+            rq->stage = NULL;
+        }
+    }
+    if (rq->status_err && rq->body_bytes > sv->cfg.max_upload + (64u << 20)) {
+        snprintf(rq->note, sizeof rq->note, "error=%s disconnected=1", rq->err_code);
+        rq->status = rq->status_err;
         return MHD_NO;
     }
-    common_headers(r, content_type(name));
-    MHD_add_response_header(r, MHD_HTTP_HEADER_CACHE_CONTROL,
-                            "public, max-age=31536000, immutable");
-    rq->status = MHD_HTTP_OK;
-    rq->bytes = (uint64_t)st.st_size;
-    enum MHD_Result ok = MHD_queue_response(c, MHD_HTTP_OK, r);
-    MHD_destroy_response(r);
+    return MHD_YES;
+}
+
+static void utc_now(char *out, size_t size)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_REALTIME, &t);
+    struct tm tm;
+    gmtime_r(&t.tv_sec, &tm);
+    char base[24];
+    strftime(base, sizeof base, "%Y-%m-%dT%H:%M:%S", &tm);
+    snprintf(out, size, "%.19s.%03dZ", base, (int)(t.tv_nsec / 1000000) % 1000);
+}
+
+/* Writes STAGE/original/upload.json: what the client sent, under which stored names. */
+static bool write_upload_record(struct request *rq, const char *kind, const char *name,
+                                const char *obj)
+{
+    cJSON *u = cJSON_CreateObject();
+    char created[40];
+    utc_now(created, sizeof created);
+    cJSON_AddStringToObject(u, "id", vtd_stage_id(rq->stage));
+    cJSON_AddStringToObject(u, "created", created);
+    cJSON_AddStringToObject(u, "kind", kind);
+    if (name && *name)
+        cJSON_AddStringToObject(u, "name", name);
+    if (obj && *obj)
+        cJSON_AddStringToObject(u, "obj", obj);
+    cJSON *files = cJSON_AddArrayToObject(u, "files");
+    for (size_t i = 0; i < rq->nfiles; i++) {
+        cJSON *f = cJSON_CreateObject();
+        cJSON_AddStringToObject(f, "stored", rq->files[i].stored);
+        cJSON_AddStringToObject(f, "name", rq->files[i].name);
+        cJSON_AddNumberToObject(f, "size", (double)rq->files[i].size);
+        cJSON_AddItemToArray(files, f);
+    }
+    char *text = cJSON_Print(u);
+    cJSON_Delete(u);
+    bool ok = false;
+    int fd = text ? openat(rq->original, "upload.json",
+                           O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644)
+                  : -1;
+    if (fd >= 0) {
+        ok = write_all(fd, text, strlen(text));
+        ok = close(fd) == 0 && ok;
+    }
+    free(text);
     return ok;
 }
 
-static enum MHD_Result route(struct server *sv, struct request *rq, struct MHD_Connection *c,
-                             const char *method, const char *url)
+static const char *signal_text(int sig)
 {
-    bool get = strcmp(method, "GET") == 0 || strcmp(method, "HEAD") == 0;
-    if (strcmp(url, "/api/models") == 0 || strcmp(url, "/api/models/") == 0) {
-        if (!get)
-            return send_error(rq, c, MHD_HTTP_METHOD_NOT_ALLOWED, "method", "use GET");
-        return list_models(sv, rq, c);
+    const char *s = sigdescr_np(sig);
+    return s ? s : "unknown signal";
+}
+
+/* On a worker thread when the conversion is over: publish or discard, compose the answer,
+ * resume the connection. */
+static void job_done(struct vtd_job *job)
+{
+    struct request *rq = job->user;
+    struct server *sv = rq->sv;
+    char msg[600];
+    cJSON *body = NULL;
+    unsigned status = MHD_HTTP_INTERNAL_SERVER_ERROR;
+    const char *stage_path = vtd_stage_path(rq->stage);
+    char path[PATH_MAX];
+    switch (job->outcome) {
+    case VTD_JOB_CONVERTED: {
+        snprintf(path, sizeof path, "%s/meta.json", stage_path);
+        FILE *f = fopen(path, "re");
+        char *text = NULL;
+        size_t n = 0;
+        if (f) {
+            FILE *m = open_memstream(&text, &n);
+            char buf[65536];
+            size_t r;
+            while (m && (r = fread(buf, 1, sizeof buf, f)) > 0)
+                fwrite(buf, 1, r, m);
+            if (m)
+                fclose(m);
+            fclose(f);
+        }
+        cJSON *meta = text ? cJSON_ParseWithLength(text, n) : NULL;
+        free(text);
+        struct vt_error err;
+        const char *id = vtd_stage_id(rq->stage);
+        char idcopy[VTD_ID_LEN + 1];
+        snprintf(idcopy, sizeof idcopy, "%s", id);
+        if (!meta) {
+            body = error_body("io", "the converter wrote no readable metadata");
+        } else if (vtd_stage_commit(rq->stage, &err) != VT_OK) {
+            rq->stage = NULL;
+            fprintf(stderr, "vitrined: req=%lu publish %s: %s\n", rq->id, idcopy, err.message);
+            body = error_body("store", "cannot store the model");
+        } else {
+            rq->stage = NULL;
+            vtd_catalog_add(sv->catalog, meta);
+            body = model_json(meta);
+            status = MHD_HTTP_CREATED;
+            snprintf(rq->location, sizeof rq->location, "/api/models/%s", idcopy);
+            snprintf(rq->note, sizeof rq->note, "model=%s convert_s=%.2f", idcopy, job->seconds);
+        }
+        cJSON_Delete(meta);
+        break;
+    }
+    case VTD_JOB_REFUSED: {
+        snprintf(path, sizeof path, "%s/error.json", stage_path);
+        FILE *f = fopen(path, "re");
+        char text[8192];
+        size_t n = f ? fread(text, 1, sizeof text - 1, f) : 0;
+        if (f)
+            fclose(f);
+        text[n] = 0;
+        body = n ? cJSON_Parse(text) : NULL;
+        const char *code = cJSON_GetStringValue(cJSON_GetObjectItem(body, "error"));
+        if (code) {
+            status = http_status_for(code);
+        } else {
+            cJSON_Delete(body);
+            body = error_body("converter_crashed",
+                              "the converter failed without saying why; the upload was not stored");
+            status = MHD_HTTP_UNPROCESSABLE_CONTENT;
+        }
+        break;
+    }
+    case VTD_JOB_CPU:
+        snprintf(msg, sizeof msg,
+                 "the conversion used more than %u CPU seconds (convert-cpu) and was stopped",
+                 sv->cfg.convert_cpu);
+        body = error_body("cpu_limit", msg);
+        status = MHD_HTTP_UNPROCESSABLE_CONTENT;
+        break;
+    case VTD_JOB_TIMEOUT:
+        snprintf(msg, sizeof msg,
+                 "the conversion did not finish in %u seconds (convert-timeout) and was stopped",
+                 sv->cfg.convert_timeout);
+        body = error_body("timeout", msg);
+        status = MHD_HTTP_SERVICE_UNAVAILABLE;
+        rq->retry_after = 60;
+        break;
+    case VTD_JOB_CRASHED:
+        if (job->detail > 0)
+            snprintf(msg, sizeof msg,
+                     "the converter died (signal %d, %s); the upload was not stored",
+                     job->detail, signal_text(job->detail));
+        else
+            snprintf(msg, sizeof msg, "the converter exited with status %d; not stored",
+                     -job->detail);
+        body = error_body("converter_crashed", msg);
+        status = MHD_HTTP_UNPROCESSABLE_CONTENT;
+        break;
+    case VTD_JOB_STOPPED:
+        body = error_body("stopping", "the server is stopping; try again later");
+        status = MHD_HTTP_SERVICE_UNAVAILABLE;
+        break;
+    case VTD_JOB_SPAWN:
+        snprintf(msg, sizeof msg, "cannot start the converter %s: %s", sv->cfg.worker,
+                 strerror(job->detail));
+        fprintf(stderr, "vitrined: req=%lu: %s\n", rq->id, msg);
+        body = error_body("converter", "cannot start the converter");
+        break;
+    }
+    if (status != MHD_HTTP_CREATED) {
+        const char *code = cJSON_GetStringValue(cJSON_GetObjectItem(body, "error"));
+        const char *m = cJSON_GetStringValue(cJSON_GetObjectItem(body, "message"));
+        snprintf(rq->note, sizeof rq->note, "error=%s", code ? code : "?");
+        fprintf(stderr, "vitrined: req=%lu upload refused (%u %s): %s\n", rq->id, status,
+                code ? code : "?", m ? m : "");
+        vtd_stage_abort(rq->stage);
+        rq->stage = NULL;
+        if (status == MHD_HTTP_SERVICE_UNAVAILABLE && !rq->retry_after)
+            rq->retry_after = 10;
+    }
+    rq->reply = body ? cJSON_PrintUnformatted(body) : NULL;
+    cJSON_Delete(body);
+    rq->reply_status = status;
+    if (job->outcome == VTD_JOB_STOPPED || !rq->c) {
+        atomic_store(&rq->job_done, true);
+        if (rq->c)
+            MHD_resume_connection(rq->c);
+        return;
+    }
+    atomic_store(&rq->job_done, true);
+    MHD_resume_connection(rq->c);
+}
+
+/* The body is complete: record it, queue the conversion and suspend the connection. */
+static enum MHD_Result upload_finish(struct server *sv, struct request *rq)
+{
+    if (rq->status_err)
+        return send_error(rq, rq->status_err, rq->err_code, rq->err_msg);
+    if (rq->pp) {
+        enum MHD_Result done = MHD_destroy_post_processor(rq->pp);
+        rq->pp = NULL;
+        if (done != MHD_YES)
+            upload_fail(rq, MHD_HTTP_BAD_REQUEST, "bad_upload",
+                        "malformed or truncated multipart/form-data body");
+    }
+    if (rq->out >= 0) {
+        close(rq->out);
+        rq->out = -1;
+    }
+    if (!rq->status_err && rq->nfiles == 0)
+        upload_fail(rq, MHD_HTTP_BAD_REQUEST, "bad_upload",
+                    "the upload holds no file (send the .obj as a form field with a filename)");
+    if (rq->status_err)
+        return send_error(rq, rq->status_err, rq->err_code, rq->err_msg);
+    struct MHD_Connection *c = rq->c;
+    const char *name = rq->field_name[0] ? rq->field_name
+                                         : MHD_lookup_connection_value(c, MHD_GET_ARGUMENT_KIND,
+                                                                       "name");
+    const char *obj = rq->field_obj[0]
+                          ? rq->field_obj
+                          : MHD_lookup_connection_value(c, MHD_GET_ARGUMENT_KIND, "obj");
+    const char *kind = rq->kind == UP_MULTIPART ? "multipart" : rq->kind == UP_ZIP ? "zip" : "raw";
+    if (!write_upload_record(rq, kind, name, obj))
+        return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "io", "cannot store the upload");
+    rq->job.stage = vtd_stage_path(rq->stage);
+    rq->job.req = rq->id;
+    rq->job.done = job_done;
+    rq->job.user = rq;
+    MHD_suspend_connection(c);
+    if (!vtd_jobs_submit(sv->jobs, &rq->job)) {
+        MHD_resume_connection(c);
+        rq->retry_after = 10;
+        return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "busy",
+                          "every converter is busy and the queue is full; try again shortly");
+    }
+    rq->job_queued = true;
+    return MHD_YES;
+}
+
+/* ---- Static files of the viewer ----------------------------------------------------------- */
+
+static const char csp_page[] =
+    "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data: blob:; "
+    "connect-src 'self'; worker-src 'self' blob:; object-src 'none'; base-uri 'none'; "
+    "form-action 'self'; frame-ancestors 'self'";
+static const char csp_embed[] =
+    "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data: blob:; "
+    "connect-src 'self'; worker-src 'self' blob:; object-src 'none'; base-uri 'none'; "
+    "form-action 'self'; frame-ancestors *";
+
+/* Opens web/PATH segment by segment (each a plain name, no links followed). */
+static int open_web(struct server *sv, const char *path, struct stat *st)
+{
+    if (sv->web < 0)
+        return -1;
+    char buf[512];
+    if (strlen(path) >= sizeof buf)
+        return -1;
+    snprintf(buf, sizeof buf, "%s", path);
+    int dir = sv->web, fd = -1;
+    char *save = NULL;
+    int depth = 0;
+    for (char *seg = strtok_r(buf, "/", &save); seg; seg = strtok_r(NULL, "/", &save)) {
+        if (!vtd_name_valid(seg) || ++depth > 4) {
+            fd = -1;
+            break;
+        }
+        fd = openat(dir, seg, O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC);
+        if (dir != sv->web)
+            close(dir);
+        dir = -1;
+        if (fd < 0)
+            break;
+        if (fstat(fd, st) != 0) {
+            close(fd);
+            fd = -1;
+            break;
+        }
+        if (S_ISDIR(st->st_mode)) {
+            dir = fd;
+            fd = -1;
+        } else if (!S_ISREG(st->st_mode)) {
+            close(fd);
+            fd = -1;
+            break;
+        }
+    }
+    if (dir >= 0 && dir != sv->web)
+        close(dir);
+    return fd;
+}
+
+static enum MHD_Result serve_web(struct server *sv, struct request *rq, const char *url)
+{
+    const char *file = url + 1, *csp = csp_page;
+    if (!*file)
+        file = "index.html";
+    else if (!strncmp(url, "/view/", 6))
+        file = "viewer.html";
+    else if (!strncmp(url, "/embed/", 7)) {
+        file = "viewer.html";
+        csp = csp_embed;
+    }
+    struct stat st;
+    int fd = open_web(sv, file, &st);
+    if (fd < 0)
+        return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such page");
+    const char *type = content_type(file);
+    struct file_opts o = {type, "no-cache", strncmp(type, "text/html", 9) == 0 ? csp : NULL, -1,
+                          {0}};
+    return serve_fd(rq, fd, &st, &o);
+}
+
+/* ---- Routing ------------------------------------------------------------------------------ */
+
+static bool is_get(const char *m)
+{
+    return !strcmp(m, "GET") || !strcmp(m, "HEAD");
+}
+
+static enum MHD_Result method_not_allowed(struct request *rq, const char *allow)
+{
+    char msg[64];
+    snprintf(msg, sizeof msg, "use %s", allow);
+    cJSON *b = error_body("method", msg);
+    char *text = cJSON_PrintUnformatted(b);
+    cJSON_Delete(b);
+    struct MHD_Response *r =
+        text ? MHD_create_response_from_buffer(strlen(text), text, MHD_RESPMEM_MUST_FREE) : NULL;
+    if (!r) {
+        free(text);
+        return MHD_NO;
+    }
+    common_headers(r, "application/json");
+    MHD_add_response_header(r, MHD_HTTP_HEADER_ALLOW, allow);
+    snprintf(rq->note, sizeof rq->note, "error=method");
+    return queue(rq, MHD_HTTP_METHOD_NOT_ALLOWED, r, strlen(text));
+}
+
+/* The first call of a request: headers are in. Returns MHD_YES to read a body. */
+static enum MHD_Result route(struct server *sv, struct request *rq, const char *method,
+                             const char *url)
+{
+    if (rq->bad_uri)
+        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_request", "NUL byte in the URL");
+    if (!strcmp(url, "/api/models") || !strcmp(url, "/api/models/")) {
+        if (!strcmp(method, "POST"))
+            return upload_begin(sv, rq);
+        if (!is_get(method))
+            return method_not_allowed(rq, "GET, HEAD, POST");
+        return list_models(sv, rq);
     }
     const char *prefix = "/api/models/";
-    if (strncmp(url, prefix, strlen(prefix)) == 0) {
+    if (!strncmp(url, prefix, strlen(prefix))) {
         const char *rest = url + strlen(prefix);
         const char *slash = strchr(rest, '/');
         char id[VTD_ID_LEN + 1];
         size_t idn = slash ? (size_t)(slash - rest) : strlen(rest);
         if (idn != VTD_ID_LEN)
-            return send_error(rq, c, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
+            return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
         memcpy(id, rest, idn);
         id[idn] = 0;
         if (!vtd_id_valid(id))
-            return send_error(rq, c, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
-        if (!get)
-            return send_error(rq, c, MHD_HTTP_METHOD_NOT_ALLOWED, "method", "use GET");
+            return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
+        if (!slash || !slash[1]) {
+            if (!strcmp(method, "DELETE")) {
+                if (!token_ok(sv, rq->c))
+                    return send_error(rq, MHD_HTTP_UNAUTHORIZED, "token",
+                                      "this server needs 'Authorization: Bearer TOKEN' to delete");
+                return delete_model(sv, rq, id);
+            }
+            if (!is_get(method))
+                return method_not_allowed(rq, "GET, HEAD, DELETE");
+            return get_model(sv, rq, id);
+        }
+        if (!is_get(method))
+            return method_not_allowed(rq, "GET, HEAD");
+        const char *name = slash + 1;
+        if (!strncmp(name, "textures/", 9))
+            name += 9; /* textures are written beside model.gltf */
+        if (!strcmp(name, "thumbnail.png"))
+            return send_error(rq, MHD_HTTP_NOT_IMPLEMENTED, "not_implemented",
+                              "thumbnails are not rendered by this version yet");
         /* The URL arrives percent-decoded and with dot segments kept: the name must be a plain
          * file name, checked by the store, or nothing is opened. */
-        if (!slash || !vtd_name_valid(slash + 1))
-            return send_error(rq, c, MHD_HTTP_NOT_FOUND, "not_found", "no such file");
-        return serve_file(sv, rq, c, id, slash + 1);
+        if (!vtd_name_valid(name))
+            return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such file");
+        return serve_model_file(sv, rq, id, name);
     }
-    return send_error(rq, c, MHD_HTTP_NOT_FOUND, "not_found", "no such resource");
+    if (!strncmp(url, "/api/", 5) || !strcmp(url, "/api"))
+        return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such resource");
+    if (!is_get(method))
+        return method_not_allowed(rq, "GET, HEAD");
+    return serve_web(sv, rq, url);
+}
+
+static struct conn *conn_of(struct MHD_Connection *c)
+{
+    const union MHD_ConnectionInfo *ci =
+        MHD_get_connection_info(c, MHD_CONNECTION_INFO_SOCKET_CONTEXT);
+    return ci ? ci->socket_context : NULL;
 }
 
 static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const char *url,
@@ -190,41 +1189,89 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
 {
     struct server *sv = cls;
     (void)version;
-    (void)upload_data;
     struct request *rq = *con_cls; /* made by log_uri, which sees every request first */
     if (!rq)
         return MHD_NO;
-    snprintf(rq->method, sizeof rq->method, "%s", method);
     if (!rq->seen) {
-        /* First call: only the headers. Answering on the second call keeps the connection
-         * alive (0.9.75 closes it otherwise). */
         rq->seen = true;
+        rq->c = c;
+        snprintf(rq->method, sizeof rq->method, "%s", method);
+        rq->conn = conn_of(c);
+        if (rq->conn) {
+            pthread_mutex_lock(&sv->conns_lock);
+            rq->conn->in_headers = false; /* the header deadline is met */
+            pthread_mutex_unlock(&sv->conns_lock);
+        }
+        if (strcmp(method, "POST") != 0)
+            return MHD_YES; /* answered on the next call, which keeps the connection alive */
+        return route(sv, rq, method, url);
+    }
+    if (rq->responded) {
+        *upload_size = 0; /* answered already: the rest of the body is dropped */
         return MHD_YES;
     }
+    if (rq->kind != UP_NONE) {
+        if (*upload_size) {
+            size_t n = *upload_size;
+            *upload_size = 0;
+            return upload_body(sv, rq, upload_data, n);
+        }
+        if (!rq->job_queued)
+            return upload_finish(sv, rq);
+        if (!atomic_load(&rq->job_done))
+            return MHD_YES;
+        char *reply = rq->reply;
+        rq->reply = NULL;
+        return send_text_json(rq, rq->reply_status, reply, rq->location, rq->retry_after);
+    }
     if (*upload_size) {
-        /* No endpoint takes a body yet: discard it, then answer. */
+        /* No other endpoint takes a body: discard it, then answer. */
         *upload_size = 0;
         return MHD_YES;
     }
-    if (rq->bad_uri)
-        return send_error(rq, c, MHD_HTTP_BAD_REQUEST, "bad_request", "NUL byte in the URL");
-    return route(sv, rq, c, method, url);
+    return route(sv, rq, method, url);
+}
+
+static void free_request(struct request *rq)
+{
+    if (rq->pp)
+        MHD_destroy_post_processor(rq->pp);
+    if (rq->out >= 0)
+        close(rq->out);
+    if (rq->original >= 0)
+        close(rq->original);
+    vtd_stage_abort(rq->stage); /* an upload cut short leaves nothing */
+    for (size_t i = 0; i < rq->nfiles; i++)
+        free(rq->files[i].name);
+    free(rq->files);
+    free(rq->part_name);
+    free(rq->reply);
+    free(rq);
 }
 
 static void on_completed(void *cls, struct MHD_Connection *c, void **con_cls,
                          enum MHD_RequestTerminationCode toe)
 {
-    (void)cls;
-    (void)c;
+    struct server *sv = cls;
     struct request *rq = *con_cls;
     if (!rq)
         return;
+    struct conn *cn = conn_of(c);
+    if (cn) {
+        pthread_mutex_lock(&sv->conns_lock);
+        cn->in_headers = true; /* the next request's headers are due from now */
+        clock_gettime(CLOCK_MONOTONIC, &cn->since);
+        pthread_mutex_unlock(&sv->conns_lock);
+    }
     /* One line per request: what, the answer, how long. */
-    fprintf(stderr, "req=%lu from=%s method=%s path=\"%s\" status=%u bytes=%llu ms=%.1f%s\n",
-            rq->id, rq->from, rq->method[0] ? rq->method : "-", rq->uri, rq->status,
-            (unsigned long long)rq->bytes, ms_since(&rq->start),
-            toe == MHD_REQUEST_TERMINATED_COMPLETED_OK ? "" : " aborted=1");
-    free(rq);
+    if (!sv->cfg.quiet || toe != MHD_REQUEST_TERMINATED_COMPLETED_OK || rq->status >= 500)
+        fprintf(stderr,
+                "req=%lu from=%s method=%s path=\"%s\" status=%u bytes=%llu ms=%.1f%s%s%s\n",
+                rq->id, rq->from, rq->method[0] ? rq->method : "-", rq->uri, rq->status,
+                (unsigned long long)rq->bytes, ms_since(&rq->start),
+                toe == MHD_REQUEST_TERMINATED_COMPLETED_OK ? "" : " aborted=1",
+                rq->note[0] ? " " : "", rq->note);
+    free_request(rq);
     *con_cls = NULL;
 }
 
@@ -242,6 +1289,8 @@ static void *log_uri(void *cls, const char *uri, struct MHD_Connection *c)
     struct request *rq = calloc(1, sizeof *rq);
     if (!rq)
         return NULL;
+    rq->sv = sv;
+    rq->out = rq->original = -1;
     rq->id = atomic_fetch_add(&sv->next_request, 1) + 1;
     clock_gettime(CLOCK_MONOTONIC, &rq->start);
     rq->bad_uri = strstr(uri, "%00") != NULL;
@@ -250,6 +1299,76 @@ static void *log_uri(void *cls, const char *uri, struct MHD_Connection *c)
         *q = (*q < 0x20 || *q == '"' || *q == 0x7f) ? '?' : *q; /* one log line, whatever it is */
     snprintf(rq->from, sizeof rq->from, "%s", addr);
     return rq;
+}
+
+/* ---- Connections and the header deadline -------------------------------------------------- */
+
+static void on_connection(void *cls, struct MHD_Connection *c, void **socket_context,
+                          enum MHD_ConnectionNotificationCode code)
+{
+    struct server *sv = cls;
+    if (code == MHD_CONNECTION_NOTIFY_STARTED) {
+        struct conn *cn = calloc(1, sizeof *cn);
+        const union MHD_ConnectionInfo *ci =
+            MHD_get_connection_info(c, MHD_CONNECTION_INFO_CONNECTION_FD);
+        if (!cn)
+            return;
+        cn->fd = ci ? ci->connect_fd : -1;
+        cn->in_headers = true;
+        clock_gettime(CLOCK_MONOTONIC, &cn->since);
+        pthread_mutex_lock(&sv->conns_lock);
+        cn->next = sv->conns;
+        if (sv->conns)
+            sv->conns->prev = cn;
+        sv->conns = cn;
+        pthread_mutex_unlock(&sv->conns_lock);
+        *socket_context = cn;
+    } else if (*socket_context) {
+        /* Called before libmicrohttpd closes the socket: once unlinked here, the sweeper can
+         * no longer touch this descriptor. */
+        struct conn *cn = *socket_context;
+        pthread_mutex_lock(&sv->conns_lock);
+        if (cn->prev)
+            cn->prev->next = cn->next;
+        else
+            sv->conns = cn->next;
+        if (cn->next)
+            cn->next->prev = cn->prev;
+        pthread_mutex_unlock(&sv->conns_lock);
+        free(cn);
+        *socket_context = NULL;
+    }
+}
+
+/* libmicrohttpd's timeout is one of inactivity: a client that sends a header byte a second is
+ * never dropped. Once a second, shut down connections whose request headers are overdue (idle
+ * keep-alive connections included); the polling thread then sees the socket close. */
+static void *sweeper(void *arg)
+{
+    struct server *sv = arg;
+    while (!atomic_load(&sv->stopping)) {
+        struct timespec one = {1, 0};
+        nanosleep(&one, NULL);
+        struct timespec now;
+        clock_gettime(CLOCK_MONOTONIC, &now);
+        unsigned dropped = 0;
+        pthread_mutex_lock(&sv->conns_lock);
+        for (struct conn *cn = sv->conns; cn; cn = cn->next) {
+            double age = (double)(now.tv_sec - cn->since.tv_sec) +
+                         (double)(now.tv_nsec - cn->since.tv_nsec) / 1e9;
+            if (cn->in_headers && cn->fd >= 0 && age > sv->cfg.header_timeout) {
+                shutdown(cn->fd, SHUT_RDWR);
+                cn->fd = -1;
+                dropped++;
+            }
+        }
+        pthread_mutex_unlock(&sv->conns_lock);
+        if (dropped && !sv->cfg.quiet)
+            fprintf(stderr, "vitrined: closed %u connection(s) that sent no complete request "
+                            "headers in %u s\n",
+                    dropped, sv->cfg.header_timeout);
+    }
+    return NULL;
 }
 
 static void mhd_error(void *cls, const char *fmt, va_list ap) __attribute__((format(printf, 2, 0)));
@@ -261,87 +1380,280 @@ static void mhd_error(void *cls, const char *fmt, va_list ap)
     vfprintf(stderr, fmt, ap);
 }
 
-int main(int argc, char **argv)
+/* ---- Start-up ----------------------------------------------------------------------------- */
+
+static char *beside_self(const char *name)
 {
-    const char *listen_arg = "127.0.0.1:8080", *data = "./data";
-    static const struct option opts[] = {
-        {"listen", required_argument, NULL, 'l'},
-        {"data", required_argument, NULL, 'd'},
-        {"help", no_argument, NULL, 'h'},
-        {NULL, 0, NULL, 0},
-    };
-    int o;
-    while ((o = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
-        switch (o) {
-        case 'l': listen_arg = optarg; break;
-        case 'd': data = optarg; break;
-        case 'h': fputs(usage, stdout); return 0;
-        default: fputs(usage, stderr); return 2;
-        }
+    char exe[PATH_MAX];
+    ssize_t n = readlink("/proc/self/exe", exe, sizeof exe - 1);
+    if (n <= 0)
+        return NULL;
+    exe[n] = 0;
+    char *dir = dirname(exe);
+    size_t len = strlen(dir) + strlen(name) + 2;
+    char *p = malloc(len);
+    if (p)
+        snprintf(p, len, "%s/%s", dir, name);
+    return p;
+}
+
+static void seed_done(struct vtd_job *job)
+{
+    (void)job;
+}
+
+/* Publishes the seed OBJ (with the files beside it) when the store holds no model. */
+static bool seed_store(struct server *sv)
+{
+    const char *obj = sv->cfg.seed;
+    char *d1 = strdup(obj), *b1 = strdup(obj);
+    if (!d1 || !b1) {
+        free(d1);
+        free(b1);
+        return false;
     }
-    char host[64];
-    const char *colon = strrchr(listen_arg, ':');
+    const char *dir = dirname(d1), *base = basename(b1);
+    struct request rq;
+    memset(&rq, 0, sizeof rq);
+    rq.sv = sv;
+    rq.out = rq.original = -1;
+    struct vt_error err;
+    bool ok = vtd_stage_begin(sv->store, &rq.stage, &err) == VT_OK &&
+              (rq.original = vtd_stage_subdir(rq.stage, "original")) >= 0;
+    DIR *dd = ok ? opendir(dir) : NULL;
+    struct dirent *e;
+    while (ok && dd && (e = readdir(dd))) {
+        if (e->d_name[0] == '.')
+            continue;
+        char path[PATH_MAX];
+        snprintf(path, sizeof path, "%s/%s", dir, e->d_name);
+        FILE *f = fopen(path, "re");
+        struct stat st;
+        if (!f || fstat(fileno(f), &st) != 0 || !S_ISREG(st.st_mode)) {
+            if (f)
+                fclose(f);
+            continue;
+        }
+        ok = upload_open(&rq, e->d_name);
+        char buf[65536];
+        size_t n;
+        while (ok && (n = fread(buf, 1, sizeof buf, f)) > 0)
+            ok = upload_write(&rq, buf, n);
+        fclose(f);
+    }
+    if (dd)
+        closedir(dd);
+    if (rq.out >= 0)
+        close(rq.out);
+    rq.out = -1;
+    ok = ok && dd && write_upload_record(&rq, "seed", NULL, base);
+    if (ok) {
+        rq.job.stage = vtd_stage_path(rq.stage);
+        rq.job.done = seed_done;
+        vtd_jobs_run_now(sv->jobs, &rq.job);
+        char path[PATH_MAX];
+        snprintf(path, sizeof path, "%s/meta.json", rq.job.stage);
+        FILE *f = rq.job.outcome == VTD_JOB_CONVERTED ? fopen(path, "re") : NULL;
+        char *text = NULL;
+        size_t tn = 0;
+        if (f) {
+            fseek(f, 0, SEEK_END);
+            long len = ftell(f);
+            rewind(f);
+            text = len > 0 ? malloc((size_t)len) : NULL;
+            tn = text ? fread(text, 1, (size_t)len, f) : 0;
+            fclose(f);
+        }
+        cJSON *meta = tn ? cJSON_ParseWithLength(text, tn) : NULL;
+        free(text);
+        char id[VTD_ID_LEN + 1];
+        snprintf(id, sizeof id, "%s", vtd_stage_id(rq.stage));
+        ok = meta && vtd_stage_commit(rq.stage, &err) == VT_OK;
+        rq.stage = NULL;
+        if (ok) {
+            vtd_catalog_add(sv->catalog, meta);
+            fprintf(stderr, "vitrined: the store was empty: published %s as model %s\n", obj, id);
+        }
+        cJSON_Delete(meta);
+    }
+    if (!ok)
+        fprintf(stderr, "vitrined: cannot publish the seed model %s\n", obj);
+    if (rq.original >= 0)
+        close(rq.original);
+    vtd_stage_abort(rq.stage);
+    for (size_t i = 0; i < rq.nfiles; i++)
+        free(rq.files[i].name);
+    free(rq.files);
+    free(d1);
+    free(b1);
+    return ok;
+}
+
+static bool parse_listen(const char *arg, struct sockaddr_in *sa, char *host, size_t hostn)
+{
+    const char *colon = strrchr(arg, ':');
     char *end = NULL;
     long port = colon ? strtol(colon + 1, &end, 10) : -1;
-    if (!colon || (size_t)(colon - listen_arg) >= sizeof host || !end || *end || port < 0 ||
-        port > 65535) {
-        fprintf(stderr, "vitrined: --listen takes HOST:PORT (IPv4), got '%s'\n", listen_arg);
-        return 2;
-    }
-    memcpy(host, listen_arg, (size_t)(colon - listen_arg));
-    host[colon - listen_arg] = 0;
-    struct sockaddr_in sa;
-    memset(&sa, 0, sizeof sa);
-    sa.sin_family = AF_INET;
-    sa.sin_port = htons((uint16_t)port);
-    if (inet_pton(AF_INET, host, &sa.sin_addr) != 1) {
-        fprintf(stderr, "vitrined: '%s' is not an IPv4 address\n", host);
-        return 2;
-    }
-    if ((ntohl(sa.sin_addr.s_addr) >> 24) != 127) {
-        /* Uploads, deletes and tokens are not in yet: nothing but loopback for now. */
-        fprintf(stderr, "vitrined: refusing to listen on %s: only loopback addresses for now\n",
-                host);
-        return 2;
-    }
+    if (!colon || (size_t)(colon - arg) >= hostn || !end || *end || port < 0 || port > 65535 ||
+        end == colon + 1)
+        return false;
+    memcpy(host, arg, (size_t)(colon - arg));
+    host[colon - arg] = 0;
+    memset(sa, 0, sizeof *sa);
+    sa->sin_family = AF_INET;
+    sa->sin_port = htons((uint16_t)port);
+    return inet_pton(AF_INET, host, &sa->sin_addr) == 1;
+}
 
+int main(int argc, char **argv)
+{
     struct server sv;
     memset(&sv, 0, sizeof sv);
-    struct vt_error err;
-    if (vtd_store_open(&sv.store, data, &err) != VT_OK) {
-        fprintf(stderr, "vitrined: %s: %s\n", err.file, err.message);
+    sv.web = -1;
+    int rc = vtd_config_load(&sv.cfg, argc, argv);
+    if (rc) {
+        vtd_config_free(&sv.cfg);
+        return rc == 1 ? 0 : 2;
+    }
+    struct vtd_config *cfg = &sv.cfg;
+    char host[64];
+    struct sockaddr_in sa;
+    if (!parse_listen(cfg->listen, &sa, host, sizeof host)) {
+        fprintf(stderr, "vitrined: listen takes HOST:PORT with an IPv4 address, got '%s'\n",
+                cfg->listen);
+        vtd_config_free(cfg);
+        return 2;
+    }
+    bool loopback = (ntohl(sa.sin_addr.s_addr) >> 24) == 127;
+    if (!loopback && !cfg->token && !cfg->allow_no_token) {
+        fprintf(stderr,
+                "vitrined: refusing to listen on %s without a token: anyone who can reach it "
+                "could upload and delete models. Set --token (or VITRINED_TOKEN), or pass "
+                "--allow-no-token if that is what you want.\n",
+                host);
+        vtd_config_free(cfg);
+        return 2;
+    }
+    if (!cfg->worker)
+        cfg->worker = beside_self("vitrined-worker");
+    if (cfg->worker && access(cfg->worker, X_OK) != 0) {
+        char *installed = strdup(VTD_LIBEXECDIR "/vitrined-worker");
+        if (installed && access(installed, X_OK) == 0) {
+            free(cfg->worker);
+            cfg->worker = installed;
+        } else {
+            free(installed);
+        }
+    }
+    if (!cfg->worker || access(cfg->worker, X_OK) != 0) {
+        fprintf(stderr, "vitrined: cannot find the converter vitrined-worker (%s); set --worker\n",
+                cfg->worker ? cfg->worker : "?");
+        vtd_config_free(cfg);
         return 1;
     }
-    /* Signals are taken by sigwait below, in this thread only. */
+    if (!cfg->web) {
+        char *beside = beside_self("../share/vitrine/web");
+        const char *cands[] = {beside, VTD_WEB_INSTALLED, VTD_WEB_SOURCE};
+        for (size_t i = 0; i < 3 && !cfg->web; i++) {
+            struct stat st;
+            if (cands[i] && *cands[i] && stat(cands[i], &st) == 0 && S_ISDIR(st.st_mode))
+                cfg->web = strdup(cands[i]);
+        }
+        free(beside);
+    }
+    if (cfg->web) {
+        sv.web = open(cfg->web, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+        if (sv.web < 0)
+            fprintf(stderr, "vitrined: cannot open the viewer's files %s: %s\n", cfg->web,
+                    strerror(errno));
+    }
+
+    struct vt_error err;
+    if (vtd_store_open(&sv.store, cfg->data, &err) != VT_OK) {
+        fprintf(stderr, "vitrined: %s: %s\n", err.file, err.message);
+        vtd_config_free(cfg);
+        return 1;
+    }
+    sv.catalog = vtd_catalog_load(sv.store);
+    /* Signals are taken by sigwait below, in this thread only; threads inherit the mask. */
     sigset_t sigs;
     sigemptyset(&sigs);
     sigaddset(&sigs, SIGTERM);
     sigaddset(&sigs, SIGINT);
     pthread_sigmask(SIG_BLOCK, &sigs, NULL);
     signal(SIGPIPE, SIG_IGN);
-
-    /* The logger first, so that libmicrohttpd's messages from the other options reach it. */
-    struct MHD_Daemon *d = MHD_start_daemon(
-        MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_EPOLL | MHD_USE_ERROR_LOG, 0, NULL, NULL,
-        on_request, &sv, MHD_OPTION_EXTERNAL_LOGGER, mhd_error, NULL, MHD_OPTION_SOCK_ADDR,
-        (struct sockaddr *)&sa, MHD_OPTION_CONNECTION_LIMIT, (unsigned)512,
-        MHD_OPTION_PER_IP_CONNECTION_LIMIT, (unsigned)64, MHD_OPTION_CONNECTION_TIMEOUT,
-        (unsigned)30, MHD_OPTION_NOTIFY_COMPLETED, on_completed, NULL, MHD_OPTION_URI_LOG_CALLBACK,
-        log_uri, &sv, MHD_OPTION_END);
-    if (!d) {
-        fprintf(stderr, "vitrined: cannot listen on %s: %s\n", listen_arg, strerror(errno));
+    pthread_mutex_init(&sv.conns_lock, NULL);
+    struct vtd_jobs_config jc = {
+        .worker = cfg->worker,
+        .workers = cfg->workers,
+        .queue = cfg->queue,
+        .threads = cfg->threads,
+        .cpu_seconds = cfg->convert_cpu,
+        .timeout_seconds = cfg->convert_timeout,
+        .max_files = cfg->max_files,
+        .memory = cfg->convert_memory,
+        .max_inflated = cfg->max_inflated,
+        .fsize = cfg->max_inflated * 4 + (256ull << 20),
+    };
+    sv.jobs = sv.catalog ? vtd_jobs_start(&jc) : NULL;
+    if (!sv.jobs) {
+        fprintf(stderr, "vitrined: cannot start: %s\n", strerror(errno));
+        vtd_catalog_free(sv.catalog);
         vtd_store_close(sv.store);
+        vtd_config_free(cfg);
         return 1;
     }
-    const union MHD_DaemonInfo *info = MHD_get_daemon_info(d, MHD_DAEMON_INFO_BIND_PORT);
-    printf("vitrined: serving %s on http://%s:%u/\n", data, host,
-           info ? (unsigned)info->port : (unsigned)port);
+    if (cfg->seed && vtd_catalog_count(sv.catalog) == 0)
+        seed_store(&sv);
+
+    /* The logger first, so that libmicrohttpd's messages from the other options reach it. */
+    sv.daemon = MHD_start_daemon(
+        MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_EPOLL | MHD_USE_ERROR_LOG |
+            MHD_ALLOW_SUSPEND_RESUME,
+        0, NULL, NULL, on_request, &sv, MHD_OPTION_EXTERNAL_LOGGER, mhd_error, NULL,
+        MHD_OPTION_SOCK_ADDR, (struct sockaddr *)&sa, MHD_OPTION_CONNECTION_LIMIT,
+        cfg->max_connections, MHD_OPTION_PER_IP_CONNECTION_LIMIT, cfg->max_per_ip,
+        MHD_OPTION_CONNECTION_TIMEOUT, cfg->idle_timeout, MHD_OPTION_NOTIFY_COMPLETED,
+        on_completed, &sv, MHD_OPTION_NOTIFY_CONNECTION, on_connection, &sv,
+        MHD_OPTION_URI_LOG_CALLBACK, log_uri, &sv, MHD_OPTION_LISTEN_BACKLOG_SIZE, 1024u,
+        MHD_OPTION_END);
+    pthread_t sweep;
+    bool sweeping = sv.daemon && pthread_create(&sweep, NULL, sweeper, &sv) == 0;
+    if (!sv.daemon || !sweeping) {
+        fprintf(stderr, "vitrined: cannot listen on %s: %s\n", cfg->listen, strerror(errno));
+        if (sv.daemon)
+            MHD_stop_daemon(sv.daemon);
+        vtd_jobs_stop(sv.jobs);
+        vtd_catalog_free(sv.catalog);
+        vtd_store_close(sv.store);
+        vtd_config_free(cfg);
+        return 1;
+    }
+    const union MHD_DaemonInfo *info = MHD_get_daemon_info(sv.daemon, MHD_DAEMON_INFO_BIND_PORT);
+    unsigned port = info ? (unsigned)info->port : (unsigned)ntohs(sa.sin_port);
+    fprintf(stderr, "vitrined: %zu model(s) in %s; viewer files from %s; %u converter(s)\n",
+            vtd_catalog_count(sv.catalog), cfg->data, cfg->web ? cfg->web : "(none)",
+            cfg->workers);
+    printf("vitrined: serving %s on http://%s:%u/\n", cfg->data, host, port);
     fflush(stdout);
 
     int sig = 0;
     sigwait(&sigs, &sig);
     fprintf(stderr, "vitrined: signal %d, stopping\n", sig);
-    MHD_stop_daemon(d);
+    /* Stop accepting, end the conversions in flight (their uploads answer 503 and leave
+     * nothing), then close every connection. */
+    atomic_store(&sv.stopping, true);
+    MHD_socket lfd = MHD_quiesce_daemon(sv.daemon);
+    vtd_jobs_stop(sv.jobs);
+    pthread_join(sweep, NULL);
+    MHD_stop_daemon(sv.daemon);
+    if (lfd != MHD_INVALID_SOCKET)
+        close(lfd);
+    vtd_catalog_free(sv.catalog);
     vtd_store_close(sv.store);
+    if (sv.web >= 0)
+        close(sv.web);
+    pthread_mutex_destroy(&sv.conns_lock);
+    vtd_config_free(cfg);
     return 0;
 }

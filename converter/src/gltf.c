@@ -591,6 +591,49 @@ char *vt_gltf_manifest(const struct vt_model *model, struct vt_error *err)
     return s;
 }
 
+char *vt_model_summary(const struct vt_model *model, struct vt_error *err)
+{
+    if (!model) {
+        vt_fail(err, VT_ERR_INVALID, NULL, 0, 0, "no model");
+        return NULL;
+    }
+    struct layout_plan p;
+    if (!plan(model, false, NULL, &p)) {
+        plan_free(&p);
+        vt_fail_nomem(err);
+        return NULL;
+    }
+    cJSON *root = build_manifest(model, &p, false, "model.bin");
+    plan_free(&p);
+    cJSON *vx = cJSON_DetachItemFromObject(cJSON_GetObjectItem(root, "asset"), "extras");
+    cJSON *summary = cJSON_DetachItemFromObject(vx, "vitrine");
+    cJSON_Delete(vx);
+    /* Names from the manifest: the materials in use, the images written (UTF-8 there). */
+    cJSON *mats = summary ? cJSON_AddArrayToObject(summary, "materials") : NULL;
+    cJSON *texs = summary ? cJSON_AddArrayToObject(summary, "textures") : NULL;
+    cJSON *it;
+    cJSON_ArrayForEach(it, cJSON_GetObjectItem(root, "materials"))
+    {
+        cJSON *n = cJSON_GetObjectItem(it, "name");
+        cJSON_AddItemToArray(mats, cJSON_CreateString(cJSON_GetStringValue(n)));
+    }
+    cJSON *images = cJSON_GetObjectItem(root, "images");
+    cJSON *files = summary && cJSON_GetArraySize(images) ? cJSON_AddArrayToObject(summary, "files")
+                                                         : NULL;
+    cJSON_ArrayForEach(it, images)
+    {
+        cJSON *n = cJSON_GetObjectItem(it, "name"), *u = cJSON_GetObjectItem(it, "uri");
+        cJSON_AddItemToArray(texs, cJSON_CreateString(cJSON_GetStringValue(n)));
+        cJSON_AddItemToArray(files, cJSON_CreateString(cJSON_GetStringValue(u)));
+    }
+    char *s = summary && mats && texs ? cJSON_Print(summary) : NULL;
+    cJSON_Delete(summary);
+    cJSON_Delete(root);
+    if (!s)
+        vt_fail_nomem(err);
+    return s;
+}
+
 enum vt_status vt_gltf_write(const struct vt_model *m, const char *dir, enum vt_gltf_layout layout,
                              struct vt_error *err)
 {

@@ -2,7 +2,6 @@
 #define _GNU_SOURCE
 #include <vitrine/vitrine.h>
 
-#include <cjson/cJSON.h>
 #include <errno.h>
 #include <getopt.h>
 #include <stdbool.h>
@@ -193,37 +192,9 @@ static void print_summary(const char *name, const struct vt_model *m)
 
 static void print_json(const struct vt_model *m)
 {
-    char *manifest = vt_gltf_manifest(m, NULL);
-    cJSON *root = manifest ? cJSON_Parse(manifest) : NULL;
-    free(manifest);
-    cJSON *asset = cJSON_GetObjectItem(root, "asset");
-    cJSON *extras = cJSON_GetObjectItem(asset, "extras");
-    cJSON *vx = cJSON_DetachItemFromObject(extras, "vitrine");
-    if (!vx) {
-        cJSON_Delete(root);
-        printf("{}\n");
-        return;
-    }
-    /* Names from the manifest: the materials in use, the images written (UTF-8 there). */
-    cJSON *mats = cJSON_AddArrayToObject(vx, "materials");
-    cJSON *it;
-    cJSON_ArrayForEach(it, cJSON_GetObjectItem(root, "materials"))
-    {
-        cJSON *n = cJSON_GetObjectItem(it, "name");
-        cJSON_AddItemToArray(mats, cJSON_CreateString(cJSON_GetStringValue(n)));
-    }
-    cJSON *texs = cJSON_AddArrayToObject(vx, "textures");
-    cJSON_ArrayForEach(it, cJSON_GetObjectItem(root, "images"))
-    {
-        cJSON *n = cJSON_GetObjectItem(it, "name");
-        cJSON_AddItemToArray(texs, cJSON_CreateString(cJSON_GetStringValue(n)));
-    }
-    char *s = cJSON_Print(vx);
-    if (s)
-        printf("%s\n", s);
+    char *s = vt_model_summary(m, NULL);
+    printf("%s\n", s ? s : "{}");
     free(s);
-    cJSON_Delete(vx);
-    cJSON_Delete(root);
 }
 
 int main(int argc, char **argv)

@@ -195,6 +195,12 @@ enum vt_status vt_gltf_write(const struct vt_model *model, const char *dir,
  * JSON string the caller frees; for tests and tools. */
 char *vt_gltf_manifest(const struct vt_model *model, struct vt_error *err);
 
+/* A summary of the model as a NUL-terminated JSON object the caller frees: source, bbox, counts,
+ * warnings (with file, line, column, code) and warnings_total as in the manifest's
+ * asset.extras.vitrine, plus "materials" (names in use), "textures" (image names) and "files"
+ * (the image files vt_gltf_write writes beside model.gltf, absent when none). */
+char *vt_model_summary(const struct vt_model *model, struct vt_error *err);
+
 #ifdef __cplusplus
 }
 #endif

@@ -1,0 +1,331 @@
+/* vitrined's settings: see config.h. */
+#define _GNU_SOURCE
+#include "config.h"
+
+#include <vitrine/vitrine.h>
+
+#include <ctype.h>
+#include <errno.h>
+#include <stddef.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+enum kind { K_STR, K_BOOL, K_UINT, K_BYTES };
+
+struct setting {
+    const char *name;
+    enum kind kind;
+    size_t offset;
+    uint64_t min, max; /* for numbers */
+    const char *help;
+};
+
+#define AT(f) offsetof(struct vtd_config, f)
+static const struct setting settings[] = {
+    {"listen", K_STR, AT(listen), 0, 0, "HOST:PORT to serve on; port 0 picks a free one"},
+    {"data", K_STR, AT(data), 0, 0, "the model store's directory"},
+    {"token", K_STR, AT(token), 0, 0, "bearer token required for uploads and deletes"},
+    {"web", K_STR, AT(web), 0, 0, "directory of the viewer's static files"},
+    {"worker", K_STR, AT(worker), 0, 0, "the conversion program (vitrined-worker)"},
+    {"seed", K_STR, AT(seed), 0, 0, "an OBJ file published when the store is empty"},
+    {"allow-no-token", K_BOOL, AT(allow_no_token), 0, 0,
+     "permit a non-loopback address without a token"},
+    {"workers", K_UINT, AT(workers), 1, 64, "conversions running at once"},
+    {"queue", K_UINT, AT(queue), 0, 10000, "conversions waiting at most (then 503)"},
+    {"threads", K_UINT, AT(threads), 1, 64, "parser threads per conversion"},
+    {"max-upload", K_BYTES, AT(max_upload), 1, UINT64_MAX, "request body size at most"},
+    {"max-files", K_UINT, AT(max_files), 1, 100000, "files per upload, zip entries included"},
+    {"max-inflated", K_BYTES, AT(max_inflated), 1, UINT64_MAX,
+     "bytes after gunzip/unzip, all files together"},
+    {"convert-cpu", K_UINT, AT(convert_cpu), 1, 86400, "CPU seconds per conversion"},
+    {"convert-memory", K_BYTES, AT(convert_memory), 1 << 24, UINT64_MAX,
+     "address space per conversion"},
+    {"convert-timeout", K_UINT, AT(convert_timeout), 1, 86400,
+     "wall-clock seconds per conversion"},
+    {"header-timeout", K_UINT, AT(header_timeout), 1, 3600,
+     "seconds a client may take to send a request's headers"},
+    {"idle-timeout", K_UINT, AT(idle_timeout), 1, 3600,
+     "seconds of silence before a connection is closed"},
+    {"max-connections", K_UINT, AT(max_connections), 1, 100000, "connections at once"},
+    {"max-per-ip", K_UINT, AT(max_per_ip), 1, 100000, "connections from one address"},
+    {"page-size", K_UINT, AT(page_size), 1, 10000, "models per page of the list, at most"},
+    {"quiet", K_BOOL, AT(quiet), 0, 0, "no per-request log lines"},
+};
+#define NSETTINGS (sizeof settings / sizeof settings[0])
+
+bool vtd_parse_bytes(const char *s, uint64_t *out)
+{
+    char *end;
+    errno = 0;
+    if (!s || !isdigit((unsigned char)s[0]))
+        return false;
+    unsigned long long v = strtoull(s, &end, 10);
+    if (errno)
+        return false;
+    uint64_t mul = 1;
+    switch (*end) {
+    case 0: break;
+    case 'k': case 'K': mul = 1ull << 10; break;
+    case 'm': case 'M': mul = 1ull << 20; break;
+    case 'g': case 'G': mul = 1ull << 30; break;
+    case 't': case 'T': mul = 1ull << 40; break;
+    default: return false;
+    }
+    const char *rest = *end ? end + 1 : end;
+    if (*rest && strcmp(rest, "B") != 0 && strcmp(rest, "iB") != 0)
+        return false;
+    if (v > UINT64_MAX / mul)
+        return false;
+    *out = v * mul;
+    return true;
+}
+
+static const struct setting *find(const char *name, size_t n)
+{
+    for (size_t i = 0; i < NSETTINGS; i++) {
+        if (strlen(settings[i].name) == n && strncmp(settings[i].name, name, n) == 0)
+            return &settings[i];
+    }
+    return NULL;
+}
+
+/* Sets one value; `where` names its source for the message. */
+static bool set(struct vtd_config *cfg, const struct setting *s, const char *value,
+                const char *where)
+{
+    void *field = (char *)cfg + s->offset;
+    switch (s->kind) {
+    case K_STR: {
+        char *v = strdup(value);
+        if (!v)
+            return false;
+        free(*(char **)field);
+        *(char **)field = v;
+        return true;
+    }
+    case K_BOOL:
+        if (!strcmp(value, "1") || !strcasecmp(value, "yes") || !strcasecmp(value, "true") ||
+            !strcasecmp(value, "on"))
+            *(bool *)field = true;
+        else if (!strcmp(value, "0") || !strcasecmp(value, "no") ||
+                 !strcasecmp(value, "false") || !strcasecmp(value, "off"))
+            *(bool *)field = false;
+        else {
+            fprintf(stderr, "vitrined: %s: %s takes yes or no, got '%s'\n", where, s->name, value);
+            return false;
+        }
+        return true;
+    case K_UINT:
+    case K_BYTES: {
+        uint64_t v = 0;
+        bool ok;
+        if (s->kind == K_BYTES) {
+            ok = vtd_parse_bytes(value, &v);
+        } else {
+            char *end;
+            errno = 0;
+            v = strtoull(value, &end, 10);
+            ok = isdigit((unsigned char)value[0]) && !*end && !errno;
+        }
+        if (!ok || v < s->min || v > s->max) {
+            if (s->kind == K_BYTES)
+                fprintf(stderr, "vitrined: %s: %s takes a size (like 256M), got '%s'\n", where,
+                        s->name, value);
+            else
+                fprintf(stderr, "vitrined: %s: %s takes a number from %llu to %llu, got '%s'\n",
+                        where, s->name, (unsigned long long)s->min, (unsigned long long)s->max,
+                        value);
+            return false;
+        }
+        if (s->kind == K_BYTES)
+            *(uint64_t *)field = v;
+        else
+            *(unsigned *)field = (unsigned)v;
+        return true;
+    }
+    }
+    return false;
+}
+
+static char *trim(char *s)
+{
+    while (isspace((unsigned char)*s))
+        s++;
+    size_t n = strlen(s);
+    while (n && isspace((unsigned char)s[n - 1]))
+        s[--n] = 0;
+    return s;
+}
+
+static bool load_file(struct vtd_config *cfg, const char *path)
+{
+    FILE *f = fopen(path, "re");
+    if (!f) {
+        fprintf(stderr, "vitrined: cannot read config file %s: %s\n", path, strerror(errno));
+        return false;
+    }
+    char line[4096];
+    unsigned no = 0;
+    bool ok = true;
+    while (ok && fgets(line, sizeof line, f)) {
+        no++;
+        char where[512];
+        snprintf(where, sizeof where, "%s:%u", path, no);
+        if (!strchr(line, '\n') && !feof(f)) {
+            fprintf(stderr, "vitrined: %s: line too long\n", where);
+            ok = false;
+            break;
+        }
+        char *hash = strchr(line, '#');
+        if (hash)
+            *hash = 0;
+        char *s = trim(line);
+        if (!*s)
+            continue;
+        char *eq = strchr(s, '=');
+        if (!eq) {
+            fprintf(stderr, "vitrined: %s: expected 'name = value'\n", where);
+            ok = false;
+            break;
+        }
+        *eq = 0;
+        char *key = trim(s), *value = trim(eq + 1);
+        const struct setting *st = find(key, strlen(key));
+        if (!st || !strcmp(key, "config")) {
+            fprintf(stderr, "vitrined: %s: unknown setting '%s'\n", where, key);
+            ok = false;
+            break;
+        }
+        ok = set(cfg, st, value, where);
+    }
+    fclose(f);
+    return ok;
+}
+
+static void env_name(const struct setting *s, char *out, size_t size)
+{
+    size_t n = (size_t)snprintf(out, size, "VITRINED_%s", s->name);
+    for (size_t i = 9; i < n && i < size; i++)
+        out[i] = out[i] == '-' ? '_' : (char)toupper((unsigned char)out[i]);
+}
+
+static void usage(FILE *to)
+{
+    fputs("usage: vitrined [--listen 127.0.0.1:8080] [--data ./data] [--token T] [--config FILE] "
+          "[options]\n\nEvery setting can also be given as VITRINED_NAME in the environment or "
+          "as 'name = value'\nin the config file; the command line wins over the environment, "
+          "which wins over the file.\n\n  --config FILE          read settings from FILE "
+          "(also VITRINED_CONFIG)\n",
+          to);
+    for (size_t i = 0; i < NSETTINGS; i++) {
+        char flag[64];
+        snprintf(flag, sizeof flag, "--%s%s", settings[i].name,
+                 settings[i].kind == K_BOOL    ? ""
+                 : settings[i].kind == K_BYTES ? " SIZE"
+                 : settings[i].kind == K_UINT  ? " N"
+                                               : " VALUE");
+        fprintf(to, "  %-22s %s\n", flag, settings[i].help);
+    }
+}
+
+int vtd_config_load(struct vtd_config *cfg, int argc, char **argv)
+{
+    memset(cfg, 0, sizeof *cfg);
+    cfg->listen = strdup("127.0.0.1:8080");
+    cfg->data = strdup("./data");
+    cfg->workers = 2;
+    cfg->queue = 16;
+    cfg->threads = 2;
+    cfg->max_upload = 256ull << 20;
+    cfg->max_files = 256;
+    cfg->max_inflated = 1ull << 30;
+    cfg->convert_cpu = 120;
+    cfg->convert_memory = 4ull << 30;
+    cfg->convert_timeout = 300;
+    cfg->header_timeout = 10;
+    cfg->idle_timeout = 30;
+    cfg->max_connections = 512;
+    cfg->max_per_ip = 64;
+    cfg->page_size = 100;
+    if (!cfg->listen || !cfg->data)
+        return 2;
+
+    /* The config file first: --config on the command line, else VITRINED_CONFIG. */
+    const char *file = getenv("VITRINED_CONFIG");
+    for (int i = 1; i < argc; i++) {
+        if (!strcmp(argv[i], "--config") && i + 1 < argc)
+            file = argv[++i];
+        else if (!strncmp(argv[i], "--config=", 9))
+            file = argv[i] + 9;
+        else if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            usage(stdout);
+            return 1;
+        } else if (!strcmp(argv[i], "--version")) {
+            printf("vitrined %s\n", VT_VERSION_STRING);
+            return 1;
+        }
+    }
+    if (file && *file && !load_file(cfg, file))
+        return 2;
+    for (size_t i = 0; i < NSETTINGS; i++) {
+        char name[64];
+        env_name(&settings[i], name, sizeof name);
+        const char *v = getenv(name);
+        if (v && !set(cfg, &settings[i], v, name))
+            return 2;
+    }
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        if (strncmp(a, "--", 2) != 0) {
+            fprintf(stderr, "vitrined: unexpected argument '%s' (see --help)\n", a);
+            return 2;
+        }
+        a += 2;
+        const char *eq = strchr(a, '=');
+        size_t n = eq ? (size_t)(eq - a) : strlen(a);
+        if (n == 6 && !strncmp(a, "config", 6)) {
+            if (!eq)
+                i++;
+            continue;
+        }
+        const struct setting *s = find(a, n);
+        bool no = !s && n > 3 && !strncmp(a, "no-", 3) && (s = find(a + 3, n - 3)) &&
+                  s->kind == K_BOOL;
+        if (!s) {
+            fprintf(stderr, "vitrined: unknown option '%s' (see --help)\n", argv[i]);
+            return 2;
+        }
+        const char *value;
+        if (s->kind == K_BOOL && !eq)
+            value = no ? "no" : "yes";
+        else if (eq)
+            value = eq + 1;
+        else if (i + 1 < argc)
+            value = argv[++i];
+        else {
+            fprintf(stderr, "vitrined: --%s needs a value\n", s->name);
+            return 2;
+        }
+        char where[80];
+        snprintf(where, sizeof where, "--%s", s->name);
+        if (!set(cfg, s, value, where))
+            return 2;
+    }
+    if (cfg->token && !*cfg->token) {
+        free(cfg->token);
+        cfg->token = NULL;
+    }
+    return 0;
+}
+
+void vtd_config_free(struct vtd_config *cfg)
+{
+    for (size_t i = 0; i < NSETTINGS; i++) {
+        if (settings[i].kind == K_STR) {
+            char **f = (char **)((char *)cfg + settings[i].offset);
+            free(*f);
+            *f = NULL;
+        }
+    }
+}

@@ -1,0 +1,46 @@
+/* vitrined's settings: built-in defaults, then a config file, then the environment, then the
+ * command line; each later source overrides the earlier ones (see README's "Configuration").
+ *
+ * Every setting has one name used everywhere: `--max-upload 256M` on the command line,
+ * `max-upload = 256M` in the file, VITRINED_MAX_UPLOAD=256M in the environment. */
+#ifndef VITRINE_SERVER_CONFIG_H
+#define VITRINE_SERVER_CONFIG_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+struct vtd_config {
+    char *listen;          /* HOST:PORT, IPv4 [127.0.0.1:8080] */
+    char *data;            /* the store's directory [./data] */
+    char *token;           /* bearer token for uploads and deletes [none] */
+    char *web;             /* the viewer's static files [beside the binary, or the install's] */
+    char *worker;          /* the conversion program [vitrined-worker beside vitrined] */
+    char *seed;            /* an OBJ published when the store is empty [none] */
+    bool allow_no_token;   /* permit a non-loopback address without a token [no] */
+    unsigned workers;      /* conversions at once [2] */
+    unsigned queue;        /* conversions waiting at most; past it 503 [16] */
+    unsigned threads;      /* parser threads per conversion [2] */
+    uint64_t max_upload;   /* request body bytes [256M] */
+    unsigned max_files;    /* files in one upload, zip entries included [256] */
+    uint64_t max_inflated; /* bytes after gunzip/unzip, all files together [1G] */
+    unsigned convert_cpu;     /* CPU seconds per conversion [120] */
+    uint64_t convert_memory;  /* address space per conversion [4G] */
+    unsigned convert_timeout; /* wall-clock seconds per conversion [300] */
+    unsigned header_timeout;  /* seconds a client may take to send a request's headers [10] */
+    unsigned idle_timeout;    /* seconds of silence before a connection is closed [30] */
+    unsigned max_connections; /* [512] */
+    unsigned max_per_ip;      /* connections from one address [64] */
+    unsigned page_size;       /* models per page of GET /api/models, at most [100] */
+    bool quiet;               /* no per-request log lines [no] */
+};
+
+/* Fills cfg from the sources above. On a bad value prints a message naming its source
+ * (file:line, variable or flag) and returns 2; returns 1 after --help/--version were printed;
+ * 0 when cfg is ready. Caller frees with vtd_config_free. */
+int vtd_config_load(struct vtd_config *cfg, int argc, char **argv);
+void vtd_config_free(struct vtd_config *cfg);
+
+/* Parses "256M", "1G", "4096" (K, M, G as powers of 1024). */
+bool vtd_parse_bytes(const char *s, uint64_t *out);
+
+#endif

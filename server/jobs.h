@@ -1,0 +1,52 @@
+/* Conversion jobs: a bounded queue and a fixed number of worker threads, each running one
+ * conversion at a time in a child process (vitrined-worker) with CPU, memory and file-size
+ * limits and a wall-clock timeout. Nothing here runs on libmicrohttpd's polling thread. */
+#ifndef VITRINE_SERVER_JOBS_H
+#define VITRINE_SERVER_JOBS_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+enum vtd_job_outcome {
+    VTD_JOB_CONVERTED, /* the worker exited 0: STAGE/meta.json is written */
+    VTD_JOB_REFUSED,   /* the worker exited 1: STAGE/error.json says why */
+    VTD_JOB_CPU,       /* killed at its CPU-time limit */
+    VTD_JOB_TIMEOUT,   /* killed at the wall-clock limit */
+    VTD_JOB_CRASHED,   /* died of a signal, or exited without saying why */
+    VTD_JOB_STOPPED,   /* the server is stopping */
+    VTD_JOB_SPAWN,     /* the worker could not be started */
+};
+
+struct vtd_job {
+    const char *stage;  /* the staged upload's directory */
+    unsigned long req;  /* request id, for the log */
+    /* Filled in before done() is called: */
+    enum vtd_job_outcome outcome;
+    int detail;         /* signal number or exit status */
+    double seconds;     /* wall-clock time of the conversion */
+    /* Called once, on a worker thread, when the job is over (also when it never ran). */
+    void (*done)(struct vtd_job *job);
+    void *user;
+    struct vtd_job *next; /* queue link, owned by the queue */
+};
+
+struct vtd_jobs_config {
+    const char *worker; /* path of vitrined-worker */
+    unsigned workers, queue, threads, cpu_seconds, timeout_seconds, max_files;
+    uint64_t memory, max_inflated, fsize;
+};
+
+struct vtd_jobs;
+
+/* Starts the worker threads. Returns NULL (errno set) on failure. */
+struct vtd_jobs *vtd_jobs_start(const struct vtd_jobs_config *cfg);
+/* Queues a job; false when the queue is full or the server is stopping (done() is not called). */
+bool vtd_jobs_submit(struct vtd_jobs *jobs, struct vtd_job *job);
+/* True when a new job would be refused now (for answering 503 before reading a body). */
+bool vtd_jobs_full(struct vtd_jobs *jobs);
+/* Runs one job on the calling thread (start-up seeding). */
+void vtd_jobs_run_now(struct vtd_jobs *jobs, struct vtd_job *job);
+/* Kills running conversions, fails queued ones (VTD_JOB_STOPPED), joins the threads, frees. */
+void vtd_jobs_stop(struct vtd_jobs *jobs);
+
+#endif

@@ -216,7 +216,8 @@ static void usage(FILE *to)
           "[options]\n\nEvery setting can also be given as VITRINED_NAME in the environment or "
           "as 'name = value'\nin the config file; the command line wins over the environment, "
           "which wins over the file.\n\n  --config FILE          read settings from FILE "
-          "(also VITRINED_CONFIG)\n",
+          "(also VITRINED_CONFIG)\n"
+          "  --print-config         print the settings in effect (token hidden) and exit\n",
           to);
     for (size_t i = 0; i < NSETTINGS; i++) {
         char flag[64];
@@ -226,6 +227,28 @@ static void usage(FILE *to)
                  : settings[i].kind == K_UINT  ? " N"
                                                : " VALUE");
         fprintf(to, "  %-22s %s\n", flag, settings[i].help);
+    }
+}
+
+static void print_config(const struct vtd_config *cfg)
+{
+    for (size_t i = 0; i < NSETTINGS; i++) {
+        const struct setting *s = &settings[i];
+        const void *field = (const char *)cfg + s->offset;
+        switch (s->kind) {
+        case K_STR: {
+            const char *v = *(char *const *)field;
+            if (!strcmp(s->name, "token") && v)
+                v = "(set)"; /* never printed */
+            printf("%s = %s\n", s->name, v ? v : "");
+            break;
+        }
+        case K_BOOL: printf("%s = %s\n", s->name, *(const bool *)field ? "yes" : "no"); break;
+        case K_UINT: printf("%s = %u\n", s->name, *(const unsigned *)field); break;
+        case K_BYTES:
+            printf("%s = %llu\n", s->name, (unsigned long long)*(const uint64_t *)field);
+            break;
+        }
     }
 }
 
@@ -253,6 +276,7 @@ int vtd_config_load(struct vtd_config *cfg, int argc, char **argv)
 
     /* The config file first: --config on the command line, else VITRINED_CONFIG. */
     const char *file = getenv("VITRINED_CONFIG");
+    bool print = false;
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--config") && i + 1 < argc)
             file = argv[++i];
@@ -289,6 +313,10 @@ int vtd_config_load(struct vtd_config *cfg, int argc, char **argv)
                 i++;
             continue;
         }
+        if (n == 12 && !strncmp(a, "print-config", 12) && !eq) {
+            print = true;
+            continue;
+        }
         const struct setting *s = find(a, n);
         bool no = !s && n > 3 && !strncmp(a, "no-", 3) && (s = find(a + 3, n - 3)) &&
                   s->kind == K_BOOL;
@@ -315,6 +343,10 @@ int vtd_config_load(struct vtd_config *cfg, int argc, char **argv)
     if (cfg->token && !*cfg->token) {
         free(cfg->token);
         cfg->token = NULL;
+    }
+    if (print) {
+        print_config(cfg);
+        return 1;
     }
     return 0;
 }

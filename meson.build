@@ -33,3 +33,6 @@ stb_dep = dependency('stb')
 subdir('converter')
 subdir('server')
 subdir('tests')
+
+# The viewer's static files, served by vitrined from PREFIX/share/vitrine/web.
+install_subdir('web', install_dir : get_option('datadir') / 'vitrine')

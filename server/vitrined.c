@@ -169,8 +169,10 @@ static enum MHD_Result send_json(struct request *rq, unsigned status, cJSON *bod
 static cJSON *error_body(const char *code, const char *message)
 {
     cJSON *b = cJSON_CreateObject();
+    char *m = vt_utf8_dup(message); /* messages may quote what a client sent */
     cJSON_AddStringToObject(b, "error", code);
-    cJSON_AddStringToObject(b, "message", message);
+    cJSON_AddStringToObject(b, "message", m ? m : "?");
+    free(m);
     return b;
 }
 

@@ -491,6 +491,14 @@ static void add_size(cJSON *obj, const char *stage, const char *name)
     free(p);
 }
 
+/* Client-given names may be in any encoding: JSON gets them as UTF-8 (Latin-1 read as such). */
+static void add_utf8(cJSON *obj, const char *key, const char *s)
+{
+    char *u = vt_utf8_dup(s);
+    cJSON_AddStringToObject(obj, key, u ? u : "?");
+    free(u);
+}
+
 static bool limit_self(int resource, uint64_t soft, uint64_t hard)
 {
     struct rlimit rl = {(rlim_t)soft, (rlim_t)hard};
@@ -617,16 +625,16 @@ static int run(struct job *j, const char *stage, unsigned threads)
             name = display;
         }
         cJSON_AddStringToObject(meta, "id", id ? id : "");
-        cJSON_AddStringToObject(meta, "name", name);
+        add_utf8(meta, "name", name);
         cJSON_AddStringToObject(meta, "created", created ? created : "");
-        cJSON_AddStringToObject(meta, "obj", obj);
+        add_utf8(meta, "obj", obj);
         cJSON *src = cJSON_AddObjectToObject(meta, "upload");
         cJSON_AddStringToObject(src, "kind",
                                 cJSON_GetStringValue(cJSON_GetObjectItem(up, "kind")));
         cJSON *names = cJSON_AddArrayToObject(src, "files");
         for (size_t i = 0; i < j->count; i++) {
             cJSON *e = cJSON_CreateObject();
-            cJSON_AddStringToObject(e, "name", j->items[i].name);
+            add_utf8(e, "name", j->items[i].name);
             cJSON_AddNumberToObject(e, "size", (double)j->items[i].size);
             cJSON_AddItemToArray(names, e);
         }
@@ -710,10 +718,9 @@ int main(int argc, char **argv)
     if (rc != 0) {
         cJSON *e = cJSON_CreateObject();
         cJSON_AddStringToObject(e, "error", failure.set ? failure.code : "io");
-        cJSON_AddStringToObject(e, "message",
-                                failure.set ? failure.err.message : "conversion failed");
+        add_utf8(e, "message", failure.set ? failure.err.message : "conversion failed");
         if (failure.err.file[0])
-            cJSON_AddStringToObject(e, "file", failure.err.file);
+            add_utf8(e, "file", failure.err.file);
         if (failure.err.line)
             cJSON_AddNumberToObject(e, "line", failure.err.line);
         if (failure.err.column)

@@ -76,8 +76,6 @@ uint32_t vt_strtab_find(const struct vt_strtab *t, const char *name, size_t len)
 void vt_strtab_free(struct vt_strtab *t);
 
 char *vt_strndup(const char *s, size_t n);
-/* A copy that is valid UTF-8: bytes that are not read as Latin-1. Caller frees. */
-char *vt_utf8_dup(const char *s);
 uint64_t vt_hash_bytes(const void *data, size_t len);
 
 /* ---- warnings ---- */

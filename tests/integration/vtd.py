@@ -147,8 +147,21 @@ def request(port, method, path, body=None, headers=None, timeout=120, source=Non
     for k, v in hdrs.items():
         c.putheader(k, v)
     c.endheaders()
-    if body is not None:
-        c.send(body)
+    if body is not None and any(k.lower() == "transfer-encoding" and "chunked" in v.lower()
+                                for k, v in hdrs.items()):
+        # Chunked: the body in 64 KiB chunks, then the last (empty) chunk.
+        try:
+            for i in range(0, len(body), 65536):
+                part = body[i:i + 65536]
+                c.send(b"%x\r\n" % len(part) + part + b"\r\n")
+            c.send(b"0\r\n\r\n")
+        except (BrokenPipeError, ConnectionResetError):
+            pass  # answered (and closed) before the end: read the answer
+    elif body is not None:
+        try:
+            c.send(body)
+        except (BrokenPipeError, ConnectionResetError):
+            pass
     r = c.getresponse()
     data = r.read()
     c.close()

@@ -78,6 +78,10 @@ struct vt_limits {
 /* The defaults as one struct, for printing. */
 struct vt_limits vt_limits_default(void);
 
+/* A copy of the NUL-terminated s that is valid UTF-8: bytes that are not are read as Latin-1,
+ * as old exporters wrote them. NULL when out of memory; the caller frees. */
+char *vt_utf8_dup(const char *s);
+
 /* ---- File sets -------------------------------------------------------------------------- */
 
 /* Read access to the files of one model. Names are relative, '/'-separated. */

@@ -126,7 +126,8 @@ struct vtd_catalog *vtd_catalog_load(struct vtd_store *store)
         free(ids[i]);
     }
     free(ids);
-    qsort(cat->v, cat->n, sizeof *cat->v, newest_first);
+    if (cat->n)
+        qsort(cat->v, cat->n, sizeof *cat->v, newest_first);
     return cat;
 }
 

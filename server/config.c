@@ -49,6 +49,8 @@ static const struct setting settings[] = {
      "seconds of silence before a connection is closed"},
     {"max-connections", K_UINT, AT(max_connections), 1, 100000, "connections at once"},
     {"max-per-ip", K_UINT, AT(max_per_ip), 1, 100000, "connections from one address"},
+    {"http-threads", K_UINT, AT(http_threads), 0, 64,
+     "threads answering HTTP (0: one per CPU, at most 8)"},
     {"page-size", K_UINT, AT(page_size), 1, 10000, "models per page of the list, at most"},
     {"quiet", K_BOOL, AT(quiet), 0, 0, "no per-request log lines"},
 };

@@ -30,6 +30,7 @@ struct vtd_config {
     unsigned idle_timeout;    /* seconds of silence before a connection is closed [30] */
     unsigned max_connections; /* [512] */
     unsigned max_per_ip;      /* connections from one address [64] */
+    unsigned http_threads;    /* libmicrohttpd polling threads [0: one per CPU, at most 8] */
     unsigned page_size;       /* models per page of GET /api/models, at most [100] */
     bool quiet;               /* no per-request log lines [no] */
 };

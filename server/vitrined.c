@@ -180,10 +180,12 @@ static enum MHD_Result send_error(struct request *rq, unsigned status, const cha
                                   const char *message)
 {
     snprintf(rq->note, sizeof rq->note, "error=%s", code);
-    if (status == MHD_HTTP_SERVICE_UNAVAILABLE)
-        return send_text_json(rq, status, cJSON_PrintUnformatted(error_body(code, message)), NULL,
-                              rq->retry_after ? rq->retry_after : 5);
-    return send_json(rq, status, error_body(code, message));
+    cJSON *b = error_body(code, message);
+    if (status != MHD_HTTP_SERVICE_UNAVAILABLE)
+        return send_json(rq, status, b);
+    char *text = cJSON_PrintUnformatted(b);
+    cJSON_Delete(b);
+    return send_text_json(rq, status, text, NULL, rq->retry_after ? rq->retry_after : 5);
 }
 
 /* The one mapping from a failure's code (library status names and the upload's own) to HTTP. */
@@ -1608,11 +1610,18 @@ int main(int argc, char **argv)
     if (cfg->seed && vtd_catalog_count(sv.catalog) == 0)
         seed_store(&sv);
 
-    /* The logger first, so that libmicrohttpd's messages from the other options reach it. */
+    unsigned http_threads = cfg->http_threads;
+    if (!http_threads) {
+        long n = sysconf(_SC_NPROCESSORS_ONLN);
+        http_threads = n < 1 ? 1 : n > 8 ? 8 : (unsigned)n;
+    }
+    /* The logger first, so that libmicrohttpd's messages from the other options reach it.
+     * Each polling thread runs its own epoll loop over its share of the connections. */
     sv.daemon = MHD_start_daemon(
-        MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_EPOLL | MHD_USE_ERROR_LOG |
+        MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_EPOLL | MHD_USE_TURBO | MHD_USE_ERROR_LOG |
             MHD_ALLOW_SUSPEND_RESUME,
         0, NULL, NULL, on_request, &sv, MHD_OPTION_EXTERNAL_LOGGER, mhd_error, NULL,
+        MHD_OPTION_THREAD_POOL_SIZE, http_threads,
         MHD_OPTION_SOCK_ADDR, (struct sockaddr *)&sa, MHD_OPTION_CONNECTION_LIMIT,
         cfg->max_connections, MHD_OPTION_PER_IP_CONNECTION_LIMIT, cfg->max_per_ip,
         MHD_OPTION_CONNECTION_TIMEOUT, cfg->idle_timeout, MHD_OPTION_NOTIFY_COMPLETED,

@@ -37,7 +37,7 @@ WORKER = os.environ.get("VITRINED_WORKER_BIN") or os.path.join(
 
 def asan_build():
     with open(WORKER, "rb") as f:
-        return b"AddressSanitizer" in f.read()
+        return b"__asan_init" in f.read()
 
 
 def store_state(data):
@@ -748,9 +748,11 @@ def isolation_tests():
             os.kill(pids[0], signal.SIGCONT)
         t.join(60)
         st, h, body = box.get("result", (0, {}, b""))
+        # (AddressSanitizer catches the SIGSEGV, reports it and aborts: signal 6 there.)
         check("a converter that crashes: 422 converter_crashed naming the signal",
               bool(pids) and st == 422 and (jb(body) or {}).get("error") == "converter_crashed"
-              and b"signal 11" in body, f"{pids} {st} {body[:300]}")
+              and (b"signal 11" in body or (asan_build() and b"signal 6" in body)),
+              f"{pids} {st} {body[:300]}")
         check("the crashed upload left nothing", store_state(data) == {} and
               os.listdir(os.path.join(data, "tmp")) == [], store_state(data))
         # A converter that hangs: stopped, it is killed at convert-timeout.

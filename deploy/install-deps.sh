@@ -1,13 +1,16 @@
 #!/bin/sh
 # Installs what Vitrine needs on Debian 12 from Debian's packages (and npm for the tests).
 #   deploy/install-deps.sh          build and run
-#   deploy/install-deps.sh --test   also the test tools (cmocka, clang for the fuzzer, node)
+#   deploy/install-deps.sh --test   also the test tools (cmocka, clang for the fuzzer, node,
+#                                   nginx to check deploy/'s example)
+#   deploy/install-deps.sh --bench  also the benchmarks' peers (wrk, nginx)
 set -eu
 SUDO=
 if [ "$(id -u)" -ne 0 ]; then SUDO=sudo; fi
 
-BUILD="gcc meson ninja-build pkg-config libcjson-dev zlib1g-dev libstb-dev libmicrohttpd-dev"
-TEST="libcmocka-dev clang python3 time strace"
+BUILD="gcc meson ninja-build pkg-config libcjson-dev zlib1g-dev libstb-dev libmicrohttpd-dev libzip-dev"
+TEST="libcmocka-dev clang python3 time strace nginx-light"
+BENCH="wrk nginx-light python3 time"
 
 pkgs=$BUILD
 if [ "${1:-}" = "--test" ]; then
@@ -15,6 +18,8 @@ if [ "${1:-}" = "--test" ]; then
     # Node runs the Khronos glTF validator; Debian's nodejs and npm will do where none is.
     command -v node >/dev/null 2>&1 || pkgs="$pkgs nodejs"
     command -v npm >/dev/null 2>&1 || pkgs="$pkgs npm"
+elif [ "${1:-}" = "--bench" ]; then
+    pkgs="$pkgs $BENCH"
 fi
 
 missing=

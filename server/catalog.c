@@ -10,7 +10,7 @@
 
 struct entry {
     char id[VTD_ID_LEN + 1];
-    char *created; /* ISO 8601 UTC, sorts as text */
+    char *created;  /* ISO 8601 UTC, sorts as text */
     cJSON *summary; /* what the list shows */
 };
 
@@ -115,8 +115,7 @@ struct vtd_catalog *vtd_catalog_load(struct vtd_store *store)
         char *text = NULL;
         size_t len = 0;
         cJSON *meta = NULL;
-        if (vtd_store_read_file(store, ids[i], "meta.json", &text, &len, 1 << 24, &err) ==
-            VT_OK)
+        if (vtd_store_read_file(store, ids[i], "meta.json", &text, &len, 1 << 24, &err) == VT_OK)
             meta = cJSON_ParseWithLength(text, len);
         const char *mid = cJSON_GetStringValue(cJSON_GetObjectItem(meta, "id"));
         if (!meta || !mid || strcmp(mid, ids[i]) != 0 || !add_locked(cat, meta))

@@ -41,8 +41,7 @@ static const struct setting settings[] = {
     {"convert-cpu", K_UINT, AT(convert_cpu), 1, 86400, "CPU seconds per conversion"},
     {"convert-memory", K_BYTES, AT(convert_memory), 1 << 24, UINT64_MAX,
      "address space per conversion"},
-    {"convert-timeout", K_UINT, AT(convert_timeout), 1, 86400,
-     "wall-clock seconds per conversion"},
+    {"convert-timeout", K_UINT, AT(convert_timeout), 1, 86400, "wall-clock seconds per conversion"},
     {"header-timeout", K_UINT, AT(header_timeout), 1, 3600,
      "seconds a client may take to send a request's headers"},
     {"idle-timeout", K_UINT, AT(idle_timeout), 1, 3600,
@@ -68,10 +67,14 @@ bool vtd_parse_bytes(const char *s, uint64_t *out)
     uint64_t mul = 1;
     switch (*end) {
     case 0: break;
-    case 'k': case 'K': mul = 1ull << 10; break;
-    case 'm': case 'M': mul = 1ull << 20; break;
-    case 'g': case 'G': mul = 1ull << 30; break;
-    case 't': case 'T': mul = 1ull << 40; break;
+    case 'k':
+    case 'K': mul = 1ull << 10; break;
+    case 'm':
+    case 'M': mul = 1ull << 20; break;
+    case 'g':
+    case 'G': mul = 1ull << 30; break;
+    case 't':
+    case 'T': mul = 1ull << 40; break;
     default: return false;
     }
     const char *rest = *end ? end + 1 : end;
@@ -110,8 +113,8 @@ static bool set(struct vtd_config *cfg, const struct setting *s, const char *val
         if (!strcmp(value, "1") || !strcasecmp(value, "yes") || !strcasecmp(value, "true") ||
             !strcasecmp(value, "on"))
             *(bool *)field = true;
-        else if (!strcmp(value, "0") || !strcasecmp(value, "no") ||
-                 !strcasecmp(value, "false") || !strcasecmp(value, "off"))
+        else if (!strcmp(value, "0") || !strcasecmp(value, "no") || !strcasecmp(value, "false") ||
+                 !strcasecmp(value, "off"))
             *(bool *)field = false;
         else {
             fprintf(stderr, "vitrined: %s: %s takes yes or no, got '%s'\n", where, s->name, value);
@@ -320,8 +323,8 @@ int vtd_config_load(struct vtd_config *cfg, int argc, char **argv)
             continue;
         }
         const struct setting *s = find(a, n);
-        bool no = !s && n > 3 && !strncmp(a, "no-", 3) && (s = find(a + 3, n - 3)) &&
-                  s->kind == K_BOOL;
+        bool no =
+            !s && n > 3 && !strncmp(a, "no-", 3) && (s = find(a + 3, n - 3)) && s->kind == K_BOOL;
         if (!s) {
             fprintf(stderr, "vitrined: unknown option '%s' (see --help)\n", argv[i]);
             return 2;

@@ -10,19 +10,19 @@
 #include <stdint.h>
 
 struct vtd_config {
-    char *listen;          /* HOST:PORT, IPv4 [127.0.0.1:8080] */
-    char *data;            /* the store's directory [./data] */
-    char *token;           /* bearer token for uploads and deletes [none] */
-    char *web;             /* the viewer's static files [beside the binary, or the install's] */
-    char *worker;          /* the conversion program [vitrined-worker beside vitrined] */
-    char *seed;            /* an OBJ published when the store is empty [none] */
-    bool allow_no_token;   /* permit a non-loopback address without a token [no] */
-    unsigned workers;      /* conversions at once [2] */
-    unsigned queue;        /* conversions waiting at most; past it 503 [16] */
-    unsigned threads;      /* parser threads per conversion [2] */
-    uint64_t max_upload;   /* request body bytes [256M] */
-    unsigned max_files;    /* files in one upload, zip entries included [256] */
-    uint64_t max_inflated; /* bytes after gunzip/unzip, all files together [1G] */
+    char *listen;             /* HOST:PORT, IPv4 [127.0.0.1:8080] */
+    char *data;               /* the store's directory [./data] */
+    char *token;              /* bearer token for uploads and deletes [none] */
+    char *web;                /* the viewer's static files [beside the binary, or the install's] */
+    char *worker;             /* the conversion program [vitrined-worker beside vitrined] */
+    char *seed;               /* an OBJ published when the store is empty [none] */
+    bool allow_no_token;      /* permit a non-loopback address without a token [no] */
+    unsigned workers;         /* conversions at once [2] */
+    unsigned queue;           /* conversions waiting at most; past it 503 [16] */
+    unsigned threads;         /* parser threads per conversion [2] */
+    uint64_t max_upload;      /* request body bytes [256M] */
+    unsigned max_files;       /* files in one upload, zip entries included [256] */
+    uint64_t max_inflated;    /* bytes after gunzip/unzip, all files together [1G] */
     unsigned convert_cpu;     /* CPU seconds per conversion [120] */
     uint64_t convert_memory;  /* address space per conversion [4G] */
     unsigned convert_timeout; /* wall-clock seconds per conversion [300] */

@@ -51,9 +51,21 @@ static void run_job(struct vtd_jobs *js, struct vtd_job *job)
     snprintf(files, sizeof files, "%u", c->max_files);
     snprintf(infl, sizeof infl, "%llu", (unsigned long long)c->max_inflated);
     snprintf(threads, sizeof threads, "%u", c->threads);
-    char *argv[] = {js->worker,      (char *)job->stage, "--cpu",  cpu,     "--memory",
-                    mem,             "--fsize",          fsize,    "--max-files", files,
-                    "--max-inflated", infl,              "--threads", threads, NULL};
+    char *argv[] = {js->worker,
+                    (char *)job->stage,
+                    "--cpu",
+                    cpu,
+                    "--memory",
+                    mem,
+                    "--fsize",
+                    fsize,
+                    "--max-files",
+                    files,
+                    "--max-inflated",
+                    infl,
+                    "--threads",
+                    threads,
+                    NULL};
     double t0 = now_s();
     pid_t pid;
     posix_spawnattr_t attr;

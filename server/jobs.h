@@ -18,12 +18,12 @@ enum vtd_job_outcome {
 };
 
 struct vtd_job {
-    const char *stage;  /* the staged upload's directory */
-    unsigned long req;  /* request id, for the log */
+    const char *stage; /* the staged upload's directory */
+    unsigned long req; /* request id, for the log */
     /* Filled in before done() is called: */
     enum vtd_job_outcome outcome;
-    int detail;         /* signal number or exit status */
-    double seconds;     /* wall-clock time of the conversion */
+    int detail;     /* signal number or exit status */
+    double seconds; /* wall-clock time of the conversion */
     /* Called once, on a worker thread, when the job is over (also when it never ran). */
     void (*done)(struct vtd_job *job);
     void *user;

@@ -10,7 +10,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <linux/openat2.h>
 #include <sys/random.h>
+#include <sys/syscall.h>
 #include <unistd.h>
 
 struct vtd_store {
@@ -80,7 +82,8 @@ bool vtd_upload_name_safe(const char *name)
         unsigned char c = (unsigned char)name[i];
         if (c < 0x20 || c == 0x7f)
             return false;
-        if (c == '%' && isxdigit((unsigned char)name[i + 1]) && isxdigit((unsigned char)name[i + 2]))
+        if (c == '%' && isxdigit((unsigned char)name[i + 1]) &&
+            isxdigit((unsigned char)name[i + 2]))
             return false; /* percent-encoded: what it decodes to is not checked, so refuse it */
         bool seg = i == 0 || name[i - 1] == '/' || name[i - 1] == '\\';
         if (seg && c == '.' && name[i + 1] == '.' &&
@@ -418,12 +421,24 @@ enum vt_status vtd_store_open_file(struct vtd_store *s, const char *id, const ch
         return fail(err, VT_ERR_INVALID, id, "not a model id");
     if (!vtd_name_valid(name))
         return fail(err, VT_ERR_INVALID, name, "not a plain file name");
-    int dir = openat(s->models, id, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
-    if (dir < 0)
-        return fail(err, VT_ERR_IO, id, "%s", strerror(errno));
-    int f = openat(dir, name, O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC);
+    /* One openat2 resolves ID/NAME beneath models/ with no symbolic link anywhere on the way;
+     * kernels without it (before 5.6) take the two-step path. */
+    char rel[VTD_ID_LEN + 2 + 256];
+    snprintf(rel, sizeof rel, "%s/%s", id, name);
+    struct open_how how = {.flags = O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC,
+                           .resolve = RESOLVE_NO_SYMLINKS | RESOLVE_BENEATH};
+    int f = (int)syscall(SYS_openat2, s->models, rel, &how, sizeof how);
     int e = errno;
-    close(dir);
+    if (f < 0 && (e == ENOSYS || e == EPERM)) {
+        int dir = openat(s->models, id, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+        if (dir < 0)
+            return fail(err, VT_ERR_IO, id, "%s", strerror(errno));
+        f = openat(dir, name, O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC);
+        e = errno;
+        close(dir);
+    } else if (f < 0 && e == ELOOP) {
+        e = ENOENT; /* a link: as if it were not there */
+    }
     if (f < 0)
         return fail(err, VT_ERR_IO, name, "%s", strerror(e));
     if (fstat(f, st) != 0 || !S_ISREG(st->st_mode)) {

@@ -32,7 +32,8 @@ bool vtd_name_valid(const char *name);
 
 /* True for a name a client may give a file of its upload (a multipart filename, a zip entry):
  * relative, '/' or '\\'-separated, at most 1024 bytes, no ".." segment, no drive letter, no
- * control bytes, no %XX escapes. Such names live only in the model's file set; they are never paths here. */
+ * control bytes, no %XX escapes. Such names live only in the model's file set; they are never paths
+ * here. */
 bool vtd_upload_name_safe(const char *name);
 
 /* A new stage with a fresh id. Caller owns *out: commit or abort it. */

@@ -259,8 +259,7 @@ static bool accepts_gzip(struct MHD_Connection *c)
             p++;
         const char *end = strchr(p, ',');
         size_t n = end ? (size_t)(end - p) : strlen(p);
-        if (n >= 4 && strncasecmp(p, "gzip", 4) == 0 &&
-            (n == 4 || p[4] == ';' || p[4] == ' ')) {
+        if (n >= 4 && strncasecmp(p, "gzip", 4) == 0 && (n == 4 || p[4] == ';' || p[4] == ' ')) {
             const char *q = memchr(p, '=', n);
             return !(q && strtod(q + 1, NULL) == 0);
         }
@@ -433,8 +432,8 @@ static cJSON *model_json(const cJSON *meta)
     cJSON *stats = cJSON_AddObjectToObject(e, "stats");
     cJSON_AddItemToObject(stats, "counts", cJSON_DetachItemFromObject(e, "counts"));
     cJSON_AddItemToObject(stats, "bbox", cJSON_DetachItemFromObject(e, "bbox"));
-    static const char *const keep[] = {"warnings", "materials", "textures", "obj", "upload",
-                                       "sizes"};
+    static const char *const keep[] = {"warnings", "materials", "textures",
+                                       "obj",      "upload",    "sizes"};
     for (size_t i = 0; i < sizeof keep / sizeof keep[0]; i++) {
         const cJSON *it = cJSON_GetObjectItem(meta, keep[i]);
         if (it)
@@ -514,9 +513,9 @@ static enum MHD_Result serve_model_file(struct server *sv, struct request *rq, c
     if (strcmp(name, "meta.json") == 0 ||
         vtd_store_open_file(sv->store, id, name, &fd, &st, &err) != VT_OK)
         return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such model or file");
-    struct file_opts o = {content_type(name), "public, max-age=31536000, immutable", NULL, -1,
-                          {0}};
-    if (strcmp(name, "model.gltf") == 0 || strcmp(name, "model.bin") == 0) {
+    struct file_opts o = {content_type(name), "public, max-age=31536000, immutable", NULL, -1, {0}};
+    if ((strcmp(name, "model.gltf") == 0 || strcmp(name, "model.bin") == 0) &&
+        accepts_gzip(rq->c) && !header(rq->c, MHD_HTTP_HEADER_RANGE)) {
         char gzname[32];
         snprintf(gzname, sizeof gzname, "%s.gz", name);
         if (vtd_store_open_file(sv->store, id, gzname, &o.gz_fd, &o.gz_st, &err) != VT_OK)
@@ -561,11 +560,10 @@ static enum MHD_Result delete_model(struct server *sv, struct request *rq, const
 
 /* ---- Uploads ------------------------------------------------------------------------------ */
 
-static void upload_fail(struct request *rq, unsigned status, const char *code, const char *fmt,
-                        ...) __attribute__((format(printf, 4, 5)));
+static void upload_fail(struct request *rq, unsigned status, const char *code, const char *fmt, ...)
+    __attribute__((format(printf, 4, 5)));
 
-static void upload_fail(struct request *rq, unsigned status, const char *code, const char *fmt,
-                        ...)
+static void upload_fail(struct request *rq, unsigned status, const char *code, const char *fmt, ...)
 {
     if (rq->status_err)
         return;
@@ -621,8 +619,8 @@ static bool upload_open(struct request *rq, const char *name)
     memset(f, 0, sizeof *f);
     snprintf(f->stored, sizeof f->stored, "f%04zu", rq->nfiles + 1);
     f->name = strdup(name);
-    rq->out = openat(rq->original, f->stored, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC,
-                     0644);
+    rq->out =
+        openat(rq->original, f->stored, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
     if (!f->name || rq->out < 0) {
         free(f->name);
         upload_fail(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "io", "cannot store the upload: %s",
@@ -638,8 +636,9 @@ static bool upload_write(struct request *rq, const char *data, size_t n)
     if (rq->out < 0 || !rq->nfiles)
         return false;
     if (!write_all(rq->out, data, n)) {
-        upload_fail(rq, errno == EFBIG || errno == ENOSPC ? MHD_HTTP_INSUFFICIENT_STORAGE
-                                                          : MHD_HTTP_INTERNAL_SERVER_ERROR,
+        upload_fail(rq,
+                    errno == EFBIG || errno == ENOSPC ? MHD_HTTP_INSUFFICIENT_STORAGE
+                                                      : MHD_HTTP_INTERNAL_SERVER_ERROR,
                     "io", "cannot store the upload: %s", strerror(errno));
         return false;
     }
@@ -657,14 +656,13 @@ static enum MHD_Result on_part(void *cls, enum MHD_ValueKind kind, const char *k
     (void)encoding;
     if (!filename) {
         /* A form field: name (display name) or obj (which OBJ to convert); others ignored. */
-        char *dst = key && !strcmp(key, "name") ? rq->field_name
+        char *dst = key && !strcmp(key, "name")  ? rq->field_name
                     : key && !strcmp(key, "obj") ? rq->field_obj
                                                  : NULL;
         if (!dst)
             return MHD_YES;
         if (off + size >= sizeof rq->field_name) {
-            upload_fail(rq, MHD_HTTP_BAD_REQUEST, "bad_upload", "form field '%s' is too long",
-                        key);
+            upload_fail(rq, MHD_HTTP_BAD_REQUEST, "bad_upload", "form field '%s' is too long", key);
             return MHD_NO;
         }
         memcpy(dst + off, data, size);
@@ -704,8 +702,8 @@ static enum MHD_Result upload_begin(struct server *sv, struct request *rq)
         unsigned long long n = strtoull(cl, &end, 10);
         if (!errno && *end == 0 && n > sv->cfg.max_upload) {
             char msg[160];
-            snprintf(msg, sizeof msg, "the upload is %llu bytes; this server takes at most %llu",
-                     n, (unsigned long long)sv->cfg.max_upload);
+            snprintf(msg, sizeof msg, "the upload is %llu bytes; this server takes at most %llu", n,
+                     (unsigned long long)sv->cfg.max_upload);
             return send_error(rq, MHD_HTTP_CONTENT_TOO_LARGE, "too_large", msg);
         }
     }
@@ -934,8 +932,8 @@ static void job_done(struct vtd_job *job)
     case VTD_JOB_CRASHED:
         if (job->detail > 0)
             snprintf(msg, sizeof msg,
-                     "the converter died (signal %d, %s); the upload was not stored",
-                     job->detail, signal_text(job->detail));
+                     "the converter died (signal %d, %s); the upload was not stored", job->detail,
+                     signal_text(job->detail));
         else
             snprintf(msg, sizeof msg, "the converter exited with status %d; not stored",
                      -job->detail);
@@ -999,9 +997,9 @@ static enum MHD_Result upload_finish(struct server *sv, struct request *rq)
     if (rq->status_err)
         return send_error(rq, rq->status_err, rq->err_code, rq->err_msg);
     struct MHD_Connection *c = rq->c;
-    const char *name = rq->field_name[0] ? rq->field_name
-                                         : MHD_lookup_connection_value(c, MHD_GET_ARGUMENT_KIND,
-                                                                       "name");
+    const char *name = rq->field_name[0]
+                           ? rq->field_name
+                           : MHD_lookup_connection_value(c, MHD_GET_ARGUMENT_KIND, "name");
     const char *obj = rq->field_obj[0]
                           ? rq->field_obj
                           : MHD_lookup_connection_value(c, MHD_GET_ARGUMENT_KIND, "obj");
@@ -1092,8 +1090,8 @@ static enum MHD_Result serve_web(struct server *sv, struct request *rq, const ch
     if (fd < 0)
         return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such page");
     const char *type = content_type(file);
-    struct file_opts o = {type, "no-cache", strncmp(type, "text/html", 9) == 0 ? csp : NULL, -1,
-                          {0}};
+    struct file_opts o = {
+        type, "no-cache", strncmp(type, "text/html", 9) == 0 ? csp : NULL, -1, {0}};
     return serve_fd(rq, fd, &st, &o);
 }
 
@@ -1368,8 +1366,9 @@ static void *sweeper(void *arg)
         }
         pthread_mutex_unlock(&sv->conns_lock);
         if (dropped && !sv->cfg.quiet)
-            fprintf(stderr, "vitrined: closed %u connection(s) that sent no complete request "
-                            "headers in %u s\n",
+            fprintf(stderr,
+                    "vitrined: closed %u connection(s) that sent no complete request "
+                    "headers in %u s\n",
                     dropped, sv->cfg.header_timeout);
     }
     return NULL;
@@ -1621,12 +1620,11 @@ int main(int argc, char **argv)
         MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_EPOLL | MHD_USE_TURBO | MHD_USE_ERROR_LOG |
             MHD_ALLOW_SUSPEND_RESUME,
         0, NULL, NULL, on_request, &sv, MHD_OPTION_EXTERNAL_LOGGER, mhd_error, NULL,
-        MHD_OPTION_THREAD_POOL_SIZE, http_threads,
-        MHD_OPTION_SOCK_ADDR, (struct sockaddr *)&sa, MHD_OPTION_CONNECTION_LIMIT,
-        cfg->max_connections, MHD_OPTION_PER_IP_CONNECTION_LIMIT, cfg->max_per_ip,
-        MHD_OPTION_CONNECTION_TIMEOUT, cfg->idle_timeout, MHD_OPTION_NOTIFY_COMPLETED,
-        on_completed, &sv, MHD_OPTION_NOTIFY_CONNECTION, on_connection, &sv,
-        MHD_OPTION_URI_LOG_CALLBACK, log_uri, &sv, MHD_OPTION_LISTEN_BACKLOG_SIZE, 1024u,
+        MHD_OPTION_THREAD_POOL_SIZE, http_threads, MHD_OPTION_SOCK_ADDR, (struct sockaddr *)&sa,
+        MHD_OPTION_CONNECTION_LIMIT, cfg->max_connections, MHD_OPTION_PER_IP_CONNECTION_LIMIT,
+        cfg->max_per_ip, MHD_OPTION_CONNECTION_TIMEOUT, cfg->idle_timeout,
+        MHD_OPTION_NOTIFY_COMPLETED, on_completed, &sv, MHD_OPTION_NOTIFY_CONNECTION, on_connection,
+        &sv, MHD_OPTION_URI_LOG_CALLBACK, log_uri, &sv, MHD_OPTION_LISTEN_BACKLOG_SIZE, 1024u,
         MHD_OPTION_END);
     pthread_t sweep;
     bool sweeping = sv.daemon && pthread_create(&sweep, NULL, sweeper, &sv) == 0;
@@ -1643,8 +1641,7 @@ int main(int argc, char **argv)
     const union MHD_DaemonInfo *info = MHD_get_daemon_info(sv.daemon, MHD_DAEMON_INFO_BIND_PORT);
     unsigned port = info ? (unsigned)info->port : (unsigned)ntohs(sa.sin_port);
     fprintf(stderr, "vitrined: %zu model(s) in %s; viewer files from %s; %u converter(s)\n",
-            vtd_catalog_count(sv.catalog), cfg->data, cfg->web ? cfg->web : "(none)",
-            cfg->workers);
+            vtd_catalog_count(sv.catalog), cfg->data, cfg->web ? cfg->web : "(none)", cfg->workers);
     printf("vitrined: serving %s on http://%s:%u/\n", cfg->data, host, port);
     fflush(stdout);
 

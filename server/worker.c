@@ -167,8 +167,7 @@ static bool add_item(struct job *j, const char *name, uint8_t *data, size_t size
 static bool budget(struct job *j, const char *name, uint64_t more)
 {
     if (more > j->max_inflated - j->inflated) {
-        return fail("too_large", name,
-                    "the upload inflates to more than %llu bytes (max-inflated)",
+        return fail("too_large", name, "the upload inflates to more than %llu bytes (max-inflated)",
                     (unsigned long long)j->max_inflated);
     }
     j->inflated += more;
@@ -247,8 +246,8 @@ static bool is_gzip(const uint8_t *d, size_t n)
 
 static bool is_zip(const uint8_t *d, size_t n)
 {
-    return n >= 4 && d[0] == 'P' && d[1] == 'K' && ((d[2] == 3 && d[3] == 4) ||
-                                                    (d[2] == 5 && d[3] == 6));
+    return n >= 4 && d[0] == 'P' && d[1] == 'K' &&
+           ((d[2] == 3 && d[3] == 4) || (d[2] == 5 && d[3] == 6));
 }
 
 /* Adds a file, gunzipping it (name.gz -> name) when it is gzip data. */
@@ -323,9 +322,9 @@ static bool unzip(struct job *j, const char *zipname, const char *path)
             break;
         }
         if (claim > (16u << 20) && comp && claim / comp > 1000) {
-            ok = fail("too_large", name,
-                      "entry inflates %llu times its size: refused as a zip bomb",
-                      (unsigned long long)(claim / comp));
+            ok =
+                fail("too_large", name, "entry inflates %llu times its size: refused as a zip bomb",
+                     (unsigned long long)(claim / comp));
             break;
         }
         zip_file_t *zf = zip_fopen_index(za, (zip_uint64_t)i, 0);
@@ -405,8 +404,7 @@ static void strip_common_dir(struct job *j)
         common = cand;
     }
     for (size_t i = 0; common && i < j->count; i++)
-        memmove(j->items[i].name, j->items[i].name + common,
-                strlen(j->items[i].name + common) + 1);
+        memmove(j->items[i].name, j->items[i].name + common, strlen(j->items[i].name + common) + 1);
 }
 
 /* The OBJ to convert: the one the client named, else the only one. */
@@ -629,8 +627,7 @@ static int run(struct job *j, const char *stage, unsigned threads)
         cJSON_AddStringToObject(meta, "created", created ? created : "");
         add_utf8(meta, "obj", obj);
         cJSON *src = cJSON_AddObjectToObject(meta, "upload");
-        cJSON_AddStringToObject(src, "kind",
-                                cJSON_GetStringValue(cJSON_GetObjectItem(up, "kind")));
+        cJSON_AddStringToObject(src, "kind", cJSON_GetStringValue(cJSON_GetObjectItem(up, "kind")));
         cJSON *names = cJSON_AddArrayToObject(src, "files");
         for (size_t i = 0; i < j->count; i++) {
             cJSON *e = cJSON_CreateObject();
@@ -639,8 +636,8 @@ static int run(struct job *j, const char *stage, unsigned threads)
             cJSON_AddItemToArray(names, e);
         }
         cJSON *sizes = cJSON_AddObjectToObject(meta, "sizes");
-        static const char *const outs[] = {"model.gltf", "model.bin", "model.glb",
-                                           "model.gltf.gz", "model.bin.gz"};
+        static const char *const outs[] = {"model.gltf", "model.bin", "model.glb", "model.gltf.gz",
+                                           "model.bin.gz"};
         for (size_t i = 0; i < sizeof outs / sizeof outs[0]; i++)
             add_size(sizes, stage, outs[i]);
         char *text_out = cJSON_Print(meta);

@@ -31,7 +31,33 @@ struct vtd_jobs {
     int cancel; /* eventfd: readable once stopping */
     pthread_t *threads;
     unsigned nthreads;
+    char **env; /* the worker's environment: a few harmless variables, never the token */
 };
+
+/* What the worker may see of vitrined's environment: locale, time zone and the sanitizers'
+ * options. Not VITRINED_TOKEN or anything else: the worker reads hostile input. */
+static char **worker_env(void)
+{
+    static const char *const keep[] = {"LANG=", "LC_", "TZ=", "ASAN_OPTIONS=", "UBSAN_OPTIONS=",
+                                       "LSAN_OPTIONS="};
+    size_t n = 0;
+    for (char **e = environ; *e; e++)
+        n++;
+    char **out = calloc(n + 2, sizeof *out);
+    if (!out)
+        return NULL;
+    size_t k = 0;
+    out[k++] = "PATH=/usr/bin:/bin";
+    for (char **e = environ; *e; e++) {
+        for (size_t i = 0; i < sizeof keep / sizeof keep[0]; i++) {
+            if (strncmp(*e, keep[i], strlen(keep[i])) == 0) {
+                out[k++] = *e;
+                break;
+            }
+        }
+    }
+    return out;
+}
 
 static double now_s(void)
 {
@@ -78,7 +104,7 @@ static void run_job(struct vtd_jobs *js, struct vtd_job *job)
     posix_spawnattr_setsigmask(&attr, &none);
     posix_spawnattr_setsigdefault(&attr, &all);
     posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF);
-    int rc = posix_spawn(&pid, js->worker, NULL, &attr, argv, environ);
+    int rc = posix_spawn(&pid, js->worker, NULL, &attr, argv, js->env);
     posix_spawnattr_destroy(&attr);
     if (rc != 0) {
         job->outcome = VTD_JOB_SPAWN;
@@ -174,9 +200,10 @@ struct vtd_jobs *vtd_jobs_start(const struct vtd_jobs_config *cfg)
     js->worker = strdup(cfg->worker);
     js->cancel = eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
     js->threads = calloc(cfg->workers, sizeof *js->threads);
+    js->env = worker_env();
     pthread_mutex_init(&js->lock, NULL);
     pthread_cond_init(&js->wake, NULL);
-    if (!js->worker || js->cancel < 0 || !js->threads) {
+    if (!js->worker || js->cancel < 0 || !js->threads || !js->env) {
         vtd_jobs_stop(js);
         return NULL;
     }
@@ -244,5 +271,6 @@ void vtd_jobs_stop(struct vtd_jobs *js)
         close(js->cancel);
     free(js->threads);
     free(js->worker);
+    free(js->env);
     free(js);
 }

@@ -1,8 +1,9 @@
 #!/bin/sh
 # Builds Vitrine three ways and runs every test suite:
-#   build/       gcc, debugoptimized: unit, corpus, hostile, fuzz replay
+#   build/       gcc, debugoptimized: unit, corpus, hostile, fuzz replay, integration
 #   build-asan/  gcc with AddressSanitizer + UBSan (halt_on_error=1): the same suites
-#   build-rel/   release (-DNDEBUG): the hostile corpus again, as shipped
+#   build-rel/   release (-DNDEBUG): the hostile corpus, the corpus and the server again, as
+#                shipped
 # Prints "N passed, N failed" over all of them and exits non-zero on any failure.
 set -u
 cd "$(dirname "$0")/.."
@@ -44,7 +45,7 @@ fi
 
 run "gcc" build -Dbuildtype=debugoptimized -- 
 run "asan+ubsan" build-asan -Db_sanitize=address,undefined -Db_lundef=false -Dbuildtype=debug --
-run "release" build-rel -Dbuildtype=release -Db_ndebug=true -- --suite hostile --suite corpus
+run "release" build-rel -Dbuildtype=release -Db_ndebug=true -- --suite hostile --suite corpus --suite integration
 
 echo "meson test suites: $total_pass passed, $total_fail failed"
 if [ "$status" -ne 0 ] && [ "$total_fail" -eq 0 ]; then total_fail=1; fi

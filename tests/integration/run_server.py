@@ -730,7 +730,8 @@ def config_tests():
 
 def isolation_tests():
     big = big_obj()
-    with vtd.Daemon(args=["--workers", "1", "--queue", "0", "--convert-timeout", "3"]) as d:
+    with vtd.Daemon(args=["--workers", "1", "--queue", "0", "--convert-timeout", "3"],
+                    env={"SECRET_OF_THE_DAEMON": "x"}) as d:
         data = d.data
         # A converter that crashes: kill it with SIGSEGV while it converts.
         t, box = in_background(upload_raw, d, big)
@@ -738,6 +739,12 @@ def isolation_tests():
         vtd.wait_until(lambda: pids.extend(worker_pids(d.proc.pid)) or pids, 20, 0.005)
         if pids:
             os.kill(pids[0], signal.SIGSTOP)  # hold it so the next checks see it busy
+            env = [e.split(b"=", 1)[0] for e in
+                   open(f"/proc/{pids[0]}/environ", "rb").read().split(b"\0") if e]
+            check("the converter gets a clean environment (no token, nothing of the daemon's)",
+                  b"PATH" in env and b"SECRET_OF_THE_DAEMON" not in env and
+                  all(k in (b"PATH", b"LANG", b"TZ") or k.startswith(b"LC_") or
+                      k.endswith(b"SAN_OPTIONS") for k in env), env)
         # One converter, no queue: the next upload is refused with 503 and Retry-After.
         st, h, body = vtd.upload_multipart(d, vtd.sample_files())
         check("all converters busy and no queue: 503 busy with Retry-After",

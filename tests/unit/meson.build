@@ -1,5 +1,11 @@
 # Unit tests: one cmocka executable per module. Each test_*.c includes unit_util.c.
-cmocka_dep = dependency('cmocka')
+# Optional, so that building and running needs no test tools (deploy/install-deps.sh --test
+# installs it).
+cmocka_dep = dependency('cmocka', required : false)
+if not cmocka_dep.found()
+  message('cmocka not found: the unit tests are not built (deploy/install-deps.sh --test)')
+  subdir_done()
+endif
 
 unit_modules = [
   'numparse',

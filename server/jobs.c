@@ -183,9 +183,13 @@ static void *worker_main(void *arg)
             job->outcome = VTD_JOB_STOPPED;
         else
             run_job(js, job);
-        job->done(job);
+        /* The conversion is over: its slot is free before the answer goes out, so a client
+         * that uploads again at once is not told the server is busy. */
         pthread_mutex_lock(&js->lock);
         js->running--;
+        pthread_mutex_unlock(&js->lock);
+        job->done(job);
+        pthread_mutex_lock(&js->lock);
     }
     pthread_mutex_unlock(&js->lock);
     return NULL;

@@ -331,6 +331,8 @@ static int parse_range(const char *h, uint64_t size, uint64_t *from, uint64_t *t
     return 1;
 }
 
+#define SMALL_FILE (16 * 1024)
+
 struct file_opts {
     const char *type;
     const char *cache; /* Cache-Control */
@@ -393,9 +395,27 @@ static enum MHD_Result serve_fd(struct request *rq, int fd, const struct stat *s
         if (rg > 0)
             status = MHD_HTTP_PARTIAL_CONTENT;
         uint64_t len = size ? to - from + 1 : 0;
-        r = MHD_create_response_from_fd_at_offset64(len, fd, from);
+        r = NULL;
+        if (len <= SMALL_FILE) {
+            /* Small files (manifests, most pages) are read and sent with their headers in one
+             * write; larger ones go from the descriptor with sendfile. */
+            char *buf = malloc(len ? len : 1);
+            ssize_t got = buf ? pread(fd, buf, len, (off_t)from) : -1;
+            if (got == (ssize_t)len) {
+                r = MHD_create_response_from_buffer(len, buf, MHD_RESPMEM_MUST_FREE);
+                if (r) {
+                    buf = NULL;
+                    close(fd);
+                    fd = -1;
+                }
+            }
+            free(buf);
+        }
+        if (!r && fd >= 0)
+            r = MHD_create_response_from_fd_at_offset64(len, fd, from);
         if (!r) {
-            close(fd);
+            if (fd >= 0)
+                close(fd);
             return MHD_NO;
         }
         if (rg > 0) {

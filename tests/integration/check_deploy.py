@@ -536,6 +536,8 @@ def needed_packages():
         rc, lout, _ = run(["ldd", exe])
         where = dict(re.findall(r"^\s*(\S+) => (\S+)", lout, re.M))
         for lib in needed:
+            if re.match(r"lib[altu]san\.so", lib) or lib.startswith("libubsan"):
+                continue  # a sanitizer build's runtime, not the shipped program's
             path = where.get(lib)
             if not path:
                 continue
@@ -707,7 +709,10 @@ def check_sandbox(svc, tmp):
     cmd = [strace, "-f", "-qq", "-y", "-o", log, VITRINED, "--config", EXAMPLE,
            "--listen", "127.0.0.1:0", "--data", data]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         env=clean_env({"VITRINED_TOKEN": "t0ken"}), cwd=tmp)
+                         # LeakSanitizer cannot run under ptrace: off for this run.
+                         env=clean_env({"VITRINED_TOKEN": "t0ken",
+                                        "ASAN_OPTIONS": os.environ.get("ASAN_OPTIONS", "") +
+                                        ":detect_leaks=0"}), cwd=tmp)
     ready, _, _ = select.select([p.stdout], [], [], 60)
     line = p.stdout.readline() if ready else ""
     if "http://" not in line:

@@ -21,6 +21,7 @@
 #include <cjson/cJSON.h>
 #include <errno.h>
 #include <fcntl.h>
+#include <pthread.h>
 #include <stdarg.h>
 #include <stdbool.h>
 #include <stdio.h>
@@ -69,11 +70,16 @@ static struct {
 static bool fail(const char *code, const char *file, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)));
 
+static pthread_mutex_t failure_lock = PTHREAD_MUTEX_INITIALIZER;
+
 static bool fail(const char *code, const char *file, const char *fmt, ...)
 {
-    if (failure.set)
-        return false;
+    pthread_mutex_lock(&failure_lock);
+    bool first = !failure.set;
     failure.set = true;
+    pthread_mutex_unlock(&failure_lock);
+    if (!first)
+        return false;
     snprintf(failure.code, sizeof failure.code, "%s", code);
     snprintf(failure.err.file, sizeof failure.err.file, "%s", file ? file : "");
     va_list ap;
@@ -480,6 +486,18 @@ static bool gzip_copy(const char *stage, const char *name, int level)
     return ok;
 }
 
+struct gz_job {
+    const char *stage;
+    bool ok;
+};
+
+static void *gzip_both(void *arg)
+{
+    struct gz_job *g = arg;
+    g->ok = gzip_copy(g->stage, "model.gltf", 9) && gzip_copy(g->stage, "model.bin", 1);
+    return NULL;
+}
+
 static void add_size(cJSON *obj, const char *stage, const char *name)
 {
     char *p = path_in(stage, name);
@@ -591,19 +609,33 @@ static int run(struct job *j, const char *stage, unsigned threads)
     opts.threads = threads;
     struct vt_error err;
     memset(&err, 0, sizeof err);
+    bool gz_ok = false;
     if (st == VT_OK) {
         st = vt_model_convert(&model, set, obj, &opts, &err);
         if (st == VT_OK)
             st = vt_gltf_write(model, stage, VT_GLTF_SEPARATE, &err);
+        /* The gzip copies are made from model.gltf/.bin while model.glb is written. */
+        struct gz_job gz = {stage, false};
+        pthread_t gz_thread;
+        bool gz_started = st == VT_OK && pthread_create(&gz_thread, NULL, gzip_both, &gz) == 0;
         if (st == VT_OK)
             st = vt_gltf_write(model, stage, VT_GLTF_BINARY, &err);
-        if (st != VT_OK && !failure.set) {
-            failure.set = true;
-            snprintf(failure.code, sizeof failure.code, "%s", vt_status_name(st));
-            failure.err = err;
+        if (gz_started)
+            pthread_join(gz_thread, NULL);
+        else if (st == VT_OK)
+            gzip_both(&gz);
+        gz_ok = gz.ok;
+        if (st != VT_OK) {
+            pthread_mutex_lock(&failure_lock);
+            if (!failure.set) {
+                failure.set = true;
+                failure.err = err;
+                snprintf(failure.code, sizeof failure.code, "%s", vt_status_name(st));
+            }
+            pthread_mutex_unlock(&failure_lock);
         }
     }
-    ok = st == VT_OK && gzip_copy(stage, "model.gltf", 9) && gzip_copy(stage, "model.bin", 1);
+    ok = st == VT_OK && gz_ok;
     char *summary = ok ? vt_model_summary(model, NULL) : NULL;
     cJSON *meta = summary ? cJSON_Parse(summary) : NULL;
     free(summary);

@@ -38,8 +38,8 @@ struct vtd_jobs {
  * options. Not VITRINED_TOKEN or anything else: the worker reads hostile input. */
 static char **worker_env(void)
 {
-    static const char *const keep[] = {"LANG=", "LC_", "TZ=", "ASAN_OPTIONS=", "UBSAN_OPTIONS=",
-                                       "LSAN_OPTIONS="};
+    static const char *const keep[] = {
+        "LANG=", "LC_", "TZ=", "ASAN_OPTIONS=", "UBSAN_OPTIONS=", "LSAN_OPTIONS="};
     size_t n = 0;
     for (char **e = environ; *e; e++)
         n++;
@@ -252,6 +252,27 @@ void vtd_jobs_run_now(struct vtd_jobs *js, struct vtd_job *job)
 {
     run_job(js, job);
     job->done(job);
+}
+
+int vtd_jobs_probe(const char *worker, const char *dir, const char *file)
+{
+    char *argv[] = {(char *)worker, (char *)dir, "--probe", (char *)file, NULL};
+    char **env = worker_env();
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+    pid_t pid;
+    int rc = env ? posix_spawn(&pid, worker, &fa, NULL, argv, env) : ENOMEM;
+    posix_spawn_file_actions_destroy(&fa);
+    free(env);
+    if (rc != 0)
+        return -1;
+    int status;
+    while (waitpid(pid, &status, 0) < 0) {
+        if (errno != EINTR)
+            return -1;
+    }
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
 void vtd_jobs_stop(struct vtd_jobs *js)

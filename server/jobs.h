@@ -46,6 +46,9 @@ bool vtd_jobs_submit(struct vtd_jobs *jobs, struct vtd_job *job);
 bool vtd_jobs_full(struct vtd_jobs *jobs);
 /* Runs one job on the calling thread (start-up seeding). */
 void vtd_jobs_run_now(struct vtd_jobs *jobs, struct vtd_job *job);
+/* Runs `worker dir --probe file`: 0 when the worker confines itself (Landlock) so that it cannot
+ * read file, 3 when the kernel has no Landlock, another value when the probe failed. */
+int vtd_jobs_probe(const char *worker, const char *dir, const char *file);
 /* Kills running conversions, fails queued ones (VTD_JOB_STOPPED), joins the threads, frees. */
 void vtd_jobs_stop(struct vtd_jobs *jobs);
 

@@ -1598,6 +1598,21 @@ int main(int argc, char **argv)
         return 1;
     }
     sv.catalog = vtd_catalog_load(sv.store);
+    /* Can a converter read beyond its upload? Ask one to try the store itself. */
+    char tmpdir[PATH_MAX];
+    snprintf(tmpdir, sizeof tmpdir, "%s/tmp", cfg->data);
+    int probe = vtd_jobs_probe(cfg->worker, tmpdir, cfg->data);
+    if (probe == 0)
+        fprintf(stderr, "vitrined: converters are confined by Landlock to their upload's "
+                        "directory\n");
+    else if (probe == 3)
+        fprintf(stderr, "vitrined: this kernel has no Landlock: converters are held by their "
+                        "resource limits only\n");
+    else
+        fprintf(stderr,
+                "vitrined: warning: the converter's sandbox check failed (%d): "
+                "converters may read what this user can\n",
+                probe);
     /* Signals are taken by sigwait below, in this thread only; threads inherit the mask. */
     sigset_t sigs;
     sigemptyset(&sigs);

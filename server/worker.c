@@ -12,6 +12,9 @@
  * meta.json. On a failure it writes STAGE/error.json ({error, message, file, line, column}) and
  * exits 1. Whatever else ends it (a signal, a limit) is reported by vitrined.
  *
+ * Where the kernel has Landlock, the worker can then read and write nothing but STAGE.
+ * `--probe FILE` checks that: it confines itself, tries to open FILE and exits 0 when it cannot.
+ *
  * Exit status: 0 converted, 1 the upload cannot be converted (error.json says why), 2 usage. */
 #define _GNU_SOURCE
 #include "store.h"
@@ -27,7 +30,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <linux/landlock.h>
 #include <sys/mman.h>
+#include <sys/syscall.h>
 #include <sys/prctl.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
@@ -515,6 +520,71 @@ static void add_utf8(cJSON *obj, const char *key, const char *s)
     free(u);
 }
 
+/* Landlock: after this the process may read and write only beneath `stage` (in sanitizer
+ * builds also read /proc, /usr and its own directory, for their reports) and make no TCP
+ * connections where the kernel can say so (ABI 4). Returns the ABI version in force, 0 when the
+ * kernel has no Landlock, -1 on failure. */
+struct ruleset_attr { /* struct landlock_ruleset_attr as of ABI 4 (newer than Debian's headers) */
+    uint64_t handled_access_fs, handled_access_net;
+};
+
+static int sandbox(const char *stage)
+{
+    int abi = (int)syscall(SYS_landlock_create_ruleset, NULL, 0, LANDLOCK_CREATE_RULESET_VERSION);
+    if (abi <= 0)
+        return 0;
+    uint64_t fs = (LANDLOCK_ACCESS_FS_MAKE_SYM << 1) - 1; /* every right of ABI 1 */
+    if (abi >= 2)
+        fs |= LANDLOCK_ACCESS_FS_REFER;
+    if (abi >= 3)
+        fs |= 1ull << 14; /* LANDLOCK_ACCESS_FS_TRUNCATE */
+    struct ruleset_attr attr = {fs, 0};
+    size_t attr_size = sizeof attr.handled_access_fs;
+    if (abi >= 4) {
+        attr.handled_access_net = 3; /* BIND_TCP | CONNECT_TCP: none allowed */
+        attr_size = sizeof attr;
+    }
+    int rs = (int)syscall(SYS_landlock_create_ruleset, &attr, attr_size, 0);
+    if (rs < 0)
+        return -1;
+#ifdef WORKER_ASAN
+    char self_dir[4096];
+    ssize_t sn = readlink("/proc/self/exe", self_dir, sizeof self_dir - 1);
+    self_dir[sn > 0 ? sn : 0] = 0;
+    char *slash = strrchr(self_dir, '/');
+    if (slash)
+        *slash = 0;
+#endif
+    uint64_t in_stage = fs & ~(LANDLOCK_ACCESS_FS_EXECUTE | LANDLOCK_ACCESS_FS_MAKE_CHAR |
+                               LANDLOCK_ACCESS_FS_MAKE_SOCK | LANDLOCK_ACCESS_FS_MAKE_FIFO |
+                               LANDLOCK_ACCESS_FS_MAKE_BLOCK | LANDLOCK_ACCESS_FS_MAKE_SYM);
+    bool ok = true;
+    struct {
+        const char *path;
+        uint64_t access;
+    } rules[] = {
+        {stage, in_stage},
+#ifdef WORKER_ASAN
+        /* What a sanitizer's report reads: /proc/self/..., the binary, the system's symbolizer. */
+        {"/proc", LANDLOCK_ACCESS_FS_READ_FILE | LANDLOCK_ACCESS_FS_READ_DIR},
+        {"/usr",
+         LANDLOCK_ACCESS_FS_READ_FILE | LANDLOCK_ACCESS_FS_READ_DIR | LANDLOCK_ACCESS_FS_EXECUTE},
+        {self_dir, LANDLOCK_ACCESS_FS_READ_FILE | LANDLOCK_ACCESS_FS_READ_DIR},
+#endif
+    };
+    for (size_t i = 0; ok && i < sizeof rules / sizeof rules[0]; i++) {
+        struct landlock_path_beneath_attr pb = {rules[i].access, -1};
+        pb.parent_fd = open(rules[i].path, O_PATH | O_DIRECTORY | O_CLOEXEC);
+        ok = pb.parent_fd >= 0 &&
+             syscall(SYS_landlock_add_rule, rs, LANDLOCK_RULE_PATH_BENEATH, &pb, 0) == 0;
+        if (pb.parent_fd >= 0)
+            close(pb.parent_fd);
+    }
+    ok = ok && syscall(SYS_landlock_restrict_self, rs, 0) == 0;
+    close(rs);
+    return ok ? abi : -1;
+}
+
 static bool limit_self(int resource, uint64_t soft, uint64_t hard)
 {
     struct rlimit rl = {(rlim_t)soft, (rlim_t)hard};
@@ -689,14 +759,18 @@ int main(int argc, char **argv)
 {
     if (argc < 2 || argv[1][0] == '-') {
         fputs("usage: vitrined-worker STAGE [--cpu S] [--memory BYTES] [--fsize BYTES] "
-              "[--max-files N] [--max-inflated BYTES] [--threads N]\n",
+              "[--max-files N] [--max-inflated BYTES] [--threads N] [--probe FILE]\n",
               stderr);
         return 2;
     }
-    const char *stage = argv[1];
+    const char *stage = argv[1], *probe = NULL;
     uint64_t cpu = 120, memory = 4ull << 30, fsize = 8ull << 30, max_files = 256,
              max_inflated = 1ull << 30, threads = 2;
     for (int i = 2; i + 1 < argc; i += 2) {
+        if (!strcmp(argv[i], "--probe")) {
+            probe = argv[i + 1];
+            continue;
+        }
         uint64_t *dst = !strcmp(argv[i], "--cpu")            ? &cpu
                         : !strcmp(argv[i], "--memory")       ? &memory
                         : !strcmp(argv[i], "--fsize")        ? &fsize
@@ -729,6 +803,21 @@ int main(int argc, char **argv)
     if (!limited) {
         fprintf(stderr, "vitrined-worker: cannot set resource limits: %s\n", strerror(errno));
         return 2;
+    }
+    int abi = sandbox(stage);
+    if (abi < 0) {
+        fprintf(stderr, "vitrined-worker: cannot confine itself (Landlock): %s\n", strerror(errno));
+        return 2;
+    }
+    if (probe) {
+        /* --probe FILE: is the sandbox in force? Exit 0 when FILE (outside STAGE) cannot be
+         * read, 1 when it can, 3 when this kernel has no Landlock. */
+        int fd = open(probe, O_RDONLY | O_CLOEXEC);
+        int e = errno;
+        if (fd >= 0)
+            close(fd);
+        printf("landlock %d: reading %s: %s\n", abi, probe, fd >= 0 ? "allowed" : strerror(e));
+        return abi == 0 ? 3 : fd >= 0 ? 1 : 0;
     }
     struct job j;
     memset(&j, 0, sizeof j);

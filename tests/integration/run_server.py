@@ -779,6 +779,28 @@ def isolation_tests():
         st, h, body = vtd.upload_multipart(d, vtd.sample_files())
         check("after a crash and a hang the next upload converts", st == 201, st)
 
+    # Landlock: the worker cannot read outside its stage.
+    with tempfile.TemporaryDirectory(prefix="vt-probe-") as t:
+        stage = os.path.join(t, "stage")
+        os.makedirs(stage)
+        secret = os.path.join(t, "secret.txt")
+        open(secret, "w").write("x")
+        r = subprocess.run([WORKER, stage, "--probe", secret], capture_output=True, text=True)
+        if r.returncode == 3:
+            print(f"skip Landlock: this kernel has none ({r.stdout.strip()})")
+        else:
+            check("the converter cannot read a file outside its upload (Landlock)",
+                  r.returncode == 0 and "Permission denied" in r.stdout, r.stdout + r.stderr)
+            r = subprocess.run([WORKER, stage, "--probe", os.path.join(stage, "x")],
+                               capture_output=True, text=True)
+            check("...while its own directory stays open to it ('No such file', not denied)",
+                  "No such file" in r.stdout, r.stdout)
+        with vtd.Daemon() as d:
+            check("vitrined says at start whether converters are confined",
+                  vtd.wait_until(lambda: "converters are confined by Landlock" in d.log() or
+                                 (r.returncode == 3 and "no Landlock" in d.log()), 5),
+                  d.log()[:500])
+
     # CPU time: a model whose conversion needs more than one CPU second, highly compressible.
     faces = gzip.compress(b"v 0 0 0\nv 1 0 0\nv 0 1 0\n" + b"f 1 2 3\n" * 40_000_000, 1)
     with vtd.Daemon(args=["--convert-cpu", "1", "--convert-timeout", "120",

@@ -34,5 +34,6 @@ subdir('converter')
 subdir('server')
 subdir('tests')
 
-# The viewer's static files, served by vitrined from PREFIX/share/vitrine/web.
+# The viewer's static files and its shaders, served by vitrined from PREFIX/share/vitrine.
 install_subdir('web', install_dir : get_option('datadir') / 'vitrine')
+install_subdir('shaders', install_dir : get_option('datadir') / 'vitrine')

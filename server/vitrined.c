@@ -54,7 +54,8 @@ struct server {
     struct vtd_catalog *catalog;
     struct vtd_jobs *jobs;
     struct MHD_Daemon *daemon;
-    int web; /* directory fd of the viewer's files, or -1 */
+    int web;     /* directory fd of the viewer's files, or -1 */
+    int shaders; /* directory fd of the GLSL shaders (beside web/), or -1 */
     atomic_ulong next_request;
     pthread_mutex_t conns_lock;
     struct conn *conns;
@@ -1052,16 +1053,17 @@ static const char csp_embed[] =
     "connect-src 'self'; worker-src 'self' blob:; object-src 'none'; base-uri 'none'; "
     "form-action 'self'; frame-ancestors *";
 
-/* Opens web/PATH segment by segment (each a plain name, no links followed). */
-static int open_web(struct server *sv, const char *path, struct stat *st)
+/* Opens PATH under the directory root (web/ or shaders/) segment by segment, each a plain name,
+ * no links followed. */
+static int open_web(int root, const char *path, struct stat *st)
 {
-    if (sv->web < 0)
+    if (root < 0)
         return -1;
     char buf[512];
     if (strlen(path) >= sizeof buf)
         return -1;
     snprintf(buf, sizeof buf, "%s", path);
-    int dir = sv->web, fd = -1;
+    int dir = root, fd = -1;
     char *save = NULL;
     int depth = 0;
     for (char *seg = strtok_r(buf, "/", &save); seg; seg = strtok_r(NULL, "/", &save)) {
@@ -1070,7 +1072,7 @@ static int open_web(struct server *sv, const char *path, struct stat *st)
             break;
         }
         fd = openat(dir, seg, O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC);
-        if (dir != sv->web)
+        if (dir != root)
             close(dir);
         dir = -1;
         if (fd < 0)
@@ -1089,7 +1091,7 @@ static int open_web(struct server *sv, const char *path, struct stat *st)
             break;
         }
     }
-    if (dir >= 0 && dir != sv->web)
+    if (dir >= 0 && dir != root)
         close(dir);
     return fd;
 }
@@ -1097,7 +1099,11 @@ static int open_web(struct server *sv, const char *path, struct stat *st)
 static enum MHD_Result serve_web(struct server *sv, struct request *rq, const char *url)
 {
     const char *file = url + 1, *csp = csp_page;
-    if (!*file)
+    int root = sv->web;
+    if (!strncmp(url, "/shaders/", 9)) {
+        root = sv->shaders;
+        file = url + 9;
+    } else if (!*file)
         file = "index.html";
     else if (!strncmp(url, "/view/", 6))
         file = "viewer.html";
@@ -1106,7 +1112,7 @@ static enum MHD_Result serve_web(struct server *sv, struct request *rq, const ch
         csp = csp_embed;
     }
     struct stat st;
-    int fd = open_web(sv, file, &st);
+    int fd = open_web(root, file, &st);
     if (fd < 0)
         return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such page");
     const char *type = content_type(file);
@@ -1532,7 +1538,7 @@ int main(int argc, char **argv)
 {
     struct server sv;
     memset(&sv, 0, sizeof sv);
-    sv.web = -1;
+    sv.web = sv.shaders = -1;
     int rc = vtd_config_load(&sv.cfg, argc, argv);
     if (rc) {
         vtd_config_free(&sv.cfg);
@@ -1589,6 +1595,9 @@ int main(int argc, char **argv)
         if (sv.web < 0)
             fprintf(stderr, "vitrined: cannot open the viewer's files %s: %s\n", cfg->web,
                     strerror(errno));
+        /* The shaders live beside web/ (in the source tree and under share/vitrine alike). */
+        sv.shaders = sv.web >= 0 ? openat(sv.web, "../shaders", O_RDONLY | O_DIRECTORY | O_CLOEXEC)
+                                 : -1;
     }
 
     struct vt_error err;
@@ -1696,6 +1705,8 @@ int main(int argc, char **argv)
     vtd_store_close(sv.store);
     if (sv.web >= 0)
         close(sv.web);
+    if (sv.shaders >= 0)
+        close(sv.shaders);
     pthread_mutex_destroy(&sv.conns_lock);
     vtd_config_free(cfg);
     return 0;

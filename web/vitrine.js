@@ -1,0 +1,938 @@
+// vitrine.js: the embeddable WebGL2 viewer for the glTF files vitrined serves.
+//
+//   import { Viewer } from '/vitrine.js';
+//   const viewer = new Viewer(canvas, { background: [1, 1, 1] });
+//   const chair = await viewer.load('/api/models/ID/model.gltf');
+//   chair.setPosition(1, 0, 0);
+//   viewer.rotate(0, 30, 0, { relative: true });
+//
+// It never parses OBJ: it fetches the manifest and its buffers, hands them to the GPU and
+// draws. The 2012 library's API, one object per viewer:
+//   viewer.load(url) -> Promise<Model>      several models per scene; the same URL loaded twice
+//                                            shares its buffers and is drawn instanced
+//   model.setVisible(bool), model.setPosition(x,y,z), model.setRotation(x,y,z) (degrees),
+//   model.setScale(x[,y,z]), model.setColor(r,g,b[, geometry]), model.setTexture(url, geometry),
+//   model.setTextureFilter('nearest'|'bilinear'|'trilinear'|'anisotropic'),
+//   model.setNodeVisible(geometry, bool); a geometry is a node's name or index
+//   viewer.rotate(x,y,z,{relative}) degrees about the view axes, X then Y then Z
+//   viewer.translate(x,y,z,{relative}), viewer.scale(x[,y,z],{relative}) per axis
+//   viewer.setPivot(x,y,z) the scene point rotations and scales turn about
+//   viewer.setLighting(bool), viewer.setAmbientLight(r,g,b),
+//   viewer.setDirectionalLight({direction:[x,y,z] towards the light in view space, color}),
+//   viewer.setBackground(r,g,b), viewer.setTextureFilter(mode) for every model,
+//   viewer.frame() fit the scene in view, viewer.reset(), viewer.getCamera()/setCamera(state),
+//   viewer.screenshot() -> Promise<Blob> (PNG).
+// Absolute calls set, relative ones compose (rotations in view space), as in the original.
+// Events (viewer is an EventTarget): 'progress' {detail: {url, loaded, total}}, 'load'
+// {detail: {url, model}}, 'error' {detail: {url, error}}, 'change' (the camera moved),
+// 'render' after each frame drawn.
+// Mouse: left drag rotates about the view axes (0.5 degree per pixel), right or shift drag
+// pans, the wheel zooms toward the cursor, double-click frames. Touch: one finger rotates,
+// two pinch and pan. Keys (canvas focused): arrows rotate 5 degrees, + and - zoom, R resets.
+import * as M from './math.js';
+
+const GL_TRIANGLES = 4;
+const ATTRIBUTES = { POSITION: 0, NORMAL: 1, TEXCOORD_0: 2, COLOR_0: 3 };
+const COMPONENTS = { SCALAR: 1, VEC2: 2, VEC3: 3, VEC4: 4 };
+const INSTANCE_FLOATS = 20; // model matrix (16) and tint (4)
+const DRAG_DEGREES = 0.5;
+const FOV = 45 * M.DEG;
+
+export class VitrineError extends Error {
+  constructor(code, message) {
+    super(message);
+    this.code = code;
+  }
+}
+
+// What the page shows when there is no WebGL2, saying what to do.
+export const NO_WEBGL2 =
+  'This viewer needs WebGL2, which this browser does not offer. Use a current Firefox, ' +
+  'Chrome, Edge or Safari, and check that hardware acceleration (or WebGL) is enabled in its ' +
+  'settings.';
+
+async function fetchChecked(url, what) {
+  let res;
+  try {
+    res = await fetch(url);
+  } catch (e) {
+    throw new VitrineError('network', `cannot fetch ${what} ${url}: ${e.message}`);
+  }
+  if (!res.ok) {
+    let message = `${res.status} ${res.statusText}`;
+    try {
+      const body = await res.json();
+      if (body && body.message) message = body.message;
+    } catch (e) { /* not JSON: the status says it */ }
+    throw new VitrineError(res.status === 404 ? 'not_found' : 'http',
+                           `cannot load ${what} ${url}: ${message}`);
+  }
+  return res;
+}
+
+// Reads a response body, reporting bytes as they arrive (compressed transfers count the
+// decompressed bytes, which is what `expected` is in).
+async function readBody(res, onBytes) {
+  if (!res.body || !res.body.getReader) return new Uint8Array(await res.arrayBuffer());
+  const reader = res.body.getReader();
+  const chunks = [];
+  let n = 0;
+  for (;;) {
+    const { done, value } = await reader.read();
+    if (done) break;
+    chunks.push(value);
+    n += value.length;
+    onBytes(value.length);
+  }
+  const out = new Uint8Array(n);
+  let at = 0;
+  for (const c of chunks) {
+    out.set(c, at);
+    at += c.length;
+  }
+  return out;
+}
+
+function compile(gl, type, source, name) {
+  const s = gl.createShader(type);
+  gl.shaderSource(s, source);
+  gl.compileShader(s);
+  if (!gl.getShaderParameter(s, gl.COMPILE_STATUS) && !gl.isContextLost())
+    throw new VitrineError('shader', `${name}: ${gl.getShaderInfoLog(s)}`);
+  return s;
+}
+
+function uvTransform(ext) {
+  if (!ext) return [1, 0, 0, 0, 1, 0, 0, 0, 1];
+  const [ox, oy] = ext.offset || [0, 0], [sx, sy] = ext.scale || [1, 1];
+  const r = ext.rotation || 0, c = Math.cos(r), s = Math.sin(r);
+  // T * R * S, column-major mat3, as KHR_texture_transform defines it.
+  return [c * sx, -s * sx, 0, s * sy, c * sy, 0, ox, oy, 1];
+}
+
+let materialIds = 0;
+
+// A material as the shaders take it: Blinn-Phong from the MTL values in extras, else derived
+// from the glTF metallic-roughness values.
+function shadingOf(mat) {
+  const pbr = mat.pbrMetallicRoughness || {};
+  const base = pbr.baseColorFactor || [1, 1, 1, 1];
+  const mtl = (mat.extras && mat.extras.mtl) || null;
+  const metallic = pbr.metallicFactor ?? 1, rough = pbr.roughnessFactor ?? 1;
+  let specular, shininess;
+  if (mtl && mtl.Ks) {
+    specular = mtl.Ks;
+    shininess = mtl.Ns ?? 10;
+  } else {
+    const f = (1 - rough) * (1 - rough);
+    specular = [0, 1, 2].map((i) => (0.04 + (base[i] - 0.04) * metallic) * f);
+    shininess = Math.min(1000, 2 / Math.max(rough ** 4, 1e-4) - 2);
+  }
+  const tex = pbr.baseColorTexture;
+  return {
+    id: ++materialIds,
+    diffuse: base,
+    specular,
+    shininess,
+    emissive: mat.emissiveFactor || [0, 0, 0],
+    texture: tex ? tex.index : -1,
+    uv: uvTransform(tex && tex.extensions && tex.extensions.KHR_texture_transform),
+    blend: mat.alphaMode === 'BLEND',
+    cutoff: mat.alphaMode === 'MASK' ? (mat.alphaCutoff ?? 0.5) : -1,
+    doubleSided: !!mat.doubleSided,
+  };
+}
+
+const DEFAULT_MATERIAL = shadingOf({ pbrMetallicRoughness: { metallicFactor: 0, roughnessFactor: 0.8 },
+                                     doubleSided: true });
+
+// One glTF file, fetched once and shared by every Model loaded from its URL.
+class Geometry {
+  constructor(viewer, url) {
+    this.viewer = viewer;
+    this.url = url;
+    this.models = [];
+  }
+
+  async fetch() {
+    const v = this.viewer;
+    const res = await fetchChecked(this.url, 'model');
+    let gltf;
+    try {
+      gltf = await res.json();
+    } catch (e) {
+      throw new VitrineError('format', `${this.url} is not a glTF manifest: ${e.message}`);
+    }
+    if (!gltf.asset || !/^2\./.test(gltf.asset.version || ''))
+      throw new VitrineError('format', `${this.url} is not glTF 2.0`);
+    this.gltf = gltf;
+    const base = new URL(this.url, document.baseURI);
+    const total = (gltf.buffers || []).reduce((n, b) => n + (b.byteLength || 0), 0);
+    let loaded = 0;
+    const progress = (n) => {
+      loaded += n;
+      v.dispatchEvent(new CustomEvent('progress', { detail: { url: this.url, loaded, total } }));
+    };
+    progress(0);
+    this.buffers = await Promise.all((gltf.buffers || []).map(async (b) => {
+      if (!b.uri) throw new VitrineError('format', 'a buffer without a uri (GLB is not read here)');
+      const r = await fetchChecked(new URL(b.uri, base), 'buffer');
+      const bytes = await readBody(r, progress);
+      if (bytes.length < b.byteLength)
+        throw new VitrineError('format', `buffer ${b.uri} is shorter than its byteLength`);
+      return bytes;
+    }));
+    this.images = await Promise.all((gltf.images || []).map(async (img) => {
+      try {
+        const r = await fetchChecked(new URL(img.uri, base), 'texture');
+        return await createImageBitmap(await r.blob(),
+                                       { premultiplyAlpha: 'none', colorSpaceConversion: 'none' });
+      } catch (e) {
+        v.dispatchEvent(new CustomEvent('error', { detail: { url: img.uri, error: e } }));
+        return null; // drawn without it
+      }
+    }));
+    this.materials = (gltf.materials || []).map(shadingOf);
+    this.nodes = [];
+    const walk = (index, parent, depth) => {
+      const n = gltf.nodes[index];
+      const local = n.matrix ? n.matrix.slice()
+                             : M.compose(n.translation || [0, 0, 0], n.rotation || [0, 0, 0, 1],
+                                         n.scale || [1, 1, 1]);
+      const node = { index, name: n.name || `node ${index}`, depth, parent,
+                     matrix: parent ? M.multiply(parent.matrix, local) : local,
+                     mesh: n.mesh, children: [] };
+      if (parent) parent.children.push(node);
+      this.nodes.push(node);
+      for (const c of n.children || []) walk(c, node, depth + 1);
+    };
+    const scene = (gltf.scenes || [])[gltf.scene || 0];
+    for (const r of scene ? scene.nodes : (gltf.nodes || []).map((_, i) => i)) walk(r, null, 0);
+    this.bounds = this.computeBounds();
+    this.upload();
+  }
+
+  computeBounds() {
+    const min = [Infinity, Infinity, Infinity], max = [-Infinity, -Infinity, -Infinity];
+    for (const node of this.nodes) {
+      if (node.mesh === undefined) continue;
+      for (const p of this.gltf.meshes[node.mesh].primitives) {
+        const a = this.gltf.accessors[p.attributes.POSITION];
+        if (!a || !a.min || !a.max) continue;
+        for (let c = 0; c < 8; c++) {
+          const q = M.transformPoint(node.matrix, [c & 1 ? a.max[0] : a.min[0],
+                                                   c & 2 ? a.max[1] : a.min[1],
+                                                   c & 4 ? a.max[2] : a.min[2]]);
+          for (let i = 0; i < 3; i++) {
+            min[i] = Math.min(min[i], q[i]);
+            max[i] = Math.max(max[i], q[i]);
+          }
+        }
+      }
+    }
+    if (!(min[0] <= max[0])) return { min: [0, 0, 0], max: [0, 0, 0] };
+    return { min, max };
+  }
+
+  // GPU objects from the CPU copies (again after a lost context).
+  upload() {
+    const gl = this.viewer.gl, g = this.gltf;
+    this.glBuffers = (g.bufferViews || []).map((bv) => {
+      const target = bv.target || gl.ARRAY_BUFFER;
+      const buf = gl.createBuffer();
+      const src = this.buffers[bv.buffer];
+      gl.bindBuffer(target, buf);
+      gl.bufferData(target, src.subarray(bv.byteOffset || 0, (bv.byteOffset || 0) + bv.byteLength),
+                    gl.STATIC_DRAW);
+      return buf;
+    });
+    gl.bindBuffer(gl.ARRAY_BUFFER, null);
+    this.textures = (g.textures || []).map((t) => {
+      const image = this.images[t.source];
+      if (!image) return null;
+      const tex = gl.createTexture();
+      gl.bindTexture(gl.TEXTURE_2D, tex);
+      gl.pixelStorei(gl.UNPACK_FLIP_Y_WEBGL, false);
+      gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGBA8, gl.RGBA, gl.UNSIGNED_BYTE, image);
+      gl.generateMipmap(gl.TEXTURE_2D);
+      const s = (g.samplers || [])[t.sampler] || {};
+      return { tex, sampler: this.viewer.makeSampler(s) };
+    });
+    this.primitives = new Map(); // node index -> [{vao, ...}]
+    for (const node of this.nodes) {
+      if (node.mesh === undefined) continue;
+      this.primitives.set(node.index, g.meshes[node.mesh].primitives.map((p) => this.makePrimitive(p)));
+    }
+  }
+
+  makePrimitive(p) {
+    const gl = this.viewer.gl, g = this.gltf;
+    const vao = gl.createVertexArray();
+    gl.bindVertexArray(vao);
+    let count = 0;
+    for (const [name, loc] of Object.entries(ATTRIBUTES)) {
+      const ai = p.attributes[name];
+      if (ai === undefined) {
+        gl.disableVertexAttribArray(loc);
+        continue;
+      }
+      const a = g.accessors[ai], bv = g.bufferViews[a.bufferView];
+      gl.bindBuffer(gl.ARRAY_BUFFER, this.glBuffers[a.bufferView]);
+      gl.enableVertexAttribArray(loc);
+      gl.vertexAttribPointer(loc, COMPONENTS[a.type], a.componentType, !!a.normalized,
+                             bv.byteStride || 0, a.byteOffset || 0);
+      if (name === 'POSITION') count = a.count;
+    }
+    let indexType = 0, indexOffset = 0;
+    if (p.indices !== undefined) {
+      const a = g.accessors[p.indices];
+      gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, this.glBuffers[a.bufferView]);
+      indexType = a.componentType;
+      indexOffset = a.byteOffset || 0;
+      count = a.count;
+    }
+    gl.bindVertexArray(null);
+    return {
+      vao, count, indexType, indexOffset,
+      mode: p.mode ?? GL_TRIANGLES,
+      hasNormals: p.attributes.NORMAL !== undefined,
+      hasColors: p.attributes.COLOR_0 !== undefined,
+      hasUV: p.attributes.TEXCOORD_0 !== undefined,
+      material: p.material !== undefined ? this.materials[p.material] : DEFAULT_MATERIAL,
+    };
+  }
+
+  nodeIndex(geometry) {
+    if (typeof geometry === 'number') return this.nodes.some((n) => n.index === geometry) ? geometry : -1;
+    const n = this.nodes.find((x) => x.name === geometry);
+    return n ? n.index : -1;
+  }
+}
+
+// One placement of a glTF file in the scene.
+export class Model {
+  constructor(viewer, geometry) {
+    this.viewer = viewer;
+    this.geometry = geometry;
+    this.url = geometry.url;
+    this.visible = true;
+    this.position = [0, 0, 0];
+    this.rotation = [0, 0, 0, 1];
+    this.scale = [1, 1, 1];
+    this.hidden = new Set(); // node indices
+    this.tints = new Map(); // node index (or -1 for all) -> [r, g, b]
+    this.textureOverrides = new Map(); // node index -> {tex, sampler}
+    this.filter = null;
+  }
+
+  // The object/group tree: [{index, name, depth, children, visible}].
+  get nodes() {
+    return this.geometry.nodes.map((n) => ({ index: n.index, name: n.name, depth: n.depth,
+                                             hasMesh: n.mesh !== undefined,
+                                             visible: !this.hidden.has(n.index) }));
+  }
+
+  get bounds() {
+    return this.geometry.bounds;
+  }
+
+  get manifest() {
+    return this.geometry.gltf;
+  }
+
+  changed() {
+    this.viewer.sceneChanged();
+    return this;
+  }
+
+  setVisible(visible) {
+    this.visible = !!visible;
+    return this.changed();
+  }
+
+  setNodeVisible(geometry, visible) {
+    const i = this.geometry.nodeIndex(geometry);
+    if (i < 0) throw new VitrineError('argument', `no geometry ${geometry} in ${this.url}`);
+    // A node's visibility covers its children, as in the tree.
+    const mark = (node) => {
+      if (visible) this.hidden.delete(node.index);
+      else this.hidden.add(node.index);
+      node.children.forEach(mark);
+    };
+    mark(this.geometry.nodes.find((n) => n.index === i));
+    return this.changed();
+  }
+
+  setPosition(x, y, z) {
+    this.position = [x, y, z];
+    return this.changed();
+  }
+
+  setRotation(x, y, z) {
+    this.rotation = M.quatFromEuler(x, y, z);
+    return this.changed();
+  }
+
+  setScale(x, y = x, z = x) {
+    this.scale = [x, y, z];
+    return this.changed();
+  }
+
+  setColor(r, g, b, geometry) {
+    const i = geometry === undefined ? -1 : this.geometry.nodeIndex(geometry);
+    if (geometry !== undefined && i < 0)
+      throw new VitrineError('argument', `no geometry ${geometry} in ${this.url}`);
+    this.tints.set(i, [r, g, b]);
+    return this.changed();
+  }
+
+  clearColor(geometry) {
+    this.tints.delete(geometry === undefined ? -1 : this.geometry.nodeIndex(geometry));
+    return this.changed();
+  }
+
+  async setTexture(url, geometry) {
+    const i = this.geometry.nodeIndex(geometry);
+    if (i < 0) throw new VitrineError('argument', `no geometry ${geometry} in ${this.url}`);
+    const res = await fetchChecked(url, 'texture');
+    const image = await createImageBitmap(await res.blob(),
+                                          { premultiplyAlpha: 'none', colorSpaceConversion: 'none' });
+    const gl = this.viewer.gl;
+    const tex = gl.createTexture();
+    gl.bindTexture(gl.TEXTURE_2D, tex);
+    gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGBA8, gl.RGBA, gl.UNSIGNED_BYTE, image);
+    gl.generateMipmap(gl.TEXTURE_2D);
+    this.textureOverrides.set(i, { tex, image, sampler: this.viewer.makeSampler({}) });
+    return this.changed();
+  }
+
+  setTextureFilter(mode) {
+    this.viewer.checkFilter(mode);
+    this.filter = mode;
+    const apply = (t) => t && this.viewer.applyFilter(t.sampler, mode);
+    this.geometry.textures.forEach(apply);
+    this.textureOverrides.forEach(apply);
+    return this.changed();
+  }
+
+  matrix() {
+    return M.compose(this.position, this.rotation, this.scale);
+  }
+
+  tintOf(node) {
+    return this.tints.get(node) || this.tints.get(-1) || null;
+  }
+}
+
+export class Viewer extends EventTarget {
+  constructor(canvas, options = {}) {
+    super();
+    this.canvas = canvas;
+    this.options = options;
+    const gl = canvas.getContext('webgl2', { antialias: options.antialias ?? true, alpha: false,
+                                             preserveDrawingBuffer: !!options.preserveDrawingBuffer });
+    if (!gl) throw new VitrineError('webgl2', NO_WEBGL2);
+    this.gl = gl;
+    this.shaderBase = options.shaderBase || '/shaders/';
+    this.models = [];
+    this.geometries = new Map(); // URL -> Promise<Geometry>, while and after loading
+    this.loaded = new Map(); // URL -> Geometry, once loaded
+    this.lighting = options.lighting ?? true;
+    this.ambient = options.ambient || [0.35, 0.35, 0.35];
+    this.light = { direction: [0.4, 0.7, 0.6], color: [0.85, 0.85, 0.85] };
+    if (options.light) this.setDirectionalLight(options.light);
+    this.background = options.background || [0.93, 0.94, 0.95];
+    this.initialRotation = options.rotation
+      ? M.quatFromEuler(...options.rotation)
+      : M.quatMultiply(M.quatAxisAngle([1, 0, 0], 25 * M.DEG), M.quatAxisAngle([0, 1, 0], -35 * M.DEG));
+    this.camera = { rotation: this.initialRotation.slice(), translation: [0, 0, -3],
+                    scale: [1, 1, 1], pivot: [0, 0, 0] };
+    this.radius = 1;
+    this.frameCount = 0;
+    this.drawCalls = 0;
+    this.filter = null;
+    this.anisotropy = gl.getExtension('EXT_texture_filter_anisotropic');
+    this.dirty = true;
+    this.drawList = null;
+    this.ready = this.initGL();
+    canvas.addEventListener('webglcontextlost', (e) => {
+      e.preventDefault();
+      this.lost = true;
+    });
+    canvas.addEventListener('webglcontextrestored', () => this.restore());
+    this.resizeObserver = new ResizeObserver(() => this.redraw());
+    this.resizeObserver.observe(canvas);
+    if (options.controls !== false) this.attachControls();
+  }
+
+  async initGL() {
+    if (!this.sources) {
+      const get = async (name) => (await fetchChecked(this.shaderBase + name, 'shader')).text();
+      this.sources = await Promise.all([get('mesh.vert'), get('mesh.frag')]);
+    }
+    const gl = this.gl;
+    const prog = gl.createProgram();
+    gl.attachShader(prog, compile(gl, gl.VERTEX_SHADER, this.sources[0], 'mesh.vert'));
+    gl.attachShader(prog, compile(gl, gl.FRAGMENT_SHADER, this.sources[1], 'mesh.frag'));
+    gl.linkProgram(prog);
+    if (!gl.getProgramParameter(prog, gl.LINK_STATUS) && !gl.isContextLost())
+      throw new VitrineError('shader', `linking: ${gl.getProgramInfoLog(prog)}`);
+    this.program = prog;
+    this.uniforms = {};
+    const n = gl.getProgramParameter(prog, gl.ACTIVE_UNIFORMS);
+    for (let i = 0; i < n; i++) {
+      const info = gl.getActiveUniform(prog, i);
+      this.uniforms[info.name] = gl.getUniformLocation(prog, info.name);
+    }
+    this.instanceBuffer = gl.createBuffer();
+    this.redraw();
+  }
+
+  restore() {
+    this.lost = false;
+    this.ready = this.initGL().then(() => {
+      for (const g of this.loaded.values()) g.upload();
+      this.drawList = null;
+      this.redraw();
+    });
+  }
+
+  // ---- Models --------------------------------------------------------------------------
+
+  async load(url) {
+    await this.ready;
+    const key = new URL(url, document.baseURI).href;
+    try {
+      if (!this.geometries.has(key)) {
+        const g = new Geometry(this, url);
+        this.geometries.set(key, g.fetch().then(() => g));
+      }
+      const geometry = await this.geometries.get(key);
+      this.loaded.set(key, geometry);
+      const model = new Model(this, geometry);
+      if (this.filter) model.setTextureFilter(this.filter);
+      geometry.models.push(model);
+      this.models.push(model);
+      if (this.models.length === 1) this.frame();
+      this.sceneChanged();
+      this.dispatchEvent(new CustomEvent('load', { detail: { url, model } }));
+      return model;
+    } catch (error) {
+      this.geometries.delete(key);
+      this.dispatchEvent(new CustomEvent('error', { detail: { url, error } }));
+      throw error;
+    }
+  }
+
+  remove(model) {
+    this.models = this.models.filter((m) => m !== model);
+    model.geometry.models = model.geometry.models.filter((m) => m !== model);
+    this.sceneChanged();
+  }
+
+  sceneChanged() {
+    this.drawList = null;
+    this.redraw();
+  }
+
+  // The scene's bounds in scene space (visible models).
+  bounds() {
+    const min = [Infinity, Infinity, Infinity], max = [-Infinity, -Infinity, -Infinity];
+    for (const m of this.models) {
+      if (!m.visible) continue;
+      const b = m.bounds, mat = m.matrix();
+      for (let c = 0; c < 8; c++) {
+        const q = M.transformPoint(mat, [c & 1 ? b.max[0] : b.min[0], c & 2 ? b.max[1] : b.min[1],
+                                         c & 4 ? b.max[2] : b.min[2]]);
+        for (let i = 0; i < 3; i++) {
+          min[i] = Math.min(min[i], q[i]);
+          max[i] = Math.max(max[i], q[i]);
+        }
+      }
+    }
+    return min[0] <= max[0] ? { min, max } : { min: [-1, -1, -1], max: [1, 1, 1] };
+  }
+
+  // ---- Camera (the 2012 API) -------------------------------------------------------------
+
+  // Fits the visible scene: pivot at its centre, distance framing its bounding sphere.
+  frame() {
+    const b = this.bounds();
+    const center = [0, 1, 2].map((i) => (b.min[i] + b.max[i]) / 2);
+    this.radius = Math.max(M.length(M.sub(b.max, b.min)) / 2, 1e-6);
+    this.camera.pivot = center;
+    this.camera.translation = [0, 0, -this.radius / Math.sin(FOV / 2) * 1.05];
+    this.changedCamera();
+  }
+
+  reset() {
+    this.camera.rotation = this.initialRotation.slice();
+    this.camera.scale = [1, 1, 1];
+    this.frame();
+  }
+
+  rotate(x, y, z, { relative = false } = {}) {
+    const q = M.quatFromEuler(x, y, z);
+    this.camera.rotation = M.quatNormalize(relative ? M.quatMultiply(q, this.camera.rotation) : q);
+    this.changedCamera();
+  }
+
+  translate(x, y, z, { relative = false } = {}) {
+    const t = this.camera.translation;
+    this.camera.translation = relative ? [t[0] + x, t[1] + y, t[2] + z] : [x, y, z];
+    this.changedCamera();
+  }
+
+  // scale(s[, options]) scales all axes; scale(x, y, z[, options]) each.
+  scale(...args) {
+    const opts = typeof args[args.length - 1] === 'object' ? args.pop() : {};
+    const relative = !!(opts && opts.relative);
+    const [x, y = x, z = x] = args;
+    const s = this.camera.scale;
+    this.camera.scale = relative ? [s[0] * x, s[1] * y, s[2] * z] : [x, y, z];
+    this.changedCamera();
+  }
+
+  setPivot(x, y, z) {
+    this.camera.pivot = [x, y, z];
+    this.changedCamera();
+  }
+
+  getCamera() {
+    const c = this.camera;
+    return { rotation: c.rotation.slice(), translation: c.translation.slice(),
+             scale: c.scale.slice(), pivot: c.pivot.slice() };
+  }
+
+  setCamera(state) {
+    for (const k of ['rotation', 'translation', 'scale', 'pivot']) {
+      if (state[k] && state[k].every(Number.isFinite)) this.camera[k] = state[k].slice();
+    }
+    this.camera.rotation = M.quatNormalize(this.camera.rotation);
+    this.changedCamera();
+  }
+
+  changedCamera() {
+    this.dispatchEvent(new Event('change'));
+    this.redraw();
+  }
+
+  viewMatrix() {
+    const c = this.camera;
+    return M.multiply(M.translation(...c.translation),
+                      M.multiply(M.fromQuat(c.rotation),
+                                 M.multiply(M.scaling(...c.scale),
+                                            M.translation(-c.pivot[0], -c.pivot[1], -c.pivot[2]))));
+  }
+
+  // ---- Lights, background, filters -------------------------------------------------------
+
+  setLighting(on) {
+    this.lighting = !!on;
+    this.redraw();
+  }
+
+  setAmbientLight(r, g, b) {
+    this.ambient = [r, g, b];
+    this.redraw();
+  }
+
+  setDirectionalLight({ direction, color } = {}) {
+    if (direction) this.light.direction = M.normalize(direction);
+    if (color) this.light.color = color.slice(0, 3);
+    this.redraw();
+  }
+
+  setBackground(r, g, b) {
+    this.background = [r, g, b];
+    this.redraw();
+  }
+
+  checkFilter(mode) {
+    if (!['nearest', 'bilinear', 'trilinear', 'anisotropic'].includes(mode))
+      throw new VitrineError('argument', `texture filter '${mode}': use nearest, bilinear, ` +
+                             'trilinear or anisotropic');
+  }
+
+  setTextureFilter(mode) {
+    this.checkFilter(mode);
+    this.filter = mode;
+    for (const m of this.models) m.setTextureFilter(mode);
+    this.redraw();
+  }
+
+  makeSampler(s) {
+    const gl = this.gl, sm = gl.createSampler();
+    gl.samplerParameteri(sm, gl.TEXTURE_MAG_FILTER, s.magFilter || gl.LINEAR);
+    gl.samplerParameteri(sm, gl.TEXTURE_MIN_FILTER, s.minFilter || gl.LINEAR_MIPMAP_LINEAR);
+    gl.samplerParameteri(sm, gl.TEXTURE_WRAP_S, s.wrapS || gl.REPEAT);
+    gl.samplerParameteri(sm, gl.TEXTURE_WRAP_T, s.wrapT || gl.REPEAT);
+    return sm;
+  }
+
+  applyFilter(sampler, mode) {
+    const gl = this.gl;
+    const [min, mag] = { nearest: [gl.NEAREST, gl.NEAREST], bilinear: [gl.LINEAR, gl.LINEAR],
+                         trilinear: [gl.LINEAR_MIPMAP_LINEAR, gl.LINEAR],
+                         anisotropic: [gl.LINEAR_MIPMAP_LINEAR, gl.LINEAR] }[mode];
+    gl.samplerParameteri(sampler, gl.TEXTURE_MIN_FILTER, min);
+    gl.samplerParameteri(sampler, gl.TEXTURE_MAG_FILTER, mag);
+    if (this.anisotropy) {
+      const max = mode === 'anisotropic'
+        ? gl.getParameter(this.anisotropy.MAX_TEXTURE_MAX_ANISOTROPY_EXT) : 1;
+      gl.samplerParameterf(sampler, this.anisotropy.TEXTURE_MAX_ANISOTROPY_EXT, max);
+    }
+  }
+
+  // ---- Drawing ---------------------------------------------------------------------------
+
+  redraw() {
+    this.dirty = true;
+    if (this.pending) return;
+    this.pending = requestAnimationFrame(() => {
+      this.pending = 0;
+      if (this.dirty) this.render();
+    });
+  }
+
+  resize() {
+    const dpr = window.devicePixelRatio || 1;
+    const w = Math.max(1, Math.round(this.canvas.clientWidth * dpr));
+    const h = Math.max(1, Math.round(this.canvas.clientHeight * dpr));
+    if (this.canvas.width !== w || this.canvas.height !== h) {
+      this.canvas.width = w;
+      this.canvas.height = h;
+    }
+  }
+
+  // Draw items: one per (file, texture overrides, node, primitive), each drawn instanced for
+  // every placement of that file; sorted by material so state changes are few.
+  buildDrawList() {
+    const items = [];
+    for (const geo of this.loaded.values()) {
+      const groups = new Map();
+      for (const m of geo.models) {
+        if (!m.visible) continue;
+        const key = m.textureOverrides.size ? m : 'shared';
+        if (!groups.has(key)) groups.set(key, []);
+        groups.get(key).push(m);
+      }
+      for (const [key, models] of groups) {
+        for (const node of geo.nodes) {
+          const prims = geo.primitives.get(node.index);
+          if (!prims) continue;
+          const shown = models.filter((m) => !m.hidden.has(node.index));
+          if (!shown.length) continue;
+          const inst = new Float32Array(shown.length * INSTANCE_FLOATS);
+          shown.forEach((m, i) => {
+            inst.set(m.matrix(), i * INSTANCE_FLOATS);
+            const tint = m.tintOf(node.index);
+            inst.set(tint ? [...tint, 1] : [0, 0, 0, 0], i * INSTANCE_FLOATS + 16);
+          });
+          const override = key === 'shared' ? null : key.textureOverrides.get(node.index);
+          for (const p of prims) {
+            items.push({ geo, node, prim: p, material: p.material, instances: inst,
+                         count: shown.length, texture: override ||
+                           (p.material.texture >= 0 ? geo.textures[p.material.texture] : null),
+                         center: M.transformPoint(shown[0].matrix(), M.transformPoint(node.matrix, [
+                           (geo.bounds.min[0] + geo.bounds.max[0]) / 2,
+                           (geo.bounds.min[1] + geo.bounds.max[1]) / 2,
+                           (geo.bounds.min[2] + geo.bounds.max[2]) / 2])) });
+          }
+        }
+      }
+    }
+    const gl = this.gl;
+    const opaque = items.filter((i) => !i.material.blend), blend = items.filter((i) => i.material.blend);
+    opaque.sort((a, b) => a.material.id - b.material.id);
+    // Instance data of all items in one buffer.
+    const total = items.reduce((n, i) => n + i.instances.length, 0);
+    const all = new Float32Array(total);
+    let at = 0;
+    for (const i of items) {
+      i.offset = at * 4;
+      all.set(i.instances, at);
+      at += i.instances.length;
+    }
+    gl.bindBuffer(gl.ARRAY_BUFFER, this.instanceBuffer);
+    gl.bufferData(gl.ARRAY_BUFFER, all, gl.DYNAMIC_DRAW);
+    this.drawList = { opaque, blend };
+  }
+
+  render() {
+    const gl = this.gl;
+    this.dirty = false;
+    if (this.lost || !this.program || gl.isContextLost()) return;
+    this.resize();
+    if (!this.drawList) this.buildDrawList();
+    gl.viewport(0, 0, this.canvas.width, this.canvas.height);
+    const bg = this.background;
+    gl.clearColor(bg[0], bg[1], bg[2], 1);
+    gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
+    gl.enable(gl.DEPTH_TEST);
+    gl.useProgram(this.program);
+    const u = this.uniforms;
+    const view = this.viewMatrix();
+    const dist = Math.max(M.length(this.camera.translation), 1e-6);
+    const r = this.radius * Math.max(...this.camera.scale.map(Math.abs));
+    const near = Math.max(dist - 2 * r, dist * 1e-3, 1e-6), far = dist + 2 * r;
+    gl.uniformMatrix4fv(u.u_projection, false,
+                        M.perspective(FOV, this.canvas.width / this.canvas.height, near, far));
+    gl.uniformMatrix4fv(u.u_view, false, view);
+    gl.uniform1i(u.u_lighting, this.lighting ? 1 : 0);
+    gl.uniform3fv(u.u_ambient_light, this.ambient);
+    gl.uniform3fv(u.u_light_color, this.light.color);
+    gl.uniform3fv(u.u_light_direction, M.normalize(this.light.direction));
+    gl.uniform1f(u.u_point_size, Math.max(2, window.devicePixelRatio || 1) * 2);
+    gl.uniform1i(u.u_texture, 0);
+    gl.activeTexture(gl.TEXTURE0);
+    this.drawCalls = 0;
+    let lastMaterial = null, lastTexture = null;
+    const draw = (item) => {
+      if (item.material !== lastMaterial || item.texture !== lastTexture) this.setMaterial(item);
+      lastMaterial = item.material;
+      lastTexture = item.texture;
+      this.drawItem(item);
+    };
+    gl.disable(gl.BLEND);
+    gl.depthMask(true);
+    this.drawList.opaque.forEach(draw);
+    if (this.drawList.blend.length) {
+      // Back to front in view space, after everything opaque, without writing depth.
+      const depth = (i) => M.transformPoint(view, i.center)[2];
+      const sorted = this.drawList.blend.slice().sort((a, b) => depth(a) - depth(b));
+      gl.enable(gl.BLEND);
+      gl.blendFuncSeparate(gl.SRC_ALPHA, gl.ONE_MINUS_SRC_ALPHA, gl.ONE, gl.ONE_MINUS_SRC_ALPHA);
+      gl.depthMask(false);
+      lastMaterial = null;
+      sorted.forEach(draw);
+      gl.depthMask(true);
+    }
+    gl.bindVertexArray(null);
+    this.frameCount++;
+    this.dispatchEvent(new Event('render'));
+  }
+
+  setMaterial(item) {
+    const gl = this.gl, u = this.uniforms, m = item.material;
+    gl.uniform4fv(u.u_diffuse, m.diffuse);
+    gl.uniform3fv(u.u_specular, m.specular);
+    gl.uniform1f(u.u_shininess, m.shininess);
+    gl.uniform3fv(u.u_emissive, m.emissive);
+    gl.uniform1f(u.u_alpha_cutoff, m.cutoff);
+    gl.uniformMatrix3fv(u.u_uv_transform, false, m.uv);
+    const t = item.prim.hasUV ? item.texture : null;
+    gl.uniform1i(u.u_has_texture, t ? 1 : 0);
+    gl.bindTexture(gl.TEXTURE_2D, t ? t.tex : null);
+    gl.bindSampler(0, t ? t.sampler : null);
+    if (m.doubleSided) gl.disable(gl.CULL_FACE);
+    else gl.enable(gl.CULL_FACE);
+  }
+
+  drawItem(item) {
+    const gl = this.gl, p = item.prim;
+    gl.bindVertexArray(p.vao);
+    if (!p.hasColors) gl.vertexAttrib4f(3, 1, 1, 1, 1);
+    gl.uniform1i(this.uniforms.u_has_normals, p.hasNormals ? 1 : 0);
+    gl.uniformMatrix4fv(this.uniforms.u_node, false, item.node.matrix);
+    gl.bindBuffer(gl.ARRAY_BUFFER, this.instanceBuffer);
+    for (let c = 0; c < 5; c++) {
+      gl.enableVertexAttribArray(4 + c);
+      gl.vertexAttribPointer(4 + c, 4, gl.FLOAT, false, INSTANCE_FLOATS * 4, item.offset + c * 16);
+      gl.vertexAttribDivisor(4 + c, 1);
+    }
+    if (p.indexType) gl.drawElementsInstanced(p.mode, p.count, p.indexType, p.indexOffset, item.count);
+    else gl.drawArraysInstanced(p.mode, 0, p.count, item.count);
+    this.drawCalls++;
+  }
+
+  // A PNG of what the canvas shows now.
+  screenshot() {
+    this.render();
+    return new Promise((resolve) => this.canvas.toBlob(resolve, 'image/png'));
+  }
+
+  // ---- Input -----------------------------------------------------------------------------
+
+  attachControls() {
+    const c = this.canvas;
+    if (!c.hasAttribute('tabindex')) c.tabIndex = 0;
+    const pointers = new Map();
+    let mode = null, pinch = null;
+    c.addEventListener('contextmenu', (e) => e.preventDefault());
+    c.addEventListener('pointerdown', (e) => {
+      c.setPointerCapture(e.pointerId);
+      pointers.set(e.pointerId, [e.clientX, e.clientY]);
+      mode = e.button === 2 || e.shiftKey ? 'pan' : 'rotate';
+      if (pointers.size === 2) pinch = this.pinchState(pointers);
+    });
+    c.addEventListener('pointermove', (e) => {
+      const prev = pointers.get(e.pointerId);
+      if (!prev) return;
+      const dx = e.clientX - prev[0], dy = e.clientY - prev[1];
+      pointers.set(e.pointerId, [e.clientX, e.clientY]);
+      if (pointers.size === 2) {
+        const now = this.pinchState(pointers);
+        if (pinch) {
+          this.zoomAt(now.x, now.y, now.d / pinch.d);
+          this.pan(now.x - pinch.x, now.y - pinch.y);
+        }
+        pinch = now;
+      } else if (mode === 'pan') {
+        this.pan(dx, dy);
+      } else {
+        this.rotate(dy * DRAG_DEGREES, dx * DRAG_DEGREES, 0, { relative: true });
+      }
+    });
+    const up = (e) => {
+      pointers.delete(e.pointerId);
+      if (pointers.size < 2) pinch = null;
+    };
+    c.addEventListener('pointerup', up);
+    c.addEventListener('pointercancel', up);
+    c.addEventListener('wheel', (e) => {
+      e.preventDefault();
+      const r = c.getBoundingClientRect();
+      this.zoomAt(e.clientX - r.left, e.clientY - r.top, Math.pow(1.0015, -e.deltaY));
+    }, { passive: false });
+    c.addEventListener('dblclick', () => this.frame());
+    c.addEventListener('keydown', (e) => {
+      const k = e.key;
+      if (k === 'ArrowLeft') this.rotate(0, -5, 0, { relative: true });
+      else if (k === 'ArrowRight') this.rotate(0, 5, 0, { relative: true });
+      else if (k === 'ArrowUp') this.rotate(-5, 0, 0, { relative: true });
+      else if (k === 'ArrowDown') this.rotate(5, 0, 0, { relative: true });
+      else if (k === '+' || k === '=') this.zoomAt(c.clientWidth / 2, c.clientHeight / 2, 1.2);
+      else if (k === '-') this.zoomAt(c.clientWidth / 2, c.clientHeight / 2, 1 / 1.2);
+      else if (k === 'r' || k === 'R') this.reset();
+      else return;
+      e.preventDefault();
+    });
+  }
+
+  pinchState(pointers) {
+    const [a, b] = [...pointers.values()];
+    const r = this.canvas.getBoundingClientRect();
+    return { x: (a[0] + b[0]) / 2 - r.left, y: (a[1] + b[1]) / 2 - r.top,
+             d: Math.hypot(a[0] - b[0], a[1] - b[1]) || 1 };
+  }
+
+  // Moves the scene dx, dy CSS pixels on screen, at the pivot's depth.
+  pan(dx, dy) {
+    const perPixel = 2 * Math.abs(this.camera.translation[2]) * Math.tan(FOV / 2) /
+                     Math.max(this.canvas.clientHeight, 1);
+    this.translate(dx * perPixel, -dy * perPixel, 0, { relative: true });
+  }
+
+  // Zooms by factor f toward the point under (x, y) CSS pixels: the scene moves along that
+  // point's ray, so it stays under the cursor.
+  zoomAt(x, y, f) {
+    const w = Math.max(this.canvas.clientWidth, 1), h = Math.max(this.canvas.clientHeight, 1);
+    const t = Math.tan(FOV / 2);
+    const ray = [(2 * x / w - 1) * t * (w / h), (1 - 2 * y / h) * t, -1];
+    const depth = -this.camera.translation[2];
+    const p = ray.map((c) => c * depth);
+    const k = 1 / f - 1;
+    this.translate(p[0] * k, p[1] * k, p[2] * k, { relative: true });
+  }
+}

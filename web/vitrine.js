@@ -397,12 +397,9 @@ export class Model {
     const res = await fetchChecked(url, 'texture');
     const image = await createImageBitmap(await res.blob(),
                                           { premultiplyAlpha: 'none', colorSpaceConversion: 'none' });
-    const gl = this.viewer.gl;
-    const tex = gl.createTexture();
-    gl.bindTexture(gl.TEXTURE_2D, tex);
-    gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGBA8, gl.RGBA, gl.UNSIGNED_BYTE, image);
-    gl.generateMipmap(gl.TEXTURE_2D);
-    this.textureOverrides.set(i, { tex, image, sampler: this.viewer.makeSampler({}) });
+    const t = this.viewer.makeTexture(image);
+    if (this.filter) this.viewer.applyFilter(t.sampler, this.filter);
+    this.textureOverrides.set(i, t);
     return this.changed();
   }
 
@@ -488,13 +485,28 @@ export class Viewer extends EventTarget {
     this.redraw();
   }
 
+  // After a lost context: programs, buffers, textures and samplers again from the CPU copies,
+  // and the models' texture overrides and filters with them.
   restore() {
     this.lost = false;
     this.ready = this.initGL().then(() => {
       for (const g of this.loaded.values()) g.upload();
+      for (const m of this.models) {
+        for (const [node, t] of m.textureOverrides) m.textureOverrides.set(node, this.makeTexture(t.image));
+        if (m.filter) m.setTextureFilter(m.filter);
+      }
       this.drawList = null;
       this.redraw();
     });
+  }
+
+  makeTexture(image) {
+    const gl = this.gl;
+    const tex = gl.createTexture();
+    gl.bindTexture(gl.TEXTURE_2D, tex);
+    gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGBA8, gl.RGBA, gl.UNSIGNED_BYTE, image);
+    gl.generateMipmap(gl.TEXTURE_2D);
+    return { tex, image, sampler: this.makeSampler({}) };
   }
 
   // ---- Models --------------------------------------------------------------------------

@@ -2,14 +2,15 @@
 # Installs what Vitrine needs on Debian 12 from Debian's packages (and npm for the tests).
 #   deploy/install-deps.sh          build and run
 #   deploy/install-deps.sh --test   also the test tools (cmocka, clang for the fuzzer, node,
-#                                   nginx to check deploy/'s example)
+#                                   nginx to check deploy/'s example, chromium for the
+#                                   browser suite: Debian's, driven by npm's playwright-core)
 #   deploy/install-deps.sh --bench  also the benchmarks' peers (wrk, nginx)
 set -eu
 SUDO=
 if [ "$(id -u)" -ne 0 ]; then SUDO=sudo; fi
 
 BUILD="gcc meson ninja-build pkg-config libcjson-dev zlib1g-dev libstb-dev libmicrohttpd-dev libzip-dev"
-TEST="libcmocka-dev clang python3 time strace nginx-light"
+TEST="libcmocka-dev clang python3 time strace nginx-light chromium"
 BENCH="wrk nginx-light python3 time"
 
 pkgs=$BUILD

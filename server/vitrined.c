@@ -491,14 +491,14 @@ static bool parse_uint_arg(struct MHD_Connection *c, const char *key, size_t *ou
 
 static enum MHD_Result list_models(struct server *sv, struct request *rq)
 {
-    size_t offset = 0, limit = 50;
+    /* limit: 50 by default; more than page-size is served as page-size (say so in "limit"). */
+    size_t offset = 0, limit = sv->cfg.page_size < 50 ? sv->cfg.page_size : 50;
     if (!parse_uint_arg(rq->c, "offset", &offset, SIZE_MAX / 2) ||
-        !parse_uint_arg(rq->c, "limit", &limit, sv->cfg.page_size) || limit == 0) {
-        char msg[128];
-        snprintf(msg, sizeof msg, "offset takes a number, limit a number from 1 to %u",
-                 sv->cfg.page_size);
-        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_request", msg);
-    }
+        !parse_uint_arg(rq->c, "limit", &limit, SIZE_MAX / 2) || limit == 0)
+        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_request",
+                          "offset takes a number, limit a number from 1");
+    if (limit > sv->cfg.page_size)
+        limit = sv->cfg.page_size;
     cJSON *b = cJSON_CreateObject();
     cJSON *arr = cJSON_AddArrayToObject(b, "models");
     size_t total = vtd_catalog_page(sv->catalog, offset, limit, arr);

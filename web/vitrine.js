@@ -70,27 +70,25 @@ async function fetchChecked(url, what) {
   return res;
 }
 
-// Reads a response body, reporting bytes as they arrive (compressed transfers count the
-// decompressed bytes, which is what `expected` is in).
-async function readBody(res, onBytes) {
+// Reads a response body into one array of the size the manifest states (the bytes, after any
+// Content-Encoding), reporting them as they arrive; a body longer than that is an error.
+async function readBody(res, expected, onBytes) {
   if (!res.body || !res.body.getReader) return new Uint8Array(await res.arrayBuffer());
   const reader = res.body.getReader();
-  const chunks = [];
-  let n = 0;
+  const out = new Uint8Array(expected);
+  let at = 0;
   for (;;) {
     const { done, value } = await reader.read();
     if (done) break;
-    chunks.push(value);
-    n += value.length;
+    if (at + value.length > expected) {
+      reader.cancel();
+      throw new VitrineError('format', `a buffer is longer than its byteLength (${expected})`);
+    }
+    out.set(value, at);
+    at += value.length;
     onBytes(value.length);
   }
-  const out = new Uint8Array(n);
-  let at = 0;
-  for (const c of chunks) {
-    out.set(c, at);
-    at += c.length;
-  }
-  return out;
+  return at === expected ? out : out.subarray(0, at);
 }
 
 function compile(gl, type, source, name) {
@@ -177,7 +175,7 @@ class Geometry {
     this.buffers = await Promise.all((gltf.buffers || []).map(async (b) => {
       if (!b.uri) throw new VitrineError('format', 'a buffer without a uri (GLB is not read here)');
       const r = await fetchChecked(new URL(b.uri, base), 'buffer');
-      const bytes = await readBody(r, progress);
+      const bytes = await readBody(r, b.byteLength, progress);
       if (bytes.length < b.byteLength)
         throw new VitrineError('format', `buffer ${b.uri} is shorter than its byteLength`);
       return bytes;
@@ -209,6 +207,7 @@ class Geometry {
     const scene = (gltf.scenes || [])[gltf.scene || 0];
     for (const r of scene ? scene.nodes : (gltf.nodes || []).map((_, i) => i)) walk(r, null, 0);
     this.bounds = this.computeBounds();
+    await v.ready; // the shaders compiled meanwhile
     this.upload();
   }
 
@@ -237,8 +236,16 @@ class Geometry {
   // GPU objects from the CPU copies (again after a lost context).
   upload() {
     const gl = this.viewer.gl, g = this.gltf;
-    this.glBuffers = (g.bufferViews || []).map((bv) => {
-      const target = bv.target || gl.ARRAY_BUFFER;
+    // `target` is optional in glTF: a view that a primitive's indices use is an index buffer
+    // (WebGL will not bind one buffer both ways).
+    const indexViews = new Set();
+    for (const mesh of g.meshes || []) {
+      for (const p of mesh.primitives) {
+        if (p.indices !== undefined) indexViews.add(g.accessors[p.indices].bufferView);
+      }
+    }
+    this.glBuffers = (g.bufferViews || []).map((bv, i) => {
+      const target = indexViews.has(i) ? gl.ELEMENT_ARRAY_BUFFER : gl.ARRAY_BUFFER;
       const buf = gl.createBuffer();
       const src = this.buffers[bv.buffer];
       gl.bindBuffer(target, buf);
@@ -426,6 +433,8 @@ export class Viewer extends EventTarget {
     super();
     this.canvas = canvas;
     this.options = options;
+    // Sized before the context exists, so its multisampled buffers are made once.
+    this.resize();
     const gl = canvas.getContext('webgl2', { antialias: options.antialias ?? true, alpha: false,
                                              preserveDrawingBuffer: !!options.preserveDrawingBuffer });
     if (!gl) throw new VitrineError('webgl2', NO_WEBGL2);
@@ -511,8 +520,8 @@ export class Viewer extends EventTarget {
 
   // ---- Models --------------------------------------------------------------------------
 
+  // Fetches while the shaders compile; uploads once both are done.
   async load(url) {
-    await this.ready;
     const key = new URL(url, document.baseURI).href;
     try {
       if (!this.geometries.has(key)) {

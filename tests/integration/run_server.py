@@ -319,9 +319,12 @@ def api_tests():
             page = jb(body) or {}
             check("last page: next is null",
                   len(page.get("models", [])) == 1 and page.get("next") is None, page)
-            for q in ("limit=0", "limit=abc", "limit=100000", "offset=-1"):
+            for q in ("limit=0", "limit=abc", "offset=-1", "limit="):
                 st, h, body = get(d, f"/api/models?{q}")
                 check(f"list ?{q}: 400 JSON", st == 400 and (jb(body) or {}).get("error"), st)
+            st, h, body = get(d, "/api/models?limit=100000")
+            check("list ?limit past page-size: served as page-size (100), said in limit",
+                  st == 200 and (jb(body) or {}).get("limit") == 100, body[:200])
 
             # delete
             victim = ids[0]

@@ -1,0 +1,29 @@
+# The gallery and the viewer in headless Chromium against the real daemon on port 0
+# with a temp data directory. Each suite exits 77 (skipped, saying why) where /usr/bin/chromium
+# or node_modules/playwright-core is missing; see tests/browser/harness.mjs.
+if node.found()
+  browser_env = test_env
+  browser_env.set('VITRINED', vitrined_exe.full_path())
+
+  # Uploads by file input, drop and folder; progress; errors and warnings as the server words
+  # them; paging; the thumbnail placeholder; the token; narrow screens; no console errors or
+  # CSP violations.
+  test('gallery', node,
+    args : [files('gallery.mjs')],
+    env : browser_env,
+    suite : 'browser',
+    timeout : 300,
+    is_parallel : false, # Chromium takes both cores; timing checks elsewhere would suffer
+    depends : [vitrined_exe, vitrined_worker_exe])
+
+  # The viewer draws the model, texture colours, hiding nodes, lighting, mouse = API camera
+  # and the hash, texture filters on the samplers, context loss, errors (unknown model, no
+  # WebGL2), embed, and three.js's GLTFLoader drawing the same silhouette.
+  test('viewer', node,
+    args : [files('viewer.mjs')],
+    env : browser_env,
+    suite : 'browser',
+    timeout : 400,
+    is_parallel : false,
+    depends : [vitrined_exe, vitrined_worker_exe])
+endif

@@ -1,0 +1,484 @@
+// The viewer (/view/ID, web/vitrine.js) in headless Chromium against the real vitrined: it
+// draws the model, a texture's colours show, hiding a node removes its pixels, lighting off
+// shades flat, the mouse and the API move the camera the same way (and the hash follows),
+// texture filters reach the samplers, errors are explained, and three.js's GLTFLoader reads
+// our files with the same silhouette.
+import { createRequire } from 'node:module';
+import { existsSync, readFileSync } from 'node:fs';
+import path from 'node:path';
+import { Daemon, SAMPLE_DIR, SOURCE_ROOT, openPage, runSuite } from './harness.mjs';
+
+const WAIT = { timeout: 90000 };
+const CORPUS = process.env.VITRINE_CORPUS || path.join(SOURCE_ROOT, '..', 'shared', 'corpus');
+let daemon;
+const ids = {};
+
+async function uploadFiles(files, name) {
+  const form = new FormData();
+  for (const [fname, bytes] of files) form.append('file', new Blob([bytes]), fname);
+  if (name) form.append('name', name);
+  const res = await fetch(daemon.url('/api/models'), { method: 'POST', body: form });
+  const body = await res.json();
+  if (res.status !== 201) throw new Error(`upload ${name}: ${res.status} ${JSON.stringify(body)}`);
+  return body.id;
+}
+
+async function openViewer(ctx, id, { viewport = { width: 640, height: 480 }, hash = '' } = {}) {
+  const { page, watched, context } = await openPage(ctx.browser, null, { viewport });
+  await page.goto(daemon.url(`/view/${id}${hash}`));
+  await page.waitForFunction(() => document.body.dataset.state !== 'loading', null, WAIT);
+  return { page, watched, context };
+}
+
+// Renders now and reads the canvas back: {w, h, px (RGBA bytes, bottom row first)}.
+function grab(page) {
+  return page.evaluate(() => {
+    const v = window.vitrine.viewer, gl = v.gl;
+    v.render();
+    const w = gl.drawingBufferWidth, h = gl.drawingBufferHeight;
+    const px = new Uint8Array(w * h * 4);
+    gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
+    return { w, h, px: Array.from(px), bg: v.background.map((c) => Math.round(c * 255)) };
+  });
+}
+
+// Pixels that differ from the background by more than `tol` in some channel.
+function covered(img, tol = 12) {
+  const out = new Uint8Array(img.w * img.h);
+  for (let i = 0; i < out.length; i++) {
+    const p = i * 4;
+    out[i] = Math.abs(img.px[p] - img.bg[0]) > tol || Math.abs(img.px[p + 1] - img.bg[1]) > tol ||
+      Math.abs(img.px[p + 2] - img.bg[2]) > tol ? 1 : 0;
+  }
+  return out;
+}
+
+const count = (mask) => mask.reduce((n, v) => n + v, 0);
+
+function differing(a, b, tol = 8) {
+  let n = 0;
+  for (let i = 0; i < a.px.length; i += 4) {
+    if (Math.abs(a.px[i] - b.px[i]) > tol || Math.abs(a.px[i + 1] - b.px[i + 1]) > tol ||
+        Math.abs(a.px[i + 2] - b.px[i + 2]) > tol) n++;
+  }
+  return n;
+}
+
+function noProblems(checks, name, watched) {
+  const problems = watched.problems();
+  checks.check(`${name}: no console errors, failed requests or CSP violations`,
+    problems.length === 0, watched.describe(problems));
+}
+
+const close = (a, b, eps = 1e-6) => a.length === b.length && a.every((v, i) => Math.abs(v - b[i]) < eps);
+
+const tests = {
+  async 'the viewer draws the model, with its objects in the panel'({ browser, checks }) {
+    const { page, watched, context } = await openViewer({ browser }, ids.vase);
+    const state = await page.evaluate(() => document.body.dataset.state);
+    checks.check('vase: the page reaches "ready"', state === 'ready', state);
+    const img = await grab(page);
+    const share = count(covered(img)) / (img.w * img.h);
+    checks.check(`vase: the model covers ${(share * 100).toFixed(1)}% of the view (5-90%)`,
+      share > 0.05 && share < 0.9, share);
+    const tree = await page.$$eval('#tree li', (lis) => lis.map((li) => li.textContent.trim()));
+    checks.check('vase: the tree lists vase, lid, plinth', tree.join() === 'vase,lid,plinth', tree);
+    const info = await page.evaluate(() => ({ name: document.getElementById('model-name').textContent,
+      stats: document.getElementById('model-stats').textContent, calls: window.vitrine.viewer.drawCalls }));
+    checks.check('vase: name and triangle count shown', info.name === 'vase' &&
+      info.stats.includes('744 triangles'), info);
+    checks.check('vase: one draw call per primitive (3)', info.calls === 3, info.calls);
+    noProblems(checks, 'vase viewer', watched);
+    await context.close();
+  },
+
+  async 'hiding a node removes its pixels; showing it brings them back'({ browser, checks }) {
+    const { page, watched, context } = await openViewer({ browser }, ids.vase);
+    const all = await grab(page);
+    await page.click('#tree li[data-node="0"] input');
+    const hidden = await grab(page);
+    const before = count(covered(all)), after = count(covered(hidden));
+    checks.check(`hiding "vase" removes pixels (${before} -> ${after})`,
+      after < before * 0.75 && after > 0, { before, after });
+    await page.click('#tree li[data-node="0"] input');
+    const again = await grab(page);
+    checks.check('showing it again draws the same image', differing(all, again, 0) === 0,
+      differing(all, again, 0));
+    noProblems(checks, 'hide/show', watched);
+    await context.close();
+  },
+
+  async 'lighting off draws the material colour flat'({ browser, checks }) {
+    const { page, watched, context } = await openViewer({ browser }, ids.flat);
+    const colours = (img) => {
+      const m = covered(img), seen = new Set();
+      for (let i = 0; i < m.length; i++) if (m[i]) seen.add(img.px.slice(i * 4, i * 4 + 3).join());
+      return seen;
+    };
+    const lit = await grab(page);
+    await page.click('#lighting');
+    const flat = await grab(page);
+    const litSet = colours(lit), flatSet = colours(flat);
+    // The sphere is red (Kd 0.8 0.1 0.1): unlit, its inside pixels are exactly that colour.
+    const centre = ((flat.h >> 1) * flat.w + (flat.w >> 1)) * 4;
+    const c = flat.px.slice(centre, centre + 3);
+    checks.check(`unlit: the centre is Kd (204, 26, 26), got ${c}`,
+      Math.abs(c[0] - 204) <= 2 && Math.abs(c[1] - 26) <= 2 && Math.abs(c[2] - 26) <= 2, c);
+    checks.check(`lit: shading varies over the sphere (${litSet.size} colours), unlit hardly ` +
+      `(${flatSet.size}, edges only)`, litSet.size > 100 && flatSet.size < litSet.size / 4,
+    { lit: litSet.size, flat: flatSet.size });
+    const lc = lit.px.slice(centre, centre + 3);
+    checks.check(`lighting changes the shade of the centre (${lc} vs ${c})`,
+      Math.abs(lc[0] - c[0]) + Math.abs(lc[1] - c[1]) + Math.abs(lc[2] - c[2]) > 10, { lc, c });
+    noProblems(checks, 'lighting', watched);
+    await context.close();
+  },
+
+  async 'a textured model shows its texture colours'({ browser, checks }) {
+    if (!ids.textured) {
+      console.log('skip texture colours: no ../shared/corpus here');
+      return;
+    }
+    const { page, watched, context } = await openViewer({ browser }, ids.textured);
+    await page.click('#lighting');
+    await page.selectOption('#filter', 'nearest');
+    // The texture's texels times the material's Kd: what an unlit, nearest-filtered draw shows.
+    const texels = await page.evaluate(async () => {
+      const m = window.vitrine.model.manifest;
+      const k = m.materials[0].pbrMetallicRoughness.baseColorFactor;
+      const url = new URL(m.images[0].uri, new URL(window.vitrine.meta.urls.gltf, location.href));
+      const bmp = await createImageBitmap(await (await fetch(url)).blob());
+      const c = new OffscreenCanvas(bmp.width, bmp.height).getContext('2d');
+      c.drawImage(bmp, 0, 0);
+      const d = c.getImageData(0, 0, bmp.width, bmp.height).data;
+      const set = new Set();
+      for (let i = 0; i < d.length; i += 4) {
+        set.add([0, 1, 2].map((j) => Math.round(d[i + j] * k[j] / 8)).join());
+      }
+      return [...set];
+    });
+    const known = new Set(texels);
+    const img = await grab(page);
+    const mask = covered(img, 20);
+    let inside = 0, matching = 0;
+    for (let i = 0; i < mask.length; i++) {
+      if (!mask[i]) continue;
+      inside++;
+      const q = [0, 1, 2].map((j) => Math.round(img.px[i * 4 + j] / 8));
+      let hit = false;
+      for (let dx = -1; dx <= 1 && !hit; dx++)
+        for (let dy = -1; dy <= 1 && !hit; dy++)
+          for (let dz = -1; dz <= 1 && !hit; dz++)
+            hit = known.has(`${q[0] + dx},${q[1] + dy},${q[2] + dz}`);
+      matching += hit;
+    }
+    checks.check(`box-textured: ${matching} of ${inside} model pixels are texel colours x Kd ` +
+      '(at least 90%)', inside > 1000 && matching >= inside * 0.9, { matching, inside });
+    noProblems(checks, 'textured', watched);
+    await context.close();
+  },
+
+  async 'the mouse and the API move the camera alike, and the hash follows'({ browser, checks }) {
+    const { page, watched, context } = await openViewer({ browser }, ids.vase);
+    const start = await page.evaluate(() => window.vitrine.viewer.getCamera());
+    const img0 = await grab(page);
+    const box = await page.locator('#view').boundingBox();
+    const cx = box.x + box.width / 2, cy = box.y + box.height / 2;
+    await page.mouse.move(cx, cy);
+    await page.mouse.down();
+    await page.mouse.move(cx + 80, cy, { steps: 8 });
+    await page.mouse.up();
+    const dragged = await page.evaluate(() => window.vitrine.viewer.getCamera());
+    const viaApi = await page.evaluate((s) => {
+      const v = window.vitrine.viewer;
+      v.setCamera(s);
+      v.rotate(0, 80 * 0.5, 0, { relative: true });
+      return v.getCamera();
+    }, start);
+    checks.check('left drag of 80 px = rotate(0, 40, 0, {relative: true})',
+      close(dragged.rotation, viaApi.rotation, 1e-5) && !close(dragged.rotation, start.rotation),
+      { start: start.rotation, dragged: dragged.rotation, viaApi: viaApi.rotation });
+    const img1 = await grab(page);
+    checks.check('the drag changed the image', differing(img0, img1) > 1000, differing(img0, img1));
+    await page.waitForFunction((r) => location.hash.includes(`r=${r}`),
+      viaApi.rotation.map((v) => +v.toPrecision(6)).join(','), { timeout: 5000 }).catch(() => {});
+    const hash = await page.evaluate(() => location.hash);
+    checks.check('the hash holds the camera', hash.startsWith('#r=') && hash.includes('&t='), hash);
+
+    // A trackball: after turning 90 degrees about X, a horizontal drag still turns about the
+    // screen's vertical axis.
+    const turned = await page.evaluate(() => {
+      const v = window.vitrine.viewer;
+      v.rotate(90, 0, 0);
+      return v.getCamera();
+    });
+    await page.mouse.move(cx, cy);
+    await page.mouse.down();
+    await page.mouse.move(cx + 60, cy, { steps: 6 });
+    await page.mouse.up();
+    const after = await page.evaluate(() => window.vitrine.viewer.getCamera());
+    const expect = await page.evaluate((s) => {
+      const v = window.vitrine.viewer;
+      v.setCamera(s);
+      v.rotate(0, 30, 0, { relative: true }); // about the view's Y axis, whatever came before
+      return v.getCamera();
+    }, turned);
+    checks.check('after 90 degrees about X a horizontal drag still turns about the view Y axis',
+      close(after.rotation, expect.rotation, 1e-5), { after: after.rotation, expect: expect.rotation });
+
+    // Right drag pans: the same as translating by the pixels' size at the pivot's depth.
+    const before = await page.evaluate(() => window.vitrine.viewer.getCamera());
+    await page.mouse.move(cx, cy);
+    await page.mouse.down({ button: 'right' });
+    await page.mouse.move(cx + 50, cy - 20, { steps: 5 });
+    await page.mouse.up({ button: 'right' });
+    const panned = await page.evaluate(() => window.vitrine.viewer.getCamera());
+    const pannedApi = await page.evaluate((s) => {
+      const v = window.vitrine.viewer;
+      v.setCamera(s);
+      v.pan(50, -20);
+      return v.getCamera();
+    }, before);
+    checks.check('right drag pans like viewer.pan (translation x up, y up, z kept)',
+      close(panned.translation, pannedApi.translation, 1e-5) &&
+      panned.translation[0] > before.translation[0] && panned.translation[1] > before.translation[1] &&
+      Math.abs(panned.translation[2] - before.translation[2]) < 1e-9,
+    { before: before.translation, panned: panned.translation, api: pannedApi.translation });
+
+    // The wheel zooms toward the cursor: nearer, and the point under the cursor stays put.
+    const z0 = await page.evaluate(() => window.vitrine.viewer.getCamera().translation);
+    await page.mouse.move(cx, cy);
+    await page.mouse.wheel(0, -300);
+    await page.waitForFunction((t) => window.vitrine.viewer.getCamera().translation[2] !== t[2], z0,
+      { timeout: 5000 }).catch(() => {});
+    const z1 = await page.evaluate(() => window.vitrine.viewer.getCamera().translation);
+    checks.check(`the wheel zooms in toward the cursor (distance ${(-z0[2]).toFixed(3)} -> ` +
+      `${(-z1[2]).toFixed(3)}, centred so x and y stay)`, -z1[2] < -z0[2] &&
+      Math.abs(z1[0] - z0[0]) < 1e-3 * Math.abs(z0[2]) + 1e-3, { z0, z1 });
+
+    // A shared view: opening the page with this hash gives the same camera.
+    const cam = await page.evaluate(() => window.vitrine.viewer.getCamera());
+    await page.waitForTimeout(300);
+    const shared = await page.evaluate(() => location.hash);
+    const second = await openViewer({ browser }, ids.vase, { hash: shared });
+    const cam2 = await second.page.evaluate(() => window.vitrine.viewer.getCamera());
+    checks.check('a page opened with the hash shows the same camera',
+      close(cam.rotation, cam2.rotation, 1e-4) && close(cam.translation, cam2.translation, 1e-3),
+      { cam, cam2 });
+    await second.context.close();
+    noProblems(checks, 'camera', watched);
+    await context.close();
+  },
+
+  async 'the texture filter reaches the sampler'({ browser, checks }) {
+    const { page, watched, context } = await openViewer({ browser }, ids.vase);
+    const read = () => page.evaluate(() => {
+      const v = window.vitrine.viewer, gl = v.gl;
+      const s = window.vitrine.model.geometry.textures[0].sampler;
+      return { min: gl.getSamplerParameter(s, gl.TEXTURE_MIN_FILTER),
+               mag: gl.getSamplerParameter(s, gl.TEXTURE_MAG_FILTER),
+               aniso: v.anisotropy ? gl.getSamplerParameter(s, v.anisotropy.TEXTURE_MAX_ANISOTROPY_EXT) : 0,
+               max: v.anisotropy ? gl.getParameter(v.anisotropy.MAX_TEXTURE_MAX_ANISOTROPY_EXT) : 0 };
+    });
+    const GL = { NEAREST: 9728, LINEAR: 9729, LINEAR_MIPMAP_LINEAR: 9987 };
+    const initial = await read();
+    checks.check('the glTF sampler as written: trilinear', initial.min === GL.LINEAR_MIPMAP_LINEAR &&
+      initial.mag === GL.LINEAR, initial);
+    for (const [mode, min, mag] of [['nearest', GL.NEAREST, GL.NEAREST],
+                                    ['bilinear', GL.LINEAR, GL.LINEAR],
+                                    ['trilinear', GL.LINEAR_MIPMAP_LINEAR, GL.LINEAR]]) {
+      await page.selectOption('#filter', mode);
+      const got = await read();
+      checks.check(`${mode}: MIN ${min}, MAG ${mag}`, got.min === min && got.mag === mag, got);
+    }
+    await page.selectOption('#filter', 'anisotropic');
+    const an = await read();
+    checks.check(`anisotropic: trilinear with the maximum anisotropy (${an.max})`,
+      an.min === GL.LINEAR_MIPMAP_LINEAR && an.max > 1 && an.aniso === an.max, an);
+    noProblems(checks, 'filters', watched);
+    await context.close();
+  },
+
+  async 'errors: an unknown model, and no WebGL2'({ browser, checks }) {
+    let { page, watched, context } = await openViewer({ browser }, 'aaaaaaaaaaaaaaaaaaaaaaaaaa');
+    let shown = await page.evaluate(() => ({ state: document.body.dataset.state,
+      title: document.getElementById('message-title').textContent,
+      text: document.getElementById('message-text').textContent,
+      visible: !document.getElementById('message').hidden }));
+    checks.check('unknown id: "No such model" and what to do', shown.state === 'error' &&
+      shown.visible && shown.title === 'No such model' && /gallery/.test(shown.text), shown);
+    watched.allow('response', /^404 /);
+    watched.allow('console', /status of 404/);
+    noProblems(checks, 'unknown id', watched);
+    await context.close();
+
+    ({ page, watched, context } = await openPage(browser, null, { viewport: { width: 640, height: 480 } }));
+    await page.addInitScript(() => {
+      const get = HTMLCanvasElement.prototype.getContext;
+      HTMLCanvasElement.prototype.getContext = function (type, ...rest) {
+        return type === 'webgl2' ? null : get.call(this, type, ...rest);
+      };
+    });
+    await page.goto(daemon.url(`/view/${ids.vase}`));
+    await page.waitForFunction(() => document.body.dataset.state !== 'loading', null, WAIT);
+    shown = await page.evaluate(() => ({ state: document.body.dataset.state,
+      title: document.getElementById('message-title').textContent,
+      text: document.getElementById('message-text').textContent }));
+    checks.check('no WebGL2: the message says so and what to do, not a blank canvas',
+      shown.state === 'error' && /WebGL2/.test(shown.title) && /hardware acceleration/.test(shown.text),
+      shown);
+    noProblems(checks, 'no WebGL2', watched);
+    await context.close();
+  },
+
+  async 'a lost WebGL context is restored and the model drawn again'({ browser, checks }) {
+    const { page, watched, context } = await openViewer({ browser }, ids.vase);
+    await page.selectOption('#filter', 'nearest');
+    const before = await grab(page);
+    await page.evaluate(() => {
+      window.lose = window.vitrine.viewer.gl.getExtension('WEBGL_lose_context');
+      window.lose.loseContext();
+    });
+    await page.waitForFunction(() => document.body.dataset.state === 'lost', null, WAIT);
+    await page.evaluate(() => window.lose.restoreContext());
+    await page.waitForFunction(() => document.body.dataset.state === 'ready' &&
+      !window.vitrine.viewer.lost && window.vitrine.viewer.program, null, WAIT);
+    await page.evaluate(() => window.vitrine.viewer.ready);
+    const after = await grab(page);
+    checks.check('after loss and restore the same image is drawn (filter kept)',
+      differing(before, after, 0) === 0 && count(covered(after)) > 1000, differing(before, after, 0));
+    noProblems(checks, 'context loss', watched);
+    await context.close();
+  },
+
+  async 'embed: the canvas without the panel'({ browser, checks }) {
+    const { page, watched, context } = await openPage(browser, null, { viewport: { width: 480, height: 360 } });
+    const res = await page.goto(daemon.url(`/embed/${ids.vase}`));
+    await page.waitForFunction(() => document.body.dataset.state !== 'loading', null, WAIT);
+    const panel = await page.evaluate(() => getComputedStyle(document.getElementById('panel')).display);
+    const img = await grab(page);
+    checks.check('embed: ready, no panel, model drawn, may be framed anywhere',
+      panel === 'none' && count(covered(img)) > img.w * img.h * 0.05 &&
+      /frame-ancestors \*/.test(res.headers()['content-security-policy'] || ''),
+    { panel, csp: res.headers()['content-security-policy'] });
+    noProblems(checks, 'embed', watched);
+    await context.close();
+  },
+
+  async 'three.js reads our glTF and draws the same silhouette'({ browser, checks }) {
+    // A page outside our CSP (served by the test through playwright) that draws the model
+    // with our viewer and with three.js's GLTFLoader, from the same camera, both unlit white on
+    // black; the silhouettes are compared.
+    const require = createRequire(path.join(SOURCE_ROOT, 'package.json'));
+    let threeDir;
+    try {
+      threeDir = path.dirname(path.dirname(require.resolve('three')));
+    } catch {
+      console.log('skip three.js: node_modules/three missing (npm ci)');
+      return;
+    }
+    const { page, watched, context } = await openPage(browser, null, { viewport: { width: 400, height: 300 } });
+    await page.route('**/__three/**', (route) => {
+      const rel = new URL(route.request().url()).pathname.replace('/__three/', '');
+      const file = path.join(threeDir, rel);
+      if (!file.startsWith(threeDir) || !existsSync(file)) return route.fulfill({ status: 404 });
+      return route.fulfill({ status: 200, contentType: 'text/javascript', body: readFileSync(file) });
+    });
+    await page.route('**/__compare.html', (route) => route.fulfill({ status: 200, contentType: 'text/html',
+      body: `<!doctype html><html><body style="margin:0">
+<canvas id="ours" width="400" height="300" style="width:400px;height:300px"></canvas>
+<canvas id="theirs" width="400" height="300" style="width:400px;height:300px"></canvas>
+<script type="importmap">{"imports": {"three": "/__three/build/three.module.js",
+  "three/addons/": "/__three/examples/jsm/"}}</script>
+<script type="module">
+import * as THREE from 'three';
+import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
+import { Viewer } from '/vitrine.js';
+window.compare = async (url) => {
+  const v = new Viewer(document.getElementById('ours'), { background: [0, 0, 0], antialias: false, controls: false });
+  const m = await v.load(url);
+  v.setLighting(false);
+  m.setColor(1, 1, 1);
+  v.render();
+  const gl = v.gl, w = gl.drawingBufferWidth, h = gl.drawingBufferHeight;
+  const a = new Uint8Array(w * h * 4);
+  gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, a);
+  const view = v.viewMatrix(), dist = Math.hypot(...v.camera.translation), r = v.radius;
+  const near = Math.max(dist - 2 * r, dist * 1e-3, 1e-6), far = dist + 2 * r;
+  const renderer = new THREE.WebGLRenderer({ canvas: document.getElementById('theirs'), antialias: false });
+  renderer.setPixelRatio(1);
+  renderer.setSize(w, h, false);
+  const gltf = await new GLTFLoader().loadAsync(url);
+  const white = new THREE.MeshBasicMaterial({ color: 0xffffff, side: THREE.DoubleSide });
+  gltf.scene.traverse((o) => { if (o.isMesh) o.material = white; });
+  const scene = new THREE.Scene();
+  scene.background = new THREE.Color(0, 0, 0);
+  scene.add(gltf.scene);
+  const cam = new THREE.PerspectiveCamera(45, w / h, near, far);
+  cam.matrixAutoUpdate = false;
+  cam.matrixWorldInverse.fromArray(view);
+  cam.matrixWorld.copy(cam.matrixWorldInverse).invert();
+  cam.updateProjectionMatrix();
+  renderer.render(scene, cam);
+  const tgl = renderer.getContext(), b = new Uint8Array(w * h * 4);
+  tgl.readPixels(0, 0, w, h, tgl.RGBA, tgl.UNSIGNED_BYTE, b);
+  let both = 0, either = 0, agree = 0;
+  for (let i = 0; i < w * h; i++) {
+    const x = a[i * 4] > 127, y = b[i * 4] > 127;
+    both += x && y; either += x || y; agree += x === y;
+  }
+  return { both, either, agree, total: w * h };
+};
+window.compareReady = true;
+</script></body></html>` }));
+    await page.goto(daemon.url('/__compare.html'));
+    await page.waitForFunction(() => window.compareReady, null, WAIT);
+    for (const [label, id] of [['vase', ids.vase], ['box-textured', ids.textured]]) {
+      if (!id) continue;
+      const r = await page.evaluate((u) => window.compare(u), `/api/models/${id}/model.gltf`);
+      const iou = r.both / Math.max(r.either, 1);
+      checks.check(`${label}: three.js GLTFLoader's silhouette matches ours (IoU ${iou.toFixed(4)}, ` +
+        `${(100 * r.agree / r.total).toFixed(2)}% of pixels agree; need 95%)`,
+      r.either > 1000 && iou >= 0.95 && r.agree / r.total >= 0.95, r);
+    }
+    watched.allow('response', /^404 .*favicon/);
+    watched.allow('console', /status of 404/);
+    noProblems(checks, 'three.js comparison', watched);
+    await context.close();
+  },
+};
+
+// A UV sphere, red, for the lighting test: smooth shading spreads over many colours.
+function sphereObj() {
+  const lines = ['mtllib red.mtl', 'usemtl red', 's 1'];
+  const n = 32, m = 16;
+  for (let j = 0; j <= m; j++) {
+    for (let i = 0; i <= n; i++) {
+      const th = (i / n) * 2 * Math.PI, ph = (j / m) * Math.PI;
+      lines.push(`v ${Math.sin(ph) * Math.cos(th)} ${Math.cos(ph)} ${Math.sin(ph) * Math.sin(th)}`);
+    }
+  }
+  const at = (i, j) => j * (n + 1) + i + 1;
+  for (let j = 0; j < m; j++) {
+    for (let i = 0; i < n; i++) lines.push(`f ${at(i, j)} ${at(i, j + 1)} ${at(i + 1, j + 1)} ${at(i + 1, j)}`);
+  }
+  return `${lines.join('\n')}\n`;
+}
+
+await runSuite(tests, {
+  async setUp() {
+    daemon = await new Daemon().start();
+    ids.vase = await uploadFiles(['vase.obj', 'vase.mtl', 'checker.png'].map(
+      (n) => [n, readFileSync(path.join(SAMPLE_DIR, n))]), 'vase');
+    ids.flat = await uploadFiles([['sphere.obj', sphereObj()],
+      ['red.mtl', 'newmtl red\nKd 0.8 0.1 0.1\nKs 0 0 0\n']], 'red sphere');
+    const box = path.join(CORPUS, 'obj2gltf', 'box-textured');
+    if (existsSync(box)) {
+      ids.textured = await uploadFiles(['box-textured.obj', 'box-textured.mtl', 'cesium.png'].map(
+        (n) => [n, readFileSync(path.join(box, n))]), 'box-textured');
+    }
+  },
+  async tearDown() {
+    if (daemon) await daemon.stop();
+  },
+});

@@ -91,13 +91,21 @@ async function readBody(res, expected, onBytes) {
   return at === expected ? out : out.subarray(0, at);
 }
 
-function compile(gl, type, source, name) {
+// Compiles without asking how it went: asking blocks until the driver is done. The status is
+// read only when linking fails (see initGL).
+function compile(gl, type, source) {
   const s = gl.createShader(type);
   gl.shaderSource(s, source);
   gl.compileShader(s);
-  if (!gl.getShaderParameter(s, gl.COMPILE_STATUS) && !gl.isContextLost())
-    throw new VitrineError('shader', `${name}: ${gl.getShaderInfoLog(s)}`);
   return s;
+}
+
+function shaderError(gl, shaders, prog) {
+  for (const [s, name] of shaders) {
+    if (!gl.getShaderParameter(s, gl.COMPILE_STATUS))
+      return new VitrineError('shader', `${name}: ${gl.getShaderInfoLog(s)}`);
+  }
+  return new VitrineError('shader', `linking: ${gl.getProgramInfoLog(prog)}`);
 }
 
 function uvTransform(ext) {
@@ -478,11 +486,19 @@ export class Viewer extends EventTarget {
     }
     const gl = this.gl;
     const prog = gl.createProgram();
-    gl.attachShader(prog, compile(gl, gl.VERTEX_SHADER, this.sources[0], 'mesh.vert'));
-    gl.attachShader(prog, compile(gl, gl.FRAGMENT_SHADER, this.sources[1], 'mesh.frag'));
+    const shaders = [[compile(gl, gl.VERTEX_SHADER, this.sources[0]), 'mesh.vert'],
+                     [compile(gl, gl.FRAGMENT_SHADER, this.sources[1]), 'mesh.frag']];
+    for (const [sh] of shaders) gl.attachShader(prog, sh);
     gl.linkProgram(prog);
+    // With KHR_parallel_shader_compile the driver links in the background: wait for it without
+    // blocking the page (downloads go on meanwhile) instead of stalling in LINK_STATUS.
+    const parallel = gl.getExtension('KHR_parallel_shader_compile');
+    if (parallel) {
+      while (!gl.getProgramParameter(prog, parallel.COMPLETION_STATUS_KHR) && !gl.isContextLost())
+        await new Promise((resolve) => setTimeout(resolve, 5));
+    }
     if (!gl.getProgramParameter(prog, gl.LINK_STATUS) && !gl.isContextLost())
-      throw new VitrineError('shader', `linking: ${gl.getProgramInfoLog(prog)}`);
+      throw shaderError(gl, shaders, prog);
     this.program = prog;
     this.uniforms = {};
     const n = gl.getProgramParameter(prog, gl.ACTIVE_UNIFORMS);

@@ -270,6 +270,50 @@ const tests = {
     await context.close();
   },
 
+  async 'touch: one finger rotates, two pinch and pan'({ browser, checks }) {
+    const context = await browser.newContext({ viewport: { width: 640, height: 480 }, hasTouch: true });
+    const page = await context.newPage();
+    await page.goto(daemon.url(`/view/${ids.vase}`));
+    await page.waitForFunction(() => document.body.dataset.state === 'ready', null, WAIT);
+    const cdp = await context.newCDPSession(page);
+    const box = await page.locator('#view').boundingBox();
+    const cx = box.x + box.width / 2, cy = box.y + box.height / 2;
+    const touch = (type, points) => cdp.send('Input.dispatchTouchEvent', {
+      type, touchPoints: points.map(([x, y], id) => ({ x, y, id })) });
+    const cam = () => page.evaluate(() => window.vitrine.viewer.getCamera());
+    const start = await cam();
+    await touch('touchStart', [[cx, cy]]);
+    for (let i = 1; i <= 6; i++) await touch('touchMove', [[cx + i * 10, cy]]);
+    await touch('touchEnd', []);
+    const rotated = await cam();
+    const expect = await page.evaluate((s) => {
+      const v = window.vitrine.viewer;
+      v.setCamera(s);
+      v.rotate(0, 60 * 0.5, 0, { relative: true });
+      return v.getCamera();
+    }, start);
+    checks.check('one finger moved 60 px rotates like a 60 px drag', close(rotated.rotation,
+      expect.rotation, 1e-5), { rotated: rotated.rotation, expect: expect.rotation });
+    // Two fingers spreading apart zoom in; moving together they pan.
+    const before = await cam();
+    await touch('touchStart', [[cx - 40, cy], [cx + 40, cy]]);
+    for (let i = 1; i <= 5; i++) await touch('touchMove', [[cx - 40 - i * 12, cy], [cx + 40 + i * 12, cy]]);
+    await touch('touchEnd', []);
+    const pinched = await cam();
+    checks.check(`spreading two fingers zooms in (distance ${(-before.translation[2]).toFixed(3)} ` +
+      `-> ${(-pinched.translation[2]).toFixed(3)}), without turning`,
+    -pinched.translation[2] < -before.translation[2] * 0.9 &&
+      close(pinched.rotation, before.rotation, 1e-9), { before, pinched });
+    await touch('touchStart', [[cx - 40, cy], [cx + 40, cy]]);
+    for (let i = 1; i <= 5; i++) await touch('touchMove', [[cx - 40 + i * 10, cy + i * 6], [cx + 40 + i * 10, cy + i * 6]]);
+    await touch('touchEnd', []);
+    const panned = await cam();
+    checks.check('two fingers moving together pan right and down, without turning',
+      panned.translation[0] > pinched.translation[0] && panned.translation[1] < pinched.translation[1] &&
+      close(panned.rotation, pinched.rotation, 1e-9), { pinched: pinched.translation, panned: panned.translation });
+    await context.close();
+  },
+
   async 'the texture filter reaches the sampler'({ browser, checks }) {
     const { page, watched, context } = await openViewer({ browser }, ids.vase);
     const read = () => page.evaluate(() => {

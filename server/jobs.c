@@ -221,10 +221,16 @@ struct vtd_jobs *vtd_jobs_start(const struct vtd_jobs_config *cfg)
     return js;
 }
 
+/* With the lock held: a job would be refused (every worker busy and the queue full). */
+static bool full_locked(const struct vtd_jobs *js)
+{
+    return js->stopping || js->running + js->waiting >= js->nthreads + js->cfg.queue;
+}
+
 bool vtd_jobs_full(struct vtd_jobs *js)
 {
     pthread_mutex_lock(&js->lock);
-    bool full = js->stopping || js->running + js->waiting >= js->nthreads + js->cfg.queue;
+    bool full = full_locked(js);
     pthread_mutex_unlock(&js->lock);
     return full;
 }
@@ -232,8 +238,7 @@ bool vtd_jobs_full(struct vtd_jobs *js)
 bool vtd_jobs_submit(struct vtd_jobs *js, struct vtd_job *job)
 {
     pthread_mutex_lock(&js->lock);
-    unsigned busy = js->running + js->waiting;
-    bool ok = !js->stopping && busy < js->nthreads + js->cfg.queue;
+    bool ok = !full_locked(js);
     if (ok) {
         job->next = NULL;
         if (js->tail)

@@ -865,6 +865,59 @@ static const char *signal_text(int sig)
     return s ? s : "unknown signal";
 }
 
+/* STAGE/name parsed as JSON (at most max bytes); NULL when missing, too large or not JSON. */
+static cJSON *read_stage_json(const char *stage_path, const char *name, size_t max)
+{
+    char path[PATH_MAX];
+    snprintf(path, sizeof path, "%s/%s", stage_path, name);
+    int fd = open(path, O_RDONLY | O_NOFOLLOW | O_CLOEXEC);
+    struct stat st;
+    cJSON *doc = NULL;
+    if (fd >= 0 && fstat(fd, &st) == 0 && S_ISREG(st.st_mode) && (uint64_t)st.st_size <= max) {
+        size_t n = (size_t)st.st_size, got = 0;
+        char *text = malloc(n + 1);
+        while (text && got < n) {
+            ssize_t r = pread(fd, text + got, n - got, (off_t)got);
+            if (r < 0 && errno == EINTR)
+                continue;
+            if (r <= 0)
+                break;
+            got += (size_t)r;
+        }
+        if (text && got == n)
+            doc = cJSON_ParseWithLength(text, n);
+        free(text);
+    }
+    if (fd >= 0)
+        close(fd);
+    return doc;
+}
+
+enum publish { PUBLISHED, NO_META, NOT_STORED };
+
+/* Publishes a converted stage and frees it, whatever happens: its meta.json is read, the stage
+ * committed and the model listed. On PUBLISHED *meta is the model's metadata (caller deletes). */
+static enum publish publish_stage(struct server *sv, struct vtd_stage *stage, cJSON **meta,
+                                  unsigned long req)
+{
+    *meta = read_stage_json(vtd_stage_path(stage), "meta.json", 1 << 24);
+    if (!*meta) {
+        vtd_stage_abort(stage);
+        return NO_META;
+    }
+    char id[VTD_ID_LEN + 1];
+    snprintf(id, sizeof id, "%s", vtd_stage_id(stage));
+    struct vt_error err;
+    if (vtd_stage_commit(stage, &err) != VT_OK) {
+        fprintf(stderr, "vitrined: req=%lu publish %s: %s\n", req, id, err.message);
+        cJSON_Delete(*meta);
+        *meta = NULL;
+        return NOT_STORED;
+    }
+    vtd_catalog_add(sv->catalog, *meta);
+    return PUBLISHED;
+}
+
 /* On a worker thread when the conversion is over: publish or discard, compose the answer,
  * resume the connection. */
 static void job_done(struct vtd_job *job)
@@ -875,55 +928,28 @@ static void job_done(struct vtd_job *job)
     cJSON *body = NULL;
     unsigned status = MHD_HTTP_INTERNAL_SERVER_ERROR;
     const char *stage_path = vtd_stage_path(rq->stage);
-    char path[PATH_MAX];
     switch (job->outcome) {
     case VTD_JOB_CONVERTED: {
-        snprintf(path, sizeof path, "%s/meta.json", stage_path);
-        FILE *f = fopen(path, "re");
-        char *text = NULL;
-        size_t n = 0;
-        if (f) {
-            FILE *m = open_memstream(&text, &n);
-            char buf[65536];
-            size_t r;
-            while (m && (r = fread(buf, 1, sizeof buf, f)) > 0)
-                fwrite(buf, 1, r, m);
-            if (m)
-                fclose(m);
-            fclose(f);
-        }
-        cJSON *meta = text ? cJSON_ParseWithLength(text, n) : NULL;
-        free(text);
-        struct vt_error err;
-        const char *id = vtd_stage_id(rq->stage);
-        char idcopy[VTD_ID_LEN + 1];
-        snprintf(idcopy, sizeof idcopy, "%s", id);
-        if (!meta) {
+        char id[VTD_ID_LEN + 1];
+        snprintf(id, sizeof id, "%s", vtd_stage_id(rq->stage));
+        cJSON *meta;
+        enum publish how = publish_stage(sv, rq->stage, &meta, rq->id);
+        rq->stage = NULL;
+        if (how == NO_META) {
             body = error_body("io", "the converter wrote no readable metadata");
-        } else if (vtd_stage_commit(rq->stage, &err) != VT_OK) {
-            rq->stage = NULL;
-            fprintf(stderr, "vitrined: req=%lu publish %s: %s\n", rq->id, idcopy, err.message);
+        } else if (how == NOT_STORED) {
             body = error_body("store", "cannot store the model");
         } else {
-            rq->stage = NULL;
-            vtd_catalog_add(sv->catalog, meta);
             body = model_json(meta);
             status = MHD_HTTP_CREATED;
-            snprintf(rq->location, sizeof rq->location, "/api/models/%s", idcopy);
-            snprintf(rq->note, sizeof rq->note, "model=%s convert_s=%.2f", idcopy, job->seconds);
+            snprintf(rq->location, sizeof rq->location, "/api/models/%s", id);
+            snprintf(rq->note, sizeof rq->note, "model=%s convert_s=%.2f", id, job->seconds);
         }
         cJSON_Delete(meta);
         break;
     }
     case VTD_JOB_REFUSED: {
-        snprintf(path, sizeof path, "%s/error.json", stage_path);
-        FILE *f = fopen(path, "re");
-        char text[8192];
-        size_t n = f ? fread(text, 1, sizeof text - 1, f) : 0;
-        if (f)
-            fclose(f);
-        text[n] = 0;
-        body = n ? cJSON_Parse(text) : NULL;
+        body = read_stage_json(stage_path, "error.json", 65536);
         const char *code = cJSON_GetStringValue(cJSON_GetObjectItem(body, "error"));
         if (code) {
             status = http_status_for(code);
@@ -1480,29 +1506,15 @@ static bool seed_store(struct server *sv)
         rq.job.stage = vtd_stage_path(rq.stage);
         rq.job.done = seed_done;
         vtd_jobs_run_now(sv->jobs, &rq.job);
-        char path[PATH_MAX];
-        snprintf(path, sizeof path, "%s/meta.json", rq.job.stage);
-        FILE *f = rq.job.outcome == VTD_JOB_CONVERTED ? fopen(path, "re") : NULL;
-        char *text = NULL;
-        size_t tn = 0;
-        if (f) {
-            fseek(f, 0, SEEK_END);
-            long len = ftell(f);
-            rewind(f);
-            text = len > 0 ? malloc((size_t)len) : NULL;
-            tn = text ? fread(text, 1, (size_t)len, f) : 0;
-            fclose(f);
-        }
-        cJSON *meta = tn ? cJSON_ParseWithLength(text, tn) : NULL;
-        free(text);
         char id[VTD_ID_LEN + 1];
         snprintf(id, sizeof id, "%s", vtd_stage_id(rq.stage));
-        ok = meta && vtd_stage_commit(rq.stage, &err) == VT_OK;
-        rq.stage = NULL;
-        if (ok) {
-            vtd_catalog_add(sv->catalog, meta);
+        cJSON *meta = NULL;
+        ok = rq.job.outcome == VTD_JOB_CONVERTED &&
+             publish_stage(sv, rq.stage, &meta, 0) == PUBLISHED;
+        if (rq.job.outcome == VTD_JOB_CONVERTED)
+            rq.stage = NULL; /* publish_stage took it */
+        if (ok)
             fprintf(stderr, "vitrined: the store was empty: published %s as model %s\n", obj, id);
-        }
         cJSON_Delete(meta);
     }
     if (!ok)
@@ -1596,8 +1608,8 @@ int main(int argc, char **argv)
             fprintf(stderr, "vitrined: cannot open the viewer's files %s: %s\n", cfg->web,
                     strerror(errno));
         /* The shaders live beside web/ (in the source tree and under share/vitrine alike). */
-        sv.shaders = sv.web >= 0 ? openat(sv.web, "../shaders", O_RDONLY | O_DIRECTORY | O_CLOEXEC)
-                                 : -1;
+        sv.shaders =
+            sv.web >= 0 ? openat(sv.web, "../shaders", O_RDONLY | O_DIRECTORY | O_CLOEXEC) : -1;
     }
 
     struct vt_error err;

@@ -138,22 +138,25 @@ static bool junk(const char *name)
            strcmp(base, ".DS_Store") == 0 || strcmp(base, "Thumbs.db") == 0;
 }
 
+/* Gives back a file's bytes: mapped from the upload, or inflated into memory. */
+static void release(uint8_t *data, size_t size, bool mapped)
+{
+    if (mapped)
+        munmap(data, size ? size : 1);
+    else
+        free(data);
+}
+
 static bool add_item(struct job *j, const char *name, uint8_t *data, size_t size, bool mapped)
 {
     if (j->count >= j->max_files) {
-        if (mapped)
-            munmap(data, size ? size : 1);
-        else
-            free(data);
+        release(data, size, mapped);
         return fail("too_large", name, "more than %u files in the upload (max-files)",
                     j->max_files);
     }
     for (size_t i = 0; i < j->count; i++) {
         if (strcmp(j->items[i].name, name) == 0) {
-            if (mapped)
-                munmap(data, size ? size : 1);
-            else
-                free(data);
+            release(data, size, mapped);
             return fail("bad_upload", name, "the upload holds two files with this name");
         }
     }
@@ -269,10 +272,7 @@ static bool add_file(struct job *j, const char *name, uint8_t *data, size_t size
     uint8_t *plain = NULL;
     size_t plain_n = 0;
     bool ok = gunzip(j, name, data, size, &plain, &plain_n);
-    if (mapped)
-        munmap(data, size ? size : 1);
-    else
-        free(data);
+    release(data, size, mapped);
     if (!ok)
         return false;
     char *n = strdup(name);
@@ -826,10 +826,7 @@ int main(int argc, char **argv)
     j.max_inflated = max_inflated;
     int rc = run(&j, stage, threads > 64 ? 64 : (unsigned)threads);
     for (size_t i = 0; i < j.count; i++) {
-        if (j.items[i].mapped)
-            munmap(j.items[i].data, j.items[i].size ? j.items[i].size : 1);
-        else
-            free(j.items[i].data);
+        release(j.items[i].data, j.items[i].size, j.items[i].mapped);
         free(j.items[i].name);
     }
     free(j.items);

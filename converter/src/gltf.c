@@ -570,22 +570,29 @@ static bool ensure_dir(const char *dir, struct vt_error *err)
     return false;
 }
 
-char *vt_gltf_manifest(const struct vt_model *model, struct vt_error *err)
+/* The manifest as a cJSON tree (what model.gltf holds), for the readers below. */
+static cJSON *manifest_tree(const struct vt_model *model, struct vt_error *err)
 {
     if (!model) {
         vt_fail(err, VT_ERR_INVALID, NULL, 0, 0, "no model");
         return NULL;
     }
     struct layout_plan p;
-    if (!plan(model, false, NULL, &p)) {
-        plan_free(&p);
-        vt_fail_nomem(err);
-        return NULL;
-    }
-    cJSON *root = build_manifest(model, &p, false, "model.bin");
-    char *s = root ? cJSON_PrintUnformatted(root) : NULL;
-    cJSON_Delete(root);
+    cJSON *root =
+        plan(model, false, NULL, &p) ? build_manifest(model, &p, false, "model.bin") : NULL;
     plan_free(&p);
+    if (!root)
+        vt_fail_nomem(err);
+    return root;
+}
+
+char *vt_gltf_manifest(const struct vt_model *model, struct vt_error *err)
+{
+    cJSON *root = manifest_tree(model, err);
+    if (!root)
+        return NULL;
+    char *s = cJSON_PrintUnformatted(root);
+    cJSON_Delete(root);
     if (!s)
         vt_fail_nomem(err);
     return s;
@@ -593,18 +600,9 @@ char *vt_gltf_manifest(const struct vt_model *model, struct vt_error *err)
 
 char *vt_model_summary(const struct vt_model *model, struct vt_error *err)
 {
-    if (!model) {
-        vt_fail(err, VT_ERR_INVALID, NULL, 0, 0, "no model");
+    cJSON *root = manifest_tree(model, err);
+    if (!root)
         return NULL;
-    }
-    struct layout_plan p;
-    if (!plan(model, false, NULL, &p)) {
-        plan_free(&p);
-        vt_fail_nomem(err);
-        return NULL;
-    }
-    cJSON *root = build_manifest(model, &p, false, "model.bin");
-    plan_free(&p);
     cJSON *vx = cJSON_DetachItemFromObject(cJSON_GetObjectItem(root, "asset"), "extras");
     cJSON *summary = cJSON_DetachItemFromObject(vx, "vitrine");
     cJSON_Delete(vx);
@@ -618,8 +616,8 @@ char *vt_model_summary(const struct vt_model *model, struct vt_error *err)
         cJSON_AddItemToArray(mats, cJSON_CreateString(cJSON_GetStringValue(n)));
     }
     cJSON *images = cJSON_GetObjectItem(root, "images");
-    cJSON *files = summary && cJSON_GetArraySize(images) ? cJSON_AddArrayToObject(summary, "files")
-                                                         : NULL;
+    cJSON *files =
+        summary && cJSON_GetArraySize(images) ? cJSON_AddArrayToObject(summary, "files") : NULL;
     cJSON_ArrayForEach(it, images)
     {
         cJSON *n = cJSON_GetObjectItem(it, "name"), *u = cJSON_GetObjectItem(it, "uri");

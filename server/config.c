@@ -50,6 +50,8 @@ static const struct setting settings[] = {
     {"max-per-ip", K_UINT, AT(max_per_ip), 1, 100000, "connections from one address"},
     {"http-threads", K_UINT, AT(http_threads), 0, 64,
      "threads answering HTTP (0: one per CPU, at most 8)"},
+    {"map-cache", K_BYTES, AT(map_cache), 0, UINT64_MAX,
+     "bytes of served files kept mapped in memory (0: send every file with sendfile)"},
     {"page-size", K_UINT, AT(page_size), 1, 10000, "models per page of the list, at most"},
     {"quiet", K_BOOL, AT(quiet), 0, 0, "no per-request log lines"},
 };
@@ -276,6 +278,7 @@ int vtd_config_load(struct vtd_config *cfg, int argc, char **argv)
     cfg->max_connections = 512;
     cfg->max_per_ip = 64;
     cfg->page_size = 100;
+    cfg->map_cache = 256ull << 20;
     if (!cfg->listen || !cfg->data)
         return 2;
 

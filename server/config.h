@@ -31,6 +31,7 @@ struct vtd_config {
     unsigned max_connections; /* [512] */
     unsigned max_per_ip;      /* connections from one address [64] */
     unsigned http_threads;    /* libmicrohttpd polling threads [0: one per CPU, at most 8] */
+    uint64_t map_cache;       /* bytes of served files kept mapped between requests [256M] */
     unsigned page_size;       /* models per page of GET /api/models, at most [100] */
     bool quiet;               /* no per-request log lines [no] */
 };

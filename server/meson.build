@@ -14,9 +14,15 @@ vitrined_worker_exe = executable('vitrined-worker', 'worker.c',
   install : true,
   install_dir : get_option('libexecdir'))
 
+vtd_mapcache_lib = static_library('vtd_mapcache', 'mapcache.c', dependencies : thread_dep)
+vtd_mapcache_dep = declare_dependency(
+  include_directories : include_directories('.'),
+  link_with : vtd_mapcache_lib,
+  dependencies : thread_dep)
+
 mhd_dep = dependency('libmicrohttpd')
 vitrined_exe = executable('vitrined', 'vitrined.c', 'config.c', 'jobs.c', 'catalog.c',
-  dependencies : [vtd_store_dep, mhd_dep, cjson_dep, thread_dep],
+  dependencies : [vtd_store_dep, vtd_mapcache_dep, mhd_dep, cjson_dep, thread_dep],
   c_args : [
     '-DVTD_WEB_INSTALLED="@0@"'.format(get_option('prefix') / get_option('datadir') / 'vitrine' / 'web'),
     '-DVTD_WEB_SOURCE="@0@"'.format(meson.project_source_root() / 'web'),

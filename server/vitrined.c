@@ -9,6 +9,7 @@
 #include "catalog.h"
 #include "config.h"
 #include "jobs.h"
+#include "mapcache.h"
 #include "store.h"
 
 #include <arpa/inet.h>
@@ -53,6 +54,7 @@ struct server {
     struct vtd_store *store;
     struct vtd_catalog *catalog;
     struct vtd_jobs *jobs;
+    struct vtd_mapcache *maps; /* NULL: every file goes by sendfile */
     struct MHD_Daemon *daemon;
     int web;     /* directory fd of the viewer's files, or -1 */
     int shaders; /* directory fd of the GLSL shaders (beside web/), or -1 */
@@ -333,6 +335,7 @@ static int parse_range(const char *h, uint64_t size, uint64_t *from, uint64_t *t
 }
 
 #define SMALL_FILE (16 * 1024)
+#define MAP_MAX_FILE (2u << 20) /* larger files go by sendfile (see mapcache.h) */
 
 struct file_opts {
     const char *type;
@@ -341,6 +344,11 @@ struct file_opts {
     int gz_fd;         /* a gzip copy, or -1 */
     struct stat gz_st;
 };
+
+static void release_mapping(void *ref)
+{
+    vtd_mapcache_release(ref);
+}
 
 /* Serves an open file (fd is taken): ETag/If-None-Match, Range, a gzip copy when accepted. */
 static enum MHD_Result serve_fd(struct request *rq, int fd, const struct stat *st,
@@ -411,6 +419,20 @@ static enum MHD_Result serve_fd(struct request *rq, int fd, const struct stat *s
                 }
             }
             free(buf);
+        }
+        void *ref;
+        const unsigned char *mapped = !r && fd >= 0 ? vtd_mapcache_get(rq->sv->maps, fd, st, &ref) : NULL;
+        if (mapped) {
+            /* From memory libmicrohttpd writes as much as the socket takes; from a descriptor
+             * its polling threads send 128 KiB per call (see mapcache.h). */
+            r = MHD_create_response_from_buffer_with_free_callback_cls(
+                (size_t)len, (void *)(uintptr_t)(mapped + from), release_mapping, ref); /* only read */
+            if (r) {
+                close(fd);
+                fd = -1;
+            } else {
+                vtd_mapcache_release(ref);
+            }
         }
         if (!r && fd >= 0)
             r = MHD_create_response_from_fd_at_offset64(len, fd, from);
@@ -573,6 +595,9 @@ static enum MHD_Result delete_model(struct server *sv, struct request *rq, const
         return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "store", err.message);
     }
     vtd_catalog_remove(sv->catalog, id);
+    /* A mapping keeps its file's blocks allocated: let the deleted model's go now (unless a
+     * download is still reading them); hot files are mapped again on their next request. */
+    vtd_mapcache_trim(sv->maps);
     snprintf(rq->note, sizeof rq->note, "deleted=%s", id);
     cJSON *b = cJSON_CreateObject();
     cJSON_AddStringToObject(b, "deleted", id);
@@ -1665,6 +1690,7 @@ int main(int argc, char **argv)
     if (cfg->seed && vtd_catalog_count(sv.catalog) == 0)
         seed_store(&sv);
 
+    sv.maps = cfg->map_cache ? vtd_mapcache_new(cfg->map_cache, MAP_MAX_FILE) : NULL;
     unsigned http_threads = cfg->http_threads;
     if (!http_threads) {
         long n = sysconf(_SC_NPROCESSORS_ONLN);
@@ -1688,6 +1714,7 @@ int main(int argc, char **argv)
         fprintf(stderr, "vitrined: cannot listen on %s: %s\n", cfg->listen, strerror(errno));
         if (sv.daemon)
             MHD_stop_daemon(sv.daemon);
+        vtd_mapcache_free(sv.maps);
         vtd_jobs_stop(sv.jobs);
         vtd_catalog_free(sv.catalog);
         vtd_store_close(sv.store);
@@ -1713,6 +1740,7 @@ int main(int argc, char **argv)
     MHD_stop_daemon(sv.daemon);
     if (lfd != MHD_INVALID_SOCKET)
         close(lfd);
+    vtd_mapcache_free(sv.maps);
     vtd_catalog_free(sv.catalog);
     vtd_store_close(sv.store);
     if (sv.web >= 0)

@@ -4,7 +4,8 @@
 1. Static serving with wrk: requests/s and MB/s for a ~1 KB manifest and ~1 MB and ~10 MB
    buffers, from vitrined (release build, request log on, written to a file) and from nginx
    serving the same files from the same disk, in the same run; prints both and the ratio.
-   Target: vitrined at 90 % of nginx or better on every size.
+   Target: vitrined at 90 % of nginx or better on every size. Also prints each one's 99th
+   percentile latency (wrk --latency) and any wrk timeouts (over 2 s).
 2. Upload-to-201 latency for a 100k-triangle OBJ and the ~170 MB benchmark OBJ
    (tests/bench/gen_obj.py --size full), against `vitrine convert` alone on the same file:
    the difference is the server's overhead (receiving, staging, spawning the worker, gzip
@@ -56,15 +57,16 @@ def upload(d, data, name):
 
 
 def wrk(url, args):
-    r = subprocess.run(["wrk", f"-t{args.threads}", f"-c{args.connections}",
+    r = subprocess.run(["wrk", "--latency", f"-t{args.threads}", f"-c{args.connections}",
                         f"-d{args.duration}s", url], capture_output=True, text=True)
     out = r.stdout
     rps = re.search(r"Requests/sec:\s+([\d.]+)", out)
     tps = re.search(r"Transfer/sec:\s+([\d.]+)(\w+)", out)
     bad = re.search(r"Non-2xx or 3xx responses:\s+(\d+)", out)
     errs = re.search(r"Socket errors:(.*)", out)
+    p99 = re.search(r"^\s*99%\s+([\d.]+)(us|ms|s)\s*$", out, re.M)
     if not rps or not tps:
-        return None, None, out + r.stderr
+        return None, None, out + r.stderr, None
     unit = {"B": 1e-6, "KB": 1024 / 1e6, "MB": 1024 ** 2 / 1e6, "GB": 1024 ** 3 / 1e6}
     mbs = float(tps.group(1)) * unit.get(tps.group(2), 1)
     note = ""
@@ -72,7 +74,8 @@ def wrk(url, args):
         note += f" non-2xx={bad.group(1)}"
     if errs:
         note += f" socket errors:{errs.group(1).strip()}"
-    return float(rps.group(1)), mbs, note
+    ms = float(p99.group(1)) * {"us": 1e-3, "ms": 1, "s": 1e3}[p99.group(2)] if p99 else None
+    return float(rps.group(1)), mbs, note, ms
 
 
 def nginx_conf(tmp, root, port):
@@ -137,9 +140,10 @@ def main():
         d.start()
         small = upload(d, b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "tri.obj")
         mid = upload(d, grid_obj(170), "grid-1mb.obj")
+        mid4 = upload(d, grid_obj(285), "grid-4mb.obj")
         big = upload(d, grid_obj(450), "grid-10mb.obj")
         files = [("manifest", small, "model.gltf"), ("buffer ~1 MB", mid, "model.bin"),
-                 ("buffer ~10 MB", big, "model.bin")]
+                 ("buffer ~4 MB", mid4, "model.bin"), ("buffer ~10 MB", big, "model.bin")]
         # Serve with the request log on, to a file (the daemon's stderr).
         d.stop()
         d.proc = subprocess.Popen([vtd.VITRINED, "--listen", "127.0.0.1:0", "--data", data],
@@ -171,15 +175,18 @@ def main():
         lines = sum(1 for l in open(os.path.join(tmp, "vitrined.log")) if l.startswith("req="))
         print(f"\n## Static files (wrk, {args.connections} connections, {args.duration} s; "
               f"vitrined logged {lines} request lines)\n")
-        print("| file | vitrined req/s | vitrined MB/s | nginx req/s | nginx MB/s | "
+        print("| file | vitrined req/s | vitrined MB/s | p99 | nginx req/s | nginx MB/s | p99 | "
               "vitrined / nginx |")
-        print("|---|---|---|---|---|---|")
+        print("|---|---|---|---|---|---|---|---|")
+
+        def ms(x):
+            return f"{x:,.1f} ms" if x is not None else "?"
         for label, v, n in rows:
             if v[0] is None or n[0] is None:
-                print(f"| {label} | failed | | | | |")
+                print(f"| {label} | failed | | | | | | |")
                 continue
-            print(f"| {label} | {v[0]:,.0f} | {v[1]:,.1f} | {n[0]:,.0f} | {n[1]:,.1f} | "
-                  f"{v[0] / n[0]:.2f} |")
+            print(f"| {label} | {v[0]:,.0f} | {v[1]:,.1f} | {ms(v[3])} | {n[0]:,.0f} | "
+                  f"{n[1]:,.1f} | {ms(n[3])} | {v[0] / n[0]:.2f} |")
 
         if args.skip_upload:
             return 0

@@ -338,6 +338,32 @@ def api_tests():
                   not os.path.exists(os.path.join(data, "models", victim)), (st1, st2))
             st, h, body = d.request("DELETE", f"/api/models/{victim}")
             check("DELETE again: 404", st == 404, st)
+
+            # files over 16 KiB are answered from cached mappings of the page cache
+            grid = big_obj(3600)
+            grid_ref = convert([("grid.obj", grid)], "grid.obj")["model.bin"]
+            big = []
+            for _ in range(2):
+                st, h, body = upload_raw(d, grid, query="?filename=grid.obj")
+                big.append((jb(body) or {}).get("id"))
+
+            def mapped_from(model, pid=None):
+                """Mappings of the model's model.bin, by inode (a delete renames first)."""
+                ino = str(os.stat(os.path.join(data, "models", model, "model.bin")).st_ino)
+                maps = open(f"/proc/{pid or d.proc.pid}/maps").read()
+                return [l for l in maps.splitlines() if l.split()[4:5] == [ino]]
+            st, _, got = get(d, f"/api/models/{big[0]}/model.bin")
+            st2, h2, part = get(d, f"/api/models/{big[0]}/model.bin",
+                                {"Range": "bytes=4095-70000"})
+            check("a buffer over 16 KiB: whole and ranged from a mapping, the same bytes",
+                  len(grid_ref) > 70000 and st == 200 and got == grid_ref and st2 == 206 and
+                  part == grid_ref[4095:70001] and mapped_from(big[0]), (st, st2, len(got)))
+            ino = os.stat(os.path.join(data, "models", big[0], "model.bin")).st_ino
+            st, h, body = d.request("DELETE", f"/api/models/{big[0]}")
+            left = [l for l in open(f"/proc/{d.proc.pid}/maps").read().splitlines()
+                    if l.split()[4:5] == [str(ino)]]
+            check("deleted: its files are unmapped, so their disk space is freed",
+                  st == 200 and not left, left)
             st, h, body = get(d, f"/api/models/{mid}/thumbnail.png")
             check("thumbnail.png: 501 JSON until thumbnails exist",
                   st == 501 and (jb(body) or {}).get("error") == "not_implemented", st)
@@ -370,9 +396,16 @@ def api_tests():
                       for l in lines), log[-600:])
             check("no sanitizer reports", "runtime error" not in log and
                   "Sanitizer" not in log, log[-800:])
-            d2 = vtd.Daemon(data=data).start()
+            d2 = vtd.Daemon(data=data, args=["--map-cache", "0"]).start()
             check("restart: the same models listed", sorted(vtd.list_ids(d2)) == sorted(before),
                   "")
+            st, _, got = get(d2, f"/api/models/{big[1]}/model.bin")
+            st2, h2, part = get(d2, f"/api/models/{big[1]}/model.bin",
+                                {"Range": "bytes=4095-70000"})
+            check("--map-cache 0: buffers by sendfile, whole and ranged, the same bytes",
+                  st == 200 and got == grid_ref and st2 == 206 and
+                  part == grid_ref[4095:70001] and not mapped_from(big[1], d2.proc.pid),
+                  (st, st2))
             d2.stop()
         finally:
             d.cleanup()

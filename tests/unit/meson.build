@@ -17,11 +17,13 @@ unit_modules = [
   'fileset',
   'gltf',
   'store',
+  'mapcache',
 ]
 
 foreach mod : unit_modules
   exe = executable('unit_' + mod, 'test_' + mod + '.c',
-    dependencies : [vitrine_dep, cmocka_dep] + (mod == 'store' ? [vtd_store_dep] : []),
+    dependencies : [vitrine_dep, cmocka_dep] + (mod == 'store' ? [vtd_store_dep] : [])
+      + (mod == 'mapcache' ? [vtd_mapcache_dep] : []),
     extra_files : 'unit_util.c')
   test('unit_' + mod, exe, suite : 'unit', env : test_env, timeout : 60)
 endforeach

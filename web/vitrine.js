@@ -72,21 +72,32 @@ async function fetchChecked(url, what) {
 
 // Reads a response body into one array of the size the manifest states (the bytes, after any
 // Content-Encoding), reporting them as they arrive; a body longer than that is an error.
-async function readBody(res, expected, onBytes) {
-  if (!res.body || !res.body.getReader) return new Uint8Array(await res.arrayBuffer());
-  const reader = res.body.getReader();
+// Reads a body into an array of its stated size; onChunk(bytes, offset) sees each piece as it
+// lands (for progress, and to upload it to the GPU while the rest is on its way).
+async function readBody(res, expected, onChunk) {
   const out = new Uint8Array(expected);
+  const put = (value, at) => {
+    if (at + value.length > expected)
+      throw new VitrineError('format', `a buffer is longer than its byteLength (${expected})`);
+    out.set(value, at);
+    onChunk(value, at);
+    return at + value.length;
+  };
+  if (!res.body || !res.body.getReader) {
+    const at = put(new Uint8Array(await res.arrayBuffer()), 0);
+    return at === expected ? out : out.subarray(0, at);
+  }
+  const reader = res.body.getReader();
   let at = 0;
   for (;;) {
     const { done, value } = await reader.read();
     if (done) break;
-    if (at + value.length > expected) {
+    try {
+      at = put(value, at);
+    } catch (e) {
       reader.cancel();
-      throw new VitrineError('format', `a buffer is longer than its byteLength (${expected})`);
+      throw e;
     }
-    out.set(value, at);
-    at += value.length;
-    onBytes(value.length);
   }
   return at === expected ? out : out.subarray(0, at);
 }
@@ -180,14 +191,29 @@ class Geometry {
       v.dispatchEvent(new CustomEvent('progress', { detail: { url: this.url, loaded, total } }));
     };
     progress(0);
-    this.buffers = await Promise.all((gltf.buffers || []).map(async (b) => {
+    // GPU buffers are made now, from the manifest, and filled as the bytes arrive: the upload
+    // runs alongside the download instead of after it.
+    const stream = v.lost ? null : this.allocateBuffers();
+    const generation = v.generation; // a context lost and restored meanwhile voids `stream`
+    const live = () => stream && !v.lost && v.generation === generation;
+    const fetched = Promise.all((gltf.buffers || []).map(async (b, index) => {
       if (!b.uri) throw new VitrineError('format', 'a buffer without a uri (GLB is not read here)');
       const r = await fetchChecked(new URL(b.uri, base), 'buffer');
-      const bytes = await readBody(r, b.byteLength, progress);
+      const bytes = await readBody(r, b.byteLength, (chunk, at) => {
+        if (live()) this.uploadChunk(stream, index, chunk, at);
+        progress(chunk.length);
+      });
       if (bytes.length < b.byteLength)
         throw new VitrineError('format', `buffer ${b.uri} is shorter than its byteLength`);
       return bytes;
     }));
+    try {
+      this.buffers = await fetched;
+    } catch (e) {
+      if (live()) for (const s of stream) v.gl.deleteBuffer(s.buf);
+      throw e;
+    }
+    if (live()) this.glBuffers = stream.map((s) => s.buf);
     this.images = await Promise.all((gltf.images || []).map(async (img) => {
       try {
         const r = await fetchChecked(new URL(img.uri, base), 'texture');
@@ -241,27 +267,72 @@ class Geometry {
     return { min, max };
   }
 
-  // GPU objects from the CPU copies (again after a lost context).
-  upload() {
+  // `target` is optional in glTF: a view that a primitive's indices use is an index buffer
+  // (WebGL will not bind one buffer both ways).
+  targetOf(i) {
     const gl = this.viewer.gl, g = this.gltf;
-    // `target` is optional in glTF: a view that a primitive's indices use is an index buffer
-    // (WebGL will not bind one buffer both ways).
-    const indexViews = new Set();
-    for (const mesh of g.meshes || []) {
-      for (const p of mesh.primitives) {
-        if (p.indices !== undefined) indexViews.add(g.accessors[p.indices].bufferView);
+    if (!this.indexViews) {
+      this.indexViews = new Set();
+      for (const mesh of g.meshes || []) {
+        for (const p of mesh.primitives) {
+          if (p.indices !== undefined) this.indexViews.add(g.accessors[p.indices].bufferView);
+        }
       }
     }
-    this.glBuffers = (g.bufferViews || []).map((bv, i) => {
-      const target = indexViews.has(i) ? gl.ELEMENT_ARRAY_BUFFER : gl.ARRAY_BUFFER;
-      const buf = gl.createBuffer();
-      const src = this.buffers[bv.buffer];
+    return this.indexViews.has(i) ? gl.ELEMENT_ARRAY_BUFFER : gl.ARRAY_BUFFER;
+  }
+
+  // One GL buffer per bufferView, sized but empty, for uploadChunk to fill.
+  allocateBuffers() {
+    const gl = this.viewer.gl, buffers = this.gltf.buffers || [];
+    for (const [i, bv] of (this.gltf.bufferViews || []).entries()) {
+      const b = buffers[bv.buffer];
+      if (!b || !(bv.byteLength >= 0) || !((bv.byteOffset || 0) + bv.byteLength <= b.byteLength))
+        throw new VitrineError('format', `bufferView ${i} is outside its buffer`);
+    }
+    gl.bindVertexArray(null); // binding an index buffer must not touch a model's VAO
+    const views = (this.gltf.bufferViews || []).map((bv, i) => {
+      const target = this.targetOf(i), buf = gl.createBuffer();
       gl.bindBuffer(target, buf);
-      gl.bufferData(target, src.subarray(bv.byteOffset || 0, (bv.byteOffset || 0) + bv.byteLength),
-                    gl.STATIC_DRAW);
-      return buf;
+      gl.bufferData(target, bv.byteLength, gl.STATIC_DRAW);
+      return { buf, target, buffer: bv.buffer, from: bv.byteOffset || 0, to: (bv.byteOffset || 0) + bv.byteLength };
     });
     gl.bindBuffer(gl.ARRAY_BUFFER, null);
+    return views;
+  }
+
+  // The part of bytes [at, at + chunk.length) of buffer `index` that each view holds.
+  uploadChunk(views, index, chunk, at) {
+    const gl = this.viewer.gl, end = at + chunk.length;
+    let bound = false;
+    for (const s of views) {
+      if (s.buffer !== index || s.to <= at || s.from >= end) continue;
+      if (!bound) gl.bindVertexArray(null);
+      bound = true;
+      const a = Math.max(at, s.from), b = Math.min(end, s.to);
+      gl.bindBuffer(s.target, s.buf);
+      gl.bufferSubData(s.target, a - s.from, chunk.subarray(a - at, b - at));
+    }
+    if (bound) gl.bindBuffer(gl.ARRAY_BUFFER, null);
+  }
+
+  // GPU objects from the CPU copies (again after a lost context); buffers streamed in while
+  // downloading are kept.
+  upload() {
+    const gl = this.viewer.gl, g = this.gltf;
+    if (!this.glBuffers) {
+      gl.bindVertexArray(null);
+      this.glBuffers = (g.bufferViews || []).map((bv, i) => {
+        const target = this.targetOf(i);
+        const buf = gl.createBuffer();
+        const src = this.buffers[bv.buffer];
+        gl.bindBuffer(target, buf);
+        gl.bufferData(target, src.subarray(bv.byteOffset || 0, (bv.byteOffset || 0) + bv.byteLength),
+                      gl.STATIC_DRAW);
+        return buf;
+      });
+      gl.bindBuffer(gl.ARRAY_BUFFER, null);
+    }
     this.textures = (g.textures || []).map((t) => {
       const image = this.images[t.source];
       if (!image) return null;
@@ -514,8 +585,12 @@ export class Viewer extends EventTarget {
   // and the models' texture overrides and filters with them.
   restore() {
     this.lost = false;
+    this.generation = (this.generation || 0) + 1;
     this.ready = this.initGL().then(() => {
-      for (const g of this.loaded.values()) g.upload();
+      for (const g of this.loaded.values()) {
+        g.glBuffers = null; // the lost context's
+        g.upload();
+      }
       for (const m of this.models) {
         for (const [node, t] of m.textureOverrides) m.textureOverrides.set(node, this.makeTexture(t.image));
         if (m.filter) m.setTextureFilter(m.filter);

@@ -343,6 +343,7 @@ struct file_opts {
     const char *csp;   /* Content-Security-Policy, for HTML */
     int gz_fd;         /* a gzip copy, or -1 */
     struct stat gz_st;
+    const char *link;  /* a Link header, or NULL */
 };
 
 static void release_mapping(void *ref)
@@ -461,6 +462,8 @@ static enum MHD_Result serve_fd(struct request *rq, int fd, const struct stat *s
         MHD_add_response_header(r, MHD_HTTP_HEADER_VARY, "Accept-Encoding");
     if (o->csp)
         MHD_add_response_header(r, "Content-Security-Policy", o->csp);
+    if (o->link && status != MHD_HTTP_NOT_MODIFIED)
+        MHD_add_response_header(r, "Link", o->link);
     return queue(rq, status, r, size);
 }
 
@@ -556,7 +559,8 @@ static enum MHD_Result serve_model_file(struct server *sv, struct request *rq, c
     if (strcmp(name, "meta.json") == 0 ||
         vtd_store_open_file(sv->store, id, name, &fd, &st, &err) != VT_OK)
         return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such model or file");
-    struct file_opts o = {content_type(name), "public, max-age=31536000, immutable", NULL, -1, {0}};
+    struct file_opts o = {content_type(name), "public, max-age=31536000, immutable", NULL, -1, {0},
+                          NULL};
     if ((strcmp(name, "model.gltf") == 0 || strcmp(name, "model.bin") == 0) &&
         accepts_gzip(rq->c) && !header(rq->c, MHD_HTTP_HEADER_RANGE)) {
         char gzname[32];
@@ -1147,6 +1151,29 @@ static int open_web(int root, const char *path, struct stat *st)
     return fd;
 }
 
+/* The viewer page of a stored model names what the page will fetch, so that the browser asks
+ * for the metadata, manifest and buffer at once with the page instead of one after another
+ * (each waits for the one before it in viewer.js, and all wait for its WebGL set-up). The
+ * requests match viewer.js's fetch() calls (same URL, CORS mode, same-origin credentials), so
+ * the preloaded responses are the ones it reads. False when id is not a stored model's. */
+static bool model_link(struct server *sv, const char *id, char *out, size_t size)
+{
+    if (strlen(id) != VTD_ID_LEN || !vtd_id_valid(id))
+        return false;
+    int fd;
+    struct stat st;
+    struct vt_error err;
+    if (vtd_store_open_file(sv->store, id, "model.bin", &fd, &st, &err) != VT_OK)
+        return false;
+    close(fd);
+    int n = snprintf(out, size,
+                     "</api/models/%s>; rel=preload; as=fetch; crossorigin, "
+                     "</api/models/%s/model.gltf>; rel=preload; as=fetch; crossorigin, "
+                     "</api/models/%s/model.bin>; rel=preload; as=fetch; crossorigin",
+                     id, id, id);
+    return n > 0 && (size_t)n < size;
+}
+
 static enum MHD_Result serve_web(struct server *sv, struct request *rq, const char *url)
 {
     const char *file = url + 1, *csp = csp_page;
@@ -1162,13 +1189,16 @@ static enum MHD_Result serve_web(struct server *sv, struct request *rq, const ch
         file = "viewer.html";
         csp = csp_embed;
     }
+    char link[3 * 96 + 64];
+    bool preload = !strcmp(file, "viewer.html") && model_link(sv, strchr(url + 1, '/') + 1, link,
+                                                                 sizeof link);
     struct stat st;
     int fd = open_web(root, file, &st);
     if (fd < 0)
         return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such page");
     const char *type = content_type(file);
-    struct file_opts o = {
-        type, "no-cache", strncmp(type, "text/html", 9) == 0 ? csp : NULL, -1, {0}};
+    struct file_opts o = {type, "no-cache", strncmp(type, "text/html", 9) == 0 ? csp : NULL, -1,
+                          {0},  preload ? link : NULL};
     return serve_fd(rq, fd, &st, &o);
 }
 

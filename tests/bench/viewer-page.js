@@ -5,7 +5,8 @@
 // inline script anywhere: vitrined serves HTML with script-src 'self'.
 //
 // Query parameters:
-//   test=load   url= (glTF manifest for ours, OBJ for three.js), draw=frame|upload, mtl= (three)
+//   test=load   url= (glTF manifest for ours, OBJ for three.js), draw=frame|upload, mtl= (three);
+//               ours without url= is /embed/ID and reads the id from the path
 //   test=frames url= (glTF manifest), n= copies, frames= timed frames, mode= (three: mesh |
 //               phong | instanced)
 //   shaders=/DIR/ (ours) the viewer's shaderBase instead of /shaders/
@@ -92,7 +93,12 @@ export async function runOurs(Viewer) {
         t.lastByte = now();
         if (!t.manifest) t.manifest = t.lastByte;
       });
-      const model = await viewer.load(url);
+      let manifest = url;
+      if (!manifest) { // /embed/ID: as web/viewer.js, the metadata first (both are preloaded)
+        const id = location.pathname.split('/').pop();
+        manifest = (await (await fetch(`/api/models/${id}`)).json()).urls.gltf;
+      }
+      const model = await viewer.load(manifest);
       t.loaded = now();
       if (q.get('draw') === 'frame') viewer.render();
       sync(gl);

@@ -177,7 +177,7 @@ function copyThree(dst) {
 
 const page = (entry) => `<!doctype html>
 <html><head><meta charset="utf-8"><title>vitrine viewer bench</title>
-<link rel="stylesheet" href="bench.css">
+<link rel="stylesheet" href="/bench.css">
 <script type="module" src="${entry}"></script>
 </head><body><canvas id="c"></canvas></body></html>
 `;
@@ -201,6 +201,7 @@ function makeWebRoot(tmp) {
   const files = {
     'bench.css': `html, body { margin: 0; background: #fff; }\ncanvas { display: block; width: ${VIEWPORT.width}px; height: ${VIEWPORT.height}px; }\n`,
     'ours.html': page('ours.js'),
+    'viewer.html': page('/ours.js'), // served for /embed/ID
     'ours.js': "import { Viewer } from './vitrine.js';\nimport { runOurs } from './bench-page.js';\n\n" +
       'window.__done = runOurs(Viewer);\n',
     'three-obj.html': page('three-obj.js'),
@@ -401,7 +402,10 @@ async function main() {
     browser = await chromium.launch({ executablePath: CHROMIUM, headless: true, args: CHROMIUM_ARGS });
     const browserVersion = await browser.version();
     log(`Chromium ${browserVersion}, ${os.cpus().length} CPUs`);
-    const oursLoad = (l) => `${base}/ours.html?test=load&draw=${l.draw}&url=${encodeURIComponent(l.model.urls.gltf)}`;
+    // Ours loads through the product's own route: /embed/ID is answered with the bench page
+    // (viewer.html in the bench's web directory) and vitrined's real Link header, which
+    // preloads the metadata, manifest and buffer; the page then does what web/viewer.js does.
+    const oursLoad = (l) => `${base}/embed/${l.model.id}?test=load&draw=${l.draw}`;
     const threeLoad = (l) => `${base}/three-obj.html?test=load&draw=${l.draw}&url=${encodeURIComponent(`/${l.obj}`)}`;
 
     // Warm-up (untimed): the first WebGL page of a browser pays for starting the GPU process.

@@ -73,6 +73,34 @@ function noProblems(checks, name, watched) {
 const close = (a, b, eps = 1e-6) => a.length === b.length && a.every((v, i) => Math.abs(v - b[i]) < eps);
 
 const tests = {
+  async 'the viewer page preloads the metadata, manifest and buffer, and uses them'({ browser, checks }) {
+    const { page, watched, context } = await openPage(browser, null, {});
+    const seen = [], warnings = [];
+    page.on('request', (r) => seen.push(new URL(r.url()).pathname));
+    page.on('console', (m) => { if (m.type() === 'warning') warnings.push(m.text()); });
+    const res = await page.goto(daemon.url(`/view/${ids.vase}`));
+    await page.waitForFunction(() => document.body.dataset.state !== 'loading', null, WAIT);
+    const link = res.headers().link || '';
+    const base = `/api/models/${ids.vase}`;
+    checks.check('/view/ID: a Link header preloads the metadata, model.gltf and model.bin',
+      [base, `${base}/model.gltf`, `${base}/model.bin`].every((u) =>
+        link.includes(`<${u}>; rel=preload; as=fetch; crossorigin`)), link);
+    const times = (u) => seen.filter((x) => x === u).length;
+    checks.check('each is fetched once: viewer.js reads the preloaded responses',
+      times(base) === 1 && times(`${base}/model.gltf`) === 1 && times(`${base}/model.bin`) === 1,
+      seen.join(' '));
+    checks.check('no "preloaded but not used" warning',
+      !warnings.some((w) => /preload/i.test(w)), warnings.join(' | '));
+    checks.check('the model is drawn', await page.evaluate(() => document.body.dataset.state) === 'ready');
+    noProblems(checks, 'preloaded viewer', watched);
+    const gone = await fetch(daemon.url('/view/aaaaaaaaaaaaaaaaaaaaaaaaaa'));
+    checks.check('/view/ of a model that is not stored: no Link header',
+      gone.status === 200 && !gone.headers.get('link'), gone.headers.get('link'));
+    const embed = await fetch(daemon.url(`/embed/${ids.vase}`));
+    checks.check('/embed/ID preloads too', (embed.headers.get('link') || '').includes(`${base}/model.bin`));
+    await context.close();
+  },
+
   async 'the viewer draws the model, with its objects in the panel'({ browser, checks }) {
     const { page, watched, context } = await openViewer({ browser }, ids.vase);
     const state = await page.evaluate(() => document.body.dataset.state);

@@ -72,34 +72,36 @@ async function fetchChecked(url, what) {
 
 // Reads a response body into one array of the size the manifest states (the bytes, after any
 // Content-Encoding), reporting them as they arrive; a body longer than that is an error.
-// Reads a body into an array of its stated size; onChunk(bytes, offset) sees each piece as it
-// lands (for progress, and to upload it to the GPU while the rest is on its way).
-async function readBody(res, expected, onChunk) {
-  const out = new Uint8Array(expected);
+// Reads a body of `expected` bytes, handing each piece to onChunk(bytes, offset) as it lands
+// (for progress, and to upload it to the GPU while the rest is on its way). Returns the
+// number of bytes read; more than expected is an error. With `keep` it also gathers them into
+// an array of that size, returned as .bytes.
+async function readBody(res, expected, onChunk, keep = false) {
+  const out = keep ? new Uint8Array(expected) : null;
   const put = (value, at) => {
     if (at + value.length > expected)
       throw new VitrineError('format', `a buffer is longer than its byteLength (${expected})`);
-    out.set(value, at);
+    if (out) out.set(value, at);
     onChunk(value, at);
     return at + value.length;
   };
-  if (!res.body || !res.body.getReader) {
-    const at = put(new Uint8Array(await res.arrayBuffer()), 0);
-    return at === expected ? out : out.subarray(0, at);
-  }
-  const reader = res.body.getReader();
   let at = 0;
-  for (;;) {
-    const { done, value } = await reader.read();
-    if (done) break;
-    try {
-      at = put(value, at);
-    } catch (e) {
-      reader.cancel();
-      throw e;
+  if (!res.body || !res.body.getReader) {
+    at = put(new Uint8Array(await res.arrayBuffer()), 0);
+  } else {
+    const reader = res.body.getReader();
+    for (;;) {
+      const { done, value } = await reader.read();
+      if (done) break;
+      try {
+        at = put(value, at);
+      } catch (e) {
+        reader.cancel();
+        throw e;
+      }
     }
   }
-  return at === expected ? out : out.subarray(0, at);
+  return { length: at, bytes: out && (at === expected ? out : out.subarray(0, at)) };
 }
 
 // Compiles without asking how it went: asking blocks until the driver is done. The status is
@@ -192,23 +194,17 @@ class Geometry {
     };
     progress(0);
     // GPU buffers are made now, from the manifest, and filled as the bytes arrive: the upload
-    // runs alongside the download instead of after it.
+    // runs alongside the download, and no copy is kept in JavaScript (a lost context fetches
+    // the buffers again, from the HTTP cache: they are immutable).
+    this.base = base;
     const stream = v.lost ? null : this.allocateBuffers();
     const generation = v.generation; // a context lost and restored meanwhile voids `stream`
     const live = () => stream && !v.lost && v.generation === generation;
-    const fetched = Promise.all((gltf.buffers || []).map(async (b, index) => {
-      if (!b.uri) throw new VitrineError('format', 'a buffer without a uri (GLB is not read here)');
-      const r = await fetchChecked(new URL(b.uri, base), 'buffer');
-      const bytes = await readBody(r, b.byteLength, (chunk, at) => {
+    try {
+      await this.readBuffers((index, chunk, at) => {
         if (live()) this.uploadChunk(stream, index, chunk, at);
         progress(chunk.length);
       });
-      if (bytes.length < b.byteLength)
-        throw new VitrineError('format', `buffer ${b.uri} is shorter than its byteLength`);
-      return bytes;
-    }));
-    try {
-      this.buffers = await fetched;
     } catch (e) {
       if (live()) for (const s of stream) v.gl.deleteBuffer(s.buf);
       throw e;
@@ -242,7 +238,7 @@ class Geometry {
     for (const r of scene ? scene.nodes : (gltf.nodes || []).map((_, i) => i)) walk(r, null, 0);
     this.bounds = this.computeBounds();
     await v.ready; // the shaders compiled meanwhile
-    this.upload();
+    await this.upload();
   }
 
   computeBounds() {
@@ -265,6 +261,19 @@ class Geometry {
     }
     if (!(min[0] <= max[0])) return { min: [0, 0, 0], max: [0, 0, 0] };
     return { min, max };
+  }
+
+  // Fetches every buffer, handing its bytes to onChunk(buffer index, bytes, offset); with
+  // `keep`, returns them (an array per buffer).
+  readBuffers(onChunk, keep = false) {
+    return Promise.all((this.gltf.buffers || []).map(async (b, index) => {
+      if (!b.uri) throw new VitrineError('format', 'a buffer without a uri (GLB is not read here)');
+      const r = await fetchChecked(new URL(b.uri, this.base), 'buffer');
+      const got = await readBody(r, b.byteLength, (chunk, at) => onChunk(index, chunk, at), keep);
+      if (got.length < b.byteLength)
+        throw new VitrineError('format', `buffer ${b.uri} is shorter than its byteLength`);
+      return got.bytes;
+    }));
   }
 
   // `target` is optional in glTF: a view that a primitive's indices use is an index buffer
@@ -316,16 +325,19 @@ class Geometry {
     if (bound) gl.bindBuffer(gl.ARRAY_BUFFER, null);
   }
 
-  // GPU objects from the CPU copies (again after a lost context); buffers streamed in while
-  // downloading are kept.
-  upload() {
+  // GPU objects: the buffers streamed in while downloading, or (a context was lost) fetched
+  // again and uploaded whole; textures and vertex arrays.
+  async upload() {
     const gl = this.viewer.gl, g = this.gltf;
     if (!this.glBuffers) {
+      const generation = this.viewer.generation;
+      const buffers = await this.readBuffers(() => {}, true);
+      if (this.viewer.lost || this.viewer.generation !== generation) return; // lost again
       gl.bindVertexArray(null);
       this.glBuffers = (g.bufferViews || []).map((bv, i) => {
         const target = this.targetOf(i);
         const buf = gl.createBuffer();
-        const src = this.buffers[bv.buffer];
+        const src = buffers[bv.buffer];
         gl.bindBuffer(target, buf);
         gl.bufferData(target, src.subarray(bv.byteOffset || 0, (bv.byteOffset || 0) + bv.byteLength),
                       gl.STATIC_DRAW);
@@ -581,22 +593,27 @@ export class Viewer extends EventTarget {
     this.redraw();
   }
 
-  // After a lost context: programs, buffers, textures and samplers again from the CPU copies,
-  // and the models' texture overrides and filters with them.
+  // After a lost context: programs, buffers (fetched again), textures and samplers, and the
+  // models' texture overrides and filters with them.
   restore() {
     this.lost = false;
+    this.restoring = true; // no frame until the buffers are back (they are fetched again)
     this.generation = (this.generation || 0) + 1;
-    this.ready = this.initGL().then(() => {
-      for (const g of this.loaded.values()) {
+    this.ready = this.initGL().then(async () => {
+      await Promise.all([...this.loaded.values()].map((g) => {
         g.glBuffers = null; // the lost context's
-        g.upload();
-      }
+        return g.upload();
+      }));
       for (const m of this.models) {
         for (const [node, t] of m.textureOverrides) m.textureOverrides.set(node, this.makeTexture(t.image));
         if (m.filter) m.setTextureFilter(m.filter);
       }
+      this.restoring = false;
       this.drawList = null;
       this.redraw();
+    }).catch((error) => {
+      this.restoring = false;
+      this.dispatchEvent(new CustomEvent('error', { detail: { url: null, error } }));
     });
   }
 
@@ -874,7 +891,7 @@ export class Viewer extends EventTarget {
   render() {
     const gl = this.gl;
     this.dirty = false;
-    if (this.lost || !this.program || gl.isContextLost()) return;
+    if (this.lost || this.restoring || !this.program || gl.isContextLost()) return;
     this.resize();
     if (!this.drawList) this.buildDrawList();
     gl.viewport(0, 0, this.canvas.width, this.canvas.height);

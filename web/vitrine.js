@@ -35,6 +35,20 @@ const GL_TRIANGLES = 4;
 const ATTRIBUTES = { POSITION: 0, NORMAL: 1, TEXCOORD_0: 2, COLOR_0: 3 };
 const COMPONENTS = { SCALAR: 1, VEC2: 2, VEC3: 3, VEC4: 4 };
 const INSTANCE_FLOATS = 20; // model matrix (16) and tint (4)
+
+// One instance's floats: the model's matrix, then its tint for the node (alpha 0: none).
+function writeInstance(out, at, model, node) {
+  out.set(model.matrix(), at);
+  const tint = model.tintOf(node.index);
+  out.set(tint ? [...tint, 1] : [0, 0, 0, 0], at + 16);
+}
+
+// A draw item's centre in scene space (its first instance), for sorting blended items.
+function itemCenter(item) {
+  const { geo, node } = item, b = geo.bounds;
+  return M.transformPoint(item.models[0].matrix(), M.transformPoint(node.matrix, [
+    (b.min[0] + b.max[0]) / 2, (b.min[1] + b.max[1]) / 2, (b.min[2] + b.max[2]) / 2]));
+}
 const DRAG_DEGREES = 0.5;
 const FOV = 45 * M.DEG;
 
@@ -443,6 +457,12 @@ export class Model {
     return this;
   }
 
+  // Only this model's matrix or tint changed: its instance slots are rewritten in place.
+  placed() {
+    this.viewer.instanceChanged(this);
+    return this;
+  }
+
   setVisible(visible) {
     this.visible = !!visible;
     return this.changed();
@@ -463,17 +483,17 @@ export class Model {
 
   setPosition(x, y, z) {
     this.position = [x, y, z];
-    return this.changed();
+    return this.placed();
   }
 
   setRotation(x, y, z) {
     this.rotation = M.quatFromEuler(x, y, z);
-    return this.changed();
+    return this.placed();
   }
 
   setScale(x, y = x, z = x) {
     this.scale = [x, y, z];
-    return this.changed();
+    return this.placed();
   }
 
   setColor(r, g, b, geometry) {
@@ -481,12 +501,12 @@ export class Model {
     if (geometry !== undefined && i < 0)
       throw new VitrineError('argument', `no geometry ${geometry} in ${this.url}`);
     this.tints.set(i, [r, g, b]);
-    return this.changed();
+    return this.placed();
   }
 
   clearColor(geometry) {
     this.tints.delete(geometry === undefined ? -1 : this.geometry.nodeIndex(geometry));
-    return this.changed();
+    return this.placed();
   }
 
   async setTexture(url, geometry) {
@@ -853,20 +873,14 @@ export class Viewer extends EventTarget {
           const shown = models.filter((m) => !m.hidden.has(node.index));
           if (!shown.length) continue;
           const inst = new Float32Array(shown.length * INSTANCE_FLOATS);
-          shown.forEach((m, i) => {
-            inst.set(m.matrix(), i * INSTANCE_FLOATS);
-            const tint = m.tintOf(node.index);
-            inst.set(tint ? [...tint, 1] : [0, 0, 0, 0], i * INSTANCE_FLOATS + 16);
-          });
+          shown.forEach((m, i) => writeInstance(inst, i * INSTANCE_FLOATS, m, node));
           const override = key === 'shared' ? null : key.textureOverrides.get(node.index);
           for (const p of prims) {
-            items.push({ geo, node, prim: p, material: p.material, instances: inst,
-                         count: shown.length, texture: override ||
-                           (p.material.texture >= 0 ? geo.textures[p.material.texture] : null),
-                         center: M.transformPoint(shown[0].matrix(), M.transformPoint(node.matrix, [
-                           (geo.bounds.min[0] + geo.bounds.max[0]) / 2,
-                           (geo.bounds.min[1] + geo.bounds.max[1]) / 2,
-                           (geo.bounds.min[2] + geo.bounds.max[2]) / 2])) });
+            const item = { geo, node, prim: p, material: p.material, instances: inst, models: shown,
+                           count: shown.length, texture: override ||
+                             (p.material.texture >= 0 ? geo.textures[p.material.texture] : null) };
+            item.center = itemCenter(item);
+            items.push(item);
           }
         }
       }
@@ -874,18 +888,42 @@ export class Viewer extends EventTarget {
     const gl = this.gl;
     const opaque = items.filter((i) => !i.material.blend), blend = items.filter((i) => i.material.blend);
     opaque.sort((a, b) => a.material.id - b.material.id);
-    // Instance data of all items in one buffer.
+    // Instance data of all items in one buffer; where each model's slots are in it, so that
+    // moving or tinting one model rewrites those floats instead of rebuilding the list.
     const total = items.reduce((n, i) => n + i.instances.length, 0);
     const all = new Float32Array(total);
+    const slots = new Map(); // model -> [{item, at (float index)}]
     let at = 0;
-    for (const i of items) {
-      i.offset = at * 4;
-      all.set(i.instances, at);
-      at += i.instances.length;
+    for (const item of items) {
+      item.offset = at * 4;
+      all.set(item.instances, at);
+      item.models.forEach((m, i) => {
+        if (!slots.has(m)) slots.set(m, []);
+        slots.get(m).push({ item, at: at + i * INSTANCE_FLOATS, first: i === 0 });
+      });
+      item.instances = null;
+      at += item.count * INSTANCE_FLOATS;
     }
     gl.bindBuffer(gl.ARRAY_BUFFER, this.instanceBuffer);
     gl.bufferData(gl.ARRAY_BUFFER, all, gl.DYNAMIC_DRAW);
-    this.drawList = { opaque, blend };
+    this.drawList = { opaque, blend, all, slots, dirtyFrom: Infinity, dirtyTo: -Infinity };
+  }
+
+  // A model's matrix or tint changed (see Model.placed): its slots in the instance data are
+  // rewritten, and the changed range goes to the GPU before the next frame.
+  instanceChanged(model) {
+    const list = this.drawList, slots = list && list.slots.get(model);
+    if (!slots) { // not drawn (hidden, not built yet): the next build places it
+      this.sceneChanged();
+      return;
+    }
+    for (const { item, at, first } of slots) {
+      writeInstance(list.all, at, model, item.node);
+      if (first) item.center = itemCenter(item);
+      list.dirtyFrom = Math.min(list.dirtyFrom, at);
+      list.dirtyTo = Math.max(list.dirtyTo, at + INSTANCE_FLOATS);
+    }
+    this.redraw();
   }
 
   render() {
@@ -894,6 +932,14 @@ export class Viewer extends EventTarget {
     if (this.lost || this.restoring || !this.program || gl.isContextLost()) return;
     this.resize();
     if (!this.drawList) this.buildDrawList();
+    const list = this.drawList;
+    if (list.dirtyFrom < list.dirtyTo) {
+      gl.bindBuffer(gl.ARRAY_BUFFER, this.instanceBuffer);
+      gl.bufferSubData(gl.ARRAY_BUFFER, list.dirtyFrom * 4, list.all, list.dirtyFrom,
+                       list.dirtyTo - list.dirtyFrom);
+      list.dirtyFrom = Infinity;
+      list.dirtyTo = -Infinity;
+    }
     gl.viewport(0, 0, this.canvas.width, this.canvas.height);
     const bg = this.background;
     gl.clearColor(bg[0], bg[1], bg[2], 1);

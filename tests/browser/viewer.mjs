@@ -423,6 +423,48 @@ const tests = {
     await context.close();
   },
 
+  async 'moving or tinting one of many models rewrites its instance slots only'({ browser, checks }) {
+    const { page, watched, context } = await openViewer({ browser }, ids.vase);
+    const r = await page.evaluate(async () => {
+      const v = window.vitrine.viewer, url = window.vitrine.meta.urls.gltf;
+      const models = [window.vitrine.model];
+      for (let i = 1; i < 30; i++) models.push(await v.load(url));
+      models.forEach((m, i) => m.setPosition((i % 6) * 1.6 - 4, 0, Math.floor(i / 6) * 1.6 - 3.2));
+      v.frame();
+      const shot = () => {
+        v.render();
+        const gl = v.gl, w = gl.drawingBufferWidth, h = gl.drawingBufferHeight;
+        const px = new Uint8Array(w * h * 4);
+        gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
+        return px;
+      };
+      const before = shot();
+      const list = v.drawList, calls = v.drawCalls;
+      models[5].setPosition(0.3, 1.2, 0.4);
+      models[7].setColor(0.9, 0.1, 0.1);
+      models[9].setRotation(0, 90, 0).setScale(1.5, 0.5, 1);
+      const incremental = shot();
+      const kept = v.drawList === list;
+      v.drawList = null; // the full rebuild, for comparison
+      const rebuilt = shot();
+      let moved = 0, diff = 0;
+      for (let i = 0; i < before.length; i += 4) {
+        if (before[i] !== incremental[i] || before[i + 1] !== incremental[i + 1]) moved++;
+        if (rebuilt[i] !== incremental[i] || rebuilt[i + 1] !== incremental[i + 1] ||
+            rebuilt[i + 2] !== incremental[i + 2]) diff++;
+      }
+      return { kept, moved, diff, calls, models: v.models.length };
+    });
+    checks.check('30 placed copies: drawn instanced, a draw call per primitive, not per copy',
+      r.models === 30 && r.calls <= 3, JSON.stringify(r));
+    checks.check('setPosition/setRotation/setScale/setColor on single models keep the draw list',
+      r.kept, JSON.stringify(r));
+    checks.check('the picture changes, and equals a full rebuild of the draw list pixel for pixel',
+      r.moved > 200 && r.diff === 0, JSON.stringify(r));
+    noProblems(checks, 'incremental instances', watched);
+    await context.close();
+  },
+
   async 'embed: the canvas without the panel'({ browser, checks }) {
     const { page, watched, context } = await openPage(browser, null, { viewport: { width: 480, height: 360 } });
     const res = await page.goto(daemon.url(`/embed/${ids.vase}`));

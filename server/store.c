@@ -464,6 +464,18 @@ enum vt_status vtd_store_read_file(struct vtd_store *s, const char *id, const ch
         return fail(err, VT_ERR_LIMIT, name, "larger than %zu bytes", max);
     }
     size_t n = (size_t)st.st_size;
+    errno = 0;
+    char *buf = vtd_read_fd(fd, n);
+    close(fd);
+    if (!buf)
+        return fail(err, errno == ENOMEM ? VT_ERR_NOMEM : VT_ERR_IO, name, "cannot read");
+    *data = buf;
+    *size = n;
+    return VT_OK;
+}
+
+char *vtd_read_fd(int fd, size_t n)
+{
     char *buf = malloc(n + 1);
     size_t got = 0;
     while (buf && got < n) {
@@ -474,15 +486,13 @@ enum vt_status vtd_store_read_file(struct vtd_store *s, const char *id, const ch
             break;
         got += (size_t)r;
     }
-    close(fd);
-    if (!buf || got != n) {
+    if (buf && got != n) {
         free(buf);
-        return fail(err, buf ? VT_ERR_IO : VT_ERR_NOMEM, name, "cannot read");
+        return NULL;
     }
-    buf[n] = 0;
-    *data = buf;
-    *size = n;
-    return VT_OK;
+    if (buf)
+        buf[n] = 0;
+    return buf;
 }
 
 enum vt_status vtd_store_remove(struct vtd_store *s, const char *id, struct vt_error *err)

@@ -65,6 +65,9 @@ enum vt_status vtd_store_open_file(struct vtd_store *store, const char *id, cons
  * caller frees. */
 enum vt_status vtd_store_read_file(struct vtd_store *store, const char *id, const char *name,
                                    char **data, size_t *size, size_t max, struct vt_error *err);
+/* The first n bytes of fd (read with pread, from offset 0) and a NUL after them, in a buffer
+ * the caller frees; NULL when they cannot be read or memory runs out (errno ENOMEM). */
+char *vtd_read_fd(int fd, size_t n);
 /* Unpublishes a model at once (rename out of models/), then removes its files. */
 enum vt_status vtd_store_remove(struct vtd_store *store, const char *id, struct vt_error *err);
 

@@ -346,11 +346,6 @@ struct file_opts {
     const char *link;  /* a Link header, or NULL */
 };
 
-static void release_mapping(void *ref)
-{
-    vtd_mapcache_release(ref);
-}
-
 /* Serves an open file (fd is taken): ETag/If-None-Match, Range, a gzip copy when accepted. */
 static enum MHD_Result serve_fd(struct request *rq, int fd, const struct stat *st,
                                 struct file_opts *o)
@@ -427,7 +422,7 @@ static enum MHD_Result serve_fd(struct request *rq, int fd, const struct stat *s
             /* From memory libmicrohttpd writes as much as the socket takes; from a descriptor
              * its polling threads send 128 KiB per call (see mapcache.h). */
             r = MHD_create_response_from_buffer_with_free_callback_cls(
-                (size_t)len, (void *)(uintptr_t)(mapped + from), release_mapping, ref); /* only read */
+                (size_t)len, (void *)(uintptr_t)(mapped + from), vtd_mapcache_release, ref); /* only read */
             if (r) {
                 close(fd);
                 fd = -1;
@@ -903,18 +898,9 @@ static cJSON *read_stage_json(const char *stage_path, const char *name, size_t m
     struct stat st;
     cJSON *doc = NULL;
     if (fd >= 0 && fstat(fd, &st) == 0 && S_ISREG(st.st_mode) && (uint64_t)st.st_size <= max) {
-        size_t n = (size_t)st.st_size, got = 0;
-        char *text = malloc(n + 1);
-        while (text && got < n) {
-            ssize_t r = pread(fd, text + got, n - got, (off_t)got);
-            if (r < 0 && errno == EINTR)
-                continue;
-            if (r <= 0)
-                break;
-            got += (size_t)r;
-        }
-        if (text && got == n)
-            doc = cJSON_ParseWithLength(text, n);
+        char *text = vtd_read_fd(fd, (size_t)st.st_size);
+        if (text)
+            doc = cJSON_ParseWithLength(text, (size_t)st.st_size);
         free(text);
     }
     if (fd >= 0)

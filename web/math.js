@@ -3,10 +3,6 @@
 
 export const DEG = Math.PI / 180;
 
-export function identity() {
-  return [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1];
-}
-
 export function multiply(a, b) {
   const o = new Array(16);
   for (let c = 0; c < 4; c++) {

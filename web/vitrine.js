@@ -84,38 +84,29 @@ async function fetchChecked(url, what) {
   return res;
 }
 
-// Reads a response body into one array of the size the manifest states (the bytes, after any
-// Content-Encoding), reporting them as they arrive; a body longer than that is an error.
 // Reads a body of `expected` bytes, handing each piece to onChunk(bytes, offset) as it lands
 // (for progress, and to upload it to the GPU while the rest is on its way). Returns the
-// number of bytes read; more than expected is an error. With `keep` it also gathers them into
-// an array of that size, returned as .bytes.
-async function readBody(res, expected, onChunk, keep = false) {
-  const out = keep ? new Uint8Array(expected) : null;
+// number of bytes read; more than expected is an error.
+async function readBody(res, expected, onChunk) {
   const put = (value, at) => {
     if (at + value.length > expected)
       throw new VitrineError('format', `a buffer is longer than its byteLength (${expected})`);
-    if (out) out.set(value, at);
     onChunk(value, at);
     return at + value.length;
   };
+  if (!res.body || !res.body.getReader) return put(new Uint8Array(await res.arrayBuffer()), 0);
+  const reader = res.body.getReader();
   let at = 0;
-  if (!res.body || !res.body.getReader) {
-    at = put(new Uint8Array(await res.arrayBuffer()), 0);
-  } else {
-    const reader = res.body.getReader();
-    for (;;) {
-      const { done, value } = await reader.read();
-      if (done) break;
-      try {
-        at = put(value, at);
-      } catch (e) {
-        reader.cancel();
-        throw e;
-      }
+  for (;;) {
+    const { done, value } = await reader.read();
+    if (done) return at;
+    try {
+      at = put(value, at);
+    } catch (e) {
+      reader.cancel();
+      throw e;
     }
   }
-  return { length: at, bytes: out && (at === expected ? out : out.subarray(0, at)) };
 }
 
 // Compiles without asking how it went: asking blocks until the driver is done. The status is
@@ -207,23 +198,8 @@ class Geometry {
       v.dispatchEvent(new CustomEvent('progress', { detail: { url: this.url, loaded, total } }));
     };
     progress(0);
-    // GPU buffers are made now, from the manifest, and filled as the bytes arrive: the upload
-    // runs alongside the download, and no copy is kept in JavaScript (a lost context fetches
-    // the buffers again, from the HTTP cache: they are immutable).
     this.base = base;
-    const stream = v.lost ? null : this.allocateBuffers();
-    const generation = v.generation; // a context lost and restored meanwhile voids `stream`
-    const live = () => stream && !v.lost && v.generation === generation;
-    try {
-      await this.readBuffers((index, chunk, at) => {
-        if (live()) this.uploadChunk(stream, index, chunk, at);
-        progress(chunk.length);
-      });
-    } catch (e) {
-      if (live()) for (const s of stream) v.gl.deleteBuffer(s.buf);
-      throw e;
-    }
-    if (live()) this.glBuffers = stream.map((s) => s.buf);
+    this.glBuffers = await this.streamBuffers(progress);
     this.images = await Promise.all((gltf.images || []).map(async (img) => {
       try {
         const r = await fetchChecked(new URL(img.uri, base), 'texture');
@@ -277,17 +253,31 @@ class Geometry {
     return { min, max };
   }
 
-  // Fetches every buffer, handing its bytes to onChunk(buffer index, bytes, offset); with
-  // `keep`, returns them (an array per buffer).
-  readBuffers(onChunk, keep = false) {
-    return Promise.all((this.gltf.buffers || []).map(async (b, index) => {
-      if (!b.uri) throw new VitrineError('format', 'a buffer without a uri (GLB is not read here)');
-      const r = await fetchChecked(new URL(b.uri, this.base), 'buffer');
-      const got = await readBody(r, b.byteLength, (chunk, at) => onChunk(index, chunk, at), keep);
-      if (got.length < b.byteLength)
-        throw new VitrineError('format', `buffer ${b.uri} is shorter than its byteLength`);
-      return got.bytes;
-    }));
+  // Fetches every buffer into GL buffers made from the manifest (one per bufferView), each
+  // chunk uploaded as it lands, so the upload runs alongside the download and no copy is kept
+  // in JavaScript (after a lost context they are fetched again, from the HTTP cache: they are
+  // immutable). onBytes(n) sees the progress. Returns the GL buffers, or null when the context
+  // was lost meanwhile (they are void then).
+  async streamBuffers(onBytes) {
+    const v = this.viewer, generation = v.generation;
+    const views = v.lost ? null : this.allocateBuffers();
+    const live = () => views && !v.lost && v.generation === generation;
+    try {
+      await Promise.all((this.gltf.buffers || []).map(async (b, index) => {
+        if (!b.uri) throw new VitrineError('format', 'a buffer without a uri (GLB is not read here)');
+        const r = await fetchChecked(new URL(b.uri, this.base), 'buffer');
+        const length = await readBody(r, b.byteLength, (chunk, at) => {
+          if (live()) this.uploadChunk(views, index, chunk, at);
+          onBytes(chunk.length);
+        });
+        if (length < b.byteLength)
+          throw new VitrineError('format', `buffer ${b.uri} is shorter than its byteLength`);
+      }));
+    } catch (e) {
+      if (live()) for (const x of views) v.gl.deleteBuffer(x.buf);
+      throw e;
+    }
+    return live() ? views.map((x) => x.buf) : null;
   }
 
   // `target` is optional in glTF: a view that a primitive's indices use is an index buffer
@@ -339,36 +329,17 @@ class Geometry {
     if (bound) gl.bindBuffer(gl.ARRAY_BUFFER, null);
   }
 
-  // GPU objects: the buffers streamed in while downloading, or (a context was lost) fetched
-  // again and uploaded whole; textures and vertex arrays.
+  // GPU objects: the buffers streamed in while downloading (or, a context was lost, streamed
+  // again), textures and vertex arrays.
   async upload() {
-    const gl = this.viewer.gl, g = this.gltf;
+    const g = this.gltf;
     if (!this.glBuffers) {
-      const generation = this.viewer.generation;
-      const buffers = await this.readBuffers(() => {}, true);
-      if (this.viewer.lost || this.viewer.generation !== generation) return; // lost again
-      gl.bindVertexArray(null);
-      this.glBuffers = (g.bufferViews || []).map((bv, i) => {
-        const target = this.targetOf(i);
-        const buf = gl.createBuffer();
-        const src = buffers[bv.buffer];
-        gl.bindBuffer(target, buf);
-        gl.bufferData(target, src.subarray(bv.byteOffset || 0, (bv.byteOffset || 0) + bv.byteLength),
-                      gl.STATIC_DRAW);
-        return buf;
-      });
-      gl.bindBuffer(gl.ARRAY_BUFFER, null);
+      this.glBuffers = await this.streamBuffers(() => {});
+      if (!this.glBuffers) return; // lost again
     }
     this.textures = (g.textures || []).map((t) => {
       const image = this.images[t.source];
-      if (!image) return null;
-      const tex = gl.createTexture();
-      gl.bindTexture(gl.TEXTURE_2D, tex);
-      gl.pixelStorei(gl.UNPACK_FLIP_Y_WEBGL, false);
-      gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGBA8, gl.RGBA, gl.UNSIGNED_BYTE, image);
-      gl.generateMipmap(gl.TEXTURE_2D);
-      const s = (g.samplers || [])[t.sampler] || {};
-      return { tex, sampler: this.viewer.makeSampler(s) };
+      return image ? this.viewer.makeTexture(image, (g.samplers || [])[t.sampler]) : null;
     });
     this.primitives = new Map(); // node index -> [{vao, ...}]
     for (const node of this.nodes) {
@@ -394,6 +365,12 @@ class Geometry {
       gl.vertexAttribPointer(loc, COMPONENTS[a.type], a.componentType, !!a.normalized,
                              bv.byteStride || 0, a.byteOffset || 0);
       if (name === 'POSITION') count = a.count;
+    }
+    // The instance attributes (matrix columns and tint, 4-8): enabled and stepped per instance
+    // here, in the VAO; drawItem points them at the item's slice of the instance buffer.
+    for (let c = 0; c < 5; c++) {
+      gl.enableVertexAttribArray(4 + c);
+      gl.vertexAttribDivisor(4 + c, 1);
     }
     let indexType = 0, indexOffset = 0;
     if (p.indices !== undefined) {
@@ -543,7 +520,6 @@ export class Viewer extends EventTarget {
   constructor(canvas, options = {}) {
     super();
     this.canvas = canvas;
-    this.options = options;
     // Sized before the context exists, so its multisampled buffers are made once.
     this.resize();
     const gl = canvas.getContext('webgl2', { antialias: options.antialias ?? true, alpha: false,
@@ -565,7 +541,6 @@ export class Viewer extends EventTarget {
     this.camera = { rotation: this.initialRotation.slice(), translation: [0, 0, -3],
                     scale: [1, 1, 1], pivot: [0, 0, 0] };
     this.radius = 1;
-    this.frameCount = 0;
     this.drawCalls = 0;
     this.filter = null;
     this.anisotropy = gl.getExtension('EXT_texture_filter_anisotropic');
@@ -637,13 +612,14 @@ export class Viewer extends EventTarget {
     });
   }
 
-  makeTexture(image) {
+  // A texture with mipmaps and a sampler for the glTF sampler s (defaults when absent).
+  makeTexture(image, s = {}) {
     const gl = this.gl;
     const tex = gl.createTexture();
     gl.bindTexture(gl.TEXTURE_2D, tex);
     gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGBA8, gl.RGBA, gl.UNSIGNED_BYTE, image);
     gl.generateMipmap(gl.TEXTURE_2D);
-    return { tex, image, sampler: this.makeSampler({}) };
+    return { tex, image, sampler: this.makeSampler(s) };
   }
 
   // ---- Models --------------------------------------------------------------------------
@@ -857,7 +833,9 @@ export class Viewer extends EventTarget {
   // Draw items: one per (file, texture overrides, node, primitive), each drawn instanced for
   // every placement of that file; sorted by material so state changes are few.
   buildDrawList() {
-    const items = [];
+    // Blocks: the models that show a node of a file (with the same texture overrides), one
+    // instance each, drawn by one item per primitive of the node.
+    const blocks = [];
     for (const geo of this.loaded.values()) {
       const groups = new Map();
       for (const m of geo.models) {
@@ -872,40 +850,39 @@ export class Viewer extends EventTarget {
           if (!prims) continue;
           const shown = models.filter((m) => !m.hidden.has(node.index));
           if (!shown.length) continue;
-          const inst = new Float32Array(shown.length * INSTANCE_FLOATS);
-          shown.forEach((m, i) => writeInstance(inst, i * INSTANCE_FLOATS, m, node));
           const override = key === 'shared' ? null : key.textureOverrides.get(node.index);
-          for (const p of prims) {
-            const item = { geo, node, prim: p, material: p.material, instances: inst, models: shown,
-                           count: shown.length, texture: override ||
-                             (p.material.texture >= 0 ? geo.textures[p.material.texture] : null) };
-            item.center = itemCenter(item);
-            items.push(item);
-          }
+          blocks.push({ geo, node, prims, models: shown, override, items: [] });
         }
       }
     }
-    const gl = this.gl;
-    const opaque = items.filter((i) => !i.material.blend), blend = items.filter((i) => i.material.blend);
-    opaque.sort((a, b) => a.material.id - b.material.id);
-    // Instance data of all items in one buffer; where each model's slots are in it, so that
+    // Instance data of all blocks in one buffer; where each model's slots are in it, so that
     // moving or tinting one model rewrites those floats instead of rebuilding the list.
-    const total = items.reduce((n, i) => n + i.instances.length, 0);
-    const all = new Float32Array(total);
-    const slots = new Map(); // model -> [{item, at (float index)}]
+    const all = new Float32Array(blocks.reduce((n, b) => n + b.models.length, 0) * INSTANCE_FLOATS);
+    const slots = new Map(); // model -> [{block, at (float index)}]
+    const items = [];
     let at = 0;
-    for (const item of items) {
-      item.offset = at * 4;
-      all.set(item.instances, at);
-      item.models.forEach((m, i) => {
+    for (const block of blocks) {
+      const { geo, node, models, override } = block;
+      models.forEach((m, i) => {
+        writeInstance(all, at + i * INSTANCE_FLOATS, m, node);
         if (!slots.has(m)) slots.set(m, []);
-        slots.get(m).push({ item, at: at + i * INSTANCE_FLOATS, first: i === 0 });
+        slots.get(m).push({ block, at: at + i * INSTANCE_FLOATS, first: i === 0 });
       });
-      item.instances = null;
-      at += item.count * INSTANCE_FLOATS;
+      for (const p of block.prims) {
+        const item = { geo, node, prim: p, material: p.material, models, count: models.length,
+                       offset: at * 4, texture: override ||
+                         (p.material.texture >= 0 ? geo.textures[p.material.texture] : null) };
+        item.center = itemCenter(item);
+        block.items.push(item);
+        items.push(item);
+      }
+      at += models.length * INSTANCE_FLOATS;
     }
+    const gl = this.gl;
     gl.bindBuffer(gl.ARRAY_BUFFER, this.instanceBuffer);
     gl.bufferData(gl.ARRAY_BUFFER, all, gl.DYNAMIC_DRAW);
+    const opaque = items.filter((i) => !i.material.blend), blend = items.filter((i) => i.material.blend);
+    opaque.sort((a, b) => a.material.id - b.material.id);
     this.drawList = { opaque, blend, all, slots, dirtyFrom: Infinity, dirtyTo: -Infinity };
   }
 
@@ -917,9 +894,9 @@ export class Viewer extends EventTarget {
       this.sceneChanged();
       return;
     }
-    for (const { item, at, first } of slots) {
-      writeInstance(list.all, at, model, item.node);
-      if (first) item.center = itemCenter(item);
+    for (const { block, at, first } of slots) {
+      writeInstance(list.all, at, model, block.node);
+      if (first) for (const item of block.items) item.center = itemCenter(item);
       list.dirtyFrom = Math.min(list.dirtyFrom, at);
       list.dirtyTo = Math.max(list.dirtyTo, at + INSTANCE_FLOATS);
     }
@@ -974,8 +951,8 @@ export class Viewer extends EventTarget {
     this.drawList.opaque.forEach(draw);
     if (this.drawList.blend.length) {
       // Back to front in view space, after everything opaque, without writing depth.
-      const depth = (i) => M.transformPoint(view, i.center)[2];
-      const sorted = this.drawList.blend.slice().sort((a, b) => depth(a) - depth(b));
+      const sorted = this.drawList.blend.map((i) => [M.transformPoint(view, i.center)[2], i])
+        .sort((a, b) => a[0] - b[0]).map(([, i]) => i);
       gl.enable(gl.BLEND);
       gl.blendFuncSeparate(gl.SRC_ALPHA, gl.ONE_MINUS_SRC_ALPHA, gl.ONE, gl.ONE_MINUS_SRC_ALPHA);
       gl.depthMask(false);
@@ -984,7 +961,6 @@ export class Viewer extends EventTarget {
       gl.depthMask(true);
     }
     gl.bindVertexArray(null);
-    this.frameCount++;
     this.dispatchEvent(new Event('render'));
   }
 
@@ -1011,11 +987,8 @@ export class Viewer extends EventTarget {
     gl.uniform1i(this.uniforms.u_has_normals, p.hasNormals ? 1 : 0);
     gl.uniformMatrix4fv(this.uniforms.u_node, false, item.node.matrix);
     gl.bindBuffer(gl.ARRAY_BUFFER, this.instanceBuffer);
-    for (let c = 0; c < 5; c++) {
-      gl.enableVertexAttribArray(4 + c);
+    for (let c = 0; c < 5; c++)
       gl.vertexAttribPointer(4 + c, 4, gl.FLOAT, false, INSTANCE_FLOATS * 4, item.offset + c * 16);
-      gl.vertexAttribDivisor(4 + c, 1);
-    }
     if (p.indexType) gl.drawElementsInstanced(p.mode, p.count, p.indexType, p.indexOffset, item.count);
     else gl.drawArraysInstanced(p.mode, 0, p.count, item.count);
     this.drawCalls++;

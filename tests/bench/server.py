@@ -19,7 +19,6 @@ import argparse
 import os
 import re
 import shutil
-import socket
 import statistics
 import subprocess
 import sys
@@ -30,13 +29,6 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 sys.path.insert(0, os.path.join(ROOT, "tests", "integration"))
 import vtd  # noqa: E402
 
-
-def free_port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
 
 
 def grid_obj(n):
@@ -150,7 +142,7 @@ def main():
                                   stdout=subprocess.PIPE, stderr=log, text=True)
         line = d.proc.stdout.readline()
         vport = int(line.rsplit(":", 1)[1].strip().rstrip("/"))
-        nport = free_port()
+        nport = vtd.free_port()
         conf = nginx_conf(tmp, os.path.join(data, "models"), nport)
         ng = subprocess.Popen([nginx, "-c", conf], stdout=subprocess.DEVNULL,
                               stderr=subprocess.PIPE)

@@ -31,20 +31,13 @@
 // Tables go to stdout, progress to stderr. See tests/bench/README.md, "The viewer".
 import { spawn, spawnSync } from 'node:child_process';
 import fs from 'node:fs';
-import { createRequire } from 'node:module';
 import os from 'node:os';
 import path from 'node:path';
-import { fileURLToPath, pathToFileURL } from 'node:url';
+import { fileURLToPath } from 'node:url';
+import { launchBrowser, loadPlaywright } from '../browser/harness.mjs';
 
 const HERE = path.dirname(fileURLToPath(import.meta.url));
 const ROOT = path.resolve(HERE, '..', '..');
-const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
-const CHROMIUM_ARGS = [ // ../shared/PLATFORM.md, "WebGL in headless Chromium"
-  '--no-sandbox', '--no-first-run', '--disable-background-networking',
-  '--disable-component-update', '--disable-sync', '--disable-quic',
-  '--use-angle=swiftshader', '--enable-unsafe-swiftshader',
-  '--host-resolver-rules=MAP * ~NOTFOUND , EXCLUDE 127.0.0.1',
-];
 const VIEWPORT = { width: 800, height: 600 };
 const COPIES = [100, 1000, 10000];
 
@@ -256,16 +249,9 @@ async function upload(base, name, body) {
 // ---- Browser -------------------------------------------------------------------------------
 
 async function loadChromium() {
-  if (!fs.existsSync(CHROMIUM)) die(`${CHROMIUM} is missing (apt-get install chromium)`);
-  const require = createRequire(path.join(ROOT, 'package.json'));
-  let entry;
-  try {
-    entry = require.resolve('playwright-core');
-  } catch {
-    die('node_modules/playwright-core is missing (npm ci)');
-  }
-  const mod = await import(pathToFileURL(entry).href);
-  return (mod.default ?? mod).chromium;
+  const pw = await loadPlaywright(); // the suites' Chromium and PLATFORM.md's flags
+  if (!pw.chromium) die(pw.why);
+  return pw.chromium;
 }
 
 // How busy the machine was with other work between two snapshots: the CPU time /proc/stat
@@ -399,7 +385,7 @@ async function main() {
         objBytes: body.length });
     }
 
-    browser = await chromium.launch({ executablePath: CHROMIUM, headless: true, args: CHROMIUM_ARGS });
+    browser = await launchBrowser(chromium);
     const browserVersion = await browser.version();
     log(`Chromium ${browserVersion}, ${os.cpus().length} CPUs`);
     // Ours loads through the product's own route: /embed/ID is answered with the bench page

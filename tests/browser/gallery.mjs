@@ -7,7 +7,7 @@ import os from 'node:os';
 import path from 'node:path';
 import { gzipSync } from 'node:zlib';
 import {
-  Daemon, SAMPLE_DIR, gridObj, openPage, runSuite, sampleFile, textFile,
+  Daemon, SAMPLE_DIR, gridObj, noProblems, openPage, runSuite, sampleFile, textFile,
 } from './harness.mjs';
 
 // Generous: a conversion under AddressSanitizer is several times slower.
@@ -16,12 +16,6 @@ const VASE = ['vase.obj', 'vase.mtl', 'checker.png'];
 let daemon;
 
 // ---- Helpers -------------------------------------------------------------------------------
-
-function noProblems(checks, name, watched) {
-  const problems = watched.problems();
-  checks.check(`${name}: no console errors, failed requests or CSP violations`,
-    problems.length === 0, watched.describe(problems));
-}
 
 // Waits until the upload area is in one of `states` and returns what the page shows.
 async function settled(page, states = ['done', 'error']) {

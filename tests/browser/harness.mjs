@@ -199,6 +199,14 @@ export class Watched {
   }
 }
 
+// One check: the page logged no console error, no request failed or got 4xx/5xx, and no CSP
+// directive was violated (beyond what watched allows).
+export function noProblems(checks, name, watched) {
+  const problems = watched.problems();
+  checks.check(`${name}: no console errors, failed requests or CSP violations`,
+    problems.length === 0, watched.describe(problems));
+}
+
 // Thumbnails answer 501 until the server renders them; the gallery shows a placeholder then.
 export function allowThumbnail501(watched) {
   watched.allow('response', /^501 .*\/thumbnail\.png$/);

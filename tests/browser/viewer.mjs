@@ -6,7 +6,7 @@
 import { createRequire } from 'node:module';
 import { existsSync, readFileSync } from 'node:fs';
 import path from 'node:path';
-import { Daemon, SAMPLE_DIR, SOURCE_ROOT, openPage, runSuite } from './harness.mjs';
+import { Daemon, SAMPLE_DIR, SOURCE_ROOT, noProblems, openPage, runSuite } from './harness.mjs';
 
 const WAIT = { timeout: 90000 };
 const CORPUS = process.env.VITRINE_CORPUS || path.join(SOURCE_ROOT, '..', 'shared', 'corpus');
@@ -62,12 +62,6 @@ function differing(a, b, tol = 8) {
         Math.abs(a.px[i + 2] - b.px[i + 2]) > tol) n++;
   }
   return n;
-}
-
-function noProblems(checks, name, watched) {
-  const problems = watched.problems();
-  checks.check(`${name}: no console errors, failed requests or CSP violations`,
-    problems.length === 0, watched.describe(problems));
 }
 
 const close = (a, b, eps = 1e-6) => a.length === b.length && a.every((v, i) => Math.abs(v - b[i]) < eps);

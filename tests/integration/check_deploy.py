@@ -26,7 +26,6 @@ import select
 import shlex
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -329,7 +328,7 @@ def check_nginx(builtin, as_is, tmp):
     os.makedirs(os.path.join(d, "logs"))
     # The listen lines on a free loopback port: nginx -t binds them, and port 80 needs root
     # (or is taken by a real nginx). Everything else is tested as written.
-    port = free_port()
+    port = vtd.free_port()
     n = 0
 
     def relisten(m):
@@ -355,13 +354,6 @@ def check_nginx(builtin, as_is, tmp):
     check(f"nginx -t accepts the example (listen moved to 127.0.0.1:{port})",
           rc == 0 and "successful" in out + err, (out + err).strip())
 
-
-def free_port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 # ---- (e): the systemd unit ----------------------------------------------------------------------

@@ -347,21 +347,25 @@ def api_tests():
                 st, h, body = upload_raw(d, grid, query="?filename=grid.obj")
                 big.append((jb(body) or {}).get("id"))
 
-            def mapped_from(model, pid=None):
-                """Mappings of the model's model.bin, by inode (a delete renames first)."""
-                ino = str(os.stat(os.path.join(data, "models", model, "model.bin")).st_ino)
+            def bin_inode(model):
+                return os.stat(os.path.join(data, "models", model, "model.bin")).st_ino
+
+            def mappings(ino, pid=None):
+                """The daemon's mappings of inode ino (by inode: a delete renames first)."""
                 maps = open(f"/proc/{pid or d.proc.pid}/maps").read()
-                return [l for l in maps.splitlines() if l.split()[4:5] == [ino]]
+                return [l for l in maps.splitlines() if l.split()[4:5] == [str(ino)]]
+
+            def mapped_from(model, pid=None):
+                return mappings(bin_inode(model), pid)
             st, _, got = get(d, f"/api/models/{big[0]}/model.bin")
             st2, h2, part = get(d, f"/api/models/{big[0]}/model.bin",
                                 {"Range": "bytes=4095-70000"})
             check("a buffer over 16 KiB: whole and ranged from a mapping, the same bytes",
                   len(grid_ref) > 70000 and st == 200 and got == grid_ref and st2 == 206 and
                   part == grid_ref[4095:70001] and mapped_from(big[0]), (st, st2, len(got)))
-            ino = os.stat(os.path.join(data, "models", big[0], "model.bin")).st_ino
+            ino = bin_inode(big[0])
             st, h, body = d.request("DELETE", f"/api/models/{big[0]}")
-            left = [l for l in open(f"/proc/{d.proc.pid}/maps").read().splitlines()
-                    if l.split()[4:5] == [str(ino)]]
+            left = mappings(ino)
             check("deleted: its files are unmapped, so their disk space is freed",
                   st == 200 and not left, left)
             st, h, body = get(d, f"/api/models/{mid}/thumbnail.png")

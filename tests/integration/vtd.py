@@ -5,6 +5,7 @@ import io
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -229,6 +230,15 @@ def list_ids(d):
         doc = json_body(body) or {}
         ids += [m["id"] for m in doc.get("models", [])]
     return ids
+
+
+def free_port():
+    """A TCP port on 127.0.0.1 that was free a moment ago (for servers that need one given)."""
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
 
 
 def wait_until(pred, timeout=10.0, step=0.05):

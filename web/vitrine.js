@@ -43,11 +43,13 @@ function writeInstance(out, at, model, node) {
   out.set(tint ? [...tint, 1] : [0, 0, 0, 0], at + 16);
 }
 
-// A draw item's centre in scene space (its first instance), for sorting blended items.
+// A draw item's centre in scene space (its primitive's, in its first instance), for sorting
+// blended items. Without POSITION bounds, the file's centre (already in file space).
 function itemCenter(item) {
-  const { geo, node } = item, b = geo.bounds;
-  return M.transformPoint(item.models[0].matrix(), M.transformPoint(node.matrix, [
-    (b.min[0] + b.max[0]) / 2, (b.min[1] + b.max[1]) / 2, (b.min[2] + b.max[2]) / 2]));
+  const { geo, node, prim } = item, b = geo.bounds;
+  const local = prim.center ? M.transformPoint(node.matrix, prim.center)
+                            : [0, 1, 2].map((i) => (b.min[i] + b.max[i]) / 2);
+  return M.transformPoint(item.models[0].matrix(), local);
 }
 const DRAG_DEGREES = 0.5;
 const FOV = 45 * M.DEG;
@@ -352,7 +354,7 @@ class Geometry {
     const gl = this.viewer.gl, g = this.gltf;
     const vao = gl.createVertexArray();
     gl.bindVertexArray(vao);
-    let count = 0;
+    let count = 0, center = null;
     for (const [name, loc] of Object.entries(ATTRIBUTES)) {
       const ai = p.attributes[name];
       if (ai === undefined) {
@@ -364,7 +366,10 @@ class Geometry {
       gl.enableVertexAttribArray(loc);
       gl.vertexAttribPointer(loc, COMPONENTS[a.type], a.componentType, !!a.normalized,
                              bv.byteStride || 0, a.byteOffset || 0);
-      if (name === 'POSITION') count = a.count;
+      if (name === 'POSITION') {
+        count = a.count;
+        if (a.min && a.max) center = [0, 1, 2].map((i) => (a.min[i] + a.max[i]) / 2);
+      }
     }
     // The instance attributes (matrix columns and tint, 4-8): enabled and stepped per instance
     // here, in the VAO; drawItem points them at the item's slice of the instance buffer.
@@ -382,7 +387,7 @@ class Geometry {
     }
     gl.bindVertexArray(null);
     return {
-      vao, count, indexType, indexOffset,
+      vao, count, indexType, indexOffset, center,
       mode: p.mode ?? GL_TRIANGLES,
       hasNormals: p.attributes.NORMAL !== undefined,
       hasColors: p.attributes.COLOR_0 !== undefined,

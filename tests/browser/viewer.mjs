@@ -459,6 +459,34 @@ const tests = {
     await context.close();
   },
 
+  async "a model's transparent parts are drawn back to front, from either side"({ browser, checks }) {
+    // Two half-transparent quads of one model, red at z = 0 and blue at z = -1 (red first in
+    // the file): whichever is nearer must be drawn last, so its colour dominates the centre.
+    const obj = 'mtllib two.mtl\nv -2 -2 0\nv 2 -2 0\nv 2 2 0\nv -2 2 0\n' +
+      'v -2 -2 -1\nv 2 -2 -1\nv 2 2 -1\nv -2 2 -1\n' +
+      'g near\nusemtl red\nf 1 2 3 4\ng far\nusemtl blue\nf 5 6 7 8\n';
+    const mtl = 'newmtl red\nKd 1 0 0\nd 0.5\nnewmtl blue\nKd 0 0 1\nd 0.5\n';
+    const id = await uploadFiles([['two.obj', obj], ['two.mtl', mtl]], 'two panes');
+    const { page, watched, context } = await openViewer({ browser }, id);
+    const centre = async (yaw) => page.evaluate((yaw) => {
+      const v = window.vitrine.viewer;
+      v.setLighting(false);
+      v.rotate(0, yaw, 0);
+      v.render();
+      const gl = v.gl, px = new Uint8Array(4);
+      gl.readPixels(gl.drawingBufferWidth >> 1, gl.drawingBufferHeight >> 1, 1, 1, gl.RGBA,
+                    gl.UNSIGNED_BYTE, px);
+      return Array.from(px);
+    }, yaw);
+    const front = await centre(0), back = await centre(180);
+    checks.check('seen from +z, the red (near) pane is drawn last: red over blue',
+      front[0] > front[2] + 30, front);
+    checks.check('seen from -z, the blue pane is near and drawn last: blue over red',
+      back[2] > back[0] + 30, back);
+    noProblems(checks, 'transparent order', watched);
+    await context.close();
+  },
+
   async 'embed: the canvas without the panel'({ browser, checks }) {
     const { page, watched, context } = await openPage(browser, null, { viewport: { width: 480, height: 360 } });
     const res = await page.goto(daemon.url(`/embed/${ids.vase}`));

@@ -264,8 +264,20 @@ static cJSON *material_json(const struct vt_model *m, uint32_t i, bool *uses_tra
     }
     if (alpha < 1.0f)
         add_str(j, "alphaMode", "BLEND");
-    /* OBJ says nothing about back faces, and exporters' winding is often inconsistent. */
-    cJSON_AddTrueToObject(j, "doubleSided");
+    /* OBJ says nothing about back faces, and exporters' winding is often inconsistent: a
+     * material is double-sided unless all its triangles are in closed, outward-wound nodes,
+     * whose back faces can never show (see node_closed in mesh.c); culling them halves what
+     * a renderer rasterises. */
+    bool one_sided = false;
+    for (uint32_t k = 0; k < m->prim_count; k++) {
+        const struct vt_primitive *p = &m->prims[k];
+        if (p->material != i || p->mode != 4)
+            continue;
+        one_sided = p->closed;
+        if (!one_sided)
+            break;
+    }
+    cJSON_AddBoolToObject(j, "doubleSided", !one_sided);
     cJSON_AddItemToObject(j, "extras", mtl_extras(mt));
     return j;
 }

@@ -285,6 +285,10 @@ struct vt_primitive {
     uint32_t index_size;
     uint64_t index_count;
     float min[3], max[3];
+    /* Triangles whose node is a closed surface, wound consistently and outward: their back
+     * faces can never be seen from outside, so their material need not be double-sided. */
+    bool closed;
+    struct vt_vec vpos; /* while its node is built: canonical position index per vertex */
 };
 
 struct vt_node {

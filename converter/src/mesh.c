@@ -1102,6 +1102,10 @@ static enum vt_status build_primitive(struct build *b, struct vt_primitive *p,
             w[i].clen[vp[v]] = 0;
         }
     }
+    if (st == VT_OK && kind == VT_ELEM_FACE) { /* for node_closed() */
+        p->vpos = A->vpos;
+        memset(&A->vpos, 0, sizeof A->vpos);
+    }
     b->degenerate += A->degenerate;
     b->fanned += A->fanned;
     b->corners_done += corners;
@@ -1129,6 +1133,74 @@ static enum vt_status build_primitive(struct build *b, struct vt_primitive *p,
     }
     p->ibuf.size = oi * p->index_size;
     return VT_OK;
+}
+
+static inline uint32_t prim_index(const struct vt_primitive *p, uint64_t i)
+{
+    return p->index_size == 2 ? ((const uint16_t *)p->ibuf.data)[i]
+                              : ((const uint32_t *)p->ibuf.data)[i];
+}
+
+static inline uint64_t edge_hash(uint32_t from, uint32_t to, uint64_t seed)
+{
+    uint64_t z = (((uint64_t)from << 32) | to) + seed; /* splitmix64's finaliser */
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+}
+
+/* Whether the triangles of prims[0..n) (one node's) form closed surfaces wound consistently,
+ * facing out: every edge, by canonical position, is used as often in one direction as in the
+ * other, and the enclosed volume is positive. Then no back face can be seen from outside, and
+ * culling them changes nothing but the cost. The edges are not stored: the multiset of edges
+ * equals that of the reversed edges exactly when, for two independent 64-bit hashes h, the
+ * sum of h(u, v) - h(v, u) over the edges is zero (wrong by chance with odds about 2^-128,
+ * and then it costs a visible back face, nothing more). */
+static bool node_closed(const struct vt_primitive *prims, uint32_t n)
+{
+    uint64_t s1 = 0, s2 = 0, tris = 0;
+    double volume = 0;
+    for (uint32_t i = 0; i < n; i++) {
+        const struct vt_primitive *p = &prims[i];
+        if (p->mode != 4 || p->vpos.size != p->vertex_count * sizeof(uint32_t))
+            return false;
+        const uint32_t *vp = p->vpos.data;
+        const uint8_t *v = p->vbuf.data;
+        for (uint64_t k = 0; k + 2 < p->index_count; k += 3) {
+            uint32_t c[3], pos[3];
+            float x[3][3];
+            for (int e = 0; e < 3; e++) {
+                c[e] = prim_index(p, k + e);
+                pos[e] = vp[c[e]];
+                memcpy(x[e], v + (size_t)c[e] * p->layout.stride, 12);
+            }
+            for (int e = 0; e < 3; e++) {
+                uint32_t from = pos[e], to = pos[(e + 1) % 3];
+                s1 += edge_hash(from, to, 0) - edge_hash(to, from, 0);
+                s2 += edge_hash(from, to, 0x9e3779b97f4a7c15ull) -
+                      edge_hash(to, from, 0x9e3779b97f4a7c15ull);
+            }
+            /* The divergence theorem: six times the signed volume. */
+            volume += (double)x[0][0] * ((double)x[1][1] * x[2][2] - (double)x[1][2] * x[2][1]) +
+                      (double)x[0][1] * ((double)x[1][2] * x[2][0] - (double)x[1][0] * x[2][2]) +
+                      (double)x[0][2] * ((double)x[1][0] * x[2][1] - (double)x[1][1] * x[2][0]);
+            tris++;
+        }
+    }
+    return tris > 0 && s1 == 0 && s2 == 0 && volume > 0;
+}
+
+/* A node's primitives are all built: whether its triangles are closed, and the positions
+ * they were made from are no longer needed. */
+static void node_done(struct vt_model *model, const struct vt_node *nd)
+{
+    struct vt_primitive *prims = model->prims + nd->first_primitive;
+    uint32_t n = nd->primitive_count;
+    bool closed = n > 0 && node_closed(prims, n);
+    for (uint32_t i = 0; i < n; i++) {
+        prims[i].closed = closed && prims[i].mode == 4;
+        vt_vec_free(&prims[i].vpos);
+    }
 }
 
 enum vt_status vt_mesh_build(struct vt_model *model, const struct vt_obj *obj,
@@ -1237,6 +1309,7 @@ enum vt_status vt_mesh_build(struct vt_model *model, const struct vt_obj *obj,
             /* Everything in it was degenerate. */
             vt_vec_free(&p->vbuf);
             vt_vec_free(&p->ibuf);
+            vt_vec_free(&p->vpos);
             memset(p, 0, sizeof *p);
         } else {
             struct vt_node *nd = &model->nodes[keys[i].node];
@@ -1245,6 +1318,8 @@ enum vt_status vt_mesh_build(struct vt_model *model, const struct vt_obj *obj,
             nd->primitive_count++;
             model->prim_count++;
         }
+        if (j == obj->segment_count || keys[j].node != keys[i].node)
+            node_done(model, &model->nodes[keys[i].node]);
         i = j;
     }
     model->stats.degenerate_faces = b.degenerate;

@@ -818,6 +818,81 @@ static void gltf_texture_files_get_unique_safe_names(void **state)
     conv_free(&c);
 }
 
+/* A cube's corners and its six faces wound outward (counter-clockwise seen from outside), each
+ * face with its own normal and texcoords, so that every corner splits into three vertices:
+ * closedness goes by position, not by vertex. */
+#define CUBE_V "v -1 -1 -1\nv 1 -1 -1\nv 1 1 -1\nv -1 1 -1\nv -1 -1 1\nv 1 -1 1\nv 1 1 1\nv -1 1 1\n" \
+               "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n" \
+               "vn 0 0 -1\nvn 0 0 1\nvn 0 -1 0\nvn 0 1 0\nvn -1 0 0\nvn 1 0 0\n"
+#define CUBE_F1 "f 1/1/1 4/2/1 3/3/1 2/4/1\nf 5/1/2 6/2/2 7/3/2 8/4/2\nf 1/1/3 2/2/3 6/3/3 5/4/3\n"
+#define CUBE_F2 "f 4/1/4 8/2/4 7/3/4 3/4/4\nf 1/1/5 5/2/5 8/3/5 4/4/5\nf 2/1/6 3/2/6 7/3/6 6/4/6\n"
+
+/* Converts obj (with two materials a and b in m.mtl) and says whether `material` came out
+ * double-sided. */
+static bool double_sided(const char *obj, const char *material)
+{
+    struct vt_fileset *fs = fs_new();
+    fs_add(fs, "m.obj", obj);
+    fs_add(fs, "m.mtl", "newmtl a\nKd 1 0 0\nnewmtl b\nKd 0 0 1\n");
+    struct conv c;
+    conv_set(&c, fs, "m.obj", NULL);
+    if (c.st != VT_OK)
+        fail_msg("conversion failed: %s", conv_errstr(&c));
+    cJSON *j = manifest_json(c.m);
+    const cJSON *m;
+    int found = -1;
+    cJSON_ArrayForEach(m, json_get(j, "materials"))
+    {
+        if (strcmp(json_get(m, "name")->valuestring, material) == 0)
+            found = cJSON_IsTrue(json_get(m, "doubleSided"));
+    }
+    cJSON_Delete(j);
+    conv_free(&c);
+    if (found < 0)
+        fail_msg("no material %s", material);
+    return found;
+}
+
+static void gltf_closed_outward_surfaces_are_single_sided(void **state)
+{
+    (void)state;
+    /* Closed and outward: back faces can never show. Split between two materials, too. */
+    assert_false(double_sided("mtllib m.mtl\n" CUBE_V "usemtl a\n" CUBE_F1 CUBE_F2, "a"));
+    const char *two = "mtllib m.mtl\n" CUBE_V "usemtl a\n" CUBE_F1 "usemtl b\n" CUBE_F2;
+    assert_false(double_sided(two, "a"));
+    assert_false(double_sided(two, "b"));
+    /* Each face with positions of its own, equal in value: welded, so closed as well. */
+    assert_false(double_sided("mtllib m.mtl\nusemtl a\n"
+                              "v -1 -1 -1\nv -1 1 -1\nv 1 1 -1\nv 1 -1 -1\nf 1 2 3 4\n"
+                              "v -1 -1 1\nv 1 -1 1\nv 1 1 1\nv -1 1 1\nf 5 6 7 8\n"
+                              "v -1 -1 -1\nv 1 -1 -1\nv 1 -1 1\nv -1 -1 1\nf 9 10 11 12\n"
+                              "v -1 1 -1\nv -1 1 1\nv 1 1 1\nv 1 1 -1\nf 13 14 15 16\n"
+                              "v -1 -1 -1\nv -1 -1 1\nv -1 1 1\nv -1 1 -1\nf 17 18 19 20\n"
+                              "v 1 -1 -1\nv 1 1 -1\nv 1 1 1\nv 1 -1 1\nf 21 22 23 24\n",
+                              "a"));
+    /* Open (a face missing), wound inward, one face flipped: double-sided. */
+    assert_true(double_sided("mtllib m.mtl\n" CUBE_V "usemtl a\n" CUBE_F1
+                             "f 4/1/4 8/2/4 7/3/4 3/4/4\nf 1/1/5 5/2/5 8/3/5 4/4/5\n", "a"));
+    assert_true(double_sided("mtllib m.mtl\n" CUBE_V "usemtl a\n"
+                             "f 2 3 4 1\nf 8 7 6 5\nf 5 6 2 1\nf 3 7 8 4\nf 4 8 5 1\nf 6 7 3 2\n",
+                             "a"));
+    assert_true(double_sided("mtllib m.mtl\n" CUBE_V "usemtl a\n"
+                             "f 2 3 4 1\n" /* flipped */ "f 5/1/2 6/2/2 7/3/2 8/4/2\n"
+                             "f 1/1/3 2/2/3 6/3/3 5/4/3\n" CUBE_F2, "a"));
+    /* Closedness is per object: a cube split between two objects is two open halves, and a
+     * material used by a closed object and an open one stays double-sided. */
+    assert_true(double_sided("mtllib m.mtl\n" CUBE_V "usemtl a\no one\n" CUBE_F1 "o two\n" CUBE_F2,
+                             "a"));
+    const char *mixed = "mtllib m.mtl\n" CUBE_V "o cube\nusemtl a\n" CUBE_F1 CUBE_F2
+                        "o pane\nusemtl b\nf 1 2 3\no cube2\nusemtl a\nf 1 2 4\n";
+    assert_true(double_sided(mixed, "a"));
+    assert_true(double_sided(mixed, "b"));
+    const char *apart = "mtllib m.mtl\n" CUBE_V "o cube\nusemtl a\n" CUBE_F1 CUBE_F2
+                        "o pane\nusemtl b\nf 1 2 3\n";
+    assert_false(double_sided(apart, "a"));
+    assert_true(double_sided(apart, "b"));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -835,6 +910,7 @@ int main(void)
         cmocka_unit_test(gltf_texture_files_get_unique_safe_names),
         cmocka_unit_test(gltf_utf8_names_are_kept),
         cmocka_unit_test(gltf_manifest_is_utf8_whatever_the_names),
+        cmocka_unit_test(gltf_closed_outward_surfaces_are_single_sided),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

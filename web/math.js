@@ -85,3 +85,22 @@ export function normalize(a) {
   const l = length(a) || 1;
   return [a[0] / l, a[1] / l, a[2] / l];
 }
+
+// The matrix normals go by for the 4x4 m: the inverse transpose of its upper 3x3, up to a
+// positive factor (its cofactor matrix, negated when m mirrors), column-major 3x3.
+export function normalMatrix(m) {
+  const a = [m[0], m[1], m[2]], b = [m[4], m[5], m[6]], c = [m[8], m[9], m[10]];
+  const cols = [cross(b, c), cross(c, a), cross(a, b)];
+  const sign = a[0] * cols[0][0] + a[1] * cols[0][1] + a[2] * cols[0][2] < 0 ? -1 : 1;
+  return cols.flat().map((x) => x * sign);
+}
+
+// The determinant of the 4x4 m's upper 3x3: negative when m mirrors.
+export function determinant3(m) {
+  return m[0] * (m[5] * m[10] - m[6] * m[9]) - m[4] * (m[1] * m[10] - m[2] * m[9]) +
+         m[8] * (m[1] * m[6] - m[2] * m[5]);
+}
+
+export function cross(a, b) {
+  return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+}

@@ -23,6 +23,9 @@
 //   viewer.frame() fit the scene in view, viewer.reset(), viewer.getCamera()/setCamera(state),
 //   viewer.screenshot() -> Promise<Blob> (PNG).
 // Absolute calls set, relative ones compose (rotations in view space), as in the original.
+// Options: background, lighting, ambient, light, rotation, antialias, controls (false: no
+// mouse, touch or keys), shaderBase, preserveDrawingBuffer, batching (false: many copies of a
+// small primitive are drawn instanced rather than as one batch; see mesh.vert).
 // Events (viewer is an EventTarget): 'progress' {detail: {url, loaded, total}}, 'load'
 // {detail: {url, model}}, 'error' {detail: {url, error}}, 'change' (the camera moved),
 // 'render' after each frame drawn.
@@ -34,11 +37,23 @@ import * as M from './math.js';
 const GL_TRIANGLES = 4;
 const ATTRIBUTES = { POSITION: 0, NORMAL: 1, TEXCOORD_0: 2, COLOR_0: 3 };
 const COMPONENTS = { SCALAR: 1, VEC2: 2, VEC3: 3, VEC4: 4 };
-const INSTANCE_FLOATS = 20; // model matrix (16) and tint (4)
+const COMPONENT_BYTES = { 5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4 };
+// Instance data (see mesh.vert): 5 RGBA32F texels an instance, INSTANCES_PER_ROW a row.
+const INSTANCE_FLOATS = 20; // model matrix (16) with the node's transform, and tint (4)
+const INSTANCES_PER_ROW = 400;
+const ROW_FLOATS = INSTANCES_PER_ROW * INSTANCE_FLOATS;
+// Many copies of a small primitive are drawn as one batch (mesh.vert says why): at least
+// BATCH_MIN_COPIES of at most BATCH_MAX_VERTICES vertices, BATCH_MAX_TOTAL vertices in all
+// (a batch replicates the vertices: 10,000 copies of a 24-vertex cube take 9 MB).
+const BATCH_MIN_COPIES = 4;
+const BATCH_MAX_VERTICES = 256;
+const BATCH_MAX_TOTAL = 1 << 20;
+const BATCH_MODES = new Set([0, 1, 4]); // POINTS, LINES, TRIANGLES: copies can follow each other
 
-// One instance's floats: the model's matrix, then its tint for the node (alpha 0: none).
+// One instance's floats: the model's matrix times the node's, then its tint for the node
+// (alpha 0: none).
 function writeInstance(out, at, model, node) {
-  out.set(model.matrix(), at);
+  out.set(M.multiply(model.matrix(), node.matrix), at);
   const tint = model.tintOf(node.index);
   out.set(tint ? [...tint, 1] : [0, 0, 0, 0], at + 16);
 }
@@ -219,9 +234,9 @@ class Geometry {
       const local = n.matrix ? n.matrix.slice()
                              : M.compose(n.translation || [0, 0, 0], n.rotation || [0, 0, 0, 1],
                                          n.scale || [1, 1, 1]);
-      const node = { index, name: n.name || `node ${index}`, depth, parent,
-                     matrix: parent ? M.multiply(parent.matrix, local) : local,
-                     mesh: n.mesh, children: [] };
+      const matrix = parent ? M.multiply(parent.matrix, local) : local;
+      const node = { index, name: n.name || `node ${index}`, depth, parent, matrix,
+                     mirrored: M.determinant3(matrix) < 0, mesh: n.mesh, children: [] };
       if (parent) parent.children.push(node);
       this.nodes.push(node);
       for (const c of n.children || []) walk(c, node, depth + 1);
@@ -371,12 +386,7 @@ class Geometry {
         if (a.min && a.max) center = [0, 1, 2].map((i) => (a.min[i] + a.max[i]) / 2);
       }
     }
-    // The instance attributes (matrix columns and tint, 4-8): enabled and stepped per instance
-    // here, in the VAO; drawItem points them at the item's slice of the instance buffer.
-    for (let c = 0; c < 5; c++) {
-      gl.enableVertexAttribArray(4 + c);
-      gl.vertexAttribDivisor(4 + c, 1);
-    }
+    const vertices = count;
     let indexType = 0, indexOffset = 0;
     if (p.indices !== undefined) {
       const a = g.accessors[p.indices];
@@ -386,14 +396,101 @@ class Geometry {
       count = a.count;
     }
     gl.bindVertexArray(null);
+    const mode = p.mode ?? GL_TRIANGLES;
     return {
-      vao, count, indexType, indexOffset, center,
-      mode: p.mode ?? GL_TRIANGLES,
+      vao, count, indexType, indexOffset, center, mode, source: p, vertices, batch: null,
+      batchable: BATCH_MODES.has(mode) && vertices > 0 && vertices <= BATCH_MAX_VERTICES,
       hasNormals: p.attributes.NORMAL !== undefined,
       hasColors: p.attributes.COLOR_0 !== undefined,
       hasUV: p.attributes.TEXCOORD_0 !== undefined,
       material: p.material !== undefined ? this.materials[p.material] : DEFAULT_MATERIAL,
     };
+  }
+
+  // The batch that draws `copies` copies of the small primitive prim in one call (mesh.vert):
+  // its vertices and indices read back from the GL buffers once, copy k's vertices packed at
+  // [k V, (k + 1) V) and its indices offset by k V. Reused while the copies fit; null when the
+  // primitive's indices point past its vertices (it is drawn instanced then).
+  batchOf(prim, copies) {
+    if (prim.batch && prim.batch.copies >= copies) return prim.batch;
+    const gl = this.viewer.gl, g = this.gltf, p = prim.source, V = prim.vertices;
+    if (prim.batch) {
+      gl.deleteVertexArray(prim.batch.vao);
+      prim.batch.buffers.forEach((b) => gl.deleteBuffer(b));
+      prim.batch = null;
+    }
+    // Room to grow: a scene gains its copies a few at a time.
+    copies = Math.max(copies, Math.min(copies * 2, Math.floor(BATCH_MAX_TOTAL / V)));
+    const attrs = [];
+    let vertexSize = 0;
+    const reads = new Map(); // bufferView -> [from, to): the bytes this primitive uses
+    const want = (view, from, to) => {
+      const r = reads.get(view);
+      reads.set(view, r ? [Math.min(r[0], from), Math.max(r[1], to)] : [from, to]);
+    };
+    for (const [name, loc] of Object.entries(ATTRIBUTES)) {
+      const ai = p.attributes[name];
+      if (ai === undefined) continue;
+      const a = g.accessors[ai], bv = g.bufferViews[a.bufferView];
+      const size = COMPONENTS[a.type] * COMPONENT_BYTES[a.componentType];
+      const stride = bv.byteStride || size, from = a.byteOffset || 0;
+      attrs.push({ loc, a, size, stride, from, at: vertexSize });
+      want(a.bufferView, from, from + (V - 1) * stride + size);
+      vertexSize += (size + 3) & ~3;
+    }
+    const ia = p.indices !== undefined ? g.accessors[p.indices] : null;
+    if (ia) want(ia.bufferView, ia.byteOffset || 0, (ia.byteOffset || 0) + ia.count * COMPONENT_BYTES[ia.componentType]);
+    gl.bindVertexArray(null);
+    const bytes = new Map();
+    for (const [view, [from, to]] of reads) {
+      const out = new Uint8Array(to - from);
+      gl.bindBuffer(gl.COPY_READ_BUFFER, this.glBuffers[view]);
+      gl.getBufferSubData(gl.COPY_READ_BUFFER, from, out);
+      bytes.set(view, { out, from });
+    }
+    gl.bindBuffer(gl.COPY_READ_BUFFER, null);
+    let indices = null;
+    if (ia) {
+      const { out, from } = bytes.get(ia.bufferView);
+      const at = out.byteOffset + (ia.byteOffset || 0) - from;
+      const Type = { 5121: Uint8Array, 5123: Uint16Array, 5125: Uint32Array }[ia.componentType];
+      const src = new Type(out.buffer.slice(at, at + ia.count * Type.BYTES_PER_ELEMENT));
+      if (src.some((i) => i >= V)) {
+        prim.batchable = false;
+        return null;
+      }
+      indices = new (copies * V <= 65536 ? Uint16Array : Uint32Array)(copies * ia.count);
+      for (let k = 0, o = 0; k < copies; k++) {
+        const base = k * V;
+        for (let j = 0; j < src.length; j++) indices[o++] = src[j] + base;
+      }
+    }
+    // Copy 0's vertices, then doubled until all copies are there.
+    const verts = new Uint8Array(copies * V * vertexSize);
+    for (const x of attrs) {
+      const { out, from } = bytes.get(x.a.bufferView);
+      for (let i = 0, o = x.from - from; i < V; i++, o += x.stride)
+        verts.set(out.subarray(o, o + x.size), i * vertexSize + x.at);
+    }
+    for (let n = V * vertexSize; n < verts.length; n *= 2) verts.copyWithin(n, 0, Math.min(n, verts.length - n));
+    const vao = gl.createVertexArray(), buffers = [gl.createBuffer()];
+    gl.bindVertexArray(vao);
+    gl.bindBuffer(gl.ARRAY_BUFFER, buffers[0]);
+    gl.bufferData(gl.ARRAY_BUFFER, verts, gl.STATIC_DRAW);
+    for (const loc of Object.values(ATTRIBUTES)) gl.disableVertexAttribArray(loc);
+    for (const x of attrs) {
+      gl.enableVertexAttribArray(x.loc);
+      gl.vertexAttribPointer(x.loc, COMPONENTS[x.a.type], x.a.componentType, !!x.a.normalized, vertexSize, x.at);
+    }
+    if (indices) {
+      buffers.push(gl.createBuffer());
+      gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, buffers[1]);
+      gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, indices, gl.STATIC_DRAW);
+    }
+    gl.bindVertexArray(null);
+    gl.bindBuffer(gl.ARRAY_BUFFER, null);
+    prim.batch = { copies, vao, buffers, indexType: indices ? (indices.BYTES_PER_ELEMENT === 2 ? gl.UNSIGNED_SHORT : gl.UNSIGNED_INT) : 0 };
+    return prim.batch;
   }
 
   nodeIndex(geometry) {
@@ -516,6 +613,10 @@ export class Model {
     return M.compose(this.position, this.rotation, this.scale);
   }
 
+  mirrored() {
+    return this.scale[0] * this.scale[1] * this.scale[2] < 0;
+  }
+
   tintOf(node) {
     return this.tints.get(node) || this.tints.get(-1) || null;
   }
@@ -536,6 +637,7 @@ export class Viewer extends EventTarget {
     this.geometries = new Map(); // URL -> Promise<Geometry>, while and after loading
     this.loaded = new Map(); // URL -> Geometry, once loaded
     this.lighting = options.lighting ?? true;
+    this.batching = options.batching ?? true;
     this.ambient = options.ambient || [0.35, 0.35, 0.35];
     this.light = { direction: [0.4, 0.7, 0.6], color: [0.85, 0.85, 0.85] };
     if (options.light) this.setDirectionalLight(options.light);
@@ -589,7 +691,11 @@ export class Viewer extends EventTarget {
       const info = gl.getActiveUniform(prog, i);
       this.uniforms[info.name] = gl.getUniformLocation(prog, info.name);
     }
-    this.instanceBuffer = gl.createBuffer();
+    this.instanceTexture = gl.createTexture();
+    gl.bindTexture(gl.TEXTURE_2D, this.instanceTexture);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
+    gl.bindTexture(gl.TEXTURE_2D, null);
     this.redraw();
   }
 
@@ -835,8 +941,9 @@ export class Viewer extends EventTarget {
     }
   }
 
-  // Draw items: one per (file, texture overrides, node, primitive), each drawn instanced for
-  // every placement of that file; sorted by material so state changes are few.
+  // Draw items: one per (file, texture overrides, node, primitive), each drawing every
+  // placement of that file in one call (instanced, or a batch for small primitives); sorted by
+  // material so state changes are few.
   buildDrawList() {
     // Blocks: the models that show a node of a file (with the same texture overrides), one
     // instance each, drawn by one item per primitive of the node.
@@ -853,16 +960,22 @@ export class Viewer extends EventTarget {
         for (const node of geo.nodes) {
           const prims = geo.primitives.get(node.index);
           if (!prims) continue;
-          const shown = models.filter((m) => !m.hidden.has(node.index));
-          if (!shown.length) continue;
           const override = key === 'shared' ? null : key.textureOverrides.get(node.index);
-          blocks.push({ geo, node, prims, models: shown, override, items: [] });
+          // Mirrored placements (a negative determinant) wind their faces the other way, so
+          // they are drawn with the other front face, in a block of their own.
+          for (const mirrored of [false, true]) {
+            const shown = models.filter((m) => !m.hidden.has(node.index) &&
+                                               (m.mirrored() !== node.mirrored) === mirrored);
+            if (shown.length) blocks.push({ geo, node, prims, models: shown, override, mirrored, items: [] });
+          }
         }
       }
     }
-    // Instance data of all blocks in one buffer; where each model's slots are in it, so that
-    // moving or tinting one model rewrites those floats instead of rebuilding the list.
-    const all = new Float32Array(blocks.reduce((n, b) => n + b.models.length, 0) * INSTANCE_FLOATS);
+    // Instance data of all blocks in one texture (whole rows); where each model's slots are in
+    // it, so that moving or tinting one model rewrites those floats instead of rebuilding the list.
+    const instances = blocks.reduce((n, b) => n + b.models.length, 0);
+    const rows = Math.max(1, Math.ceil(instances / INSTANCES_PER_ROW));
+    const all = new Float32Array(rows * ROW_FLOATS);
     const slots = new Map(); // model -> [{block, at (float index)}]
     const items = [];
     let at = 0;
@@ -874,8 +987,12 @@ export class Viewer extends EventTarget {
         slots.get(m).push({ block, at: at + i * INSTANCE_FLOATS, first: i === 0 });
       });
       for (const p of block.prims) {
+        const batchable = this.batching && p.batchable && models.length >= BATCH_MIN_COPIES &&
+                          models.length * p.vertices <= BATCH_MAX_TOTAL;
         const item = { geo, node, prim: p, material: p.material, models, count: models.length,
-                       offset: at * 4, texture: override ||
+                       mirrored: block.mirrored,
+                       base: at / INSTANCE_FLOATS, batch: batchable ? geo.batchOf(p, models.length) : null,
+                       texture: override ||
                          (p.material.texture >= 0 ? geo.textures[p.material.texture] : null) };
         item.center = itemCenter(item);
         block.items.push(item);
@@ -884,8 +1001,10 @@ export class Viewer extends EventTarget {
       at += models.length * INSTANCE_FLOATS;
     }
     const gl = this.gl;
-    gl.bindBuffer(gl.ARRAY_BUFFER, this.instanceBuffer);
-    gl.bufferData(gl.ARRAY_BUFFER, all, gl.DYNAMIC_DRAW);
+    gl.activeTexture(gl.TEXTURE1);
+    gl.bindTexture(gl.TEXTURE_2D, this.instanceTexture);
+    gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGBA32F, INSTANCES_PER_ROW * 5, rows, 0, gl.RGBA, gl.FLOAT, all);
+    gl.activeTexture(gl.TEXTURE0);
     const opaque = items.filter((i) => !i.material.blend), blend = items.filter((i) => i.material.blend);
     opaque.sort((a, b) => a.material.id - b.material.id);
     this.drawList = { opaque, blend, all, slots, dirtyFrom: Infinity, dirtyTo: -Infinity };
@@ -897,6 +1016,10 @@ export class Viewer extends EventTarget {
     const list = this.drawList, slots = list && list.slots.get(model);
     if (!slots) { // not drawn (hidden, not built yet): the next build places it
       this.sceneChanged();
+      return;
+    }
+    if (slots.some(({ block }) => (model.mirrored() !== block.node.mirrored) !== block.mirrored)) {
+      this.sceneChanged(); // it changes blocks
       return;
     }
     for (const { block, at, first } of slots) {
@@ -915,13 +1038,17 @@ export class Viewer extends EventTarget {
     this.resize();
     if (!this.drawList) this.buildDrawList();
     const list = this.drawList;
-    if (list.dirtyFrom < list.dirtyTo) {
-      gl.bindBuffer(gl.ARRAY_BUFFER, this.instanceBuffer);
-      gl.bufferSubData(gl.ARRAY_BUFFER, list.dirtyFrom * 4, list.all, list.dirtyFrom,
-                       list.dirtyTo - list.dirtyFrom);
+    gl.activeTexture(gl.TEXTURE1);
+    gl.bindTexture(gl.TEXTURE_2D, this.instanceTexture);
+    gl.bindSampler(1, null);
+    if (list.dirtyFrom < list.dirtyTo) { // the rows that hold the changed slots
+      const r0 = Math.floor(list.dirtyFrom / ROW_FLOATS), r1 = Math.ceil(list.dirtyTo / ROW_FLOATS);
+      gl.texSubImage2D(gl.TEXTURE_2D, 0, 0, r0, INSTANCES_PER_ROW * 5, r1 - r0, gl.RGBA, gl.FLOAT,
+                       list.all, r0 * ROW_FLOATS);
       list.dirtyFrom = Infinity;
       list.dirtyTo = -Infinity;
     }
+    gl.activeTexture(gl.TEXTURE0);
     gl.viewport(0, 0, this.canvas.width, this.canvas.height);
     const bg = this.background;
     gl.clearColor(bg[0], bg[1], bg[2], 1);
@@ -936,19 +1063,25 @@ export class Viewer extends EventTarget {
     gl.uniformMatrix4fv(u.u_projection, false,
                         M.perspective(FOV, this.canvas.width / this.canvas.height, near, far));
     gl.uniformMatrix4fv(u.u_view, false, view);
+    gl.uniformMatrix3fv(u.u_view_normal, false, M.normalMatrix(view));
+    gl.uniform1i(u.u_instances, 1);
     gl.uniform1i(u.u_lighting, this.lighting ? 1 : 0);
     gl.uniform3fv(u.u_ambient_light, this.ambient);
     gl.uniform3fv(u.u_light_color, this.light.color);
     gl.uniform3fv(u.u_light_direction, M.normalize(this.light.direction));
     gl.uniform1f(u.u_point_size, Math.max(2, window.devicePixelRatio || 1) * 2);
     gl.uniform1i(u.u_texture, 0);
-    gl.activeTexture(gl.TEXTURE0);
     this.drawCalls = 0;
-    let lastMaterial = null, lastTexture = null;
+    let lastMaterial = null, lastTexture = null, lastFront = gl.CCW;
+    const viewMirrored = M.determinant3(view) < 0;
+    gl.frontFace(gl.CCW);
     const draw = (item) => {
       if (item.material !== lastMaterial || item.texture !== lastTexture) this.setMaterial(item);
       lastMaterial = item.material;
       lastTexture = item.texture;
+      const front = item.mirrored !== viewMirrored ? gl.CW : gl.CCW;
+      if (front !== lastFront) gl.frontFace(front);
+      lastFront = front;
       this.drawItem(item);
     };
     gl.disable(gl.BLEND);
@@ -987,14 +1120,15 @@ export class Viewer extends EventTarget {
 
   drawItem(item) {
     const gl = this.gl, p = item.prim;
-    gl.bindVertexArray(p.vao);
+    const u = this.uniforms, b = item.batch;
+    gl.bindVertexArray(b ? b.vao : p.vao);
     if (!p.hasColors) gl.vertexAttrib4f(3, 1, 1, 1, 1);
-    gl.uniform1i(this.uniforms.u_has_normals, p.hasNormals ? 1 : 0);
-    gl.uniformMatrix4fv(this.uniforms.u_node, false, item.node.matrix);
-    gl.bindBuffer(gl.ARRAY_BUFFER, this.instanceBuffer);
-    for (let c = 0; c < 5; c++)
-      gl.vertexAttribPointer(4 + c, 4, gl.FLOAT, false, INSTANCE_FLOATS * 4, item.offset + c * 16);
-    if (p.indexType) gl.drawElementsInstanced(p.mode, p.count, p.indexType, p.indexOffset, item.count);
+    gl.uniform1i(u.u_has_normals, p.hasNormals ? 1 : 0);
+    gl.uniform1i(u.u_instance_base, item.base);
+    gl.uniform1i(u.u_batch_vertices, b ? p.vertices : 0);
+    if (b && b.indexType) gl.drawElements(p.mode, p.count * item.count, b.indexType, 0);
+    else if (b) gl.drawArrays(p.mode, 0, p.vertices * item.count);
+    else if (p.indexType) gl.drawElementsInstanced(p.mode, p.count, p.indexType, p.indexOffset, item.count);
     else gl.drawArraysInstanced(p.mode, 0, p.count, item.count);
     this.drawCalls++;
   }

@@ -459,6 +459,96 @@ const tests = {
     await context.close();
   },
 
+  async 'many copies of a small model: one batch, the picture of instanced drawing, mirrored copies right side out'({ browser, checks }) {
+    // A closed, outward-wound box (so the converter makes it single-sided and back faces are
+    // culled), 24 vertices: 64 copies are drawn as one batch (see shaders/mesh.vert).
+    const box = 'mtllib box.mtl\nusemtl grey\nv -1 -0.5 -0.7\nv 1 -0.5 -0.7\nv 1 0.5 -0.7\nv -1 0.5 -0.7\n' +
+      'v -1 -0.5 0.7\nv 1 -0.5 0.7\nv 1 0.5 0.7\nv -1 0.5 0.7\n' +
+      'f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 4 8 7 3\nf 1 5 8 4\nf 2 3 7 6\n';
+    const id = await uploadFiles([['box.obj', box], ['box.mtl', 'newmtl grey\nKd 0.6 0.6 0.6\nKs 0.3 0.3 0.3\nNs 20\n']], 'box');
+    const { page, watched, context } = await openViewer({ browser }, id);
+    const r = await page.evaluate(async () => {
+      const v = window.vitrine.viewer, url = window.vitrine.meta.urls.gltf;
+      const models = [window.vitrine.model];
+      for (let i = 1; i < 64; i++) models.push(await v.load(url));
+      models.forEach((m, i) => m.setPosition((i % 8) * 3 - 10.5, 0, Math.floor(i / 8) * 3 - 10.5));
+      models[3].setColor(0.9, 0.1, 0.1);
+      models[5].setRotation(0, 40, 0);
+      v.frame();
+      const shot = () => {
+        v.render();
+        const gl = v.gl, w = gl.drawingBufferWidth, h = gl.drawingBufferHeight;
+        const px = new Uint8Array(w * h * 4);
+        gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
+        return px;
+      };
+      const diff = (a, b) => {
+        let n = 0;
+        for (let i = 0; i < a.length; i += 4) {
+          if (Math.abs(a[i] - b[i]) > 2 || Math.abs(a[i + 1] - b[i + 1]) > 2 || Math.abs(a[i + 2] - b[i + 2]) > 2) n++;
+        }
+        return n;
+      };
+      const bg = v.background.map((c) => Math.round(c * 255));
+      const covered = (a) => {
+        let n = 0;
+        for (let i = 0; i < a.length; i += 4) if (Math.abs(a[i] - bg[0]) > 12 || Math.abs(a[i + 2] - bg[2]) > 12) n++;
+        return n;
+      };
+      const out = { doubleSided: window.vitrine.model.manifest.materials[0].doubleSided };
+      const batched = shot();
+      out.calls = v.drawCalls;
+      out.batch = !!v.drawList.opaque[0].batch;
+      out.covered = covered(batched);
+      v.batching = false;
+      v.drawList = null;
+      const instanced = shot();
+      out.instancedBatch = !!v.drawList.opaque[0].batch;
+      out.vsInstanced = diff(batched, instanced);
+      v.batching = true;
+      v.drawList = null;
+      shot();
+      const list = v.drawList;
+      models[10].setPosition(0, 2, 0);
+      models[12].setColor(0.1, 0.8, 0.1);
+      const moved = shot();
+      out.kept = v.drawList === list;
+      out.moved = diff(batched, moved);
+      v.drawList = null;
+      out.vsRebuilt = diff(moved, shot());
+      // The box is symmetric about x = 0: mirrored in x it must look the same, which needs
+      // the other front face (else its back faces show, inside out).
+      const before = shot();
+      models[20].setScale(-1, 1, 1);
+      models[30].setScale(1, -1, 1);
+      const mirrored = shot();
+      out.mirroredDiff = diff(before, mirrored);
+      out.mirroredBlocks = v.drawList.opaque.filter((i) => i.mirrored).length;
+      // The whole view mirrored (a negative viewer scale) flips every front face again: with
+      // the scene made symmetric about x = 0, the picture must stay the same.
+      models[3].clearColor();
+      models[12].clearColor();
+      models[5].setRotation(0, 0, 0);
+      models[10].setPosition((10 % 8) * 3 - 10.5, 0, Math.floor(10 / 8) * 3 - 10.5);
+      const symmetric = shot();
+      v.scale(-1, 1, 1);
+      out.viewMirroredDiff = diff(symmetric, shot());
+      return out;
+    });
+    checks.check('the closed box is single-sided in the manifest', r.doubleSided === false, JSON.stringify(r));
+    checks.check('64 copies of a 24-vertex box: one batched draw call', r.calls === 1 && r.batch && !r.instancedBatch,
+      JSON.stringify(r));
+    checks.check('the batch draws what instanced drawing draws', r.covered > 5000 && r.vsInstanced <= 10, JSON.stringify(r));
+    checks.check('moving and tinting batched copies keeps the list and equals a rebuild',
+      r.kept && r.moved > 100 && r.vsRebuilt === 0, JSON.stringify(r));
+    checks.check('copies mirrored in x or y are drawn right side out', r.mirroredBlocks >= 1 && r.mirroredDiff <= 20,
+      JSON.stringify(r));
+    checks.check('a mirrored view of a symmetric scene draws the same picture', r.viewMirroredDiff <= 20,
+      JSON.stringify(r));
+    noProblems(checks, 'batched copies', watched);
+    await context.close();
+  },
+
   async "a model's transparent parts are drawn back to front, from either side"({ browser, checks }) {
     // Two half-transparent quads of one model, red at z = 0 and blue at z = -1 (red first in
     // the file): whichever is nearer must be drawn last, so its colour dominates the centre.

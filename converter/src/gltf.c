@@ -368,38 +368,47 @@ static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan 
                              pr->layout.stride, GL_ARRAY_BUFFER);
                 int iview = add_view(views, &cnt, p->idx_off[pi], pr->index_count * pr->index_size,
                                      0, GL_ELEMENT_ARRAY);
-                cJSON *prim = cJSON_CreateObject();
-                cJSON *attrs = cJSON_AddObjectToObject(prim, "attributes");
-                cJSON *pacc = NULL;
-                int pa =
-                    add_accessor(accs, &cnt, vview, 0, GL_FLOAT, pr->vertex_count, "VEC3", &pacc);
-                cJSON_AddItemToObject(pacc, "min", num_array(pr->min, 3));
-                cJSON_AddItemToObject(pacc, "max", num_array(pr->max, 3));
-                cJSON_AddNumberToObject(attrs, "POSITION", pa);
-                struct {
-                    const char *name;
-                    int32_t off;
-                    const char *type;
-                } attr[] = {
-                    {"NORMAL", pr->layout.normal_offset, "VEC3"},
-                    {"TEXCOORD_0", pr->layout.texcoord_offset, "VEC2"},
-                    {"COLOR_0", pr->layout.color_offset, "VEC3"},
-                };
-                for (size_t q = 0; q < VT_ARRAY_LEN(attr); q++) {
-                    if (attr[q].off >= 0)
-                        cJSON_AddNumberToObject(attrs, attr[q].name,
-                                                add_accessor(accs, &cnt, vview,
-                                                             (uint64_t)attr[q].off, GL_FLOAT,
-                                                             pr->vertex_count, attr[q].type, NULL));
+                /* One glTF primitive per window of 16-bit indices (see pack_indices). */
+                struct vt_window whole = {0, (uint32_t)pr->vertex_count, 0, pr->index_count,
+                                          {pr->min[0], pr->min[1], pr->min[2]},
+                                          {pr->max[0], pr->max[1], pr->max[2]}};
+                const struct vt_window *wins = pr->window_count ? pr->windows : &whole;
+                for (uint32_t w = 0; w < (pr->window_count ? pr->window_count : 1); w++) {
+                    const struct vt_window *win = &wins[w];
+                    uint64_t voff = (uint64_t)win->first_vertex * pr->layout.stride;
+                    cJSON *prim = cJSON_CreateObject();
+                    cJSON *attrs = cJSON_AddObjectToObject(prim, "attributes");
+                    cJSON *pacc = NULL;
+                    int pa = add_accessor(accs, &cnt, vview, voff, GL_FLOAT, win->vertex_count,
+                                          "VEC3", &pacc);
+                    cJSON_AddItemToObject(pacc, "min", num_array(win->min, 3));
+                    cJSON_AddItemToObject(pacc, "max", num_array(win->max, 3));
+                    cJSON_AddNumberToObject(attrs, "POSITION", pa);
+                    struct {
+                        const char *name;
+                        int32_t off;
+                        const char *type;
+                    } attr[] = {
+                        {"NORMAL", pr->layout.normal_offset, "VEC3"},
+                        {"TEXCOORD_0", pr->layout.texcoord_offset, "VEC2"},
+                        {"COLOR_0", pr->layout.color_offset, "VEC3"},
+                    };
+                    for (size_t q = 0; q < VT_ARRAY_LEN(attr); q++) {
+                        if (attr[q].off >= 0)
+                            cJSON_AddNumberToObject(
+                                attrs, attr[q].name,
+                                add_accessor(accs, &cnt, vview, voff + (uint64_t)attr[q].off,
+                                             GL_FLOAT, win->vertex_count, attr[q].type, NULL));
+                    }
+                    cJSON_AddNumberToObject(
+                        prim, "indices",
+                        add_accessor(accs, &cnt, iview, win->first_index * pr->index_size,
+                                     pr->index_size == 2 ? GL_UNSIGNED_SHORT : GL_UNSIGNED_INT,
+                                     win->index_count, "SCALAR", NULL));
+                    cJSON_AddNumberToObject(prim, "material", p->mat_index[pr->material]);
+                    cJSON_AddNumberToObject(prim, "mode", pr->mode);
+                    cJSON_AddItemToArray(prims, prim);
                 }
-                cJSON_AddNumberToObject(
-                    prim, "indices",
-                    add_accessor(accs, &cnt, iview, 0,
-                                 pr->index_size == 2 ? GL_UNSIGNED_SHORT : GL_UNSIGNED_INT,
-                                 pr->index_count, "SCALAR", NULL));
-                cJSON_AddNumberToObject(prim, "material", p->mat_index[pr->material]);
-                cJSON_AddNumberToObject(prim, "mode", pr->mode);
-                cJSON_AddItemToArray(prims, prim);
             }
             cJSON_AddNumberToObject(node, "mesh", cnt.meshes++);
             cJSON_AddItemToArray(meshes, mesh);

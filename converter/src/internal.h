@@ -289,6 +289,16 @@ struct vt_primitive {
      * faces can never be seen from outside, so their material need not be double-sided. */
     bool closed;
     struct vt_vec vpos; /* while its node is built: canonical position index per vertex */
+    /* Over 65,535 vertices with 16-bit indices: runs of elements each using at most 65,535
+     * consecutive vertices, indices relative to the run's first vertex. NULL: one run, all. */
+    struct vt_window *windows;
+    uint32_t window_count;
+};
+
+struct vt_window {
+    uint32_t first_vertex, vertex_count;
+    uint64_t first_index, index_count;
+    float min[3], max[3];
 };
 
 struct vt_node {

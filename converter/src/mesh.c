@@ -1122,24 +1122,80 @@ static enum vt_status build_primitive(struct build *b, struct vt_primitive *p,
         return vt_fail(err, VT_ERR_CANCELLED, obj->name, 0, 0, "cancelled");
 
     p->index_count = oi;
-    uint32_t *out = p->ibuf.data;
-    if (p->vertex_count <= 65535) {
-        uint16_t *o16 = p->ibuf.data;
-        for (uint64_t i = 0; i < oi; i++)
-            o16[i] = (uint16_t)out[i];
-        p->index_size = 2;
-    } else {
-        p->index_size = 4;
-    }
-    p->ibuf.size = oi * p->index_size;
+    p->index_size = 4; /* until node_done packs them */
+    p->ibuf.size = oi * sizeof(uint32_t);
     return VT_OK;
 }
 
-static inline uint32_t prim_index(const struct vt_primitive *p, uint64_t i)
+/* 16-bit indices wherever they fit, which halves their bytes: up to 65,535 vertices (index
+ * 65,535 would restart primitives in WebGL 2) as they are; beyond, in windows, runs of
+ * elements that use at most 65,535 consecutive vertices, each written as a glTF primitive of
+ * its own over the same vertex buffer (windows overlap; no vertex is copied). Vertices are
+ * numbered in order of first use, so a mesh's elements mostly reach back a little way: the
+ * 2M-triangle torus makes 16 windows. An element spanning more, or windows averaging under
+ * 4,096 vertices, keep 32-bit indices (as does running out of memory: still right). */
+static void pack_indices(struct vt_primitive *p)
 {
-    return p->index_size == 2 ? ((const uint16_t *)p->ibuf.data)[i]
-                              : ((const uint32_t *)p->ibuf.data)[i];
+    uint32_t *out = p->ibuf.data;
+    uint16_t *o16 = p->ibuf.data;
+    uint64_t n = p->index_count;
+    if (p->vertex_count <= 65535) {
+        for (uint64_t i = 0; i < n; i++)
+            o16[i] = (uint16_t)out[i];
+        p->index_size = 2;
+        p->ibuf.size = n * 2;
+        return;
+    }
+    uint32_t k = p->mode == 4 ? 3 : p->mode == 1 ? 2 : 1;
+    size_t limit = 16 + p->vertex_count / 4096, nw = 0;
+    struct vt_window *w = malloc(limit * sizeof *w);
+    if (!w)
+        return;
+    uint32_t lo = UINT32_MAX, hi = 0;
+    uint64_t start = 0;
+    for (uint64_t e = 0; e + k <= n; e += k) {
+        uint32_t emin = out[e], emax = out[e];
+        for (uint32_t j = 1; j < k; j++) {
+            emin = out[e + j] < emin ? out[e + j] : emin;
+            emax = out[e + j] > emax ? out[e + j] : emax;
+        }
+        uint32_t nlo = emin < lo ? emin : lo, nhi = emax > hi ? emax : hi;
+        if (emax - emin > 65534 || (nhi - nlo > 65534 && nw + 1 == limit)) {
+            free(w);
+            return;
+        }
+        if (nhi - nlo > 65534) {
+            w[nw++] = (struct vt_window){lo, hi - lo + 1, start, e - start, {0}, {0}};
+            start = e;
+            nlo = emin;
+            nhi = emax;
+        }
+        lo = nlo;
+        hi = nhi;
+    }
+    w[nw++] = (struct vt_window){lo, hi - lo + 1, start, n - start, {0}, {0}};
+    for (size_t i = 0; i < nw; i++) {
+        const uint8_t *v = (const uint8_t *)p->vbuf.data + (size_t)w[i].first_vertex * p->layout.stride;
+        memcpy(w[i].min, v, 12);
+        memcpy(w[i].max, v, 12);
+        for (uint32_t j = 1; j < w[i].vertex_count; j++) {
+            float x[3];
+            memcpy(x, v + (size_t)j * p->layout.stride, 12);
+            for (int a = 0; a < 3; a++) {
+                w[i].min[a] = x[a] < w[i].min[a] ? x[a] : w[i].min[a];
+                w[i].max[a] = x[a] > w[i].max[a] ? x[a] : w[i].max[a];
+            }
+        }
+        /* In place: the 16-bit index i is written at or before the 32-bit one it came from. */
+        for (uint64_t j = w[i].first_index; j < w[i].first_index + w[i].index_count; j++)
+            o16[j] = (uint16_t)(out[j] - w[i].first_vertex);
+    }
+    p->windows = w;
+    p->window_count = (uint32_t)nw;
+    p->index_size = 2;
+    p->ibuf.size = n * 2;
 }
+
 
 static inline uint64_t edge_hash(uint32_t from, uint32_t to, uint64_t seed)
 {
@@ -1170,7 +1226,7 @@ static bool node_closed(const struct vt_primitive *prims, uint32_t n)
             uint32_t c[3], pos[3];
             float x[3][3];
             for (int e = 0; e < 3; e++) {
-                c[e] = prim_index(p, k + e);
+                c[e] = ((const uint32_t *)p->ibuf.data)[k + e];
                 pos[e] = vp[c[e]];
                 memcpy(x[e], v + (size_t)c[e] * p->layout.stride, 12);
             }
@@ -1190,8 +1246,8 @@ static bool node_closed(const struct vt_primitive *prims, uint32_t n)
     return tris > 0 && s1 == 0 && s2 == 0 && volume > 0;
 }
 
-/* A node's primitives are all built: whether its triangles are closed, and the positions
- * they were made from are no longer needed. */
+/* A node's primitives are all built: whether its triangles are closed (the positions they
+ * were made from are no longer needed then), and their indices packed. */
 static void node_done(struct vt_model *model, const struct vt_node *nd)
 {
     struct vt_primitive *prims = model->prims + nd->first_primitive;
@@ -1200,6 +1256,7 @@ static void node_done(struct vt_model *model, const struct vt_node *nd)
     for (uint32_t i = 0; i < n; i++) {
         prims[i].closed = closed && prims[i].mode == 4;
         vt_vec_free(&prims[i].vpos);
+        pack_indices(&prims[i]);
     }
 }
 

@@ -728,6 +728,7 @@ void vt_model_destroy(struct vt_model *model)
         vt_vec_free(&model->prims[i].vbuf);
         vt_vec_free(&model->prims[i].ibuf);
         vt_vec_free(&model->prims[i].vpos);
+        free(model->prims[i].windows);
     }
     free(model->prims);
     for (uint32_t i = 0; i < model->material_count; i++)

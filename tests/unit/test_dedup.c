@@ -139,7 +139,7 @@ static void dedup_16_bit_indices_up_to_65535_vertices(void **state)
     free(text);
 }
 
-static void dedup_32_bit_indices_from_65536_vertices(void **state)
+static void dedup_16_bit_windows_from_65536_vertices(void **state)
 {
     (void)state;
     char *text = grid(255, 255, false, false); /* 256 * 256 = 65536 positions */
@@ -147,22 +147,58 @@ static void dedup_32_bit_indices_from_65536_vertices(void **state)
     conv_ok(&c, text, NULL);
     const struct vt_primitive *p = first_prim(c.m, 4);
     assert_int_equal(p->vertex_count, 65536);
-    assert_int_equal(p->index_size, 4);
-    assert_int_equal(p->ibuf.size, p->index_count * 4);
-    assert_int_equal(manifest_index_type(c.m), 5125); /* UNSIGNED_INT */
+    assert_int_equal(p->index_size, 2);
+    assert_int_equal(p->ibuf.size, p->index_count * 2);
+    assert_int_equal(manifest_index_type(c.m), 5123); /* UNSIGNED_SHORT */
+    /* Windows: consecutive runs of whole triangles covering every index, each over at most
+     * 65,535 vertices (65,535 itself restarts primitives in WebGL 2). */
+    assert_true(p->window_count >= 2 && p->window_count <= 4);
+    uint64_t next = 0;
+    for (uint32_t w = 0; w < p->window_count; w++) {
+        const struct vt_window *win = &p->windows[w];
+        assert_int_equal(win->first_index, next);
+        assert_int_equal(win->index_count % 3, 0);
+        assert_true(win->vertex_count <= 65535);
+        assert_true(win->first_vertex + win->vertex_count <= p->vertex_count);
+        next += win->index_count;
+    }
+    assert_int_equal(next, p->index_count);
     expect_grid_triangles(p);
-    /* the largest index is really used */
+    /* the largest vertex is really used */
     uint32_t mx = 0;
     for (uint64_t i = 0; i < p->index_count; i++) {
         uint32_t v = prim_index(p, i);
         mx = v > mx ? v : mx;
     }
     assert_int_equal(mx, 65535);
+    /* A glTF primitive per window, each with its own POSITION bounds inside the whole. */
+    cJSON *j = manifest_json(c.m);
+    const cJSON *prims = json_get(cJSON_GetArrayItem(json_get(j, "meshes"), 0), "primitives");
+    assert_int_equal(cJSON_GetArraySize(prims), (int)p->window_count);
     conv_free(&c);
+    cJSON_Delete(j);
     free(text);
 }
 
-/* Many more corners than vertices, with texture coordinates: each (v, vt) pair once. */
+static void dedup_32_bit_indices_when_a_triangle_spans_65535_vertices(void **state)
+{
+    (void)state;
+    char *grid_text = grid(255, 255, false, false);
+    struct sbuf b = {0};
+    sb_puts(&b, grid_text);
+    sb_puts(&b, "f 1 2 65536\n"); /* the first vertex and the last */
+    free(grid_text);
+    struct conv c;
+    conv_ok(&c, b.p, NULL);
+    sb_free(&b);
+    const struct vt_primitive *p = first_prim(c.m, 4);
+    assert_int_equal(p->vertex_count, 65536);
+    assert_int_equal(p->index_size, 4);
+    assert_int_equal(p->window_count, 0);
+    assert_int_equal(manifest_index_type(c.m), 5125); /* UNSIGNED_INT */
+    conv_free(&c);
+}
+
 static void dedup_grid_with_texcoords(void **state)
 {
     (void)state;
@@ -222,8 +258,10 @@ static void dedup_threads_2_build_the_same_buffers(void **state)
     const struct vt_primitive *p = &c1.m->prims[0], *q = &c2.m->prims[0];
     assert_int_equal(p->vertex_count, q->vertex_count);
     assert_int_equal(p->index_count, q->index_count);
-    assert_int_equal(p->index_size, 4);
+    assert_int_equal(p->index_size, 2); /* in windows */
     assert_int_equal(q->index_size, p->index_size);
+    assert_int_equal(q->window_count, p->window_count);
+    assert_memory_equal(p->windows, q->windows, p->window_count * sizeof *p->windows);
     assert_memory_equal(p->vbuf.data, q->vbuf.data, p->vertex_count * p->layout.stride);
     assert_memory_equal(p->ibuf.data, q->ibuf.data, p->index_count * p->index_size);
     assert_memory_equal(p->min, q->min, sizeof p->min);
@@ -240,7 +278,8 @@ int main(void)
         cmocka_unit_test(dedup_keeps_vertices_that_differ_in_one_attribute),
         cmocka_unit_test(dedup_merges_lines_and_points),
         cmocka_unit_test(dedup_16_bit_indices_up_to_65535_vertices),
-        cmocka_unit_test(dedup_32_bit_indices_from_65536_vertices),
+        cmocka_unit_test(dedup_16_bit_windows_from_65536_vertices),
+        cmocka_unit_test(dedup_32_bit_indices_when_a_triangle_spans_65535_vertices),
         cmocka_unit_test(dedup_grid_with_texcoords),
         cmocka_unit_test(dedup_threads_2_build_the_same_buffers),
     };

@@ -154,11 +154,16 @@ static int check_accessors(const cJSON *j, const uint8_t *bin, size_t bin_len)
             uint64_t voff = (uint64_t)num_or(view, "byteOffset", 0);
             uint64_t vlen = (uint64_t)json_num(view, "byteLength");
             uint64_t stride = (uint64_t)num_or(view, "byteStride", 12);
+            /* Where POSITION starts: 0, or a window's first vertex (several primitives share
+             * one view then). */
+            uint64_t base = (uint64_t)num_or(acc, "byteOffset", 0);
             assert_true(voff % 4 == 0);
             assert_true(voff + vlen <= bin_len);
             assert_true(stride >= 4 && stride <= 252 && stride % 4 == 0);
             assert_int_equal(json_num(view, "target"), 34962);
-            assert_int_equal(vlen, count * stride);
+            assert_int_equal(base % stride, 0);
+            assert_true(base + count * stride <= vlen);
+            voff += base;
             /* every attribute lies inside its view */
             const cJSON *attr;
             cJSON_ArrayForEach(attr, attrs)
@@ -170,7 +175,8 @@ static int check_accessors(const cJSON *j, const uint8_t *bin, size_t bin_len)
                 const char *type = json_get(a, "type")->valuestring;
                 uint64_t comps = strcmp(type, "VEC2") == 0 ? 2 : 3;
                 uint64_t off = (uint64_t)num_or(a, "byteOffset", 0);
-                assert_true(off % 4 == 0);
+                assert_true(off % 4 == 0 && off >= base);
+                off -= base;
                 assert_true(off + comps * 4 <= stride);
                 if (strcmp(attr->string, "NORMAL") == 0) {
                     for (uint64_t i = 0; i < count; i++) {
@@ -659,7 +665,7 @@ static void gltf_manifest_counts_and_warnings(void **state)
     conv_free(&c);
 }
 
-static void gltf_32_bit_indices_for_many_vertices(void **state)
+static void gltf_16_bit_index_windows_for_many_vertices(void **state)
 {
     (void)state;
     struct sbuf b = {0};
@@ -676,13 +682,26 @@ static void gltf_32_bit_indices_for_many_vertices(void **state)
     size_t jl, bl;
     uint8_t *js = read_in(dir, "model.gltf", &jl), *bin = read_in(dir, "model.bin", &bl);
     cJSON *j = cJSON_Parse((const char *)js);
-    assert_int_equal(check_accessors(j, bin, bl), 1);
-    const cJSON *prim =
-        cJSON_GetArrayItem(json_get(cJSON_GetArrayItem(json_get(j, "meshes"), 0), "primitives"), 0);
-    assert_int_equal(json_num(prim, "mode"), 0);
-    const cJSON *ia = get_index(j, "accessors", (int)json_num(prim, "indices"));
-    assert_int_equal(json_num(ia, "componentType"), 5125);
-    assert_int_equal(json_num(ia, "count"), 70000);
+    /* 70,000 points: two windows of 16-bit indices, two glTF primitives over one vertex and
+     * one index bufferView, every accessor in bounds and each POSITION min/max exact. */
+    assert_int_equal(check_accessors(j, bin, bl), 2);
+    const cJSON *prims = json_get(cJSON_GetArrayItem(json_get(j, "meshes"), 0), "primitives");
+    assert_int_equal(cJSON_GetArraySize(prims), 2);
+    uint64_t points = 0;
+    double first_x_max = -1;
+    for (int k = 0; k < 2; k++) {
+        const cJSON *prim = cJSON_GetArrayItem(prims, k);
+        assert_int_equal(json_num(prim, "mode"), 0);
+        const cJSON *ia = get_index(j, "accessors", (int)json_num(prim, "indices"));
+        assert_int_equal(json_num(ia, "componentType"), 5123);
+        const cJSON *pa = get_index(j, "accessors", (int)json_num(json_get(prim, "attributes"), "POSITION"));
+        assert_true(json_num(pa, "count") <= 65535);
+        if (k == 0)
+            first_x_max = cJSON_GetArrayItem(json_get(pa, "max"), 1)->valuedouble;
+        points += (uint64_t)json_num(ia, "count");
+    }
+    assert_int_equal(points, 70000);
+    assert_true(first_x_max < 233); /* y = i / 300: the first 65,535 points reach y 218 */
     cJSON_Delete(j);
     free(js);
     free(bin);
@@ -906,7 +925,7 @@ int main(void)
         cmocka_unit_test(gltf_clamp_sets_sampler_wrap),
         cmocka_unit_test(gltf_bump_multiplier_is_normal_texture_scale),
         cmocka_unit_test(gltf_manifest_counts_and_warnings),
-        cmocka_unit_test(gltf_32_bit_indices_for_many_vertices),
+        cmocka_unit_test(gltf_16_bit_index_windows_for_many_vertices),
         cmocka_unit_test(gltf_texture_files_get_unique_safe_names),
         cmocka_unit_test(gltf_utf8_names_are_kept),
         cmocka_unit_test(gltf_manifest_is_utf8_whatever_the_names),

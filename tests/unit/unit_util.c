@@ -254,11 +254,21 @@ UNUSED static const float *vert_pos(const struct vt_primitive *p, uint64_t i)
     return vert_attr(p, i, 0);
 }
 
+/* Index i of p as a vertex number of p (16-bit indices in windows are relative to theirs). */
 UNUSED static uint32_t prim_index(const struct vt_primitive *p, uint64_t i)
 {
     assert_true(i < p->index_count);
-    if (p->index_size == 2)
-        return ((const uint16_t *)p->ibuf.data)[i];
+    if (p->index_size == 2) {
+        uint32_t base = 0;
+        for (uint32_t w = 0; w < p->window_count; w++) {
+            const struct vt_window *win = &p->windows[w];
+            if (i >= win->first_index && i < win->first_index + win->index_count) {
+                assert_true(((const uint16_t *)p->ibuf.data)[i] < win->vertex_count);
+                base = win->first_vertex;
+            }
+        }
+        return base + ((const uint16_t *)p->ibuf.data)[i];
+    }
     assert_int_equal(p->index_size, 4);
     return ((const uint32_t *)p->ibuf.data)[i];
 }

@@ -1138,8 +1138,9 @@ static int open_web(int root, const char *path, struct stat *st)
 }
 
 /* The viewer page of a stored model names what the page will fetch, so that the browser asks
- * for the metadata, manifest and buffer at once with the page instead of one after another
- * (each waits for the one before it in viewer.js, and all wait for its WebGL set-up). The
+ * for the modules, shaders, metadata, manifest and buffer at once with the page instead of one
+ * after another (viewer.js imports vitrine.js, which imports math.js; each fetch waits for the
+ * one before it in viewer.js, and all wait for its WebGL set-up). The
  * requests match viewer.js's fetch() calls (same URL, CORS mode, same-origin credentials), so
  * the preloaded responses are the ones it reads. False when id is not a stored model's. */
 static bool model_link(struct server *sv, const char *id, char *out, size_t size)
@@ -1153,6 +1154,9 @@ static bool model_link(struct server *sv, const char *id, char *out, size_t size
         return false;
     close(fd);
     int n = snprintf(out, size,
+                     "</vitrine.js>; rel=modulepreload, </math.js>; rel=modulepreload, "
+                     "</shaders/mesh.vert>; rel=preload; as=fetch; crossorigin, "
+                     "</shaders/mesh.frag>; rel=preload; as=fetch; crossorigin, "
                      "</api/models/%s>; rel=preload; as=fetch; crossorigin, "
                      "</api/models/%s/model.gltf>; rel=preload; as=fetch; crossorigin, "
                      "</api/models/%s/model.bin>; rel=preload; as=fetch; crossorigin",
@@ -1175,7 +1179,7 @@ static enum MHD_Result serve_web(struct server *sv, struct request *rq, const ch
         file = "viewer.html";
         csp = csp_embed;
     }
-    char link[3 * 96 + 64];
+    char link[1024];
     bool preload = !strcmp(file, "viewer.html") && model_link(sv, strchr(url + 1, '/') + 1, link,
                                                                  sizeof link);
     struct stat st;

@@ -111,6 +111,9 @@ function wirePanel(viewer, model, meta) {
 async function main() {
   if (embed) document.body.classList.add('embed');
   const canvas = $('view');
+  // The metadata is on its way while the WebGL context is made (which blocks this thread).
+  const metaResponse = /^[a-z2-7]{26}$/.test(id) ? fetch(`/api/models/${id}`) : null;
+  if (metaResponse) metaResponse.catch(() => {}); // reported below, where it is awaited
   let viewer;
   try {
     viewer = new Viewer(canvas);
@@ -119,6 +122,10 @@ async function main() {
     return;
   }
   window.vitrine.viewer = viewer;
+  // The model's own URL (what meta.urls.gltf says), fetched alongside the metadata: every
+  // request of the page is then on its way at once (vitrined preloads them all).
+  const loading = metaResponse ? viewer.load(`/api/models/${id}/model.gltf`) : null;
+  if (loading) loading.catch(() => {}); // reported below, after the metadata's own errors
   viewer.addEventListener('progress', (e) => {
     const { loaded, total } = e.detail;
     const bar = $('load-progress');
@@ -127,13 +134,13 @@ async function main() {
     const mb = (n) => (n / 1048576).toFixed(1);
     $('loading-text').textContent = total ? `Loading… ${mb(loaded)} of ${mb(total)} MB` : 'Loading…';
   });
-  if (!/^[a-z2-7]{26}$/.test(id)) {
+  if (!metaResponse) {
     showMessage('No such model', `"${id}" is not a model id. Open a model from the gallery.`);
     return;
   }
   let meta;
   try {
-    const res = await fetch(`/api/models/${id}`);
+    const res = await metaResponse;
     meta = await res.json();
     if (!res.ok) throw new VitrineError(res.status === 404 ? 'not_found' : 'http', meta.message);
   } catch (e) {
@@ -147,7 +154,7 @@ async function main() {
   window.vitrine.meta = meta;
   let model;
   try {
-    model = await viewer.load(meta.urls.gltf);
+    model = await loading;
   } catch (e) {
     showMessage('Cannot show the model', e.message);
     return;

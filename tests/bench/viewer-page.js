@@ -83,8 +83,12 @@ export async function runOurs(Viewer) {
   const t = { module: T_MODULE };
   try {
     const url = q.get('url');
+    // As web/viewer.js: the metadata requested before the context is made (/embed/ID only).
+    const meta = q.get('test') === 'load' && !url
+      ? fetch(`/api/models/${location.pathname.split('/').pop()}`) : null;
     // shaders=/DIR/: the viewer's shaderBase (the driver's --shaders serves a variant there)
     const viewer = new Viewer(canvas(), { controls: false, shaderBase: q.get('shaders') || undefined });
+    t.context = now(); // the WebGL context made (synchronous)
     window.viewer = viewer;
     const gl = viewer.gl;
     viewer.ready.then(() => { t.program = now(); });
@@ -93,12 +97,11 @@ export async function runOurs(Viewer) {
         t.lastByte = now();
         if (!t.manifest) t.manifest = t.lastByte;
       });
-      let manifest = url;
-      if (!manifest) { // /embed/ID: as web/viewer.js, the metadata first (both are preloaded)
-        const id = location.pathname.split('/').pop();
-        manifest = (await (await fetch(`/api/models/${id}`)).json()).urls.gltf;
-      }
-      const model = await viewer.load(manifest);
+      // /embed/ID: as web/viewer.js, the model's manifest alongside the metadata (vitrined
+      // preloads both)
+      const loading = viewer.load(url || `/api/models/${location.pathname.split('/').pop()}/model.gltf`);
+      if (meta) await (await meta).json();
+      const model = await loading;
       t.loaded = now();
       if (q.get('draw') === 'frame') viewer.render();
       sync(gl);

@@ -482,14 +482,14 @@ async function main() {
           `${ratio(b, a)} | ${target} |`);
       }
       console.log('\nWhere the time goes (medians, ms since navigation start):\n');
-      console.log('| model | side | module evaluated | GL ready | manifest parsed | last byte | OBJ text | parsed | ' +
-        'load() resolved | ready |');
-      console.log('|---|---|---|---|---|---|---|---|---|---|');
+      console.log('| model | side | module evaluated | context made | GL ready | manifest parsed | last byte | ' +
+        'OBJ text | parsed | load() resolved | ready |');
+      console.log('|---|---|---|---|---|---|---|---|---|---|---|');
       for (const l of loadRows) {
         const m = (rs, k) => ms(median(rs.map((r) => r[k])));
-        console.log(`| ${l.label} | ours | ${m(l.ours, 'module')} | ${m(l.ours, 'program')} | ${m(l.ours, 'manifest')} | ` +
+        console.log(`| ${l.label} | ours | ${m(l.ours, 'module')} | ${m(l.ours, 'context')} | ${m(l.ours, 'program')} | ${m(l.ours, 'manifest')} | ` +
           `${m(l.ours, 'lastByte')} | – | – | ${m(l.ours, 'loaded')} | ${m(l.ours, 'ready')} |`);
-        console.log(`| ${l.label} | three.js | ${m(l.three, 'module')} | ${m(l.three, 'program')} | – | – | ` +
+        console.log(`| ${l.label} | three.js | ${m(l.three, 'module')} | ${m(l.three, 'program')} | ${m(l.three, 'program')} | – | – | ` +
           `${m(l.three, 'fetched')} | ${m(l.three, 'parsed')} | – | ${m(l.three, 'ready')} |`);
       }
       const runs = (rs) => rs.map((r) => (r.error ? 'failed' : ms(r.ready))).join(', ');

@@ -67,7 +67,7 @@ function differing(a, b, tol = 8) {
 const close = (a, b, eps = 1e-6) => a.length === b.length && a.every((v, i) => Math.abs(v - b[i]) < eps);
 
 const tests = {
-  async 'the viewer page preloads the metadata, manifest and buffer, and uses them'({ browser, checks }) {
+  async 'the viewer page preloads its modules, shaders, metadata, manifest and buffer, and uses them'({ browser, checks }) {
     const { page, watched, context } = await openPage(browser, null, {});
     const seen = [], warnings = [];
     page.on('request', (r) => seen.push(new URL(r.url()).pathname));
@@ -79,10 +79,14 @@ const tests = {
     checks.check('/view/ID: a Link header preloads the metadata, model.gltf and model.bin',
       [base, `${base}/model.gltf`, `${base}/model.bin`].every((u) =>
         link.includes(`<${u}>; rel=preload; as=fetch; crossorigin`)), link);
+    checks.check('/view/ID: and vitrine.js, math.js (modulepreload) and the two shaders',
+      ['/vitrine.js', '/math.js'].every((u) => link.includes(`<${u}>; rel=modulepreload`)) &&
+      ['/shaders/mesh.vert', '/shaders/mesh.frag'].every((u) =>
+        link.includes(`<${u}>; rel=preload; as=fetch; crossorigin`)), link);
     const times = (u) => seen.filter((x) => x === u).length;
     checks.check('each is fetched once: viewer.js reads the preloaded responses',
-      times(base) === 1 && times(`${base}/model.gltf`) === 1 && times(`${base}/model.bin`) === 1,
-      seen.join(' '));
+      [base, `${base}/model.gltf`, `${base}/model.bin`, '/vitrine.js', '/math.js', '/shaders/mesh.vert',
+       '/shaders/mesh.frag'].every((u) => times(u) === 1), seen.join(' '));
     checks.check('no "preloaded but not used" warning',
       !warnings.some((w) => /preload/i.test(w)), warnings.join(' | '));
     checks.check('the model is drawn', await page.evaluate(() => document.body.dataset.state) === 'ready');

@@ -29,6 +29,8 @@ thread_dep = dependency('threads')
 cjson_dep = dependency('libcjson')
 zlib_dep = dependency('zlib')
 stb_dep = dependency('stb')
+# meshoptimizer (libmeshoptimizer-dev) ships no pkg-config file, only CMake's: found directly.
+meshopt_dep = cc.find_library('meshoptimizer', has_headers : ['meshoptimizer.h'])
 
 subdir('converter')
 subdir('server')

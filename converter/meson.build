@@ -22,14 +22,14 @@ libvitrine_sources = files(
 
 libvitrine = static_library('vitrine', libvitrine_sources,
   include_directories : vitrine_inc,
-  dependencies : [cjson_dep, zlib_dep, m_dep, thread_dep],
+  dependencies : [cjson_dep, zlib_dep, m_dep, thread_dep, meshopt_dep],
   link_with : stb_lib,
   pic : true)
 
 vitrine_dep = declare_dependency(
   include_directories : [vitrine_inc, include_directories('src')],
   link_with : [libvitrine, stb_lib],
-  dependencies : [cjson_dep, zlib_dep, m_dep, thread_dep])
+  dependencies : [cjson_dep, zlib_dep, m_dep, thread_dep, meshopt_dep])
 
 vitrine_exe = executable('vitrine', 'tools/vitrine.c',
   dependencies : vitrine_dep,

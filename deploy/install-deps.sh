@@ -9,7 +9,7 @@ set -eu
 SUDO=
 if [ "$(id -u)" -ne 0 ]; then SUDO=sudo; fi
 
-BUILD="gcc meson ninja-build pkg-config libcjson-dev zlib1g-dev libstb-dev libmicrohttpd-dev libzip-dev"
+BUILD="gcc meson ninja-build pkg-config libcjson-dev zlib1g-dev libstb-dev libmicrohttpd-dev libzip-dev libmeshoptimizer-dev"
 TEST="libcmocka-dev clang python3 time strace nginx-light chromium"
 BENCH="wrk nginx-light python3 time"
 

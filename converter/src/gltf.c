@@ -368,10 +368,11 @@ static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan 
                              pr->layout.stride, GL_ARRAY_BUFFER);
                 int iview = add_view(views, &cnt, p->idx_off[pi], pr->index_count * pr->index_size,
                                      0, GL_ELEMENT_ARRAY);
-                /* One glTF primitive per window of 16-bit indices (see pack_indices). */
+                /* One glTF primitive per run: 16-bit index windows, strips (pack_indices and
+                 * strip_triangles in mesh.c). */
                 struct vt_window whole = {0, (uint32_t)pr->vertex_count, 0, pr->index_count,
                                           {pr->min[0], pr->min[1], pr->min[2]},
-                                          {pr->max[0], pr->max[1], pr->max[2]}};
+                                          {pr->max[0], pr->max[1], pr->max[2]}, pr->mode};
                 const struct vt_window *wins = pr->window_count ? pr->windows : &whole;
                 for (uint32_t w = 0; w < (pr->window_count ? pr->window_count : 1); w++) {
                     const struct vt_window *win = &wins[w];
@@ -406,7 +407,7 @@ static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan 
                                      pr->index_size == 2 ? GL_UNSIGNED_SHORT : GL_UNSIGNED_INT,
                                      win->index_count, "SCALAR", NULL));
                     cJSON_AddNumberToObject(prim, "material", p->mat_index[pr->material]);
-                    cJSON_AddNumberToObject(prim, "mode", pr->mode);
+                    cJSON_AddNumberToObject(prim, "mode", win->mode);
                     cJSON_AddItemToArray(prims, prim);
                 }
             }

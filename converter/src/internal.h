@@ -284,13 +284,15 @@ struct vt_primitive {
     struct vt_vec ibuf; /* index_count * index_size bytes */
     uint32_t index_size;
     uint64_t index_count;
+    uint64_t list_count; /* index_count as a list of its mode (before strips): for the counts */
     float min[3], max[3];
     /* Triangles whose node is a closed surface, wound consistently and outward: their back
      * faces can never be seen from outside, so their material need not be double-sided. */
     bool closed;
     struct vt_vec vpos; /* while its node is built: canonical position index per vertex */
-    /* Over 65,535 vertices with 16-bit indices: runs of elements each using at most 65,535
-     * consecutive vertices, indices relative to the run's first vertex. NULL: one run, all. */
+    /* Runs of elements written as glTF primitives of their own: over 65,535 vertices with
+     * 16-bit indices, each using at most 65,535 consecutive vertices (indices relative to the
+     * run's first vertex); and big triangle runs as strips. NULL: one run, all, as a list. */
     struct vt_window *windows;
     uint32_t window_count;
 };
@@ -299,6 +301,7 @@ struct vt_window {
     uint32_t first_vertex, vertex_count;
     uint64_t first_index, index_count;
     float min[3], max[3];
+    uint8_t mode; /* the primitive's, or 5 (a triangle strip) */
 };
 
 struct vt_node {

@@ -646,11 +646,11 @@ enum vt_status vt_model_convert(struct vt_model **out, const struct vt_fileset *
         const struct vt_primitive *p = &model->prims[i];
         s->vertices += p->vertex_count;
         if (p->mode == 4)
-            s->triangles += p->index_count / 3;
+            s->triangles += p->list_count / 3;
         else if (p->mode == 1)
-            s->lines += p->index_count / 2;
+            s->lines += p->list_count / 2;
         else
-            s->points += p->index_count;
+            s->points += p->list_count;
         for (int a = 0; a < 3; a++) {
             if (p->min[a] < s->bbox_min[a])
                 s->bbox_min[a] = p->min[a];

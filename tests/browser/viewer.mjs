@@ -663,7 +663,13 @@ window.compareReady = true;
 </script></body></html>` }));
     await page.goto(daemon.url('/__compare.html'));
     await page.waitForFunction(() => window.compareReady, null, WAIT);
-    for (const [label, id] of [['vase', ids.vase], ['box-textured', ids.textured]]) {
+    // A big wavy sheet whose faces strip well: written as 16-bit windows of triangle strips.
+    const sheet = await uploadFiles([['sheet.obj', stripSheetObj(300)]], 'sheet');
+    const modes = (await (await fetch(daemon.url(`/api/models/${sheet}/model.gltf`))).json())
+      .meshes[0].primitives.map((p) => p.mode);
+    checks.check('the sheet is written as several primitives, triangle strips among them',
+      modes.length >= 2 && modes.includes(5), JSON.stringify(modes));
+    for (const [label, id] of [['vase', ids.vase], ['box-textured', ids.textured], ['sheet (strips)', sheet]]) {
       if (!id) continue;
       const r = await page.evaluate((u) => window.compare(u), `/api/models/${id}/model.gltf`);
       const iou = r.both / Math.max(r.either, 1);
@@ -691,6 +697,23 @@ function sphereObj() {
   const at = (i, j) => j * (n + 1) + i + 1;
   for (let j = 0; j < m; j++) {
     for (let i = 0; i < n; i++) lines.push(`f ${at(i, j)} ${at(i, j + 1)} ${at(i + 1, j + 1)} ${at(i + 1, j)}`);
+  }
+  return `${lines.join('\n')}\n`;
+}
+
+// n x n quads of a wavy sheet, each quad's second triangle sharing an edge with the next
+// quad's first (as exporters that write rows of quads in order do): over 65,535 vertices.
+function stripSheetObj(n) {
+  const lines = [];
+  for (let y = 0; y <= n; y++) {
+    for (let x = 0; x <= n; x++)
+      lines.push(`v ${x / n - 0.5} ${y / n - 0.5} ${(0.08 * Math.sin(x / 15) * Math.cos(y / 25)).toFixed(5)}`);
+  }
+  for (let y = 0; y < n; y++) {
+    for (let x = 0; x < n; x++) {
+      const a = y * (n + 1) + x + 1, c = a + n + 1;
+      lines.push(`f ${a} ${c} ${c + 1} ${a + 1}`);
+    }
   }
   return `${lines.join('\n')}\n`;
 }

@@ -36,11 +36,15 @@ static char *grid(int w, int h, bool separate, bool with_uv)
     return b.p;
 }
 
-/* Every triangle of p is one half of a unit grid cell: area 1/2, facing +z. */
+/* Every triangle of p is one half of a unit grid cell: area 1/2, facing +z; and they are all
+ * there, lists or strips. */
 static void expect_grid_triangles(const struct vt_primitive *p)
 {
-    for (uint64_t t = 0; t < p->index_count; t += 3) {
-        uint32_t i0 = prim_index(p, t), i1 = prim_index(p, t + 1), i2 = prim_index(p, t + 2);
+    uint64_t n;
+    uint32_t *tri = prim_triangles(p, &n);
+    assert_int_equal(n, p->list_count);
+    for (uint64_t t = 0; t < n; t += 3) {
+        uint32_t i0 = tri[t], i1 = tri[t + 1], i2 = tri[t + 2];
         assert_true(i0 < p->vertex_count && i1 < p->vertex_count && i2 < p->vertex_count);
         const float *a = vert_pos(p, i0), *b = vert_pos(p, i1), *c = vert_pos(p, i2);
         double z = ((double)b[0] - a[0]) * ((double)c[1] - a[1]) -
@@ -48,6 +52,7 @@ static void expect_grid_triangles(const struct vt_primitive *p)
         if (z != 1.0)
             fail_msg("triangle %llu has twice-area %g", (unsigned long long)(t / 3), z);
     }
+    free(tri);
 }
 
 static void dedup_hundred_quads_share_corners(void **state)
@@ -150,19 +155,22 @@ static void dedup_16_bit_windows_from_65536_vertices(void **state)
     assert_int_equal(p->index_size, 2);
     assert_int_equal(p->ibuf.size, p->index_count * 2);
     assert_int_equal(manifest_index_type(c.m), 5123); /* UNSIGNED_SHORT */
-    /* Windows: consecutive runs of whole triangles covering every index, each over at most
-     * 65,535 vertices (65,535 itself restarts primitives in WebGL 2). */
+    /* Windows: consecutive runs covering every index, each over at most 65,535 vertices
+     * (65,535 itself restarts primitives in WebGL 2). */
     assert_true(p->window_count >= 2 && p->window_count <= 4);
     uint64_t next = 0;
     for (uint32_t w = 0; w < p->window_count; w++) {
         const struct vt_window *win = &p->windows[w];
         assert_int_equal(win->first_index, next);
-        assert_int_equal(win->index_count % 3, 0);
         assert_true(win->vertex_count <= 65535);
         assert_true(win->first_vertex + win->vertex_count <= p->vertex_count);
         next += win->index_count;
     }
     assert_int_equal(next, p->index_count);
+    /* This grid's quads are written so that their triangles do not follow each other across
+     * an edge: strips would barely be shorter, so the runs stay lists. */
+    for (uint32_t w = 0; w < p->window_count; w++)
+        assert_int_equal(p->windows[w].mode, 4);
     expect_grid_triangles(p);
     /* the largest vertex is really used */
     uint32_t mx = 0;
@@ -178,6 +186,52 @@ static void dedup_16_bit_windows_from_65536_vertices(void **state)
     conv_free(&c);
     cJSON_Delete(j);
     free(text);
+}
+
+/* Quads written as exporters often do, each one's second triangle sharing an edge with the
+ * next one's first: big runs become triangle strips, with every triangle kept, wound as in the
+ * file (here facing -z), and the strips' joins left out of the counts. */
+static void dedup_big_runs_of_quads_in_order_become_strips(void **state)
+{
+    (void)state;
+    const int w = 300, h = 300;
+    struct sbuf b = {0};
+    for (int y = 0; y <= h; y++)
+        for (int x = 0; x <= w; x++)
+            sb_printf(&b, "v %d %d 0\n", x, y);
+    for (int y = 0; y < h; y++) {
+        for (int x = 0; x < w; x++) {
+            int a = y * (w + 1) + x + 1, c = a + w + 1;
+            sb_printf(&b, "f %d %d %d %d\n", a, c, c + 1, a + 1);
+        }
+    }
+    struct conv c;
+    conv_ok(&c, b.p, NULL);
+    sb_free(&b);
+    const struct vt_primitive *p = first_prim(c.m, 4);
+    assert_int_equal(conv_stats(&c).triangles, 2 * w * h);
+    assert_int_equal(p->list_count, 6 * w * h);
+    assert_true(p->window_count >= 2);
+    assert_int_equal(p->windows[0].mode, 5);
+    assert_true(p->index_count < p->list_count / 2);
+    uint64_t n;
+    uint32_t *tri = prim_triangles(p, &n);
+    assert_int_equal(n, p->list_count);
+    for (uint64_t t = 0; t < n; t += 3) {
+        const float *p0 = vert_pos(p, tri[t]), *p1 = vert_pos(p, tri[t + 1]), *p2 = vert_pos(p, tri[t + 2]);
+        double z = ((double)p1[0] - p0[0]) * ((double)p2[1] - p0[1]) -
+                   ((double)p1[1] - p0[1]) * ((double)p2[0] - p0[0]);
+        if (z != -1.0)
+            fail_msg("triangle %llu has twice-area %g", (unsigned long long)(t / 3), z);
+    }
+    free(tri);
+    /* The manifest: a primitive per run, strips as mode 5. */
+    cJSON *j = manifest_json(c.m);
+    const cJSON *prims = json_get(cJSON_GetArrayItem(json_get(j, "meshes"), 0), "primitives");
+    assert_int_equal(cJSON_GetArraySize(prims), (int)p->window_count);
+    assert_int_equal(json_num(cJSON_GetArrayItem(prims, 0), "mode"), 5);
+    cJSON_Delete(j);
+    conv_free(&c);
 }
 
 static void dedup_32_bit_indices_when_a_triangle_spans_65535_vertices(void **state)
@@ -280,6 +334,7 @@ int main(void)
         cmocka_unit_test(dedup_16_bit_indices_up_to_65535_vertices),
         cmocka_unit_test(dedup_16_bit_windows_from_65536_vertices),
         cmocka_unit_test(dedup_32_bit_indices_when_a_triangle_spans_65535_vertices),
+        cmocka_unit_test(dedup_big_runs_of_quads_in_order_become_strips),
         cmocka_unit_test(dedup_grid_with_texcoords),
         cmocka_unit_test(dedup_threads_2_build_the_same_buffers),
     };

@@ -254,6 +254,41 @@ UNUSED static const float *vert_pos(const struct vt_primitive *p, uint64_t i)
     return vert_attr(p, i, 0);
 }
 
+/* p's triangles as a list of vertex numbers of p (3 per triangle, *count of them), decoded
+ * from its runs: lists, and strips (winding kept: odd triangles swap their first two; the
+ * degenerate triangles that join strips are left out). The caller frees it. */
+UNUSED static uint32_t *prim_triangles(const struct vt_primitive *p, uint64_t *count)
+{
+    assert_int_equal(p->mode, 4);
+    uint32_t *out = malloc((p->list_count + 3) * 2 * sizeof *out);
+    assert_non_null(out);
+    uint64_t n = 0;
+    struct vt_window whole = {0, (uint32_t)p->vertex_count, 0, p->index_count, {0}, {0}, 4};
+    uint32_t runs = p->window_count ? p->window_count : 1;
+    for (uint32_t w = 0; w < runs; w++) {
+        const struct vt_window *win = p->window_count ? &p->windows[w] : &whole;
+        uint32_t at[3];
+        uint64_t k0 = win->first_index, k1 = win->first_index + win->index_count;
+        for (uint64_t k = k0; k + 2 < k1; k += win->mode == 5 ? 1 : 3) {
+            for (int c = 0; c < 3; c++)
+                at[c] = p->index_size == 2 ? win->first_vertex + ((const uint16_t *)p->ibuf.data)[k + c]
+                                           : ((const uint32_t *)p->ibuf.data)[k + c];
+            if (win->mode == 5 && (k - k0) % 2 == 1) {
+                uint32_t t = at[0];
+                at[0] = at[1];
+                at[1] = t;
+            }
+            if (at[0] == at[1] || at[1] == at[2] || at[0] == at[2])
+                continue;
+            assert_true(n + 3 <= (p->list_count + 3) * 2);
+            memcpy(out + n, at, sizeof at);
+            n += 3;
+        }
+    }
+    *count = n;
+    return out;
+}
+
 /* Index i of p as a vertex number of p (16-bit indices in windows are relative to theirs). */
 UNUSED static uint32_t prim_index(const struct vt_primitive *p, uint64_t i)
 {

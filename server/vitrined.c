@@ -1139,8 +1139,8 @@ static int open_web(int root, const char *path, struct stat *st)
 
 /* The viewer page of a stored model names what the page will fetch, so that the browser asks
  * for the modules, shaders, metadata, manifest and buffer at once with the page instead of one
- * after another (viewer.js imports vitrine.js, which imports math.js; each fetch waits for the
- * one before it in viewer.js, and all wait for its WebGL set-up). The
+ * after another (viewer.js imports vitrine.js, which imports math.js; the model's requests
+ * wait for those modules, and the buffer for the manifest). The
  * requests match viewer.js's fetch() calls (same URL, CORS mode, same-origin credentials), so
  * the preloaded responses are the ones it reads. False when id is not a stored model's. */
 static bool model_link(struct server *sv, const char *id, char *out, size_t size)

@@ -9,7 +9,8 @@
 // It never parses OBJ: it fetches the manifest and its buffers, hands them to the GPU and
 // draws. The 2012 library's API, one object per viewer:
 //   viewer.load(url) -> Promise<Model>      several models per scene; the same URL loaded twice
-//                                            shares its buffers and is drawn instanced
+//                                            shares its buffers and is drawn in one call
+//                                            (instanced, or a batch for small primitives)
 //   model.setVisible(bool), model.setPosition(x,y,z), model.setRotation(x,y,z) (degrees),
 //   model.setScale(x[,y,z]), model.setColor(r,g,b[, geometry]), model.setTexture(url, geometry),
 //   model.setTextureFilter('nearest'|'bilinear'|'trilinear'|'anisotropic'),
@@ -459,7 +460,8 @@ class Geometry {
         prim.batchable = false;
         return null;
       }
-      indices = new (copies * V <= 65536 ? Uint16Array : Uint32Array)(copies * ia.count);
+      // 16-bit when every index fits below 65,535, which WebGL 2 takes as a primitive restart.
+      indices = new (copies * V <= 65535 ? Uint16Array : Uint32Array)(copies * ia.count);
       for (let k = 0, o = 0; k < copies; k++) {
         const base = k * V;
         for (let j = 0; j < src.length; j++) indices[o++] = src[j] + base;
@@ -691,6 +693,8 @@ export class Viewer extends EventTarget {
       const info = gl.getActiveUniform(prog, i);
       this.uniforms[info.name] = gl.getUniformLocation(prog, info.name);
     }
+    // Rows of the instance texture: 819,200 placements where only WebGL 2's minimum is offered.
+    this.maxInstances = gl.getParameter(gl.MAX_TEXTURE_SIZE) * INSTANCES_PER_ROW;
     this.instanceTexture = gl.createTexture();
     gl.bindTexture(gl.TEXTURE_2D, this.instanceTexture);
     gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
@@ -971,9 +975,18 @@ export class Viewer extends EventTarget {
         }
       }
     }
+    // More placements than the instance texture holds: the rest are not drawn, and said so.
+    let instances = 0;
+    const fits = blocks.filter((b) => (instances + b.models.length <= this.maxInstances
+      ? (instances += b.models.length, true) : false));
+    if (fits.length < blocks.length) {
+      this.dispatchEvent(new CustomEvent('error', { detail: { url: null, error: new VitrineError('limit',
+        `more placements than this GPU holds (${this.maxInstances}): some are not drawn`) } }));
+      blocks.length = fits.length;
+      fits.forEach((b, i) => { blocks[i] = b; });
+    }
     // Instance data of all blocks in one texture (whole rows); where each model's slots are in
     // it, so that moving or tinting one model rewrites those floats instead of rebuilding the list.
-    const instances = blocks.reduce((n, b) => n + b.models.length, 0);
     const rows = Math.max(1, Math.ceil(instances / INSTANCES_PER_ROW));
     const all = new Float32Array(rows * ROW_FLOATS);
     const slots = new Map(); // model -> [{block, at (float index)}]
@@ -1120,7 +1133,9 @@ export class Viewer extends EventTarget {
 
   drawItem(item) {
     const gl = this.gl, p = item.prim;
-    const u = this.uniforms, b = item.batch;
+    // The primitive's batch as it is now: a block drawn after it (the mirrored copies of the
+    // same node) may have made it anew, bigger.
+    const u = this.uniforms, b = item.batch && p.batch;
     gl.bindVertexArray(b ? b.vao : p.vao);
     if (!p.hasColors) gl.vertexAttrib4f(3, 1, 1, 1, 1);
     gl.uniform1i(u.u_has_normals, p.hasNormals ? 1 : 0);

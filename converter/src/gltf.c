@@ -265,11 +265,11 @@ static cJSON *material_json(const struct vt_model *m, uint32_t i, bool *uses_tra
     if (alpha < 1.0f)
         add_str(j, "alphaMode", "BLEND");
     /* OBJ says nothing about back faces, and exporters' winding is often inconsistent: a
-     * material is double-sided unless all its triangles are in closed, outward-wound nodes,
-     * whose back faces can never show (see node_closed in mesh.c); culling them halves what
-     * a renderer rasterises. */
+     * material is double-sided unless it is opaque and all its triangles are in closed,
+     * outward-wound nodes, whose back faces can never show (see node_closed in mesh.c);
+     * culling them halves what a renderer rasterises. */
     bool one_sided = false;
-    for (uint32_t k = 0; k < m->prim_count; k++) {
+    for (uint32_t k = 0; alpha >= 1.0f && k < m->prim_count; k++) { /* see-through: both sides */
         const struct vt_primitive *p = &m->prims[k];
         if (p->material != i || p->mode != 4)
             continue;
@@ -370,12 +370,8 @@ static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan 
                                      0, GL_ELEMENT_ARRAY);
                 /* One glTF primitive per run: 16-bit index windows, strips (pack_indices and
                  * strip_triangles in mesh.c). */
-                struct vt_window whole = {0, (uint32_t)pr->vertex_count, 0, pr->index_count,
-                                          {pr->min[0], pr->min[1], pr->min[2]},
-                                          {pr->max[0], pr->max[1], pr->max[2]}, pr->mode};
-                const struct vt_window *wins = pr->window_count ? pr->windows : &whole;
-                for (uint32_t w = 0; w < (pr->window_count ? pr->window_count : 1); w++) {
-                    const struct vt_window *win = &wins[w];
+                for (uint32_t w = 0; w < vt_prim_runs(pr); w++) {
+                    const struct vt_window run = vt_prim_run(pr, w), *win = &run;
                     uint64_t voff = (uint64_t)win->first_vertex * pr->layout.stride;
                     cJSON *prim = cJSON_CreateObject();
                     cJSON *attrs = cJSON_AddObjectToObject(prim, "attributes");

@@ -8,6 +8,7 @@
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <string.h>
 
 #define VT_ARRAY_LEN(a) (sizeof(a) / sizeof((a)[0]))
 
@@ -303,6 +304,23 @@ struct vt_window {
     float min[3], max[3];
     uint8_t mode; /* the primitive's, or 5 (a triangle strip) */
 };
+
+/* p's runs (see windows): how many, and run i (the whole primitive, as a list of its mode,
+ * when it has no windows). */
+static inline uint32_t vt_prim_runs(const struct vt_primitive *p)
+{
+    return p->window_count ? p->window_count : 1;
+}
+
+static inline struct vt_window vt_prim_run(const struct vt_primitive *p, uint32_t i)
+{
+    if (p->window_count)
+        return p->windows[i];
+    struct vt_window w = {0, (uint32_t)p->vertex_count, 0, p->index_count, {0}, {0}, p->mode};
+    memcpy(w.min, p->min, sizeof w.min);
+    memcpy(w.max, p->max, sizeof w.max);
+    return w;
+}
 
 struct vt_node {
     char *name;

@@ -1207,45 +1207,104 @@ static inline uint64_t edge_hash(uint32_t from, uint32_t to, uint64_t seed)
     return z ^ (z >> 31);
 }
 
-/* Whether the triangles of prims[0..n) (one node's) form closed surfaces wound consistently,
- * facing out: every edge, by canonical position, is used as often in one direction as in the
- * other, and the enclosed volume is positive. Then no back face can be seen from outside, and
- * culling them changes nothing but the cost. The edges are not stored: the multiset of edges
- * equals that of the reversed edges exactly when, for two independent 64-bit hashes h, the
- * sum of h(u, v) - h(v, u) over the edges is zero (wrong by chance with odds about 2^-128,
- * and then it costs a visible back face, nothing more). */
-static bool node_closed(const struct vt_primitive *prims, uint32_t n)
+/* Union-find over canonical positions in par (parent + 1; 0: a root). */
+static uint32_t part_of(uint32_t *par, uint32_t x)
+{
+    uint32_t r = x;
+    while (par[r])
+        r = par[r] - 1;
+    while (par[x] && par[x] - 1 != r) {
+        uint32_t next = par[x] - 1;
+        par[x] = r + 1;
+        x = next;
+    }
+    return r;
+}
+
+/* Whether the triangles of prims[0..n) (one node's; its lines and points aside) form closed
+ * surfaces wound consistently, facing out: every edge, by canonical position, is used as often
+ * in one direction as in the other, and every connected part encloses a positive volume (an
+ * inside-out part among outward ones would otherwise pass on the sum). Then no back face can
+ * be seen from outside, and culling them changes nothing but the cost. The edges are not
+ * stored: the multiset of edges equals that of the reversed edges exactly when, for two
+ * independent 64-bit hashes h, the sum of h(u, v) - h(v, u) over the edges is zero (wrong by
+ * chance with odds about 2^-128, and then it costs a visible back face, nothing more). par:
+ * per canonical position, scratch that is all zero on entry and again on return. false also
+ * when memory runs short (double-sided is always right). */
+static bool node_closed(const struct vt_primitive *prims, uint32_t n, uint32_t *par,
+                        uint64_t position_count)
 {
     uint64_t s1 = 0, s2 = 0, tris = 0;
-    double volume = 0;
+    bool have_origin = false, ok = true;
+    float origin[3] = {0, 0, 0};
     for (uint32_t i = 0; i < n; i++) {
         const struct vt_primitive *p = &prims[i];
-        if (p->mode != 4 || p->vpos.size != p->vertex_count * sizeof(uint32_t))
-            return false;
-        const uint32_t *vp = p->vpos.data;
-        const uint8_t *v = p->vbuf.data;
+        if (p->mode != 4)
+            continue;
+        if (p->vpos.size != p->vertex_count * sizeof(uint32_t)) {
+            ok = false; /* no positions kept: cannot tell */
+            continue;
+        }
+        const uint32_t *vp = p->vpos.data, *ix = p->ibuf.data;
+        if (!have_origin && p->vertex_count) {
+            memcpy(origin, p->vbuf.data, 12); /* volumes about a point of the part: precision */
+            have_origin = true;
+        }
         for (uint64_t k = 0; k + 2 < p->index_count; k += 3) {
-            uint32_t c[3], pos[3];
-            float x[3][3];
             for (int e = 0; e < 3; e++) {
-                c[e] = ((const uint32_t *)p->ibuf.data)[k + e];
-                pos[e] = vp[c[e]];
-                memcpy(x[e], v + (size_t)c[e] * p->layout.stride, 12);
-            }
-            for (int e = 0; e < 3; e++) {
-                uint32_t from = pos[e], to = pos[(e + 1) % 3];
+                uint32_t from = vp[ix[k + e]], to = vp[ix[k + (e + 1) % 3]];
                 s1 += edge_hash(from, to, 0) - edge_hash(to, from, 0);
                 s2 += edge_hash(from, to, 0x9e3779b97f4a7c15ull) -
                       edge_hash(to, from, 0x9e3779b97f4a7c15ull);
+                uint32_t ra = part_of(par, from), rb = part_of(par, to);
+                if (ra != rb)
+                    par[ra] = rb + 1;
             }
-            /* The divergence theorem: six times the signed volume. */
-            volume += (double)x[0][0] * ((double)x[1][1] * x[2][2] - (double)x[1][2] * x[2][1]) +
-                      (double)x[0][1] * ((double)x[1][2] * x[2][0] - (double)x[1][0] * x[2][2]) +
-                      (double)x[0][2] * ((double)x[1][0] * x[2][1] - (double)x[1][1] * x[2][0]);
             tris++;
         }
     }
-    return tris > 0 && s1 == 0 && s2 == 0 && volume > 0;
+    ok = ok && tris > 0 && s1 == 0 && s2 == 0;
+    /* Six times each part's signed volume (the divergence theorem), at its root. */
+    double *volume = ok ? calloc(position_count ? position_count : 1, sizeof *volume) : NULL;
+    ok = volume != NULL;
+    for (uint32_t i = 0; ok && i < n; i++) {
+        const struct vt_primitive *p = &prims[i];
+        if (p->mode != 4)
+            continue;
+        const uint32_t *vp = p->vpos.data, *ix = p->ibuf.data;
+        const uint8_t *v = p->vbuf.data;
+        for (uint64_t k = 0; k + 2 < p->index_count; k += 3) {
+            double x[3][3];
+            for (int e = 0; e < 3; e++) {
+                float f[3];
+                memcpy(f, v + (size_t)ix[k + e] * p->layout.stride, 12);
+                for (int a = 0; a < 3; a++)
+                    x[e][a] = (double)f[a] - origin[a];
+            }
+            volume[part_of(par, vp[ix[k]])] +=
+                x[0][0] * (x[1][1] * x[2][2] - x[1][2] * x[2][1]) +
+                x[0][1] * (x[1][2] * x[2][0] - x[1][0] * x[2][2]) +
+                x[0][2] * (x[1][0] * x[2][1] - x[1][1] * x[2][0]);
+        }
+    }
+    for (uint32_t i = 0; i < n; i++) { /* every part outward; and the scratch cleared */
+        const struct vt_primitive *p = &prims[i];
+        if (p->mode != 4 || p->vpos.size != p->vertex_count * sizeof(uint32_t))
+            continue;
+        const uint32_t *vp = p->vpos.data;
+        for (uint64_t k = 0; ok && k < p->vertex_count; k++)
+            ok = volume[part_of(par, vp[k])] > 0;
+    }
+    for (uint32_t i = 0; i < n; i++) {
+        const struct vt_primitive *p = &prims[i];
+        if (p->mode != 4 || p->vpos.size != p->vertex_count * sizeof(uint32_t))
+            continue;
+        const uint32_t *vp = p->vpos.data;
+        for (uint64_t k = 0; k < p->vertex_count; k++)
+            par[vp[k]] = 0;
+    }
+    free(volume);
+    return ok;
 }
 
 /* Big triangle runs become triangle strips where that is a quarter shorter at least
@@ -1268,10 +1327,7 @@ static void strip_triangles(struct vt_primitive *p)
         p->windows = malloc(sizeof *p->windows);
         if (!p->windows)
             return;
-        *p->windows = (struct vt_window){0,  (uint32_t)p->vertex_count, 0, p->index_count,
-                                         {0}, {0}, 4};
-        memcpy(p->windows->min, p->min, sizeof p->min);
-        memcpy(p->windows->max, p->max, sizeof p->max);
+        *p->windows = vt_prim_run(p, 0);
         p->window_count = 1;
     }
     uint16_t *ix = p->ibuf.data;
@@ -1307,11 +1363,12 @@ static void strip_triangles(struct vt_primitive *p)
 
 /* A node's primitives are all built: whether its triangles are closed (the positions they
  * were made from are no longer needed then), and their indices packed. */
-static void node_done(struct vt_model *model, const struct vt_node *nd)
+static void node_done(struct vt_model *model, const struct vt_node *nd, uint32_t *scratch,
+                      uint64_t position_count)
 {
     struct vt_primitive *prims = model->prims + nd->first_primitive;
     uint32_t n = nd->primitive_count;
-    bool closed = n > 0 && node_closed(prims, n);
+    bool closed = n > 0 && node_closed(prims, n, scratch, position_count);
     for (uint32_t i = 0; i < n; i++) {
         prims[i].closed = closed && prims[i].mode == 4;
         vt_vec_free(&prims[i].vpos);
@@ -1436,7 +1493,7 @@ enum vt_status vt_mesh_build(struct vt_model *model, const struct vt_obj *obj,
             model->prim_count++;
         }
         if (j == obj->segment_count || keys[j].node != keys[i].node)
-            node_done(model, &model->nodes[keys[i].node]);
+            node_done(model, &model->nodes[keys[i].node], b.head, obj->position_count);
         i = j;
     }
     model->stats.degenerate_faces = b.degenerate;

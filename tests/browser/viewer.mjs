@@ -27,6 +27,17 @@ async function openViewer(ctx, id, { viewport = { width: 640, height: 480 }, has
   const { page, watched, context } = await openPage(ctx.browser, null, { viewport });
   await page.goto(daemon.url(`/view/${id}${hash}`));
   await page.waitForFunction(() => document.body.dataset.state !== 'loading', null, WAIT);
+  // In the page: window.renderAndRead() draws a frame now and returns its RGBA pixels.
+  await page.evaluate(() => {
+    window.renderAndRead = () => {
+      const v = window.vitrine.viewer;
+      v.render();
+      const gl = v.gl, w = gl.drawingBufferWidth, h = gl.drawingBufferHeight;
+      const px = new Uint8Array(w * h * 4);
+      gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
+      return px;
+    };
+  });
   return { page, watched, context };
 }
 
@@ -429,13 +440,7 @@ const tests = {
       for (let i = 1; i < 30; i++) models.push(await v.load(url));
       models.forEach((m, i) => m.setPosition((i % 6) * 1.6 - 4, 0, Math.floor(i / 6) * 1.6 - 3.2));
       v.frame();
-      const shot = () => {
-        v.render();
-        const gl = v.gl, w = gl.drawingBufferWidth, h = gl.drawingBufferHeight;
-        const px = new Uint8Array(w * h * 4);
-        gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
-        return px;
-      };
+      const shot = window.renderAndRead;
       const before = shot();
       const list = v.drawList, calls = v.drawCalls;
       models[5].setPosition(0.3, 1.2, 0.4);
@@ -479,13 +484,7 @@ const tests = {
       models[3].setColor(0.9, 0.1, 0.1);
       models[5].setRotation(0, 40, 0);
       v.frame();
-      const shot = () => {
-        v.render();
-        const gl = v.gl, w = gl.drawingBufferWidth, h = gl.drawingBufferHeight;
-        const px = new Uint8Array(w * h * 4);
-        gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
-        return px;
-      };
+      const shot = window.renderAndRead;
       const diff = (a, b) => {
         let n = 0;
         for (let i = 0; i < a.length; i += 4) {
@@ -528,6 +527,20 @@ const tests = {
       const mirrored = shot();
       out.mirroredDiff = diff(before, mirrored);
       out.mirroredBlocks = v.drawList.opaque.filter((i) => i.mirrored).length;
+      // Most copies mirrored: two batches of one primitive, the second bigger than the first
+      // (it makes the batch anew); still the instanced picture, and no GL error.
+      models.forEach((m, i) => { if (i >= 4 && i !== 30) m.setScale(-1, 1, 1); });
+      // Batches made afresh: the 4 plain copies' first, too small for the 59.
+      for (const g of v.loaded.values()) for (const ps of g.primitives.values()) for (const p of ps) p.batch = null;
+      v.gl.getError();
+      const most = shot();
+      out.glError = v.gl.getError();
+      out.twoBatches = v.drawList.opaque.filter((i) => i.batch).length;
+      v.batching = false;
+      v.drawList = null;
+      out.mostVsInstanced = diff(most, shot());
+      v.batching = true;
+      v.drawList = null;
       // The whole view mirrored (a negative viewer scale) flips every front face again: with
       // the scene made symmetric about x = 0, the picture must stay the same.
       models[3].clearColor();
@@ -547,6 +560,8 @@ const tests = {
       r.kept && r.moved > 100 && r.vsRebuilt === 0, JSON.stringify(r));
     checks.check('copies mirrored in x or y are drawn right side out', r.mirroredBlocks >= 1 && r.mirroredDiff <= 20,
       JSON.stringify(r));
+    checks.check('4 plain and 59 mirrored copies: two batches of one primitive, the instanced picture, no GL error',
+      r.twoBatches === 2 && r.mostVsInstanced <= 10 && r.glError === 0, JSON.stringify(r));
     checks.check('a mirrored view of a symmetric scene draws the same picture', r.viewMirroredDiff <= 20,
       JSON.stringify(r));
     noProblems(checks, 'batched copies', watched);

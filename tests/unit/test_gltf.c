@@ -852,7 +852,7 @@ static bool double_sided(const char *obj, const char *material)
 {
     struct vt_fileset *fs = fs_new();
     fs_add(fs, "m.obj", obj);
-    fs_add(fs, "m.mtl", "newmtl a\nKd 1 0 0\nnewmtl b\nKd 0 0 1\n");
+    fs_add(fs, "m.mtl", "newmtl a\nKd 1 0 0\nnewmtl b\nKd 0 0 1\nnewmtl glass\nKd 1 1 1\nd 0.5\n");
     struct conv c;
     conv_set(&c, fs, "m.obj", NULL);
     if (c.st != VT_OK)
@@ -910,6 +910,25 @@ static void gltf_closed_outward_surfaces_are_single_sided(void **state)
                         "o pane\nusemtl b\nf 1 2 3\n";
     assert_false(double_sided(apart, "a"));
     assert_true(double_sided(apart, "b"));
+    /* Lines and points in the object do not open it. */
+    assert_false(double_sided("mtllib m.mtl\n" CUBE_V "usemtl a\n" CUBE_F1 CUBE_F2 "l 1 7\np 2\n", "a"));
+    /* A second, inside-out cube in the same object (apart from the first, smaller): the sum of
+     * the volumes is still positive, but that part would show its inside. */
+    assert_true(double_sided("mtllib m.mtl\n" CUBE_V
+                             "v 4 0 0\nv 4.5 0 0\nv 4.5 0.5 0\nv 4 0.5 0\n"
+                             "v 4 0 0.5\nv 4.5 0 0.5\nv 4.5 0.5 0.5\nv 4 0.5 0.5\n"
+                             "usemtl a\n" CUBE_F1 CUBE_F2
+                             "f 10 11 12 9\nf 16 15 14 13\nf 13 14 10 9\n"
+                             "f 11 15 16 12\nf 12 16 13 9\nf 14 15 11 10\n", "a"));
+    /* The same two cubes both outward: single-sided. */
+    assert_false(double_sided("mtllib m.mtl\n" CUBE_V
+                              "v 4 0 0\nv 4.5 0 0\nv 4.5 0.5 0\nv 4 0.5 0\n"
+                              "v 4 0 0.5\nv 4.5 0 0.5\nv 4.5 0.5 0.5\nv 4 0.5 0.5\n"
+                              "usemtl a\n" CUBE_F1 CUBE_F2
+                              "f 9 12 11 10\nf 13 14 15 16\nf 9 10 14 13\n"
+                              "f 12 16 15 11\nf 9 13 16 12\nf 10 11 15 14\n", "a"));
+    /* See-through: its far side shows through the near one, so both sides are drawn. */
+    assert_true(double_sided("mtllib m.mtl\n" CUBE_V "usemtl glass\n" CUBE_F1 CUBE_F2, "glass"));
 }
 
 int main(void)

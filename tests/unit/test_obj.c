@@ -321,7 +321,7 @@ static void obj_usemtl_splits_primitives_per_material(void **state)
     for (uint32_t i = 0; i < 2; i++) {
         const char *mn = vt_model_material_name(c.m, c.m->prims[i].material);
         assert_true(strcmp(mn, "red") == 0 || strcmp(mn, "blue") == 0);
-        tris[strcmp(mn, "red") == 0] += c.m->prims[i].index_count / 3;
+        tris[strcmp(mn, "red") == 0] += c.m->prims[i].list_count / 3;
     }
     assert_int_equal(tris[1], 2); /* red */
     assert_int_equal(tris[0], 1); /* blue */

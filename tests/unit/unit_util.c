@@ -263,10 +263,8 @@ UNUSED static uint32_t *prim_triangles(const struct vt_primitive *p, uint64_t *c
     uint32_t *out = malloc((p->list_count + 3) * 2 * sizeof *out);
     assert_non_null(out);
     uint64_t n = 0;
-    struct vt_window whole = {0, (uint32_t)p->vertex_count, 0, p->index_count, {0}, {0}, 4};
-    uint32_t runs = p->window_count ? p->window_count : 1;
-    for (uint32_t w = 0; w < runs; w++) {
-        const struct vt_window *win = p->window_count ? &p->windows[w] : &whole;
+    for (uint32_t w = 0; w < vt_prim_runs(p); w++) {
+        const struct vt_window run = vt_prim_run(p, w), *win = &run;
         uint32_t at[3];
         uint64_t k0 = win->first_index, k1 = win->first_index + win->index_count;
         for (uint64_t k = k0; k + 2 < k1; k += win->mode == 5 ? 1 : 3) {

@@ -586,7 +586,10 @@ export class Model {
   }
 
   clearColor(geometry) {
-    this.tints.delete(geometry === undefined ? -1 : this.geometry.nodeIndex(geometry));
+    const i = geometry === undefined ? -1 : this.geometry.nodeIndex(geometry);
+    if (geometry !== undefined && i < 0) // -1 would clear the whole model's colour
+      throw new VitrineError('argument', `no geometry ${geometry} in ${this.url}`);
+    this.tints.delete(i);
     return this.placed();
   }
 
@@ -598,7 +601,9 @@ export class Model {
                                           { premultiplyAlpha: 'none', colorSpaceConversion: 'none' });
     const t = this.viewer.makeTexture(image);
     if (this.filter) this.viewer.applyFilter(t.sampler, this.filter);
+    const replaced = this.textureOverrides.get(i);
     this.textureOverrides.set(i, t);
+    if (replaced) this.viewer.deleteTexture(replaced); // drawn no more: the list is rebuilt
     return this.changed();
   }
 
@@ -735,6 +740,11 @@ export class Viewer extends EventTarget {
     gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGBA8, gl.RGBA, gl.UNSIGNED_BYTE, image);
     gl.generateMipmap(gl.TEXTURE_2D);
     return { tex, image, sampler: this.makeSampler(s) };
+  }
+
+  deleteTexture(t) {
+    this.gl.deleteTexture(t.tex);
+    this.gl.deleteSampler(t.sampler);
   }
 
   // ---- Models --------------------------------------------------------------------------

@@ -568,6 +568,35 @@ const tests = {
     await context.close();
   },
 
+  async 'setTexture replaces (and frees) a texture; clearColor of an unknown geometry is an error'({ browser, checks }) {
+    const { page, watched, context } = await openViewer({ browser }, ids.vase);
+    const r = await page.evaluate(async () => {
+      const v = window.vitrine.viewer, m = window.vitrine.model;
+      const node = m.nodes.find((n) => n.hasMesh).index;
+      const image = new URL(m.manifest.images[0].uri, new URL(window.vitrine.meta.urls.gltf, location.href)).href;
+      await m.setTexture(image, node);
+      const first = m.textureOverrides.get(node);
+      await m.setTexture(image, node);
+      const second = m.textureOverrides.get(node);
+      window.renderAndRead();
+      m.setColor(1, 0, 0);
+      let error = null;
+      try {
+        m.clearColor('no such geometry');
+      } catch (e) {
+        error = e.code;
+      }
+      return { firstFreed: !v.gl.isTexture(first.tex), secondLive: v.gl.isTexture(second.tex),
+               error, tintKept: !!m.tintOf(node), glError: v.gl.getError() };
+    });
+    checks.check('the replaced override texture is deleted, the new one is live',
+      r.firstFreed && r.secondLive && r.glError === 0, JSON.stringify(r));
+    checks.check('clearColor of an unknown geometry throws and keeps the model colour',
+      r.error === 'argument' && r.tintKept, JSON.stringify(r));
+    noProblems(checks, 'texture override', watched);
+    await context.close();
+  },
+
   async "a model's transparent parts are drawn back to front, from either side"({ browser, checks }) {
     // Two half-transparent quads of one model, red at z = 0 and blue at z = -1 (red first in
     // the file): whichever is nearer must be drawn last, so its colour dominates the centre.

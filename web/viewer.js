@@ -43,6 +43,7 @@ function decodeCamera(hash) {
 function buildTree(model) {
   const tree = $('tree');
   tree.replaceChildren();
+  const boxes = new Map(); // node index -> its checkbox
   for (const node of model.nodes) {
     const li = document.createElement('li');
     li.dataset.node = node.index;
@@ -54,11 +55,9 @@ function buildTree(model) {
     box.addEventListener('change', () => {
       model.setNodeVisible(node.index, box.checked);
       // Children follow their parent, as in the model.
-      for (const n of model.nodes) {
-        const b = tree.querySelector(`li[data-node="${n.index}"] input`);
-        if (b) b.checked = n.visible;
-      }
+      for (const n of model.nodes) boxes.get(n.index).checked = n.visible;
     });
+    boxes.set(node.index, box);
     label.append(box, node.name);
     li.append(label);
     tree.append(li);

@@ -90,9 +90,8 @@ export function normalize(a) {
 // positive factor (its cofactor matrix, negated when m mirrors), column-major 3x3.
 export function normalMatrix(m) {
   const a = [m[0], m[1], m[2]], b = [m[4], m[5], m[6]], c = [m[8], m[9], m[10]];
-  const cols = [cross(b, c), cross(c, a), cross(a, b)];
-  const sign = a[0] * cols[0][0] + a[1] * cols[0][1] + a[2] * cols[0][2] < 0 ? -1 : 1;
-  return cols.flat().map((x) => x * sign);
+  const sign = determinant3(m) < 0 ? -1 : 1;
+  return [cross(b, c), cross(c, a), cross(a, b)].flat().map((x) => x * sign);
 }
 
 // The determinant of the 4x4 m's upper 3x3: negative when m mirrors.

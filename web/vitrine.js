@@ -977,11 +977,13 @@ export class Viewer extends EventTarget {
           const override = key === 'shared' ? null : key.textureOverrides.get(node.index);
           // Mirrored placements (a negative determinant) wind their faces the other way, so
           // they are drawn with the other front face, in a block of their own.
-          for (const mirrored of [false, true]) {
-            const shown = models.filter((m) => !m.hidden.has(node.index) &&
-                                               (m.mirrored() !== node.mirrored) === mirrored);
-            if (shown.length) blocks.push({ geo, node, prims, models: shown, override, mirrored, items: [] });
+          const sides = [[], []]; // plain, mirrored
+          for (const m of models) {
+            if (!m.hidden.has(node.index)) sides[+(m.mirrored() !== node.mirrored)].push(m);
           }
+          sides.forEach((shown, mirrored) => {
+            if (shown.length) blocks.push({ geo, node, prims, models: shown, override, mirrored: !!mirrored, items: [] });
+          });
         }
       }
     }
@@ -1001,6 +1003,17 @@ export class Viewer extends EventTarget {
     const all = new Float32Array(rows * ROW_FLOATS);
     const slots = new Map(); // model -> [{block, at (float index)}]
     const items = [];
+    // A batch is made once for the most copies any block draws of its primitive (the plain and
+    // the mirrored copies of a node share it), so no item holds one made anew after it.
+    const batchable = (p, copies) => this.batching && p.batchable && copies >= BATCH_MIN_COPIES &&
+                                     copies * p.vertices <= BATCH_MAX_TOTAL;
+    const copies = new Map(); // primitive -> most copies of it in a batchable block
+    for (const block of blocks) {
+      for (const p of block.prims) {
+        if (batchable(p, block.models.length))
+          copies.set(p, Math.max(copies.get(p) || 0, block.models.length));
+      }
+    }
     let at = 0;
     for (const block of blocks) {
       const { geo, node, models, override } = block;
@@ -1010,11 +1023,9 @@ export class Viewer extends EventTarget {
         slots.get(m).push({ block, at: at + i * INSTANCE_FLOATS, first: i === 0 });
       });
       for (const p of block.prims) {
-        const batchable = this.batching && p.batchable && models.length >= BATCH_MIN_COPIES &&
-                          models.length * p.vertices <= BATCH_MAX_TOTAL;
         const item = { geo, node, prim: p, material: p.material, models, count: models.length,
-                       mirrored: block.mirrored,
-                       base: at / INSTANCE_FLOATS, batch: batchable ? geo.batchOf(p, models.length) : null,
+                       mirrored: block.mirrored, base: at / INSTANCE_FLOATS,
+                       batch: batchable(p, models.length) ? geo.batchOf(p, copies.get(p)) : null,
                        texture: override ||
                          (p.material.texture >= 0 ? geo.textures[p.material.texture] : null) };
         item.center = itemCenter(item);
@@ -1143,9 +1154,7 @@ export class Viewer extends EventTarget {
 
   drawItem(item) {
     const gl = this.gl, p = item.prim;
-    // The primitive's batch as it is now: a block drawn after it (the mirrored copies of the
-    // same node) may have made it anew, bigger.
-    const u = this.uniforms, b = item.batch && p.batch;
+    const u = this.uniforms, b = item.batch;
     gl.bindVertexArray(b ? b.vao : p.vao);
     if (!p.hasColors) gl.vertexAttrib4f(3, 1, 1, 1, 1);
     gl.uniform1i(u.u_has_normals, p.hasNormals ? 1 : 0);

@@ -62,6 +62,7 @@ struct build {
     uint8_t *clen, *clen2; /* the workers' chain lengths */
     bool split;            /* the primitive being built is split between two workers */
     bool consume;          /* one primitive uses every corner: pages of read corners can go */
+    double *volume;        /* node_closed's per canonical position scratch, all zero between */
 };
 
 static void normalise3(float v[3])
@@ -1207,6 +1208,12 @@ static inline uint64_t edge_hash(uint32_t from, uint32_t to, uint64_t seed)
     return z ^ (z >> 31);
 }
 
+/* A triangle primitive that still has its canonical positions (see node_done). */
+static bool has_positions(const struct vt_primitive *p)
+{
+    return p->mode == 4 && p->vpos.size == p->vertex_count * sizeof(uint32_t);
+}
+
 /* Union-find over canonical positions in par (parent + 1; 0: a root). */
 static uint32_t part_of(uint32_t *par, uint32_t x)
 {
@@ -1228,12 +1235,13 @@ static uint32_t part_of(uint32_t *par, uint32_t x)
  * be seen from outside, and culling them changes nothing but the cost. The edges are not
  * stored: the multiset of edges equals that of the reversed edges exactly when, for two
  * independent 64-bit hashes h, the sum of h(u, v) - h(v, u) over the edges is zero (wrong by
- * chance with odds about 2^-128, and then it costs a visible back face, nothing more). par:
- * per canonical position, scratch that is all zero on entry and again on return. false also
- * when memory runs short (double-sided is always right). */
-static bool node_closed(const struct vt_primitive *prims, uint32_t n, uint32_t *par,
-                        uint64_t position_count)
+ * chance with odds about 2^-128, and then it costs a visible back face, nothing more). Its
+ * scratch, per canonical position, b->head (the merge table, zero between primitives) for the
+ * parts and b->volume for their volumes, is left all zero again. false also when memory runs
+ * short (double-sided is always right). */
+static bool node_closed(struct build *b, const struct vt_primitive *prims, uint32_t n)
 {
+    uint32_t *par = b->head;
     uint64_t s1 = 0, s2 = 0, tris = 0;
     bool have_origin = false, ok = true;
     float origin[3] = {0, 0, 0};
@@ -1241,8 +1249,8 @@ static bool node_closed(const struct vt_primitive *prims, uint32_t n, uint32_t *
         const struct vt_primitive *p = &prims[i];
         if (p->mode != 4)
             continue;
-        if (p->vpos.size != p->vertex_count * sizeof(uint32_t)) {
-            ok = false; /* no positions kept: cannot tell */
+        if (!has_positions(p)) {
+            ok = false; /* cannot tell */
             continue;
         }
         const uint32_t *vp = p->vpos.data, *ix = p->ibuf.data;
@@ -1265,8 +1273,10 @@ static bool node_closed(const struct vt_primitive *prims, uint32_t n, uint32_t *
     }
     ok = ok && tris > 0 && s1 == 0 && s2 == 0;
     /* Six times each part's signed volume (the divergence theorem), at its root. */
-    double *volume = ok ? calloc(position_count ? position_count : 1, sizeof *volume) : NULL;
-    ok = volume != NULL;
+    if (ok && !b->volume)
+        b->volume = calloc(b->obj->position_count ? b->obj->position_count : 1, sizeof *b->volume);
+    double *volume = b->volume;
+    ok = ok && volume;
     for (uint32_t i = 0; ok && i < n; i++) {
         const struct vt_primitive *p = &prims[i];
         if (p->mode != 4)
@@ -1287,23 +1297,20 @@ static bool node_closed(const struct vt_primitive *prims, uint32_t n, uint32_t *
                 x[0][2] * (x[1][0] * x[2][1] - x[1][1] * x[2][0]);
         }
     }
-    for (uint32_t i = 0; i < n; i++) { /* every part outward; and the scratch cleared */
+    for (uint32_t i = 0; ok && i < n; i++) { /* every part outward */
         const struct vt_primitive *p = &prims[i];
-        if (p->mode != 4 || p->vpos.size != p->vertex_count * sizeof(uint32_t))
-            continue;
-        const uint32_t *vp = p->vpos.data;
-        for (uint64_t k = 0; ok && k < p->vertex_count; k++)
-            ok = volume[part_of(par, vp[k])] > 0;
+        for (uint64_t k = 0; ok && has_positions(p) && k < p->vertex_count; k++)
+            ok = volume[part_of(par, ((const uint32_t *)p->vpos.data)[k])] > 0;
     }
-    for (uint32_t i = 0; i < n; i++) {
+    for (uint32_t i = 0; i < n; i++) { /* the scratch cleared: roots are among the positions */
         const struct vt_primitive *p = &prims[i];
-        if (p->mode != 4 || p->vpos.size != p->vertex_count * sizeof(uint32_t))
-            continue;
-        const uint32_t *vp = p->vpos.data;
-        for (uint64_t k = 0; k < p->vertex_count; k++)
-            par[vp[k]] = 0;
+        for (uint64_t k = 0; has_positions(p) && k < p->vertex_count; k++) {
+            uint32_t cp = ((const uint32_t *)p->vpos.data)[k];
+            par[cp] = 0;
+            if (volume)
+                volume[cp] = 0;
+        }
     }
-    free(volume);
     return ok;
 }
 
@@ -1363,12 +1370,11 @@ static void strip_triangles(struct vt_primitive *p)
 
 /* A node's primitives are all built: whether its triangles are closed (the positions they
  * were made from are no longer needed then), and their indices packed. */
-static void node_done(struct vt_model *model, const struct vt_node *nd, uint32_t *scratch,
-                      uint64_t position_count)
+static void node_done(struct build *b, struct vt_model *model, const struct vt_node *nd)
 {
     struct vt_primitive *prims = model->prims + nd->first_primitive;
     uint32_t n = nd->primitive_count;
-    bool closed = n > 0 && node_closed(prims, n, scratch, position_count);
+    bool closed = n > 0 && node_closed(b, prims, n);
     for (uint32_t i = 0; i < n; i++) {
         prims[i].closed = closed && prims[i].mode == 4;
         vt_vec_free(&prims[i].vpos);
@@ -1493,7 +1499,7 @@ enum vt_status vt_mesh_build(struct vt_model *model, const struct vt_obj *obj,
             model->prim_count++;
         }
         if (j == obj->segment_count || keys[j].node != keys[i].node)
-            node_done(model, &model->nodes[keys[i].node], b.head, obj->position_count);
+            node_done(&b, model, &model->nodes[keys[i].node]);
         i = j;
     }
     model->stats.degenerate_faces = b.degenerate;
@@ -1520,6 +1526,7 @@ done:
     free(b.nc.cl_base);
     free(b.nc.cl_n);
     free(b.head);
+    free(b.volume);
     free(b.head2);
     free(b.clen);
     free(b.clen2);

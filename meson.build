@@ -34,6 +34,7 @@ meshopt_dep = cc.find_library('meshoptimizer', has_headers : ['meshoptimizer.h']
 
 subdir('converter')
 subdir('server')
+subdir('converter/tools')
 subdir('tests')
 
 # The viewer's static files and its shaders, served by vitrined from PREFIX/share/vitrine.

@@ -31,6 +31,4 @@ vitrine_dep = declare_dependency(
   link_with : [libvitrine, stb_lib],
   dependencies : [cjson_dep, zlib_dep, m_dep, thread_dep, meshopt_dep])
 
-vitrine_exe = executable('vitrine', 'tools/vitrine.c',
-  dependencies : vitrine_dep,
-  install : true)
+# The vitrine CLI is built in tools/, after server/: `vitrine thumbnail` uses its renderer.

@@ -54,6 +54,19 @@ static const struct setting settings[] = {
      "bytes of served files kept mapped in memory (0: send every file with sendfile)"},
     {"page-size", K_UINT, AT(page_size), 1, 10000, "models per page of the list, at most"},
     {"quiet", K_BOOL, AT(quiet), 0, 0, "no per-request log lines"},
+    {"renderer", K_STR, AT(renderer), 0, 0, "the thumbnail renderer (vitrined-render)"},
+    {"thumbnail-renderers", K_UINT, AT(thumbnail_renderers), 1, 64,
+     "thumbnail renderer processes"},
+    {"thumbnail-queue", K_UINT, AT(thumbnail_queue), 1, 100000,
+     "thumbnails waiting at most (then 503)"},
+    {"thumbnail-timeout", K_UINT, AT(thumbnail_timeout), 1, 3600,
+     "seconds a thumbnail may take before its renderer is killed (503)"},
+    {"thumbnail-memory", K_BYTES, AT(thumbnail_memory), 1 << 26, UINT64_MAX,
+     "address space per renderer process"},
+    {"thumbnail-models", K_BYTES, AT(thumbnail_models), 0, UINT64_MAX,
+     "GL memory for models a renderer keeps loaded"},
+    {"thumbnail-cache", K_BYTES, AT(thumbnail_cache), 0, UINT64_MAX,
+     "disk bytes of rendered thumbnails kept per model"},
 };
 #define NSETTINGS (sizeof settings / sizeof settings[0])
 
@@ -279,6 +292,12 @@ int vtd_config_load(struct vtd_config *cfg, int argc, char **argv)
     cfg->max_per_ip = 64;
     cfg->page_size = 100;
     cfg->map_cache = 256ull << 20;
+    cfg->thumbnail_renderers = 1;
+    cfg->thumbnail_queue = 64;
+    cfg->thumbnail_timeout = 30;
+    cfg->thumbnail_memory = 8ull << 30;
+    cfg->thumbnail_models = 1ull << 30;
+    cfg->thumbnail_cache = 32ull << 20;
     if (!cfg->listen || !cfg->data)
         return 2;
 

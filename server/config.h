@@ -34,6 +34,13 @@ struct vtd_config {
     uint64_t map_cache;       /* bytes of served files kept mapped between requests [256M] */
     unsigned page_size;       /* models per page of GET /api/models, at most [100] */
     bool quiet;               /* no per-request log lines [no] */
+    char *renderer;           /* the thumbnail renderer [vitrined-render beside vitrined] */
+    unsigned thumbnail_renderers; /* renderer processes [1] */
+    unsigned thumbnail_queue;     /* thumbnails waiting at most; past it 503 [64] */
+    unsigned thumbnail_timeout;   /* seconds per thumbnail before its renderer is killed [30] */
+    uint64_t thumbnail_memory;    /* address space per renderer [8G] */
+    uint64_t thumbnail_models;    /* GL memory for models kept loaded, per renderer [1G] */
+    uint64_t thumbnail_cache;     /* disk bytes of thumbnails kept per model [32M] */
 };
 
 /* Fills cfg from the sources above. On a bad value prints a message naming its source

@@ -20,10 +20,34 @@ vtd_mapcache_dep = declare_dependency(
   link_with : vtd_mapcache_lib,
   dependencies : thread_dep)
 
+# The thumbnail renderer (render.c) and its long-lived process (renderd.c): only where EGL and
+# OpenGL ES are found; without them vitrined answers 501 for thumbnails.
+egl_dep = dependency('egl', required : get_option('thumbnails'))
+gles_dep = dependency('glesv2', required : get_option('thumbnails'))
+have_thumbnails = egl_dep.found() and gles_dep.found()
+if have_thumbnails
+  shaders_h = custom_target('shaders.h',
+    input : files('../shaders/mesh.vert', '../shaders/mesh.frag'),
+    output : 'shaders.h',
+    command : [find_program('python3'), files('../shaders/embed.py'), '@OUTPUT@',
+               'vtr_mesh_vert=@INPUT0@', 'vtr_mesh_frag=@INPUT1@'])
+  vtd_render_lib = static_library('vtd_render', 'render.c', shaders_h,
+    dependencies : [vitrine_dep, egl_dep, gles_dep, cjson_dep, m_dep])
+  vtd_render_dep = declare_dependency(
+    include_directories : include_directories('.'),
+    link_with : vtd_render_lib,
+    dependencies : [vitrine_dep, egl_dep, gles_dep, cjson_dep, m_dep])
+  vitrined_render_exe = executable('vitrined-render', 'renderd.c',
+    dependencies : vtd_render_dep,
+    install : true,
+    install_dir : get_option('libexecdir'))
+endif
+
 mhd_dep = dependency('libmicrohttpd')
-vitrined_exe = executable('vitrined', 'vitrined.c', 'config.c', 'jobs.c', 'catalog.c',
-  dependencies : [vtd_store_dep, vtd_mapcache_dep, mhd_dep, cjson_dep, thread_dep],
-  c_args : [
+vitrined_sources = files('vitrined.c', 'config.c', 'jobs.c', 'catalog.c', 'thumbs.c')
+vitrined_exe = executable('vitrined', vitrined_sources,
+  dependencies : [vtd_store_dep, vtd_mapcache_dep, mhd_dep, cjson_dep, thread_dep, m_dep],
+  c_args : (have_thumbnails ? ['-DVTD_HAVE_THUMBNAILS=1'] : []) + [
     '-DVTD_WEB_INSTALLED="@0@"'.format(get_option('prefix') / get_option('datadir') / 'vitrine' / 'web'),
     '-DVTD_WEB_SOURCE="@0@"'.format(meson.project_source_root() / 'web'),
     '-DVTD_LIBEXECDIR="@0@"'.format(get_option('prefix') / get_option('libexecdir')),

@@ -13,6 +13,7 @@
 #include <linux/openat2.h>
 #include <sys/random.h>
 #include <sys/syscall.h>
+#include <time.h>
 #include <unistd.h>
 
 struct vtd_store {
@@ -413,18 +414,13 @@ enum vt_status vtd_store_list(struct vtd_store *s, char ***ids, size_t *count, s
     return VT_OK;
 }
 
-enum vt_status vtd_store_open_file(struct vtd_store *s, const char *id, const char *name, int *fd,
-                                   struct stat *st, struct vt_error *err)
+/* Opens models/REL read-only, REL being ID/NAME or ID/thumbs/NAME (checked by the callers). */
+static enum vt_status open_beneath(struct vtd_store *s, const char *id, const char *rel,
+                                   const char *name, int *fd, struct stat *st,
+                                   struct vt_error *err)
 {
-    *fd = -1;
-    if (!vtd_id_valid(id))
-        return fail(err, VT_ERR_INVALID, id, "not a model id");
-    if (!vtd_name_valid(name))
-        return fail(err, VT_ERR_INVALID, name, "not a plain file name");
-    /* One openat2 resolves ID/NAME beneath models/ with no symbolic link anywhere on the way;
-     * kernels without it (before 5.6) take the two-step path. */
-    char rel[VTD_ID_LEN + 2 + 256];
-    snprintf(rel, sizeof rel, "%s/%s", id, name);
+    /* One openat2 resolves REL beneath models/ with no symbolic link anywhere on the way;
+     * kernels without it (before 5.6) take the step-by-step path. */
     struct open_how how = {.flags = O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC,
                            .resolve = RESOLVE_NO_SYMLINKS | RESOLVE_BENEATH};
     int f = (int)syscall(SYS_openat2, s->models, rel, &how, sizeof how);
@@ -433,6 +429,14 @@ enum vt_status vtd_store_open_file(struct vtd_store *s, const char *id, const ch
         int dir = openat(s->models, id, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
         if (dir < 0)
             return fail(err, VT_ERR_IO, id, "%s", strerror(errno));
+        const char *sub = rel + VTD_ID_LEN + 1;
+        if (!strncmp(sub, "thumbs/", 7)) {
+            int t = openat(dir, "thumbs", O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+            close(dir);
+            if (t < 0)
+                return fail(err, VT_ERR_IO, name, "%s", strerror(errno));
+            dir = t;
+        }
         f = openat(dir, name, O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC);
         e = errno;
         close(dir);
@@ -447,6 +451,127 @@ enum vt_status vtd_store_open_file(struct vtd_store *s, const char *id, const ch
     }
     *fd = f;
     return VT_OK;
+}
+
+enum vt_status vtd_store_open_file(struct vtd_store *s, const char *id, const char *name, int *fd,
+                                   struct stat *st, struct vt_error *err)
+{
+    *fd = -1;
+    if (!vtd_id_valid(id))
+        return fail(err, VT_ERR_INVALID, id, "not a model id");
+    if (!vtd_name_valid(name))
+        return fail(err, VT_ERR_INVALID, name, "not a plain file name");
+    char rel[VTD_ID_LEN + 2 + 256];
+    snprintf(rel, sizeof rel, "%s/%s", id, name);
+    return open_beneath(s, id, rel, name, fd, st, err);
+}
+
+enum vt_status vtd_store_open_thumb(struct vtd_store *s, const char *id, const char *name,
+                                    int *fd, struct stat *st, struct vt_error *err)
+{
+    *fd = -1;
+    if (!vtd_id_valid(id))
+        return fail(err, VT_ERR_INVALID, id, "not a model id");
+    if (!vtd_name_valid(name))
+        return fail(err, VT_ERR_INVALID, name, "not a plain file name");
+    char rel[VTD_ID_LEN + 16 + 256];
+    snprintf(rel, sizeof rel, "%s/thumbs/%s", id, name);
+    return open_beneath(s, id, rel, name, fd, st, err);
+}
+
+enum vt_status vtd_store_thumb_paths(struct vtd_store *s, const char *id, const char *name,
+                                     char *gltf, size_t gltf_size, char *out, size_t out_size,
+                                     struct vt_error *err)
+{
+    if (!vtd_id_valid(id) || !vtd_name_valid(name))
+        return fail(err, VT_ERR_INVALID, id, "not a model id or file name");
+    int dir = openat(s->models, id, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+    if (dir < 0)
+        return fail(err, VT_ERR_IO, id, "%s", strerror(errno));
+    int t = open_subdir(dir, "thumbs");
+    int e = errno;
+    close(dir);
+    if (t < 0)
+        return fail(err, VT_ERR_IO, id, "cannot make thumbs/: %s", strerror(e));
+    close(t);
+    if ((size_t)snprintf(gltf, gltf_size, "%s/models/%s/model.gltf", s->root_path, id) >=
+            gltf_size ||
+        (size_t)snprintf(out, out_size, "%s/models/%s/thumbs/%s", s->root_path, id, name) >=
+            out_size)
+        return fail(err, VT_ERR_INVALID, id, "the data directory's path is too long");
+    return VT_OK;
+}
+
+struct thumb_file {
+    char name[256];
+    off_t size;
+    struct timespec mtime;
+};
+
+static int older_first(const void *a, const void *b)
+{
+    const struct timespec *x = &((const struct thumb_file *)a)->mtime,
+                          *y = &((const struct thumb_file *)b)->mtime;
+    if (x->tv_sec != y->tv_sec)
+        return x->tv_sec < y->tv_sec ? -1 : 1;
+    return (x->tv_nsec > y->tv_nsec) - (x->tv_nsec < y->tv_nsec);
+}
+
+void vtd_store_trim_thumbs(struct vtd_store *s, const char *id, uint64_t max_bytes,
+                           const char *keep)
+{
+    if (!vtd_id_valid(id))
+        return;
+    char rel[VTD_ID_LEN + 8];
+    snprintf(rel, sizeof rel, "%s/thumbs", id);
+    int dir = openat(s->models, rel, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+    if (dir < 0)
+        return;
+    DIR *d = fdopendir(dir);
+    if (!d) {
+        close(dir);
+        return;
+    }
+    struct thumb_file *files = NULL;
+    size_t n = 0, cap = 0;
+    uint64_t total = 0;
+    time_t now = time(NULL);
+    struct dirent *e;
+    while ((e = readdir(d))) {
+        struct stat st;
+        if (e->d_name[0] == '.' || fstatat(dirfd(d), e->d_name, &st, AT_SYMLINK_NOFOLLOW) != 0 ||
+            !S_ISREG(st.st_mode))
+            continue;
+        /* A renderer killed mid-write leaves NAME.png.XXXXXX: gone after a minute. */
+        size_t len = strlen(e->d_name);
+        if (len < 4 || strcmp(e->d_name + len - 4, ".png") != 0) {
+            if (now - st.st_mtime > 60)
+                unlinkat(dirfd(d), e->d_name, 0);
+            continue;
+        }
+        if (keep && !strcmp(e->d_name, keep))
+            continue;
+        if (n == cap) {
+            size_t c = cap ? cap * 2 : 32;
+            struct thumb_file *g = realloc(files, c * sizeof *g);
+            if (!g)
+                break;
+            files = g;
+            cap = c;
+        }
+        snprintf(files[n].name, sizeof files[n].name, "%s", e->d_name);
+        files[n].size = st.st_size;
+        files[n].mtime = st.st_mtim;
+        total += (uint64_t)st.st_size;
+        n++;
+    }
+    qsort(files, n, sizeof *files, older_first);
+    for (size_t i = 0; i < n && total > max_bytes; i++) {
+        if (unlinkat(dirfd(d), files[i].name, 0) == 0)
+            total -= (uint64_t)files[i].size;
+    }
+    free(files);
+    closedir(d);
 }
 
 enum vt_status vtd_store_read_file(struct vtd_store *s, const char *id, const char *name,

@@ -12,6 +12,7 @@
 
 #include <stdbool.h>
 #include <stddef.h>
+#include <stdint.h>
 #include <sys/stat.h>
 
 #define VTD_ID_LEN 26 /* base32 of 128 random bits */
@@ -61,6 +62,19 @@ enum vt_status vtd_store_list(struct vtd_store *store, char ***ids, size_t *coun
  * errno ENOENT in err->message when it does not exist. */
 enum vt_status vtd_store_open_file(struct vtd_store *store, const char *id, const char *name,
                                    int *fd, struct stat *st, struct vt_error *err);
+/* Thumbnails live in ROOT/models/ID/thumbs/, a cache beside the model (removed with it).
+ * Opens thumbs/name as vtd_store_open_file opens a model's file. */
+enum vt_status vtd_store_open_thumb(struct vtd_store *store, const char *id, const char *name,
+                                    int *fd, struct stat *st, struct vt_error *err);
+/* Makes thumbs/ if needed; fills the paths of the model's manifest and of thumbs/name, for the
+ * renderer (a separate process). */
+enum vt_status vtd_store_thumb_paths(struct vtd_store *store, const char *id, const char *name,
+                                     char *gltf, size_t gltf_size, char *out, size_t out_size,
+                                     struct vt_error *err);
+/* Removes the oldest thumbnails until those left take at most max_bytes (keep is never
+ * removed), and temporaries a killed renderer left. */
+void vtd_store_trim_thumbs(struct vtd_store *store, const char *id, uint64_t max_bytes,
+                           const char *keep);
 /* Reads a published model's whole file (at most max bytes) into a NUL-terminated buffer the
  * caller frees. */
 enum vt_status vtd_store_read_file(struct vtd_store *store, const char *id, const char *name,

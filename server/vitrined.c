@@ -11,14 +11,17 @@
 #include "jobs.h"
 #include "mapcache.h"
 #include "store.h"
+#include "thumbs.h"
 
 #include <arpa/inet.h>
 #include <cjson/cJSON.h>
+#include <ctype.h>
 #include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <libgen.h>
 #include <limits.h>
+#include <math.h>
 #include <microhttpd.h>
 #include <netinet/in.h>
 #include <pthread.h>
@@ -55,6 +58,7 @@ struct server {
     struct vtd_catalog *catalog;
     struct vtd_jobs *jobs;
     struct vtd_mapcache *maps; /* NULL: every file goes by sendfile */
+    struct vtd_thumbs *thumbs; /* NULL: this build (or start) has no thumbnails */
     struct MHD_Daemon *daemon;
     int web;     /* directory fd of the viewer's files, or -1 */
     int shaders; /* directory fd of the GLSL shaders (beside web/), or -1 */
@@ -108,6 +112,20 @@ struct request {
     char *reply; /* JSON */
     char location[96];
     unsigned retry_after;
+
+    /* A thumbnail being rendered for this request (GET .../thumbnail.png). */
+    struct thumb *thumb;
+};
+
+static void queue_default_thumb(struct server *sv, const char *id);
+
+/* A render job and what it is for. */
+struct thumb {
+    struct vtd_thumb_job job;
+    struct server *sv;
+    struct request *rq; /* NULL: a default thumbnail nobody waits for */
+    char id[VTD_ID_LEN + 1], name[64];
+    atomic_bool done;
 };
 
 static double ms_since(const struct timespec *t0)
@@ -959,6 +977,7 @@ static void job_done(struct vtd_job *job)
             status = MHD_HTTP_CREATED;
             snprintf(rq->location, sizeof rq->location, "/api/models/%s", id);
             snprintf(rq->note, sizeof rq->note, "model=%s convert_s=%.2f", id, job->seconds);
+            queue_default_thumb(sv, id); /* the gallery should not have to wait for it */
         }
         cJSON_Delete(meta);
         break;
@@ -1219,6 +1238,295 @@ static enum MHD_Result method_not_allowed(struct request *rq, const char *allow)
 }
 
 /* The first call of a request: headers are in. Returns MHD_YES to read a body. */
+/* ---- Thumbnails ---------------------------------------------------------------------------- */
+
+static const char *const thumb_params[] = {"w", "h", "yaw", "pitch", "bg"};
+
+struct thumb_view {
+    int w, h;
+    double yaw, pitch;
+    char bg[7];
+};
+
+static const struct thumb_view thumb_default = {512, 512, 35, 25, "eef0f2"};
+
+struct arg_check {
+    const char *bad; /* the first parameter that is not one of thumb_params */
+};
+
+static enum MHD_Result check_arg(void *cls, enum MHD_ValueKind kind, const char *key,
+                                 const char *value)
+{
+    struct arg_check *a = cls;
+    (void)kind;
+    (void)value;
+    for (size_t i = 0; i < sizeof thumb_params / sizeof *thumb_params; i++)
+        if (key && !strcmp(key, thumb_params[i]))
+            return MHD_YES;
+    a->bad = key ? key : "";
+    return MHD_NO;
+}
+
+static bool parse_side(const char *s, int *out)
+{
+    if (!s)
+        return true;
+    if (!s[0] || strspn(s, "0123456789") != strlen(s) || strlen(s) > 5)
+        return false;
+    int v = atoi(s);
+    if (v < 16 || v > 2048)
+        return false;
+    *out = v;
+    return true;
+}
+
+/* Degrees: a finite decimal number, wrapped into [-180, 180) and rounded to 0.01. */
+static bool parse_angle(const char *s, double *out)
+{
+    if (!s)
+        return true;
+    if (!s[0] || strlen(s) > 32 || strspn(s, "+-.0123456789eE") != strlen(s))
+        return false;
+    char *end;
+    errno = 0;
+    double v = strtod(s, &end);
+    if (errno || *end || !isfinite(v) || fabs(v) > 1e9)
+        return false;
+    v = fmod(v + 180, 360);
+    if (v < 0)
+        v += 360;
+    v = round((v - 180) * 100) / 100;
+    *out = v >= 180 ? v - 360 : v;
+    return true;
+}
+
+/* Parses ?w=&h=&yaw=&pitch=&bg=; on a bad one fills msg and returns false. */
+static bool parse_thumb_view(struct MHD_Connection *c, struct thumb_view *v, char *msg,
+                             size_t size)
+{
+    *v = thumb_default;
+    struct arg_check a = {NULL};
+    MHD_get_connection_values(c, MHD_GET_ARGUMENT_KIND, check_arg, &a);
+    if (a.bad) {
+        snprintf(msg, size, "unknown parameter '%.40s': a thumbnail takes w, h, yaw, pitch and bg",
+                 a.bad);
+        return false;
+    }
+    const char *w = MHD_lookup_connection_value(c, MHD_GET_ARGUMENT_KIND, "w");
+    const char *h = MHD_lookup_connection_value(c, MHD_GET_ARGUMENT_KIND, "h");
+    if (!parse_side(w, &v->w) || !parse_side(h, &v->h)) {
+        snprintf(msg, size, "w and h are whole numbers of pixels from 16 to 2048");
+        return false;
+    }
+    if (w && !h)
+        v->h = v->w; /* one side given: a square */
+    if (h && !w)
+        v->w = v->h;
+    if (!parse_angle(MHD_lookup_connection_value(c, MHD_GET_ARGUMENT_KIND, "yaw"), &v->yaw) ||
+        !parse_angle(MHD_lookup_connection_value(c, MHD_GET_ARGUMENT_KIND, "pitch"), &v->pitch)) {
+        snprintf(msg, size, "yaw and pitch are finite numbers of degrees");
+        return false;
+    }
+    const char *bg = MHD_lookup_connection_value(c, MHD_GET_ARGUMENT_KIND, "bg");
+    if (bg) {
+        if (bg[0] == '#')
+            bg++;
+        if (strlen(bg) != 6 || strspn(bg, "0123456789abcdefABCDEF") != 6) {
+            snprintf(msg, size, "bg is a colour as 6 hex digits, RRGGBB");
+            return false;
+        }
+        for (int i = 0; i < 6; i++)
+            v->bg[i] = (char)tolower((unsigned char)bg[i]);
+        v->bg[6] = 0;
+    }
+    return true;
+}
+
+/* The cache file's name for a view: WxH-HASH.png, HASH over the renderer's fingerprint and the
+ * view, so a new renderer (other shaders, other code) never serves an old image. false when no
+ * renderer has started yet. */
+static bool thumb_file_name(struct server *sv, const struct thumb_view *v, char *out, size_t size)
+{
+    char fp[17];
+    vtd_thumbs_identity(sv->thumbs, fp, NULL, 0);
+    if (!fp[0])
+        return false;
+    char key[128];
+    snprintf(key, sizeof key, "%s|%.2f|%.2f|%s", fp, v->yaw, v->pitch, v->bg);
+    uint64_t h = 0xcbf29ce484222325ull;
+    for (const char *p = key; *p; p++)
+        h = (h ^ (unsigned char)*p) * 0x100000001b3ull;
+    snprintf(out, size, "%dx%d-%016llx.png", v->w, v->h, (unsigned long long)h);
+    return true;
+}
+
+static enum MHD_Result serve_thumb(struct server *sv, struct request *rq, const char *id,
+                                   const char *name)
+{
+    int fd;
+    struct stat st;
+    struct vt_error err;
+    if (vtd_store_open_thumb(sv->store, id, name, &fd, &st, &err) != VT_OK)
+        return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "io",
+                          "the thumbnail was rendered but cannot be read");
+    /* A day: the same URL may be drawn anew by a newer renderer (a new ETag then). */
+    struct file_opts o = {"image/png", "public, max-age=86400", NULL, -1, {0}, NULL};
+    return serve_fd(rq, fd, &st, &o);
+}
+
+static void thumb_done(struct vtd_thumb_job *job)
+{
+    struct thumb *t = job->user;
+    if (job->outcome == VTD_THUMB_DONE) {
+        char def[64];
+        bool have_def = thumb_file_name(t->sv, &thumb_default, def, sizeof def);
+        vtd_store_trim_thumbs(t->sv->store, t->id, t->sv->cfg.thumbnail_cache,
+                              have_def ? def : NULL);
+    } else if (job->outcome != VTD_THUMB_STOPPED) {
+        fprintf(stderr, "vitrined: model=%s thumbnail %s failed: %s\n", t->id, t->name,
+                job->message);
+    }
+    if (!t->rq) {
+        free(t);
+        return;
+    }
+    struct request *rq = t->rq;
+    atomic_store(&t->done, true);
+    MHD_resume_connection(rq->c);
+}
+
+/* A job for model id's view v into thumbs/name. NULL with errno set when it cannot be made. */
+static struct thumb *thumb_job(struct server *sv, const char *id, const char *name,
+                               const struct thumb_view *v, struct request *rq)
+{
+    struct thumb *t = calloc(1, sizeof *t);
+    if (!t)
+        return NULL;
+    struct vt_error err;
+    if (vtd_store_thumb_paths(sv->store, id, name, t->job.gltf, sizeof t->job.gltf, t->job.out,
+                              sizeof t->job.out, &err) != VT_OK) {
+        free(t);
+        errno = ENOENT;
+        return NULL;
+    }
+    t->sv = sv;
+    t->rq = rq;
+    snprintf(t->id, sizeof t->id, "%s", id);
+    snprintf(t->name, sizeof t->name, "%s", name);
+    t->job.width = v->w;
+    t->job.height = v->h;
+    t->job.yaw = v->yaw;
+    t->job.pitch = v->pitch;
+    memcpy(t->job.background, v->bg, sizeof t->job.background);
+    t->job.background_job = rq == NULL;
+    t->job.done = thumb_done;
+    t->job.user = t;
+    return t;
+}
+
+/* Queues the default thumbnail of a model that has none (after an upload, at start). */
+static void queue_default_thumb(struct server *sv, const char *id)
+{
+    char name[64];
+    int fd;
+    struct stat st;
+    if (!sv->thumbs || !thumb_file_name(sv, &thumb_default, name, sizeof name))
+        return;
+    if (vtd_store_open_thumb(sv->store, id, name, &fd, &st, NULL) == VT_OK) {
+        close(fd);
+        return;
+    }
+    struct thumb *t = thumb_job(sv, id, name, &thumb_default, NULL);
+    if (t && !vtd_thumbs_submit(sv->thumbs, &t->job))
+        free(t); /* the queue is full: the first request renders it */
+}
+
+static enum MHD_Result get_thumbnail(struct server *sv, struct request *rq, const char *id)
+{
+    struct thumb_view v;
+    char msg[160];
+    if (!parse_thumb_view(rq->c, &v, msg, sizeof msg))
+        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_parameter", msg);
+    int fd;
+    struct stat st;
+    if (vtd_store_open_file(sv->store, id, "model.gltf", &fd, &st, NULL) != VT_OK)
+        return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
+    close(fd);
+    if (!sv->thumbs)
+        return send_error(rq, MHD_HTTP_NOT_IMPLEMENTED, "not_implemented",
+                          "this server was built without thumbnails (EGL and OpenGL ES were not "
+                          "found when it was built)");
+    char why[512], name[64];
+    if (!thumb_file_name(sv, &v, name, sizeof name)) {
+        if (!vtd_thumbs_unavailable(sv->thumbs, why, sizeof why))
+            snprintf(why, sizeof why, "the thumbnail renderer has not started yet");
+        rq->retry_after = 10;
+        return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "renderer_unavailable", why);
+    }
+    if (vtd_store_open_thumb(sv->store, id, name, &fd, &st, NULL) == VT_OK) {
+        snprintf(rq->note, sizeof rq->note, "thumb=cached");
+        struct file_opts o = {"image/png", "public, max-age=86400", NULL, -1, {0}, NULL};
+        return serve_fd(rq, fd, &st, &o);
+    }
+    if (vtd_thumbs_unavailable(sv->thumbs, why, sizeof why)) {
+        rq->retry_after = 10;
+        return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "renderer_unavailable", why);
+    }
+    struct thumb *t = thumb_job(sv, id, name, &v, rq);
+    if (!t)
+        return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
+    rq->thumb = t;
+    MHD_suspend_connection(rq->c);
+    if (!vtd_thumbs_submit(sv->thumbs, &t->job)) {
+        MHD_resume_connection(rq->c);
+        rq->thumb = NULL;
+        free(t);
+        rq->retry_after = 5;
+        return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "busy",
+                          "every thumbnail renderer is busy and the queue is full; try again "
+                          "shortly");
+    }
+    return MHD_YES;
+}
+
+/* The handler's call after the render: the file, or why there is none. */
+static enum MHD_Result thumbnail_answer(struct server *sv, struct request *rq)
+{
+    struct thumb *t = rq->thumb;
+    if (!atomic_load(&t->done))
+        return MHD_YES;
+    rq->thumb = NULL;
+    struct vtd_thumb_job *j = &t->job;
+    enum MHD_Result r;
+    snprintf(rq->note, sizeof rq->note, "thumb=%s render_ms=%.0f",
+             j->outcome == VTD_THUMB_DONE ? "rendered" : "failed", j->ms);
+    switch (j->outcome) {
+    case VTD_THUMB_DONE: r = serve_thumb(sv, rq, t->id, t->name); break;
+    case VTD_THUMB_FAILED:
+        r = send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "render_failed", j->message);
+        break;
+    case VTD_THUMB_CRASHED:
+        rq->retry_after = 2;
+        r = send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "renderer_crashed", j->message);
+        break;
+    case VTD_THUMB_TIMEOUT:
+        rq->retry_after = 10;
+        r = send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "render_timeout", j->message);
+        break;
+    case VTD_THUMB_UNAVAILABLE:
+        rq->retry_after = 10;
+        r = send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "renderer_unavailable", j->message);
+        break;
+    default:
+        rq->retry_after = 10;
+        r = send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "stopping",
+                       "the server is stopping; try again later");
+        break;
+    }
+    free(t);
+    return r;
+}
+
 static enum MHD_Result route(struct server *sv, struct request *rq, const char *method,
                              const char *url)
 {
@@ -1259,9 +1567,8 @@ static enum MHD_Result route(struct server *sv, struct request *rq, const char *
         const char *name = slash + 1;
         if (!strncmp(name, "textures/", 9))
             name += 9; /* textures are written beside model.gltf */
-        if (!strcmp(name, "thumbnail.png"))
-            return send_error(rq, MHD_HTTP_NOT_IMPLEMENTED, "not_implemented",
-                              "thumbnails are not rendered by this version yet");
+        if (!strcmp(slash + 1, "thumbnail.png"))
+            return get_thumbnail(sv, rq, id);
         /* The URL arrives percent-decoded and with dot segments kept: the name must be a plain
          * file name, checked by the store, or nothing is opened. */
         if (!vtd_name_valid(name))
@@ -1323,6 +1630,8 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
         rq->reply = NULL;
         return send_text_json(rq, rq->reply_status, reply, rq->location, rq->retry_after);
     }
+    if (rq->thumb)
+        return thumbnail_answer(sv, rq);
     if (*upload_size) {
         /* No other endpoint takes a body: discard it, then answer. */
         *upload_size = 0;
@@ -1345,6 +1654,9 @@ static void free_request(struct request *rq)
     free(rq->files);
     free(rq->part_name);
     free(rq->reply);
+    /* A connection is not closed while suspended: a thumbnail here has been rendered. */
+    if (rq->thumb && atomic_load(&rq->thumb->done))
+        free(rq->thumb);
     free(rq);
 }
 
@@ -1575,6 +1887,48 @@ static bool seed_store(struct server *sv)
     return ok;
 }
 
+/* Starts the thumbnail renderers (where this build has them) and queues the default thumbnail
+ * of every model that has none. */
+static void start_thumbnails(struct server *sv)
+{
+#ifdef VTD_HAVE_THUMBNAILS
+    const struct vtd_config *cfg = &sv->cfg;
+    struct vtd_thumbs_config tc = {
+        .renderer = cfg->renderer,
+        .renderers = cfg->thumbnail_renderers,
+        .queue = cfg->thumbnail_queue,
+        .timeout_seconds = cfg->thumbnail_timeout,
+        .memory = cfg->thumbnail_memory,
+        .cache_bytes = cfg->thumbnail_models,
+    };
+    sv->thumbs = cfg->renderer ? vtd_thumbs_start(&tc) : NULL;
+    if (!sv->thumbs) {
+        fprintf(stderr, "vitrined: thumbnails are off: cannot start the renderer threads\n");
+        return;
+    }
+    char fp[17], desc[256], why[512];
+    vtd_thumbs_identity(sv->thumbs, fp, desc, sizeof desc);
+    if (fp[0])
+        fprintf(stderr, "vitrined: thumbnails by %s (%u renderer%s)\n", desc,
+                cfg->thumbnail_renderers, cfg->thumbnail_renderers == 1 ? "" : "s");
+    else if (vtd_thumbs_unavailable(sv->thumbs, why, sizeof why))
+        fprintf(stderr, "vitrined: warning: thumbnails answer 503 for now: %s\n", why);
+    char **ids;
+    size_t n;
+    if (vtd_store_list(sv->store, &ids, &n, NULL) != VT_OK)
+        return;
+    for (size_t i = 0; i < n; i++) {
+        queue_default_thumb(sv, ids[i]);
+        free(ids[i]);
+    }
+    free(ids);
+#else
+    (void)sv;
+    fprintf(stderr, "vitrined: this build has no thumbnails (no EGL/OpenGL ES when it was "
+                    "built): they answer 501\n");
+#endif
+}
+
 static bool parse_listen(const char *arg, struct sockaddr_in *sa, char *host, size_t hostn)
 {
     const char *colon = strrchr(arg, ':');
@@ -1637,6 +1991,15 @@ int main(int argc, char **argv)
         vtd_config_free(cfg);
         return 1;
     }
+#ifdef VTD_HAVE_THUMBNAILS
+    if (!cfg->renderer) {
+        cfg->renderer = beside_self("vitrined-render");
+        if (!cfg->renderer || access(cfg->renderer, X_OK) != 0) {
+            free(cfg->renderer);
+            cfg->renderer = strdup(VTD_LIBEXECDIR "/vitrined-render");
+        }
+    }
+#endif
     if (!cfg->web) {
         char *beside = beside_self("../share/vitrine/web");
         const char *cands[] = {beside, VTD_WEB_INSTALLED, VTD_WEB_SOURCE};
@@ -1709,6 +2072,7 @@ int main(int argc, char **argv)
     }
     if (cfg->seed && vtd_catalog_count(sv.catalog) == 0)
         seed_store(&sv);
+    start_thumbnails(&sv);
 
     sv.maps = cfg->map_cache ? vtd_mapcache_new(cfg->map_cache, MAP_MAX_FILE) : NULL;
     unsigned http_threads = cfg->http_threads;
@@ -1736,6 +2100,7 @@ int main(int argc, char **argv)
             MHD_stop_daemon(sv.daemon);
         vtd_mapcache_free(sv.maps);
         vtd_jobs_stop(sv.jobs);
+        vtd_thumbs_stop(sv.thumbs);
         vtd_catalog_free(sv.catalog);
         vtd_store_close(sv.store);
         vtd_config_free(cfg);
@@ -1756,6 +2121,7 @@ int main(int argc, char **argv)
     atomic_store(&sv.stopping, true);
     MHD_socket lfd = MHD_quiesce_daemon(sv.daemon);
     vtd_jobs_stop(sv.jobs);
+    vtd_thumbs_stop(sv.thumbs); /* requests waiting for a thumbnail answer 503 */
     pthread_join(sweep, NULL);
     MHD_stop_daemon(sv.daemon);
     if (lfd != MHD_INVALID_SOCKET)

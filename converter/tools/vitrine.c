@@ -6,12 +6,17 @@
 #include <getopt.h>
 #include <stdbool.h>
 #include <libgen.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
 #include <time.h>
 #include <unistd.h>
+
+#ifdef VT_HAVE_THUMBNAILS
+#include "render.h"
+#endif
 
 static const char usage[] =
     "usage: vitrine convert IN.obj [-o DIR] [--glb] [options]\n"
@@ -20,6 +25,8 @@ static const char usage[] =
     "convert writes DIR/model.gltf + DIR/model.bin and the textures (or DIR/model.glb with\n"
     "--glb); DIR defaults to the input's name without .obj, in the current directory.\n"
     "info prints the same summary without writing anything.\n"
+    "thumbnail renders a PNG as the server does (EGL, no display needed): 512x512 by default,\n"
+    "the camera 35 degrees round from the front (yaw) and 25 above (pitch).\n"
     "\n"
     "options:\n"
     "  -o, --output DIR            output directory\n"
@@ -197,6 +204,95 @@ static void print_json(const struct vt_model *m)
     free(s);
 }
 
+/* vitrine thumbnail: the server's renderer, in this process. */
+static int thumbnail(int argc, char **argv)
+{
+#ifndef VT_HAVE_THUMBNAILS
+    (void)argc;
+    (void)argv;
+    fprintf(stderr, "vitrine: this build has no thumbnails (EGL and OpenGL ES were not found "
+                    "when it was built: install libegl-dev and libgles-dev)\n");
+    return 2;
+#else
+    static const struct option longopts[] = {
+        {"output", required_argument, NULL, 'o'},   {"size", required_argument, NULL, 's'},
+        {"yaw", required_argument, NULL, 'y'},      {"pitch", required_argument, NULL, 'p'},
+        {"background", required_argument, NULL, 'b'}, {"help", no_argument, NULL, 'h'},
+        {NULL, 0, NULL, 0},
+    };
+    struct vtr_view v = vtr_view_default();
+    const char *out = NULL;
+    int c;
+    optind = 2;
+    while ((c = getopt_long(argc, argv, "o:h", longopts, NULL)) != -1) {
+        char *end = NULL, tail;
+        switch (c) {
+        case 'o': out = optarg; break;
+        case 's':
+            if (sscanf(optarg, "%dx%d%c", &v.width, &v.height, &tail) != 2 ||
+                v.width < VTR_MIN_SIDE || v.width > VTR_MAX_SIDE || v.height < VTR_MIN_SIDE ||
+                v.height > VTR_MAX_SIDE) {
+                fprintf(stderr, "vitrine: --size takes WxH, each from %d to %d\n", VTR_MIN_SIDE,
+                        VTR_MAX_SIDE);
+                return 2;
+            }
+            break;
+        case 'y':
+        case 'p': {
+            double d = strtod(optarg, &end);
+            if (*end || end == optarg || !isfinite(d)) {
+                fprintf(stderr, "vitrine: --%s takes degrees\n", c == 'y' ? "yaw" : "pitch");
+                return 2;
+            }
+            *(c == 'y' ? &v.yaw : &v.pitch) = d;
+            break;
+        }
+        case 'b': {
+            unsigned long rgb = strtoul(optarg + (optarg[0] == '#'), &end, 16);
+            if (*end || strlen(optarg + (optarg[0] == '#')) != 6) {
+                fprintf(stderr, "vitrine: --background takes RRGGBB\n");
+                return 2;
+            }
+            for (int i = 0; i < 3; i++)
+                v.background[i] = (float)((rgb >> (16 - 8 * i)) & 0xff) / 255.0f;
+            break;
+        }
+        case 'h': fputs(usage, stdout); return 0;
+        default: fputs(usage, stderr); return 2;
+        }
+    }
+    if (optind + 1 != argc || !out) {
+        fprintf(stderr, "vitrine: thumbnail takes one MODEL.gltf and -o OUT.png\n%s", usage);
+        return 2;
+    }
+    const char *input = argv[optind];
+    struct vt_error err = {0};
+    char msg[1024];
+    struct vtr_renderer *r = NULL;
+    struct vtr_scene *scene = NULL;
+    uint8_t *png = NULL;
+    size_t size = 0;
+    int rc = 1;
+    FILE *f = NULL;
+    if (vtr_open(&r, &err) != VT_OK || vtr_load(r, input, &scene, &err) != VT_OK ||
+        vtr_render_png(r, scene, &v, &png, &size, NULL, &err) != VT_OK) {
+        fprintf(stderr, "vitrine: %s\n", vt_error_string(&err, msg, sizeof msg));
+    } else if (!(f = fopen(out, "wb")) || fwrite(png, 1, size, f) != size || fclose(f) != 0) {
+        fprintf(stderr, "vitrine: cannot write %s: %s\n", out, strerror(errno));
+        f = NULL;
+    } else {
+        f = NULL;
+        rc = 0;
+    }
+    if (f)
+        fclose(f);
+    free(png);
+    vtr_scene_free(r, scene);
+    /* No vtr_close: Mesa leaks at eglTerminate (see PLATFORM.md); the process ends here. */
+    return rc;
+#endif
+}
+
 int main(int argc, char **argv)
 {
     if (argc < 2 || strcmp(argv[1], "-h") == 0 || strcmp(argv[1], "--help") == 0) {
@@ -208,6 +304,8 @@ int main(int argc, char **argv)
         return 0;
     }
     const char *cmd = argv[1];
+    if (strcmp(cmd, "thumbnail") == 0)
+        return thumbnail(argc, argv);
     bool convert = strcmp(cmd, "convert") == 0;
     if (!convert && strcmp(cmd, "info") != 0) {
         fprintf(stderr, "vitrine: unknown command '%s'\n%s", cmd, usage);

@@ -1,0 +1,1480 @@
+/* The thumbnail renderer (render.h): EGL surfaceless + OpenGL ES 3, the viewer's shaders.
+ *
+ * What it draws follows web/vitrine.js: one GL buffer per glTF bufferView, a VAO per primitive,
+ * node transforms in the instance texture mesh.vert reads (5 RGBA32F texels an instance), the
+ * materials as shadingOf() makes them, opaque primitives first, then blended ones back to front
+ * without depth writes, the viewer's default lights and its camera framing. Where the two differ,
+ * the viewer is right and this file is the bug. */
+#define _GNU_SOURCE
+#include "render.h"
+
+#include "internal.h" /* vt_fail */
+#include "shaders.h"  /* the shaders/ files, embedded at build time */
+#include "stb_impl.h" /* vt_image_decode_rgba, vt_png_encode */
+
+#include <EGL/egl.h>
+#include <EGL/eglext.h>
+#include <GLES3/gl3.h>
+#include <cjson/cJSON.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <float.h>
+#include <math.h>
+#include <stdbool.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+#define RENDER_CODE_VERSION 1 /* bump when this file changes what it draws */
+
+#define INSTANCES_PER_ROW 400 /* mesh.vert */
+#define FOV_DEGREES 45.0      /* web/vitrine.js FOV */
+#define MAX_GLTF_BYTES (64u << 20)
+#define MAX_TEXTURE_SIDE 8192
+#define MAX_NODES 1000000
+#define MAX_DEPTH 64
+
+struct material {
+    float diffuse[4], specular[3], shininess, emissive[3], uv[9], cutoff;
+    int texture; /* glTF texture index, -1: none */
+    bool blend, double_sided;
+};
+
+struct vtr_renderer {
+    EGLDisplay dpy;
+    EGLContext ctx;
+    GLuint program;
+    struct {
+        GLint instances, instance_base, batch_vertices, view, view_normal, projection, uv_transform,
+            point_size, diffuse, specular, shininess, emissive, has_texture, texture, has_normals,
+            lighting, ambient_light, light_color, light_direction, alpha_cutoff;
+    } u;
+    GLuint msaa_fbo, msaa_color, msaa_depth, resolve_fbo, resolve_color;
+    int fbo_w, fbo_h;
+    GLuint white; /* 1x1 texture bound where a primitive has none */
+    struct material fallback; /* for primitives without a material */
+    char description[256];
+    uint64_t fingerprint;
+};
+
+
+struct prim {
+    GLuint vao;
+    GLenum mode, index_type; /* index_type 0: drawArrays */
+    GLsizei count;
+    uintptr_t index_offset;
+    bool has_normals, has_uv, has_center;
+    int material; /* -1: the default */
+    double center[3];
+};
+
+struct item { /* one draw: a primitive for a run of instances */
+    const struct prim *prim;
+    int base, count;
+    bool mirrored;
+    double center[3]; /* scene space, first instance */
+};
+
+struct texture {
+    GLuint tex, sampler;
+};
+
+struct vtr_scene {
+    GLuint *buffers; /* per bufferView, 0 where unused */
+    size_t nviews;
+    struct prim *prims;
+    size_t nprims;
+    struct item *items;
+    size_t nitems;
+    struct material *materials;
+    size_t nmaterials;
+    struct texture *textures; /* per glTF texture; tex 0 where the image failed */
+    size_t ntextures;
+    GLuint instances;
+    double min[3], max[3];
+    size_t bytes;
+};
+
+static struct material default_material(void);
+
+/* ---- small math: column-major 4x4 doubles ---------------------------------------------- */
+
+static void mat_identity(double *m)
+{
+    memset(m, 0, 16 * sizeof *m);
+    m[0] = m[5] = m[10] = m[15] = 1;
+}
+
+static void mat_mul(double *out, const double *a, const double *b)
+{
+    double r[16];
+    for (int c = 0; c < 4; c++)
+        for (int i = 0; i < 4; i++)
+            r[c * 4 + i] = a[i] * b[c * 4] + a[4 + i] * b[c * 4 + 1] + a[8 + i] * b[c * 4 + 2] +
+                           a[12 + i] * b[c * 4 + 3];
+    memcpy(out, r, sizeof r);
+}
+
+static void mat_point(const double *m, const double *p, double *out)
+{
+    double r[3];
+    for (int i = 0; i < 3; i++)
+        r[i] = m[i] * p[0] + m[4 + i] * p[1] + m[8 + i] * p[2] + m[12 + i];
+    memcpy(out, r, sizeof r);
+}
+
+static double det3(const double *m)
+{
+    return m[0] * (m[5] * m[10] - m[9] * m[6]) - m[4] * (m[1] * m[10] - m[9] * m[2]) +
+           m[8] * (m[1] * m[6] - m[5] * m[2]);
+}
+
+/* T * R * S, R from the unit quaternion q (x, y, z, w). */
+static void mat_compose(double *m, const double *t, const double *q, const double *s)
+{
+    double x = q[0], y = q[1], z = q[2], w = q[3];
+    double r[9] = {1 - 2 * (y * y + z * z), 2 * (x * y + z * w),     2 * (x * z - y * w),
+                   2 * (x * y - z * w),     1 - 2 * (x * x + z * z), 2 * (y * z + x * w),
+                   2 * (x * z + y * w),     2 * (y * z - x * w),     1 - 2 * (x * x + y * y)};
+    mat_identity(m);
+    for (int c = 0; c < 3; c++)
+        for (int i = 0; i < 3; i++)
+            m[c * 4 + i] = r[c * 3 + i] * s[c];
+    m[12] = t[0], m[13] = t[1], m[14] = t[2];
+}
+
+static void to_float(float *out, const double *in, int n)
+{
+    for (int i = 0; i < n; i++)
+        out[i] = (float)in[i];
+}
+
+/* ---- EGL and the program ------------------------------------------------------------------ */
+
+static enum vt_status gl_fail(struct vt_error *err, const char *what)
+{
+    return vt_fail(err, VT_ERR_IO, NULL, 0, 0, "%s failed (EGL error 0x%x)", what, eglGetError());
+}
+
+static GLuint compile(GLenum kind, const char *name, const char *src, struct vt_error *err)
+{
+    GLuint s = glCreateShader(kind);
+    glShaderSource(s, 1, &src, NULL);
+    glCompileShader(s);
+    GLint ok = 0;
+    glGetShaderiv(s, GL_COMPILE_STATUS, &ok);
+    if (!ok) {
+        char log[400] = "";
+        glGetShaderInfoLog(s, sizeof log, NULL, log);
+        vt_fail(err, VT_ERR_PARSE, name, 0, 0, "shader does not compile: %s", log);
+        glDeleteShader(s);
+        return 0;
+    }
+    return s;
+}
+
+static uint64_t fnv1a(uint64_t h, const void *data, size_t n)
+{
+    const unsigned char *p = data;
+    for (size_t i = 0; i < n; i++)
+        h = (h ^ p[i]) * 0x100000001b3ull;
+    return h;
+}
+
+static enum vt_status make_program(struct vtr_renderer *r, struct vt_error *err)
+{
+    GLuint vs = compile(GL_VERTEX_SHADER, "shaders/mesh.vert", vtr_mesh_vert, err);
+    GLuint fs = vs ? compile(GL_FRAGMENT_SHADER, "shaders/mesh.frag", vtr_mesh_frag, err) : 0;
+    if (!fs) {
+        glDeleteShader(vs);
+        return err ? err->status : VT_ERR_PARSE;
+    }
+    GLuint p = glCreateProgram();
+    glAttachShader(p, vs);
+    glAttachShader(p, fs);
+    glLinkProgram(p);
+    glDeleteShader(vs);
+    glDeleteShader(fs);
+    GLint ok = 0;
+    glGetProgramiv(p, GL_LINK_STATUS, &ok);
+    if (!ok) {
+        char log[400] = "";
+        glGetProgramInfoLog(p, sizeof log, NULL, log);
+        glDeleteProgram(p);
+        return vt_fail(err, VT_ERR_PARSE, "shaders/mesh.vert", 0, 0, "shaders do not link: %s",
+                       log);
+    }
+    r->program = p;
+#define U(field, name) r->u.field = glGetUniformLocation(p, name)
+    U(instances, "u_instances");
+    U(instance_base, "u_instance_base");
+    U(batch_vertices, "u_batch_vertices");
+    U(view, "u_view");
+    U(view_normal, "u_view_normal");
+    U(projection, "u_projection");
+    U(uv_transform, "u_uv_transform");
+    U(point_size, "u_point_size");
+    U(diffuse, "u_diffuse");
+    U(specular, "u_specular");
+    U(shininess, "u_shininess");
+    U(emissive, "u_emissive");
+    U(has_texture, "u_has_texture");
+    U(texture, "u_texture");
+    U(has_normals, "u_has_normals");
+    U(lighting, "u_lighting");
+    U(ambient_light, "u_ambient_light");
+    U(light_color, "u_light_color");
+    U(light_direction, "u_light_direction");
+    U(alpha_cutoff, "u_alpha_cutoff");
+#undef U
+    return VT_OK;
+}
+
+enum vt_status vtr_open(struct vtr_renderer **out, struct vt_error *err)
+{
+    *out = NULL;
+    struct vtr_renderer *r = calloc(1, sizeof *r);
+    if (!r)
+        return vt_fail_nomem(err);
+    PFNEGLGETPLATFORMDISPLAYEXTPROC get_display =
+        (PFNEGLGETPLATFORMDISPLAYEXTPROC)eglGetProcAddress("eglGetPlatformDisplayEXT");
+    if (!get_display) {
+        free(r);
+        return vt_fail(err, VT_ERR_IO, NULL, 0, 0,
+                       "EGL has no eglGetPlatformDisplayEXT (is Mesa's libegl-mesa0 installed?)");
+    }
+    r->dpy = get_display(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY, NULL);
+    EGLint major, minor;
+    if (r->dpy == EGL_NO_DISPLAY || !eglInitialize(r->dpy, &major, &minor)) {
+        enum vt_status st = gl_fail(err, "eglInitialize on the surfaceless platform (is "
+                                         "libgl1-mesa-dri installed?)");
+        free(r);
+        return st;
+    }
+    enum vt_status st = VT_OK;
+    /* Surfaceless configs have no window bit, EGL_SURFACE_TYPE's default: ask for pbuffers. */
+    static const EGLint config_attrs[] = {EGL_SURFACE_TYPE, EGL_PBUFFER_BIT, EGL_RENDERABLE_TYPE,
+                                          EGL_OPENGL_ES3_BIT, EGL_NONE};
+    static const EGLint ctx_attrs[] = {EGL_CONTEXT_MAJOR_VERSION, 3, EGL_CONTEXT_MINOR_VERSION, 0,
+                                       EGL_NONE};
+    EGLConfig config = NULL;
+    EGLint n = 0;
+    if (!eglBindAPI(EGL_OPENGL_ES_API)) {
+        st = gl_fail(err, "eglBindAPI(EGL_OPENGL_ES_API)");
+    } else if (!eglChooseConfig(r->dpy, config_attrs, &config, 1, &n) || n < 1) {
+        st = gl_fail(err, "eglChooseConfig (OpenGL ES 3)");
+    } else if ((r->ctx = eglCreateContext(r->dpy, config, EGL_NO_CONTEXT, ctx_attrs)) ==
+               EGL_NO_CONTEXT) {
+        st = gl_fail(err, "eglCreateContext (OpenGL ES 3.0)");
+    } else if (!eglMakeCurrent(r->dpy, EGL_NO_SURFACE, EGL_NO_SURFACE, r->ctx)) {
+        st = gl_fail(err, "eglMakeCurrent without a surface");
+    } else {
+        st = make_program(r, err);
+    }
+    if (st != VT_OK) {
+        vtr_close(r);
+        return st;
+    }
+    snprintf(r->description, sizeof r->description, "%s; %s",
+             (const char *)glGetString(GL_RENDERER), (const char *)glGetString(GL_VERSION));
+    uint64_t h = 0xcbf29ce484222325ull;
+    h = fnv1a(h, vtr_mesh_vert, strlen(vtr_mesh_vert));
+    h = fnv1a(h, vtr_mesh_frag, strlen(vtr_mesh_frag));
+    int version = RENDER_CODE_VERSION;
+    r->fingerprint = fnv1a(h, &version, sizeof version);
+    static const uint8_t white[4] = {255, 255, 255, 255};
+    glGenTextures(1, &r->white);
+    glBindTexture(GL_TEXTURE_2D, r->white);
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, 1, 1, 0, GL_RGBA, GL_UNSIGNED_BYTE, white);
+    r->fallback = default_material();
+    glPixelStorei(GL_PACK_ALIGNMENT, 1);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    *out = r;
+    return VT_OK;
+}
+
+const char *vtr_description(const struct vtr_renderer *r)
+{
+    return r->description;
+}
+
+uint64_t vtr_fingerprint(const struct vtr_renderer *r)
+{
+    return r->fingerprint;
+}
+
+static void free_fbo(struct vtr_renderer *r)
+{
+    glDeleteFramebuffers(1, &r->msaa_fbo);
+    glDeleteFramebuffers(1, &r->resolve_fbo);
+    glDeleteRenderbuffers(1, &r->msaa_color);
+    glDeleteRenderbuffers(1, &r->msaa_depth);
+    glDeleteRenderbuffers(1, &r->resolve_color);
+    r->msaa_fbo = r->resolve_fbo = r->msaa_color = r->msaa_depth = r->resolve_color = 0;
+    r->fbo_w = r->fbo_h = 0;
+}
+
+void vtr_close(struct vtr_renderer *r)
+{
+    if (!r)
+        return;
+    if (r->ctx != EGL_NO_CONTEXT && r->ctx) {
+        free_fbo(r);
+        glDeleteTextures(1, &r->white);
+        if (r->program)
+            glDeleteProgram(r->program);
+        eglMakeCurrent(r->dpy, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
+        eglDestroyContext(r->dpy, r->ctx);
+    }
+    eglTerminate(r->dpy);
+    free(r);
+}
+
+/* ---- glTF ----------------------------------------------------------------------------------- */
+
+struct file_map {
+    void *data;
+    size_t size;
+};
+
+struct loader {
+    const char *path; /* the .gltf, for messages */
+    int dir;          /* its directory */
+    cJSON *root;
+    const cJSON *accessors, *views, *buffers_json;
+    struct file_map *buffers;
+    size_t nbuffers;
+    struct vt_error *err;
+};
+
+static enum vt_status bad(struct loader *ld, const char *fmt, ...) VT_PRINTF(2, 3);
+static enum vt_status bad(struct loader *ld, const char *fmt, ...)
+{
+    char msg[400];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    return vt_fail(ld->err, VT_ERR_PARSE, ld->path, 0, 0, "%s", msg);
+}
+
+/* A non-negative integer member (def when absent); -1 when present but not one. */
+static long long int_of(const cJSON *o, const char *key, long long def)
+{
+    const cJSON *v = cJSON_GetObjectItemCaseSensitive(o, key);
+    if (!v)
+        return def;
+    if (!cJSON_IsNumber(v) || v->valuedouble < 0 || v->valuedouble > 9007199254740991.0 ||
+        v->valuedouble != floor(v->valuedouble))
+        return -1;
+    return (long long)v->valuedouble;
+}
+
+/* n finite numbers of the array member key into out; false (out untouched) when absent or bad. */
+static bool numbers_of(const cJSON *o, const char *key, double *out, int n)
+{
+    const cJSON *a = cJSON_GetObjectItemCaseSensitive(o, key);
+    if (!cJSON_IsArray(a) || cJSON_GetArraySize(a) != n)
+        return false;
+    double tmp[16];
+    int i = 0;
+    const cJSON *v;
+    cJSON_ArrayForEach(v, a) {
+        if (!cJSON_IsNumber(v) || !isfinite(v->valuedouble))
+            return false;
+        tmp[i++] = v->valuedouble;
+    }
+    memcpy(out, tmp, (size_t)n * sizeof *out);
+    return true;
+}
+
+static double number_of(const cJSON *o, const char *key, double def)
+{
+    const cJSON *v = cJSON_GetObjectItemCaseSensitive(o, key);
+    return cJSON_IsNumber(v) && isfinite(v->valuedouble) ? v->valuedouble : def;
+}
+
+/* A relative URI naming a file under the glTF's directory: no scheme, no absolute path, no ".."
+ * segment, no percent escapes we would have to decode. */
+static bool uri_ok(const char *u)
+{
+    if (!u || !u[0] || u[0] == '/' || strchr(u, ':') || strchr(u, '%') || strchr(u, '\\') ||
+        strlen(u) > 1024)
+        return false;
+    for (const char *s = u; *s;) {
+        const char *e = strchr(s, '/');
+        size_t n = e ? (size_t)(e - s) : strlen(s);
+        if (n == 0 || (n == 2 && s[0] == '.' && s[1] == '.'))
+            return false;
+        s += n + (e ? 1 : 0);
+    }
+    return true;
+}
+
+/* Maps a file under the glTF's directory, read-only. */
+static enum vt_status map_file(struct loader *ld, const char *uri, struct file_map *m)
+{
+    if (!uri_ok(uri))
+        return bad(ld, "'%s' is not a relative file name (data: and remote URIs are not read)",
+                   uri ? uri : "");
+    int fd = openat(ld->dir, uri, O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
+    struct stat st;
+    if (fd < 0 || fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+        int e = fd < 0 ? errno : EINVAL;
+        if (fd >= 0)
+            close(fd);
+        return vt_fail(ld->err, VT_ERR_IO, uri, 0, 0, "cannot open (referenced by %s): %s",
+                       ld->path, strerror(e));
+    }
+    m->size = (size_t)st.st_size;
+    m->data = m->size ? mmap(NULL, m->size, PROT_READ, MAP_PRIVATE, fd, 0) : NULL;
+    close(fd);
+    if (m->size && m->data == MAP_FAILED) {
+        m->data = NULL;
+        return vt_fail(ld->err, VT_ERR_IO, uri, 0, 0, "cannot map: %s", strerror(errno));
+    }
+    return VT_OK;
+}
+
+/* bufferView i: its bytes, checked against its buffer. */
+static enum vt_status view_bytes(struct loader *ld, long long i, const uint8_t **p, size_t *n,
+                                 size_t *stride)
+{
+    const cJSON *v = cJSON_GetArrayItem(ld->views, (int)i);
+    if (i < 0 || !cJSON_IsObject(v))
+        return bad(ld, "bufferView %lld does not exist", i);
+    long long b = int_of(v, "buffer", -1), off = int_of(v, "byteOffset", 0),
+              len = int_of(v, "byteLength", -1), st = int_of(v, "byteStride", 0);
+    if (b < 0 || (size_t)b >= ld->nbuffers || off < 0 || len < 0 || st < 0 ||
+        (st && (st < 4 || st > 252 || st % 4)))
+        return bad(ld, "bufferView %lld is malformed", i);
+    const struct file_map *m = &ld->buffers[b];
+    if ((unsigned long long)off > m->size || (unsigned long long)len > m->size - (size_t)off)
+        return bad(ld, "bufferView %lld runs past the end of buffer %lld (%zu bytes)", i, b,
+                   m->size);
+    *p = (const uint8_t *)m->data + off;
+    *n = (size_t)len;
+    if (stride)
+        *stride = (size_t)st;
+    return VT_OK;
+}
+
+struct accessor {
+    long long view;
+    size_t offset, count, stride, elem;
+    int comps;
+    GLenum type;
+    bool normalized;
+    double min[3], max[3];
+    bool has_bounds;
+};
+
+static int components(const char *type)
+{
+    static const char *names[] = {"SCALAR", "VEC2", "VEC3", "VEC4"};
+    for (int i = 0; i < 4; i++)
+        if (type && !strcmp(type, names[i]))
+            return i + 1;
+    return 0;
+}
+
+static size_t component_bytes(long long t)
+{
+    switch (t) {
+    case GL_BYTE:
+    case GL_UNSIGNED_BYTE: return 1;
+    case GL_SHORT:
+    case GL_UNSIGNED_SHORT: return 2;
+    case GL_UNSIGNED_INT:
+    case GL_FLOAT: return 4;
+    default: return 0;
+    }
+}
+
+/* Accessor i, checked: every element lies inside its bufferView. */
+static enum vt_status accessor(struct loader *ld, long long i, struct accessor *a)
+{
+    const cJSON *o = cJSON_GetArrayItem(ld->accessors, (int)i);
+    if (i < 0 || !cJSON_IsObject(o))
+        return bad(ld, "accessor %lld does not exist", i);
+    memset(a, 0, sizeof *a);
+    if (cJSON_GetObjectItemCaseSensitive(o, "sparse"))
+        return bad(ld, "accessor %lld is sparse (not supported)", i);
+    a->view = int_of(o, "bufferView", -2);
+    long long off = int_of(o, "byteOffset", 0), count = int_of(o, "count", -1);
+    long long ct = int_of(o, "componentType", -1);
+    a->comps = components(cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(o, "type")));
+    size_t cb = component_bytes(ct);
+    if (a->view == -2)
+        return bad(ld, "accessor %lld has no bufferView (not supported)", i);
+    if (a->view < 0 || off < 0 || count < 1 || !cb || !a->comps)
+        return bad(ld, "accessor %lld is malformed", i);
+    const uint8_t *p;
+    size_t n, stride;
+    enum vt_status st = view_bytes(ld, a->view, &p, &n, &stride);
+    if (st != VT_OK)
+        return st;
+    a->type = (GLenum)ct;
+    a->normalized = cJSON_IsTrue(cJSON_GetObjectItemCaseSensitive(o, "normalized"));
+    a->elem = cb * (size_t)a->comps;
+    a->stride = stride ? stride : a->elem;
+    a->offset = (size_t)off;
+    a->count = (size_t)count;
+    if (a->stride < a->elem || a->offset % cb)
+        return bad(ld, "accessor %lld: stride or offset does not fit its elements", i);
+    /* Last byte read: offset + (count - 1) * stride + elem, all within the view. */
+    if (a->offset > n || (a->count - 1) > (n - a->offset) / a->stride ||
+        (a->count - 1) * a->stride + a->elem > n - a->offset)
+        return bad(ld, "accessor %lld (%zu elements) runs past the end of bufferView %lld", i,
+                   a->count, a->view);
+    if (a->comps == 3)
+        a->has_bounds = numbers_of(o, "min", a->min, 3) && numbers_of(o, "max", a->max, 3);
+    return VT_OK;
+}
+
+/* Every index below vertices, or the fixed primitive-restart value of its type. */
+static bool indices_ok(struct loader *ld, const struct accessor *a, size_t vertices)
+{
+    const uint8_t *p;
+    size_t n;
+    if (view_bytes(ld, a->view, &p, &n, NULL) != VT_OK)
+        return false;
+    p += a->offset;
+    size_t count = a->count, bad_at = SIZE_MAX;
+    if (a->type == GL_UNSIGNED_BYTE) {
+        for (size_t i = 0; i < count && bad_at == SIZE_MAX; i++)
+            if (p[i * a->stride] >= vertices && p[i * a->stride] != 0xff)
+                bad_at = i;
+    } else if (a->type == GL_UNSIGNED_SHORT) {
+        for (size_t i = 0; i < count; i++) {
+            uint16_t v;
+            memcpy(&v, p + i * a->stride, 2);
+            if (v >= vertices && v != 0xffff) {
+                bad_at = i;
+                break;
+            }
+        }
+    } else {
+        for (size_t i = 0; i < count; i++) {
+            uint32_t v;
+            memcpy(&v, p + i * a->stride, 4);
+            if (v >= vertices && v != 0xffffffffu) {
+                bad_at = i;
+                break;
+            }
+        }
+    }
+    return bad_at == SIZE_MAX;
+}
+
+static GLuint view_buffer(struct loader *ld, struct vtr_scene *s, long long view,
+                          enum vt_status *st)
+{
+    if (s->buffers[view])
+        return s->buffers[view];
+    const uint8_t *p;
+    size_t n;
+    *st = view_bytes(ld, view, &p, &n, NULL);
+    if (*st != VT_OK)
+        return 0;
+    GLuint b;
+    glGenBuffers(1, &b);
+    glBindBuffer(GL_COPY_WRITE_BUFFER, b);
+    glBufferData(GL_COPY_WRITE_BUFFER, (GLsizeiptr)n, p, GL_STATIC_DRAW);
+    glBindBuffer(GL_COPY_WRITE_BUFFER, 0);
+    if (glGetError() == GL_OUT_OF_MEMORY) {
+        glDeleteBuffers(1, &b);
+        *st = vt_fail(ld->err, VT_ERR_NOMEM, ld->path, 0, 0, "out of GL memory for bufferView %lld",
+                      view);
+        return 0;
+    }
+    s->buffers[view] = b;
+    s->bytes += n;
+    return b;
+}
+
+/* Sets attribute loc from accessor index idx (of at least vertices elements). */
+static enum vt_status attribute(struct loader *ld, struct vtr_scene *s, GLuint loc,
+                                long long idx, size_t vertices, const char *name, bool vec3_float,
+                                struct accessor *out)
+{
+    struct accessor a;
+    enum vt_status st = accessor(ld, idx, &a);
+    if (st != VT_OK)
+        return st;
+    bool ok = vec3_float ? a.type == GL_FLOAT && a.comps == 3
+                         : (a.type == GL_FLOAT ||
+                            (a.normalized && (a.type == GL_UNSIGNED_BYTE ||
+                                              a.type == GL_UNSIGNED_SHORT)));
+    if (!ok)
+        return bad(ld, "accessor %lld: a %s of this component type is not supported", idx, name);
+    if (vertices && a.count < vertices)
+        return bad(ld, "accessor %lld: %s has %zu elements, POSITION %zu", idx, name, a.count,
+                   vertices);
+    GLuint b = view_buffer(ld, s, a.view, &st);
+    if (!b)
+        return st;
+    glBindBuffer(GL_ARRAY_BUFFER, b);
+    glEnableVertexAttribArray(loc);
+    glVertexAttribPointer(loc, a.comps, a.type, a.normalized, (GLsizei)a.stride,
+                          (const void *)(uintptr_t)a.offset);
+    if (out)
+        *out = a;
+    return VT_OK;
+}
+
+static enum vt_status load_primitive(struct loader *ld, struct vtr_scene *s, const cJSON *p,
+                                     struct prim *out, long long mesh)
+{
+    const cJSON *attrs = cJSON_GetObjectItemCaseSensitive(p, "attributes");
+    long long pos = int_of(attrs, "POSITION", -1);
+    long long mode = int_of(p, "mode", 4);
+    if (pos < 0)
+        return bad(ld, "mesh %lld has a primitive without POSITION", mesh);
+    if (mode < 0 || mode > 6)
+        return bad(ld, "mesh %lld: primitive mode %lld is not a glTF mode", mesh, mode);
+    glGenVertexArrays(1, &out->vao);
+    glBindVertexArray(out->vao);
+    out->mode = (GLenum)mode;
+    struct accessor a;
+    enum vt_status st = attribute(ld, s, 0, pos, 0, "POSITION", true, &a);
+    if (st != VT_OK)
+        return st;
+    size_t vertices = a.count;
+    if (a.has_bounds) {
+        out->has_center = true;
+        for (int i = 0; i < 3; i++)
+            out->center[i] = (a.min[i] + a.max[i]) / 2;
+    }
+    long long nrm = int_of(attrs, "NORMAL", -2), uv = int_of(attrs, "TEXCOORD_0", -2),
+              col = int_of(attrs, "COLOR_0", -2);
+    if (nrm != -2) {
+        if ((st = attribute(ld, s, 1, nrm, vertices, "NORMAL", true, NULL)) != VT_OK)
+            return st;
+        out->has_normals = true;
+    }
+    if (uv != -2) {
+        struct accessor t;
+        if ((st = attribute(ld, s, 2, uv, vertices, "TEXCOORD_0", false, &t)) != VT_OK)
+            return st;
+        if (t.comps != 2)
+            return bad(ld, "accessor %lld: TEXCOORD_0 is not VEC2", uv);
+        out->has_uv = true;
+    }
+    if (col != -2) {
+        struct accessor c;
+        if ((st = attribute(ld, s, 3, col, vertices, "COLOR_0", false, &c)) != VT_OK)
+            return st;
+        if (c.comps < 3)
+            return bad(ld, "accessor %lld: COLOR_0 is not VEC3 or VEC4", col);
+    }
+    long long idx = int_of(p, "indices", -2);
+    if (idx == -2) {
+        out->count = (GLsizei)(vertices > INT32_MAX ? INT32_MAX : vertices);
+    } else {
+        struct accessor ia;
+        if ((st = accessor(ld, idx, &ia)) != VT_OK)
+            return st;
+        if (ia.comps != 1 || (ia.type != GL_UNSIGNED_BYTE && ia.type != GL_UNSIGNED_SHORT &&
+                              ia.type != GL_UNSIGNED_INT) ||
+            ia.stride != ia.elem)
+            return bad(ld, "accessor %lld: indices must be tightly packed unsigned integers", idx);
+        if (ia.count > INT32_MAX)
+            return bad(ld, "accessor %lld: too many indices", idx);
+        if (!indices_ok(ld, &ia, vertices))
+            return bad(ld, "accessor %lld: an index is not below the %zu vertices", idx, vertices);
+        GLuint b = view_buffer(ld, s, ia.view, &st);
+        if (!b)
+            return st;
+        glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, b);
+        out->index_type = ia.type;
+        out->index_offset = ia.offset;
+        out->count = (GLsizei)ia.count;
+    }
+    long long mat = int_of(p, "material", -2);
+    if (mat != -2 && (mat < 0 || (size_t)mat >= s->nmaterials))
+        return bad(ld, "mesh %lld: material %lld does not exist", mesh, mat);
+    out->material = mat == -2 ? -1 : (int)mat;
+    glBindVertexArray(0);
+    return VT_OK;
+}
+
+/* web/vitrine.js shadingOf(). */
+static void shading_of(const cJSON *m, struct material *out)
+{
+    const cJSON *pbr = cJSON_GetObjectItemCaseSensitive(m, "pbrMetallicRoughness");
+    double base[4] = {1, 1, 1, 1};
+    numbers_of(pbr, "baseColorFactor", base, 4);
+    const cJSON *extras = cJSON_GetObjectItemCaseSensitive(m, "extras");
+    const cJSON *mtl = cJSON_GetObjectItemCaseSensitive(extras, "mtl");
+    double metallic = number_of(pbr, "metallicFactor", 1), rough = number_of(pbr, "roughnessFactor", 1);
+    double ks[3];
+    if (mtl && numbers_of(mtl, "Ks", ks, 3)) {
+        to_float(out->specular, ks, 3);
+        out->shininess = (float)number_of(mtl, "Ns", 10);
+    } else {
+        double f = (1 - rough) * (1 - rough);
+        for (int i = 0; i < 3; i++)
+            out->specular[i] = (float)((0.04 + (base[i] - 0.04) * metallic) * f);
+        double r4 = pow(rough, 4);
+        out->shininess = (float)fmin(1000, 2 / fmax(r4, 1e-4) - 2);
+    }
+    to_float(out->diffuse, base, 4);
+    double e[3] = {0, 0, 0};
+    numbers_of(m, "emissiveFactor", e, 3);
+    to_float(out->emissive, e, 3);
+    const cJSON *tex = cJSON_GetObjectItemCaseSensitive(pbr, "baseColorTexture");
+    out->texture = tex ? (int)int_of(tex, "index", -1) : -1;
+    const cJSON *ext = cJSON_GetObjectItemCaseSensitive(
+        cJSON_GetObjectItemCaseSensitive(tex, "extensions"), "KHR_texture_transform");
+    double off[2] = {0, 0}, sc[2] = {1, 1};
+    numbers_of(ext, "offset", off, 2);
+    numbers_of(ext, "scale", sc, 2);
+    double rot = number_of(ext, "rotation", 0), c = cos(rot), s = sin(rot);
+    double uv[9] = {c * sc[0], -s * sc[0], 0, s * sc[1], c * sc[1], 0, off[0], off[1], 1};
+    to_float(out->uv, uv, 9);
+    const char *mode = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(m, "alphaMode"));
+    out->blend = mode && !strcmp(mode, "BLEND");
+    out->cutoff = mode && !strcmp(mode, "MASK") ? (float)number_of(m, "alphaCutoff", 0.5) : -1;
+    out->double_sided = cJSON_IsTrue(cJSON_GetObjectItemCaseSensitive(m, "doubleSided"));
+}
+
+static struct material default_material(void)
+{
+    cJSON *m = cJSON_Parse("{\"pbrMetallicRoughness\":{\"metallicFactor\":0,\"roughnessFactor\":"
+                           "0.8},\"doubleSided\":true}");
+    struct material out;
+    shading_of(m, &out);
+    cJSON_Delete(m);
+    return out;
+}
+
+static bool filter_ok(long long f, bool min)
+{
+    return f == GL_NEAREST || f == GL_LINEAR ||
+           (min && (f == GL_NEAREST_MIPMAP_NEAREST || f == GL_LINEAR_MIPMAP_NEAREST ||
+                    f == GL_NEAREST_MIPMAP_LINEAR || f == GL_LINEAR_MIPMAP_LINEAR));
+}
+
+static bool wrap_ok(long long w)
+{
+    return w == GL_REPEAT || w == GL_CLAMP_TO_EDGE || w == GL_MIRRORED_REPEAT;
+}
+
+/* Texture i: its image decoded and uploaded with mipmaps, its sampler. An image that cannot be
+ * read leaves the texture empty (drawn without it, as the viewer does), not the model unread. */
+static void load_texture(struct loader *ld, struct vtr_scene *s, size_t i, const cJSON *t,
+                         const char **warning)
+{
+    const cJSON *images = cJSON_GetObjectItemCaseSensitive(ld->root, "images");
+    const cJSON *img = cJSON_GetArrayItem(images, (int)int_of(t, "source", -1));
+    if (int_of(t, "source", -1) < 0 || !img)
+        return;
+    const uint8_t *bytes = NULL;
+    size_t n = 0;
+    struct file_map m = {0};
+    struct vt_error quiet = {0};
+    struct vt_error *keep = ld->err;
+    ld->err = &quiet;
+    const char *uri = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(img, "uri"));
+    long long view = int_of(img, "bufferView", -2);
+    if (uri && map_file(ld, uri, &m) == VT_OK) {
+        bytes = m.data;
+        n = m.size;
+    } else if (!uri && view >= 0) {
+        view_bytes(ld, view, &bytes, &n, NULL);
+    }
+    ld->err = keep;
+    int w = 0, h = 0, comp;
+    uint8_t *px = NULL;
+    if (!bytes) {
+        *warning = "an image could not be read";
+    } else if (!vt_image_info(bytes, n, &w, &h, &comp) || w > MAX_TEXTURE_SIDE ||
+               h > MAX_TEXTURE_SIDE) {
+        *warning = "an image is not a PNG, JPEG, BMP or TGA of at most 8192x8192";
+    } else if (!(px = vt_image_decode_rgba(bytes, n, &w, &h))) {
+        *warning = "an image could not be decoded";
+    }
+    if (m.data)
+        munmap(m.data, m.size);
+    if (!px)
+        return;
+    struct texture *tx = &s->textures[i];
+    glGenTextures(1, &tx->tex);
+    glBindTexture(GL_TEXTURE_2D, tx->tex);
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, w, h, 0, GL_RGBA, GL_UNSIGNED_BYTE, px);
+    glGenerateMipmap(GL_TEXTURE_2D);
+    free(px);
+    s->bytes += (size_t)w * (size_t)h * 4 * 4 / 3;
+    const cJSON *samplers = cJSON_GetObjectItemCaseSensitive(ld->root, "samplers");
+    const cJSON *sm = cJSON_GetArrayItem(samplers, (int)int_of(t, "sampler", -1));
+    if (int_of(t, "sampler", -1) < 0)
+        sm = NULL;
+    long long mag = int_of(sm, "magFilter", GL_LINEAR), min = int_of(sm, "minFilter",
+                                                                     GL_LINEAR_MIPMAP_LINEAR);
+    long long ws = int_of(sm, "wrapS", GL_REPEAT), wt = int_of(sm, "wrapT", GL_REPEAT);
+    glGenSamplers(1, &tx->sampler);
+    glSamplerParameteri(tx->sampler, GL_TEXTURE_MAG_FILTER, filter_ok(mag, false) ? (GLint)mag : GL_LINEAR);
+    glSamplerParameteri(tx->sampler, GL_TEXTURE_MIN_FILTER,
+                        filter_ok(min, true) ? (GLint)min : GL_LINEAR_MIPMAP_LINEAR);
+    glSamplerParameteri(tx->sampler, GL_TEXTURE_WRAP_S, wrap_ok(ws) ? (GLint)ws : GL_REPEAT);
+    glSamplerParameteri(tx->sampler, GL_TEXTURE_WRAP_T, wrap_ok(wt) ? (GLint)wt : GL_REPEAT);
+}
+
+struct node_ref {
+    long long mesh;
+    bool mirrored;
+    double matrix[16];
+};
+
+struct walk {
+    struct loader *ld;
+    const cJSON *nodes;
+    struct node_ref *refs;
+    size_t count, cap;
+    unsigned char *seen;
+};
+
+static enum vt_status walk_node(struct walk *w, long long index, const double *parent, int depth)
+{
+    const cJSON *n = cJSON_GetArrayItem(w->nodes, (int)index);
+    if (index < 0 || !cJSON_IsObject(n))
+        return bad(w->ld, "node %lld does not exist", index);
+    if (depth > MAX_DEPTH || w->seen[index])
+        return bad(w->ld, "node %lld is part of a cycle or nested deeper than %d", index, MAX_DEPTH);
+    w->seen[index] = 1;
+    double local[16];
+    if (!numbers_of(n, "matrix", local, 16)) {
+        double t[3] = {0, 0, 0}, q[4] = {0, 0, 0, 1}, sc[3] = {1, 1, 1};
+        numbers_of(n, "translation", t, 3);
+        numbers_of(n, "rotation", q, 4);
+        numbers_of(n, "scale", sc, 3);
+        mat_compose(local, t, q, sc);
+    }
+    double m[16];
+    if (parent)
+        mat_mul(m, parent, local);
+    else
+        memcpy(m, local, sizeof m);
+    long long mesh = int_of(n, "mesh", -2);
+    if (mesh != -2) {
+        const cJSON *meshes = cJSON_GetObjectItemCaseSensitive(w->ld->root, "meshes");
+        if (mesh < 0 || mesh >= cJSON_GetArraySize(meshes))
+            return bad(w->ld, "node %lld: mesh %lld does not exist", index, mesh);
+        if (w->count == w->cap) {
+            size_t cap = w->cap ? w->cap * 2 : 64;
+            struct node_ref *r = realloc(w->refs, cap * sizeof *r);
+            if (!r)
+                return vt_fail_nomem(w->ld->err);
+            w->refs = r;
+            w->cap = cap;
+        }
+        struct node_ref *r = &w->refs[w->count++];
+        r->mesh = mesh;
+        r->mirrored = det3(m) < 0;
+        memcpy(r->matrix, m, sizeof m);
+    }
+    const cJSON *c;
+    cJSON_ArrayForEach(c, cJSON_GetObjectItemCaseSensitive(n, "children")) {
+        long long ci = cJSON_IsNumber(c) && c->valuedouble >= 0 ? (long long)c->valuedouble : -1;
+        enum vt_status st = walk_node(w, ci, m, depth + 1);
+        if (st != VT_OK)
+            return st;
+    }
+    return VT_OK;
+}
+
+static int ref_order(const void *a, const void *b)
+{
+    const struct node_ref *x = a, *y = b;
+    if (x->mesh != y->mesh)
+        return x->mesh < y->mesh ? -1 : 1;
+    return (int)x->mirrored - (int)y->mirrored;
+}
+
+/* Nodes with meshes, sorted by mesh (then mirrored last), are the instances: consecutive ids
+ * per mesh, so each primitive draws all its copies in one instanced call per handedness. */
+static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t *prim_first)
+{
+    const cJSON *nodes = cJSON_GetObjectItemCaseSensitive(ld->root, "nodes");
+    int nn = cJSON_GetArraySize(nodes);
+    if (nn > MAX_NODES)
+        return bad(ld, "%d nodes: at most %d are drawn", nn, MAX_NODES);
+    struct walk w = {ld, nodes, NULL, 0, 0, calloc((size_t)nn + 1, 1)};
+    if (!w.seen)
+        return vt_fail_nomem(ld->err);
+    enum vt_status st = VT_OK;
+    const cJSON *scenes = cJSON_GetObjectItemCaseSensitive(ld->root, "scenes");
+    long long si = int_of(ld->root, "scene", 0);
+    const cJSON *scene = cJSON_GetArrayItem(scenes, (int)(si < 0 ? 0 : si));
+    if (scene) {
+        const cJSON *r;
+        cJSON_ArrayForEach(r, cJSON_GetObjectItemCaseSensitive(scene, "nodes")) {
+            long long ri = cJSON_IsNumber(r) && r->valuedouble >= 0 ? (long long)r->valuedouble : -1;
+            if ((st = walk_node(&w, ri, NULL, 0)) != VT_OK)
+                break;
+        }
+    } else {
+        for (int i = 0; i < nn && st == VT_OK; i++)
+            if (!w.seen[i])
+                st = walk_node(&w, i, NULL, 0);
+    }
+    free(w.seen);
+    if (st != VT_OK) {
+        free(w.refs);
+        return st;
+    }
+    qsort(w.refs, w.count, sizeof *w.refs, ref_order);
+    /* The instance texture: the node's matrix, then no tint. */
+    size_t rows = (w.count + INSTANCES_PER_ROW - 1) / INSTANCES_PER_ROW;
+    if (!rows)
+        rows = 1;
+    float *tex = calloc(rows * INSTANCES_PER_ROW * 20, sizeof *tex);
+    size_t items_cap = 16, nitems = 0;
+    struct item *items = malloc(items_cap * sizeof *items);
+    if (!tex || !items) {
+        free(tex);
+        free(items);
+        free(w.refs);
+        return vt_fail_nomem(ld->err);
+    }
+    for (int i = 0; i < 3; i++) {
+        s->min[i] = INFINITY;
+        s->max[i] = -INFINITY;
+    }
+    const cJSON *meshes = cJSON_GetObjectItemCaseSensitive(ld->root, "meshes");
+    for (size_t i = 0; i < w.count; i++)
+        to_float(tex + i * 20, w.refs[i].matrix, 16);
+    for (size_t i = 0; i < w.count;) {
+        size_t j = i;
+        while (j < w.count && w.refs[j].mesh == w.refs[i].mesh &&
+               w.refs[j].mirrored == w.refs[i].mirrored)
+            j++;
+        size_t first = prim_first[w.refs[i].mesh], last = prim_first[w.refs[i].mesh + 1];
+        for (size_t k = first; k < last; k++) {
+            if (nitems == items_cap) {
+                items_cap *= 2;
+                struct item *grown = realloc(items, items_cap * sizeof *items);
+                if (!grown) {
+                    free(tex);
+                    free(items);
+                    free(w.refs);
+                    return vt_fail_nomem(ld->err);
+                }
+                items = grown;
+            }
+            struct item *it = &items[nitems++];
+            it->prim = &s->prims[k];
+            it->base = (int)i;
+            it->count = (int)(j - i);
+            it->mirrored = w.refs[i].mirrored;
+            double c[3] = {0, 0, 0};
+            if (it->prim->has_center)
+                memcpy(c, it->prim->center, sizeof c);
+            mat_point(w.refs[i].matrix, c, it->center);
+        }
+        i = j;
+    }
+    /* Bounds, as the viewer's computeBounds: every instance's primitive boxes. */
+    for (size_t i = 0; i < w.count; i++) {
+        const struct node_ref *r = &w.refs[i];
+        const cJSON *prims = cJSON_GetObjectItemCaseSensitive(cJSON_GetArrayItem(meshes, (int)r->mesh),
+                                                              "primitives");
+        const cJSON *p;
+        cJSON_ArrayForEach(p, prims) {
+            struct accessor a;
+            long long pos = int_of(cJSON_GetObjectItemCaseSensitive(p, "attributes"), "POSITION", -1);
+            struct vt_error quiet;
+            struct vt_error *keep = ld->err;
+            ld->err = &quiet;
+            bool ok = accessor(ld, pos, &a) == VT_OK && a.has_bounds;
+            ld->err = keep;
+            if (!ok)
+                continue;
+            for (int c = 0; c < 8; c++) {
+                double q[3] = {c & 1 ? a.max[0] : a.min[0], c & 2 ? a.max[1] : a.min[1],
+                               c & 4 ? a.max[2] : a.min[2]};
+                mat_point(r->matrix, q, q);
+                for (int d = 0; d < 3; d++) {
+                    s->min[d] = fmin(s->min[d], q[d]);
+                    s->max[d] = fmax(s->max[d], q[d]);
+                }
+            }
+        }
+    }
+    if (!(s->min[0] <= s->max[0]))
+        for (int i = 0; i < 3; i++)
+            s->min[i] = s->max[i] = 0;
+    free(w.refs);
+    glGenTextures(1, &s->instances);
+    glBindTexture(GL_TEXTURE_2D, s->instances);
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, INSTANCES_PER_ROW * 5, (GLsizei)rows, 0, GL_RGBA,
+                 GL_FLOAT, tex);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    free(tex);
+    s->items = items;
+    s->nitems = nitems;
+    return VT_OK;
+}
+
+static enum vt_status load(struct loader *ld, struct vtr_scene *s)
+{
+    struct file_map json = {0};
+    const char *slash = strrchr(ld->path, '/');
+    const char *name = slash ? slash + 1 : ld->path;
+    enum vt_status st = map_file(ld, name, &json);
+    if (st != VT_OK)
+        return st;
+    if (json.size > MAX_GLTF_BYTES) {
+        munmap(json.data, json.size);
+        return bad(ld, "the manifest is larger than %u MiB", MAX_GLTF_BYTES >> 20);
+    }
+    if (json.size >= 4 && !memcmp(json.data, "glTF", 4)) {
+        munmap(json.data, json.size);
+        return bad(ld, "a binary .glb: give the .gltf (vitrine convert writes both)");
+    }
+    const char *end = NULL;
+    ld->root = cJSON_ParseWithLengthOpts(json.data, json.size, &end, false);
+    if (json.data)
+        munmap(json.data, json.size);
+    if (!ld->root)
+        return bad(ld, "not JSON");
+    const cJSON *asset = cJSON_GetObjectItemCaseSensitive(ld->root, "asset");
+    const char *version = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(asset, "version"));
+    if (!version || strncmp(version, "2.", 2) != 0)
+        return bad(ld, "not glTF 2.0 (asset.version)");
+    const cJSON *req;
+    cJSON_ArrayForEach(req, cJSON_GetObjectItemCaseSensitive(ld->root, "extensionsRequired")) {
+        const char *e = cJSON_GetStringValue(req);
+        if (!e || strcmp(e, "KHR_texture_transform") != 0)
+            return bad(ld, "needs extension %s, which is not supported", e ? e : "?");
+    }
+    ld->accessors = cJSON_GetObjectItemCaseSensitive(ld->root, "accessors");
+    ld->views = cJSON_GetObjectItemCaseSensitive(ld->root, "bufferViews");
+    ld->buffers_json = cJSON_GetObjectItemCaseSensitive(ld->root, "buffers");
+    int nb = cJSON_GetArraySize(ld->buffers_json);
+    ld->buffers = calloc((size_t)nb + 1, sizeof *ld->buffers);
+    if (!ld->buffers)
+        return vt_fail_nomem(ld->err);
+    ld->nbuffers = (size_t)nb;
+    for (int i = 0; i < nb; i++) {
+        const cJSON *b = cJSON_GetArrayItem(ld->buffers_json, i);
+        const char *uri = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(b, "uri"));
+        long long len = int_of(b, "byteLength", -1);
+        if (!uri)
+            return bad(ld, "buffer %d has no uri (.glb is not read here)", i);
+        if ((st = map_file(ld, uri, &ld->buffers[i])) != VT_OK)
+            return st;
+        if (len < 0 || (unsigned long long)len > ld->buffers[i].size)
+            return bad(ld, "buffer %d (%s) is shorter than its byteLength", i, uri);
+        ld->buffers[i].size = (size_t)len; /* nothing past byteLength is read */
+    }
+    s->nviews = (size_t)cJSON_GetArraySize(ld->views);
+    s->buffers = calloc(s->nviews + 1, sizeof *s->buffers);
+    const cJSON *mats = cJSON_GetObjectItemCaseSensitive(ld->root, "materials");
+    s->nmaterials = (size_t)cJSON_GetArraySize(mats);
+    s->materials = calloc(s->nmaterials + 1, sizeof *s->materials);
+    const cJSON *texs = cJSON_GetObjectItemCaseSensitive(ld->root, "textures");
+    s->ntextures = (size_t)cJSON_GetArraySize(texs);
+    s->textures = calloc(s->ntextures + 1, sizeof *s->textures);
+    const cJSON *meshes = cJSON_GetObjectItemCaseSensitive(ld->root, "meshes");
+    size_t nmeshes = (size_t)cJSON_GetArraySize(meshes);
+    size_t *prim_first = calloc(nmeshes + 1, sizeof *prim_first);
+    if (!s->buffers || !s->materials || !s->textures || !prim_first) {
+        free(prim_first);
+        return vt_fail_nomem(ld->err);
+    }
+    size_t i = 0;
+    const cJSON *m;
+    cJSON_ArrayForEach(m, mats) {
+        shading_of(m, &s->materials[i]);
+        if (s->materials[i].texture >= (int)s->ntextures)
+            s->materials[i].texture = -1;
+        i++;
+    }
+    const char *warning = NULL;
+    i = 0;
+    cJSON_ArrayForEach(m, texs)
+        load_texture(ld, s, i++, m, &warning);
+    (void)warning;
+    size_t nprims = 0;
+    i = 0;
+    cJSON_ArrayForEach(m, meshes) {
+        prim_first[i++] = nprims;
+        nprims += (size_t)cJSON_GetArraySize(cJSON_GetObjectItemCaseSensitive(m, "primitives"));
+    }
+    prim_first[nmeshes] = nprims;
+    s->prims = calloc(nprims + 1, sizeof *s->prims);
+    if (!s->prims) {
+        free(prim_first);
+        return vt_fail_nomem(ld->err);
+    }
+    s->nprims = nprims;
+    i = 0;
+    long long mi = 0;
+    cJSON_ArrayForEach(m, meshes) {
+        const cJSON *p;
+        cJSON_ArrayForEach(p, cJSON_GetObjectItemCaseSensitive(m, "primitives")) {
+            if ((st = load_primitive(ld, s, p, &s->prims[i++], mi)) != VT_OK) {
+                glBindVertexArray(0);
+                free(prim_first);
+                return st;
+            }
+        }
+        mi++;
+    }
+    st = build_items(ld, s, prim_first);
+    free(prim_first);
+    return st;
+}
+
+enum vt_status vtr_load(struct vtr_renderer *r, const char *gltf_path, struct vtr_scene **out,
+                        struct vt_error *err)
+{
+    *out = NULL;
+    struct vtr_scene *s = calloc(1, sizeof *s);
+    if (!s)
+        return vt_fail_nomem(err);
+    char *dir = strdup(gltf_path);
+    if (!dir) {
+        free(s);
+        return vt_fail_nomem(err);
+    }
+    char *slash = strrchr(dir, '/');
+    if (slash)
+        slash[slash == dir ? 1 : 0] = 0;
+    struct loader ld = {.path = gltf_path, .err = err};
+    ld.dir = open(slash ? dir : ".", O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    free(dir);
+    enum vt_status st;
+    if (ld.dir < 0)
+        st = vt_fail(err, VT_ERR_IO, gltf_path, 0, 0, "cannot open its directory: %s",
+                     strerror(errno));
+    else
+        st = load(&ld, s);
+    for (size_t i = 0; i < ld.nbuffers; i++)
+        if (ld.buffers[i].data)
+            munmap(ld.buffers[i].data, ld.buffers[i].size);
+    free(ld.buffers);
+    cJSON_Delete(ld.root);
+    if (ld.dir >= 0)
+        close(ld.dir);
+    while (glGetError() != GL_NO_ERROR)
+        st = st == VT_OK ? vt_fail(err, VT_ERR_NOMEM, gltf_path, 0, 0, "GL failed loading it") : st;
+    if (st != VT_OK) {
+        vtr_scene_free(r, s);
+        return st;
+    }
+    *out = s;
+    return VT_OK;
+}
+
+size_t vtr_scene_bytes(const struct vtr_scene *s)
+{
+    return s->bytes;
+}
+
+void vtr_scene_free(struct vtr_renderer *r, struct vtr_scene *s)
+{
+    (void)r;
+    if (!s)
+        return;
+    for (size_t i = 0; i < s->nprims; i++)
+        if (s->prims[i].vao)
+            glDeleteVertexArrays(1, &s->prims[i].vao);
+    for (size_t i = 0; i < s->nviews; i++)
+        if (s->buffers && s->buffers[i])
+            glDeleteBuffers(1, &s->buffers[i]);
+    for (size_t i = 0; i < s->ntextures; i++) {
+        if (s->textures[i].tex)
+            glDeleteTextures(1, &s->textures[i].tex);
+        if (s->textures[i].sampler)
+            glDeleteSamplers(1, &s->textures[i].sampler);
+    }
+    if (s->instances)
+        glDeleteTextures(1, &s->instances);
+    free(s->buffers);
+    free(s->prims);
+    free(s->items);
+    free(s->materials);
+    free(s->textures);
+    free(s);
+}
+
+/* ---- Drawing -------------------------------------------------------------------------------- */
+
+struct vtr_view vtr_view_default(void)
+{
+    struct vtr_view v = {VTR_DEFAULT_SIDE, VTR_DEFAULT_SIDE, VTR_DEFAULT_YAW, VTR_DEFAULT_PITCH,
+                         {0.93f, 0.94f, 0.95f}};
+    return v;
+}
+
+static enum vt_status ensure_fbo(struct vtr_renderer *r, int w, int h, struct vt_error *err)
+{
+    if (r->fbo_w == w && r->fbo_h == h)
+        return VT_OK;
+    free_fbo(r);
+    glGenRenderbuffers(1, &r->msaa_color);
+    glBindRenderbuffer(GL_RENDERBUFFER, r->msaa_color);
+    glRenderbufferStorageMultisample(GL_RENDERBUFFER, 4, GL_RGBA8, w, h);
+    glGenRenderbuffers(1, &r->msaa_depth);
+    glBindRenderbuffer(GL_RENDERBUFFER, r->msaa_depth);
+    glRenderbufferStorageMultisample(GL_RENDERBUFFER, 4, GL_DEPTH_COMPONENT24, w, h);
+    glGenFramebuffers(1, &r->msaa_fbo);
+    glBindFramebuffer(GL_FRAMEBUFFER, r->msaa_fbo);
+    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, r->msaa_color);
+    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, r->msaa_depth);
+    GLenum a = glCheckFramebufferStatus(GL_FRAMEBUFFER);
+    glGenRenderbuffers(1, &r->resolve_color);
+    glBindRenderbuffer(GL_RENDERBUFFER, r->resolve_color);
+    glRenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, w, h);
+    glGenFramebuffers(1, &r->resolve_fbo);
+    glBindFramebuffer(GL_FRAMEBUFFER, r->resolve_fbo);
+    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER,
+                              r->resolve_color);
+    GLenum b = glCheckFramebufferStatus(GL_FRAMEBUFFER);
+    if (a != GL_FRAMEBUFFER_COMPLETE || b != GL_FRAMEBUFFER_COMPLETE) {
+        free_fbo(r);
+        return vt_fail(err, VT_ERR_NOMEM, NULL, 0, 0,
+                       "cannot make a %dx%d 4x MSAA framebuffer (status 0x%x, 0x%x)", w, h, a, b);
+    }
+    r->fbo_w = w;
+    r->fbo_h = h;
+    return VT_OK;
+}
+
+static double now_ms(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec * 1e3 + (double)t.tv_nsec / 1e6;
+}
+
+struct sorted {
+    double z;
+    const struct item *item;
+};
+
+static int far_first(const void *a, const void *b)
+{
+    double x = ((const struct sorted *)a)->z, y = ((const struct sorted *)b)->z;
+    return x < y ? -1 : x > y;
+}
+
+static void set_material(struct vtr_renderer *r, const struct vtr_scene *s, const struct item *it)
+{
+    const struct material *m =
+        it->prim->material >= 0 ? &s->materials[it->prim->material] : &r->fallback;
+    glUniform4fv(r->u.diffuse, 1, m->diffuse);
+    glUniform3fv(r->u.specular, 1, m->specular);
+    glUniform1f(r->u.shininess, m->shininess);
+    glUniform3fv(r->u.emissive, 1, m->emissive);
+    glUniform1f(r->u.alpha_cutoff, m->cutoff);
+    glUniformMatrix3fv(r->u.uv_transform, 1, GL_FALSE, m->uv);
+    const struct texture *t = it->prim->has_uv && m->texture >= 0 && s->textures[m->texture].tex
+                                  ? &s->textures[m->texture]
+                                  : NULL;
+    glUniform1i(r->u.has_texture, t ? 1 : 0);
+    glBindTexture(GL_TEXTURE_2D, t ? t->tex : r->white);
+    glBindSampler(0, t ? t->sampler : 0);
+    if (m->double_sided)
+        glDisable(GL_CULL_FACE);
+    else
+        glEnable(GL_CULL_FACE);
+}
+
+static void draw_item(struct vtr_renderer *r, const struct item *it, bool view_mirrored)
+{
+    const struct prim *p = it->prim;
+    glFrontFace(it->mirrored != view_mirrored ? GL_CW : GL_CCW);
+    glBindVertexArray(p->vao);
+    glVertexAttrib4f(3, 1, 1, 1, 1); /* COLOR_0 where the primitive has none */
+    glUniform1i(r->u.has_normals, p->has_normals ? 1 : 0);
+    glUniform1i(r->u.instance_base, it->base);
+    if (p->index_type)
+        glDrawElementsInstanced(p->mode, p->count, p->index_type,
+                                (const void *)p->index_offset, it->count);
+    else
+        glDrawArraysInstanced(p->mode, 0, p->count, it->count);
+}
+
+enum vt_status vtr_render(struct vtr_renderer *r, const struct vtr_scene *s,
+                          const struct vtr_view *v, uint8_t **rgb, struct vtr_timing *t,
+                          struct vt_error *err)
+{
+    *rgb = NULL;
+    if (v->width < VTR_MIN_SIDE || v->width > VTR_MAX_SIDE || v->height < VTR_MIN_SIDE ||
+        v->height > VTR_MAX_SIDE || !isfinite(v->yaw) || !isfinite(v->pitch))
+        return vt_fail(err, VT_ERR_INVALID, NULL, 0, 0, "a view of %dx%d is not drawn", v->width,
+                       v->height);
+    double t0 = now_ms();
+    enum vt_status st = ensure_fbo(r, v->width, v->height, err);
+    if (st != VT_OK)
+        return st;
+    /* The camera: web/vitrine.js frame() with rotation Rx(pitch) Ry(-yaw), pivot at the box's
+     * centre, distance framing the bounding sphere; where the image is taller than wide, the
+     * horizontal field of view frames it instead. */
+    double center[3], radius = 0, fov = FOV_DEGREES * M_PI / 180, aspect = (double)v->width / v->height;
+    for (int i = 0; i < 3; i++) {
+        center[i] = (s->min[i] + s->max[i]) / 2;
+        radius += (s->max[i] - s->min[i]) * (s->max[i] - s->min[i]);
+    }
+    radius = fmax(sqrt(radius) / 2, 1e-6);
+    double half = fov / 2;
+    if (aspect < 1)
+        half = atan(tan(half) * aspect);
+    double dist = radius / sin(half) * 1.05;
+    double yaw = -v->yaw * M_PI / 180, pitch = v->pitch * M_PI / 180;
+    double ry[16], rx[16], tc[16], view[16];
+    mat_identity(ry);
+    ry[0] = cos(yaw), ry[2] = -sin(yaw), ry[8] = sin(yaw), ry[10] = cos(yaw);
+    mat_identity(rx);
+    rx[5] = cos(pitch), rx[6] = sin(pitch), rx[9] = -sin(pitch), rx[10] = cos(pitch);
+    mat_identity(tc);
+    tc[12] = -center[0], tc[13] = -center[1], tc[14] = -center[2];
+    mat_mul(view, rx, ry);
+    mat_mul(view, view, tc);
+    view[14] -= dist;
+    double near = fmax(fmax(dist - 2 * radius, dist * 1e-3), 1e-6), far = dist + 2 * radius;
+    double f = 1 / tan(fov / 2), proj[16] = {0};
+    proj[0] = f / aspect;
+    proj[5] = f;
+    proj[10] = (far + near) / (near - far);
+    proj[11] = -1;
+    proj[14] = 2 * far * near / (near - far);
+    float fv[16], fp[16], fn[9];
+    to_float(fv, view, 16);
+    to_float(fp, proj, 16);
+    /* The view's upper 3x3 is a rotation: its own inverse transpose. */
+    for (int c = 0; c < 3; c++)
+        for (int i = 0; i < 3; i++)
+            fn[c * 3 + i] = (float)view[c * 4 + i];
+
+    glBindFramebuffer(GL_FRAMEBUFFER, r->msaa_fbo);
+    glViewport(0, 0, v->width, v->height);
+    glClearColor(v->background[0], v->background[1], v->background[2], 1);
+    glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+    glEnable(GL_DEPTH_TEST);
+    glEnable(GL_PRIMITIVE_RESTART_FIXED_INDEX); /* always on in WebGL 2 */
+    glUseProgram(r->program);
+    glUniformMatrix4fv(r->u.projection, 1, GL_FALSE, fp);
+    glUniformMatrix4fv(r->u.view, 1, GL_FALSE, fv);
+    glUniformMatrix3fv(r->u.view_normal, 1, GL_FALSE, fn);
+    glUniform1i(r->u.instances, 1);
+    glUniform1i(r->u.batch_vertices, 0);
+    glUniform1i(r->u.lighting, 1);
+    glUniform3f(r->u.ambient_light, 0.35f, 0.35f, 0.35f);
+    glUniform3f(r->u.light_color, 0.85f, 0.85f, 0.85f);
+    double l[3] = {0.4, 0.7, 0.6}, ll = sqrt(l[0] * l[0] + l[1] * l[1] + l[2] * l[2]);
+    glUniform3f(r->u.light_direction, (float)(l[0] / ll), (float)(l[1] / ll), (float)(l[2] / ll));
+    glUniform1f(r->u.point_size, 4); /* the viewer's at devicePixelRatio 1 */
+    glUniform1i(r->u.texture, 0);
+    glActiveTexture(GL_TEXTURE1);
+    glBindTexture(GL_TEXTURE_2D, s->instances);
+    glActiveTexture(GL_TEXTURE0);
+    bool mirrored = det3(view) < 0;
+    glDisable(GL_BLEND);
+    glDepthMask(GL_TRUE);
+    size_t nblend = 0;
+    for (size_t i = 0; i < s->nitems; i++) {
+        const struct item *it = &s->items[i];
+        const struct material *m = it->prim->material >= 0 ? &s->materials[it->prim->material] : NULL;
+        if (m && m->blend) {
+            nblend++;
+            continue;
+        }
+        set_material(r, s, it);
+        draw_item(r, it, mirrored);
+    }
+    if (nblend) {
+        struct sorted *order = malloc(nblend * sizeof *order);
+        if (!order)
+            return vt_fail_nomem(err);
+        size_t k = 0;
+        for (size_t i = 0; i < s->nitems; i++) {
+            const struct item *it = &s->items[i];
+            if (it->prim->material < 0 || !s->materials[it->prim->material].blend)
+                continue;
+            double c[3];
+            mat_point(view, it->center, c);
+            order[k].z = c[2];
+            order[k++].item = it;
+        }
+        qsort(order, nblend, sizeof *order, far_first);
+        glEnable(GL_BLEND);
+        glBlendFuncSeparate(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+        glDepthMask(GL_FALSE);
+        for (size_t i = 0; i < nblend; i++) {
+            set_material(r, s, order[i].item);
+            draw_item(r, order[i].item, mirrored);
+        }
+        glDepthMask(GL_TRUE);
+        glDisable(GL_BLEND);
+        free(order);
+    }
+    glBindVertexArray(0);
+    glBindFramebuffer(GL_READ_FRAMEBUFFER, r->msaa_fbo);
+    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, r->resolve_fbo);
+    glBlitFramebuffer(0, 0, v->width, v->height, 0, 0, v->width, v->height, GL_COLOR_BUFFER_BIT,
+                      GL_NEAREST);
+    glBindFramebuffer(GL_READ_FRAMEBUFFER, r->resolve_fbo);
+    size_t w = (size_t)v->width, h = (size_t)v->height;
+    uint8_t *rgba = malloc(w * h * 4), *out = malloc(w * h * 3);
+    if (!rgba || !out) {
+        free(rgba);
+        free(out);
+        return vt_fail_nomem(err);
+    }
+    double t1 = now_ms();
+    glReadPixels(0, 0, v->width, v->height, GL_RGBA, GL_UNSIGNED_BYTE, rgba);
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+    GLenum e = glGetError();
+    if (e != GL_NO_ERROR) {
+        free(rgba);
+        free(out);
+        return vt_fail(err, VT_ERR_IO, NULL, 0, 0, "GL error 0x%x while drawing", e);
+    }
+    /* GL's rows run bottom up; PNG's top down. */
+    for (size_t y = 0; y < h; y++) {
+        const uint8_t *src = rgba + (h - 1 - y) * w * 4;
+        uint8_t *dst = out + y * w * 3;
+        for (size_t x = 0; x < w; x++) {
+            dst[x * 3] = src[x * 4];
+            dst[x * 3 + 1] = src[x * 4 + 1];
+            dst[x * 3 + 2] = src[x * 4 + 2];
+        }
+    }
+    free(rgba);
+    double t2 = now_ms();
+    if (t) {
+        t->draw = t1 - t0;
+        t->read = t2 - t1;
+    }
+    *rgb = out;
+    return VT_OK;
+}
+
+enum vt_status vtr_render_png(struct vtr_renderer *r, const struct vtr_scene *s,
+                              const struct vtr_view *v, uint8_t **png, size_t *size,
+                              struct vtr_timing *t, struct vt_error *err)
+{
+    *png = NULL;
+    uint8_t *rgb;
+    struct vtr_timing local;
+    if (!t)
+        t = &local;
+    enum vt_status st = vtr_render(r, s, v, &rgb, t, err);
+    if (st != VT_OK)
+        return st;
+    double t0 = now_ms();
+    *png = vt_png_encode(rgb, v->width, v->height, 3, v->width * 3, 1, size);
+    free(rgb);
+    t->encode = now_ms() - t0;
+    return *png ? VT_OK : vt_fail(err, VT_ERR_NOMEM, NULL, 0, 0, "cannot encode the PNG");
+}

@@ -1,0 +1,306 @@
+/* vitrined-render: the thumbnail renderer, a long-lived child of vitrined.
+ *
+ *     vitrined-render [--memory BYTES] [--cache-bytes BYTES]
+ *
+ * It opens one EGL context and compiles the shaders once, says so on stdout, then takes jobs
+ * on stdin, one line each, and answers each with one line on stdout:
+ *
+ *     render <TAB> GLTF <TAB> OUT.png <TAB> W <TAB> H <TAB> YAW <TAB> PITCH <TAB> RRGGBB
+ *     -> ok <TAB> BYTES <TAB> LOAD_MS <TAB> DRAW_MS <TAB> ENCODE_MS
+ *     -> error <TAB> CODE <TAB> MESSAGE          (the model cannot be drawn: CODE is a vt status)
+ *
+ *     at start: ready <TAB> FINGERPRINT (16 hex digits) <TAB> DESCRIPTION
+ *           or: fatal <TAB> MESSAGE, and exit status 3
+ *
+ * OUT.png is written beside itself under a temporary name, fsynced and renamed into place: a
+ * reader sees the whole file or none. Loaded models stay in GL memory (most recently used
+ * first, at most --cache-bytes, default 1 GiB) so that more views of one model skip the load;
+ * a model is reloaded when its .gltf changes (inode or mtime). The process dies with vitrined
+ * (PR_SET_PDEATHSIG); vitrined kills it when a job takes too long and starts another. */
+#define _GNU_SOURCE
+#include "render.h"
+
+#include "internal.h" /* vt_fail */
+
+#include <errno.h>
+#include <fcntl.h>
+#include <math.h>
+#include <signal.h>
+#include <stdbool.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/prctl.h>
+#include <sys/resource.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+#if defined(__SANITIZE_ADDRESS__)
+#define RENDER_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define RENDER_ASAN 1
+#endif
+#endif
+
+#define MAX_SCENES 16
+
+struct cached {
+    char *path;
+    dev_t dev;
+    ino_t ino;
+    struct timespec mtime;
+    struct vtr_scene *scene;
+    size_t bytes;
+};
+
+static struct cached cache[MAX_SCENES]; /* [0] most recently used */
+static size_t ncached, cache_bytes, cache_limit = (size_t)1 << 30;
+
+static double now_ms(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec * 1e3 + (double)t.tv_nsec / 1e6;
+}
+
+static void drop(struct vtr_renderer *r, size_t i)
+{
+    vtr_scene_free(r, cache[i].scene);
+    cache_bytes -= cache[i].bytes;
+    free(cache[i].path);
+    memmove(&cache[i], &cache[i + 1], (ncached - i - 1) * sizeof *cache);
+    ncached--;
+}
+
+/* The scene of path, from the cache or loaded (and cached). */
+static enum vt_status scene_of(struct vtr_renderer *r, const char *path, struct vtr_scene **out,
+                               double *load_ms, struct vt_error *err)
+{
+    struct stat st;
+    *load_ms = 0;
+    if (stat(path, &st) != 0)
+        return vt_fail(err, VT_ERR_IO, NULL, 0, 0, "%s: %s", path, strerror(errno));
+    for (size_t i = 0; i < ncached; i++) {
+        if (strcmp(cache[i].path, path) != 0)
+            continue;
+        if (cache[i].dev == st.st_dev && cache[i].ino == st.st_ino &&
+            cache[i].mtime.tv_sec == st.st_mtim.tv_sec &&
+            cache[i].mtime.tv_nsec == st.st_mtim.tv_nsec) {
+            struct cached hit = cache[i];
+            memmove(&cache[1], &cache[0], i * sizeof *cache);
+            cache[0] = hit;
+            *out = hit.scene;
+            return VT_OK;
+        }
+        drop(r, i); /* changed on disk */
+        break;
+    }
+    double t0 = now_ms();
+    struct vtr_scene *s;
+    enum vt_status status = vtr_load(r, path, &s, err);
+    *load_ms = now_ms() - t0;
+    if (status != VT_OK)
+        return status;
+    size_t bytes = vtr_scene_bytes(s);
+    while (ncached && (ncached == MAX_SCENES || cache_bytes + bytes > cache_limit))
+        drop(r, ncached - 1);
+    char *copy = strdup(path);
+    if (!copy) {
+        vtr_scene_free(r, s);
+        return vt_fail_nomem(err);
+    }
+    memmove(&cache[1], &cache[0], ncached * sizeof *cache);
+    cache[0] = (struct cached){copy, st.st_dev, st.st_ino, st.st_mtim, s, bytes};
+    ncached++;
+    cache_bytes += bytes;
+    *out = s;
+    return VT_OK;
+}
+
+static bool write_all(int fd, const uint8_t *p, size_t n)
+{
+    while (n) {
+        ssize_t w = write(fd, p, n);
+        if (w < 0 && errno == EINTR)
+            continue;
+        if (w <= 0)
+            return false;
+        p += w;
+        n -= (size_t)w;
+    }
+    return true;
+}
+
+/* out, all or nothing: a temporary beside it, fsynced, renamed. */
+static enum vt_status publish(const char *out, const uint8_t *png, size_t n, struct vt_error *err)
+{
+    char tmp[4200];
+    if (snprintf(tmp, sizeof tmp, "%s.XXXXXX", out) >= (int)sizeof tmp)
+        return vt_fail(err, VT_ERR_INVALID, NULL, 0, 0, "output path too long");
+    int fd = mkostemp(tmp, O_CLOEXEC);
+    if (fd < 0)
+        return vt_fail(err, VT_ERR_IO, NULL, 0, 0, "cannot create %s: %s", tmp, strerror(errno));
+    bool ok = fchmod(fd, 0644) == 0 && write_all(fd, png, n) && fdatasync(fd) == 0;
+    int e = errno;
+    close(fd);
+    if (ok && rename(tmp, out) == 0)
+        return VT_OK;
+    if (ok)
+        e = errno;
+    unlink(tmp);
+    return vt_fail(err, VT_ERR_IO, NULL, 0, 0, "cannot write %s: %s", out, strerror(e));
+}
+
+/* Splits line in place at tabs into at most max fields; returns how many. */
+static int split(char *line, char **fields, int max)
+{
+    int n = 0;
+    for (char *p = line; n < max;) {
+        fields[n++] = p;
+        char *tab = strchr(p, '\t');
+        if (!tab)
+            break;
+        *tab = 0;
+        p = tab + 1;
+    }
+    return n;
+}
+
+static bool parse_int(const char *s, int lo, int hi, int *out)
+{
+    char *end;
+    errno = 0;
+    long v = strtol(s, &end, 10);
+    if (errno || end == s || *end || v < lo || v > hi)
+        return false;
+    *out = (int)v;
+    return true;
+}
+
+static bool parse_double(const char *s, double *out)
+{
+    char *end;
+    errno = 0;
+    double v = strtod(s, &end);
+    if (errno || end == s || *end || !isfinite(v))
+        return false;
+    *out = v;
+    return true;
+}
+
+static bool parse_rgb(const char *s, float *rgb)
+{
+    if (strlen(s) != 6 || strspn(s, "0123456789abcdefABCDEF") != 6)
+        return false;
+    unsigned long v = strtoul(s, NULL, 16);
+    rgb[0] = (float)((v >> 16) & 0xff) / 255.0f;
+    rgb[1] = (float)((v >> 8) & 0xff) / 255.0f;
+    rgb[2] = (float)(v & 0xff) / 255.0f;
+    return true;
+}
+
+/* One line of the answer; the message's tabs and newlines become spaces. */
+static void answer_error(const struct vt_error *err)
+{
+    char buf[900];
+    vt_error_string(err, buf, sizeof buf);
+    for (char *p = buf; *p; p++)
+        if (*p == '\t' || *p == '\n' || *p == '\r')
+            *p = ' ';
+    printf("error\t%s\t%s\n", vt_status_name(err->status), buf);
+}
+
+static void job(struct vtr_renderer *r, char *line)
+{
+    char *f[9];
+    struct vtr_view v;
+    struct vt_error err = {0};
+    if (split(line, f, 9) != 8 || strcmp(f[0], "render") != 0 ||
+        !parse_int(f[3], VTR_MIN_SIDE, VTR_MAX_SIDE, &v.width) ||
+        !parse_int(f[4], VTR_MIN_SIDE, VTR_MAX_SIDE, &v.height) || !parse_double(f[5], &v.yaw) ||
+        !parse_double(f[6], &v.pitch) || !parse_rgb(f[7], v.background)) {
+        vt_fail(&err, VT_ERR_INVALID, NULL, 0, 0, "malformed job line");
+        answer_error(&err);
+        return;
+    }
+    struct vtr_scene *s = NULL;
+    double load_ms;
+    enum vt_status st = scene_of(r, f[1], &s, &load_ms, &err);
+    uint8_t *png = NULL;
+    size_t n = 0;
+    struct vtr_timing t = {0};
+    if (st == VT_OK)
+        st = vtr_render_png(r, s, &v, &png, &n, &t, &err);
+    if (st == VT_OK)
+        st = publish(f[2], png, n, &err);
+    free(png);
+    if (st != VT_OK)
+        answer_error(&err);
+    else
+        printf("ok\t%zu\t%.1f\t%.1f\t%.1f\n", n, load_ms, t.draw + t.read, t.encode);
+}
+
+static bool parse_bytes(const char *s, size_t *out)
+{
+    char *end;
+    errno = 0;
+    unsigned long long v = strtoull(s, &end, 10);
+    if (errno || end == s || *end || s[0] == '-')
+        return false;
+    *out = (size_t)v;
+    return true;
+}
+
+int main(int argc, char **argv)
+{
+    size_t memory = 0;
+    for (int i = 1; i < argc; i++) {
+        if (!strcmp(argv[i], "--memory") && i + 1 < argc && parse_bytes(argv[i + 1], &memory)) {
+            i++;
+        } else if (!strcmp(argv[i], "--cache-bytes") && i + 1 < argc &&
+                   parse_bytes(argv[i + 1], &cache_limit)) {
+            i++;
+        } else {
+            fprintf(stderr, "usage: vitrined-render [--memory BYTES] [--cache-bytes BYTES]\n");
+            return 2;
+        }
+    }
+    prctl(PR_SET_PDEATHSIG, SIGKILL);
+    if (getppid() == 1)
+        return 1; /* the parent is gone already */
+    signal(SIGPIPE, SIG_IGN);
+    struct rlimit core = {0, 0};
+    setrlimit(RLIMIT_CORE, &core);
+#ifdef RENDER_ASAN
+    memory = 0; /* ASan reserves terabytes of shadow: no address-space limit under it */
+#endif
+    if (memory) {
+        struct rlimit as = {memory, memory};
+        setrlimit(RLIMIT_AS, &as);
+    }
+    setvbuf(stdout, NULL, _IOLBF, 0);
+    struct vtr_renderer *r;
+    struct vt_error err = {0};
+    if (vtr_open(&r, &err) != VT_OK) {
+        char buf[900];
+        vt_error_string(&err, buf, sizeof buf);
+        printf("fatal\t%s\n", buf);
+        return 3;
+    }
+    printf("ready\t%016llx\t%s\n", (unsigned long long)vtr_fingerprint(r), vtr_description(r));
+    char *line = NULL;
+    size_t cap = 0;
+    ssize_t n;
+    while ((n = getline(&line, &cap, stdin)) > 0) {
+        if (line[n - 1] == '\n')
+            line[n - 1] = 0;
+        job(r, line);
+    }
+    free(line);
+    while (ncached)
+        drop(r, ncached - 1);
+    /* No vtr_close: Mesa leaks at eglTerminate (PLATFORM.md), and the process ends here. */
+    return 0;
+}

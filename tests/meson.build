@@ -15,7 +15,7 @@ test_env.set('VITRINE_CORPUS', corpus_dir)
 test_env.set('ASAN_OPTIONS', 'halt_on_error=1:abort_on_error=1:detect_leaks=1')
 test_env.set('UBSAN_OPTIONS', 'halt_on_error=1:print_stacktrace=1')
 
-foreach d : ['unit', 'corpus', 'hostile', 'fuzz', 'integration', 'browser']
+foreach d : ['unit', 'corpus', 'hostile', 'fuzz', 'integration', 'thumbs', 'browser']
   if import('fs').exists(d / 'meson.build')
     subdir(d)
   endif

@@ -5,7 +5,7 @@
 # Usage: tests/bench/run.sh [--vitrine PATH] [--size small|full] [--runs N]
 #                           [--slow SECONDS] [--cache DIR] [--validate]
 #
-#   --vitrine PATH  converter binary (default: build/converter/vitrine)
+#   --vitrine PATH  converter binary (default: build/converter/tools/vitrine)
 #   --size          full (default): ~2,000,000-triangle torus, ~168 MB OBJ (and ~109 MB
 #                   without normals); small: ~20,000 triangles, for a quick check
 #   --runs N        runs per tool and input (default 3); the median wall time is reported
@@ -49,7 +49,7 @@
 set -u
 
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
-VITRINE="$ROOT/build/converter/vitrine"
+VITRINE="$ROOT/build/converter/tools/vitrine"
 SIZE=full
 RUNS=3
 SLOW=20

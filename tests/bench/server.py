@@ -116,7 +116,7 @@ def main():
     if not build:
         sys.exit("no build with server/vitrined (meson setup build-rel -Dbuildtype=release)")
     vtd.VITRINED = os.path.join(build, "server", "vitrined")
-    vitrine = os.path.join(build, "converter", "vitrine")
+    vitrine = os.path.join(build, "converter", "tools", "vitrine")
     for tool in ("wrk", "nginx"):
         if not shutil.which(tool) and not os.path.exists(f"/usr/sbin/{tool}"):
             sys.exit(f"{tool} is missing: deploy/install-deps.sh --bench")

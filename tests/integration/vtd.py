@@ -28,7 +28,7 @@ def binary(env_name, *fallback):
 
 
 VITRINED = binary("VITRINED", "server", "vitrined")
-VITRINE = binary("VITRINE", "converter", "vitrine")
+VITRINE = binary("VITRINE", "converter", "tools", "vitrine")
 
 
 def corpus_dir():

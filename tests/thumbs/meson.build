@@ -1,0 +1,13 @@
+# Thumbnails with real EGL (llvmpipe here): golden images of corpus models and a fixture
+# rendered by `vitrine thumbnail`. Only where this build has thumbnails.
+if have_thumbnails
+  thumbs_env = test_env
+  # Mesa's llvmpipe keeps allocations past exit (PLATFORM.md): no leak report from GL runs.
+  thumbs_env.set('ASAN_OPTIONS', 'halt_on_error=1:abort_on_error=1:detect_leaks=0')
+  test('golden', python3,
+    args : [files('run_golden.py')],
+    env : thumbs_env,
+    suite : 'thumbnails',
+    timeout : 300,
+    depends : [vitrine_exe])
+endif

@@ -53,3 +53,13 @@ vitrined_exe = executable('vitrined', vitrined_sources,
     '-DVTD_LIBEXECDIR="@0@"'.format(get_option('prefix') / get_option('libexecdir')),
   ],
   install : true)
+
+# vitrined as a machine without EGL builds it (thumbnails answer 501): for the tests, which
+# check that answer and the gallery's placeholder on a machine that has EGL. Not installed.
+vitrined_nothumbs_exe = executable('vitrined-nothumbs', vitrined_sources,
+  dependencies : [vtd_store_dep, vtd_mapcache_dep, mhd_dep, cjson_dep, thread_dep, m_dep],
+  c_args : [
+    '-DVTD_WEB_SOURCE="@0@"'.format(meson.project_source_root() / 'web'),
+    '-DVTD_LIBEXECDIR="@0@"'.format(get_option('prefix') / get_option('libexecdir')),
+  ],
+  install : false)

@@ -246,11 +246,13 @@ static void run(struct renderer *r, struct vtd_thumb_job *job)
             }
             r->failed_at = 0;
         }
-        if (write_all(r->to, line, (size_t)n))
+        /* A renderer that died while idle has closed its stdout (or dies as we write): start
+         * another, once. */
+        struct pollfd hup = {r->from, POLLIN, 0};
+        bool dead = poll(&hup, 1, 0) == 1 && (hup.revents & (POLLHUP | POLLERR));
+        if (!dead && write_all(r->to, line, (size_t)n))
             break;
-        /* It died while idle (the write found no reader): start another, once. */
-        int status;
-        reap(r, true, &status);
+        reap(r, true, NULL);
         if (attempt) {
             job->outcome = VTD_THUMB_CRASHED;
             snprintf(job->message, sizeof job->message, "the renderer stopped taking jobs");

@@ -1248,7 +1248,8 @@ struct thumb_view {
     char bg[7];
 };
 
-static const struct thumb_view thumb_default = {512, 512, 35, 25, "eef0f2"};
+/* The viewer's start: 35 degrees round, 25 above, its background (0.93, 0.94, 0.95). */
+static const struct thumb_view thumb_default = {512, 512, 35, 25, "edf0f2"};
 
 struct arg_check {
     const char *bad; /* the first parameter that is not one of thumb_params */

@@ -7,7 +7,8 @@ import os from 'node:os';
 import path from 'node:path';
 import { gzipSync } from 'node:zlib';
 import {
-  Daemon, SAMPLE_DIR, gridObj, noProblems, openPage, runSuite, sampleFile, textFile,
+  Daemon, SAMPLE_DIR, VITRINED_NOTHUMBS, gridObj, noProblems, openPage, runSuite, sampleFile,
+  textFile,
 } from './harness.mjs';
 
 // Generous: a conversion under AddressSanitizer is several times slower.
@@ -319,31 +320,71 @@ const tests = {
   },
 
   async thumbnail_placeholder_when_server_has_none({ browser, checks }) {
-    const name = 'thumbnail';
+    const name = 'thumbnail placeholder';
+    // The daemon as a machine without EGL builds it: thumbnails answer 501.
+    const bare = await new Daemon([], { binary: VITRINED_NOTHUMBS }).start();
+    const { page, watched, context } = await openPage(browser, null);
+    try {
+      await bare.uploadObj('thumbnail', TRIANGLE);
+      await page.goto(bare.url('/'));
+      await galleryReady(page);
+      await page.waitForSelector('#models li .thumb[data-thumb="placeholder"]', WAIT);
+      const first = await page.$eval('#models li', (li) => {
+        const thumb = li.querySelector('.thumb');
+        const ph = thumb.querySelector('.thumb-placeholder');
+        const box = ph.getBoundingClientRect();
+        return {
+          state: thumb.dataset.thumb,
+          img: !!thumb.querySelector('img'),
+          visible: getComputedStyle(ph).visibility === 'visible' && box.width > 50 && box.height > 40,
+          initials: ph.querySelector('.thumb-initials')?.textContent,
+          cube: !!ph.querySelector('svg polygon'),
+          name: li.querySelector('.card-name').textContent,
+        };
+      });
+      checks.check(`${name}: the failed image is replaced by the placeholder`,
+        first.state === 'placeholder' && !first.img, JSON.stringify(first));
+      checks.check(`${name}: the placeholder is shown, with a cube and the initials`,
+        first.visible && first.cube && first.initials === first.name.slice(0, 2).toUpperCase(),
+        JSON.stringify(first));
+      checks.check(`${name}: the thumbnail URL was asked for and answered 501`,
+        watched.events.some((e) => e.kind === 'response' && e.text === '501' && /thumbnail\.png$/.test(e.url)),
+        watched.describe(watched.events));
+      noProblems(checks, name, watched);
+    } finally {
+      await context.close();
+      await bare.stop();
+    }
+  },
+
+  async thumbnail_image_from_the_renderer({ browser, checks }) {
+    const name = 'thumbnail image';
+    await daemon.uploadObj('rendered', TRIANGLE);
     const { page, watched, context } = await openPage(browser, daemon.url('/'));
     await galleryReady(page);
-    await page.waitForSelector('#models li .thumb[data-thumb="placeholder"]', WAIT);
-    const first = await page.$eval('#models li', (li) => {
-      const thumb = li.querySelector('.thumb');
-      const ph = thumb.querySelector('.thumb-placeholder');
-      const box = ph.getBoundingClientRect();
-      return {
-        state: thumb.dataset.thumb,
-        img: !!thumb.querySelector('img'),
-        visible: getComputedStyle(ph).visibility === 'visible' && box.width > 50 && box.height > 40,
-        initials: ph.querySelector('.thumb-initials')?.textContent,
-        cube: !!ph.querySelector('svg polygon'),
-        name: li.querySelector('.card-name').textContent,
-      };
+    const card = page.locator('#models li', { hasText: 'rendered' }).first();
+    await card.locator('.thumb[data-thumb="image"]').waitFor(WAIT);
+    const shown = await card.evaluate((li) => {
+      const img = li.querySelector('.thumb img');
+      const box = img.getBoundingClientRect();
+      // What the image shows: some pixels are not the background (the triangle is drawn).
+      const c = document.createElement('canvas');
+      c.width = img.naturalWidth;
+      c.height = img.naturalHeight;
+      const g = c.getContext('2d');
+      g.drawImage(img, 0, 0);
+      const px = g.getImageData(0, 0, c.width, c.height).data;
+      let drawn = 0;
+      for (let i = 0; i < px.length; i += 4) {
+        if (Math.abs(px[i] - px[0]) + Math.abs(px[i + 1] - px[1]) + Math.abs(px[i + 2] - px[2]) > 30) drawn++;
+      }
+      return { w: img.naturalWidth, h: img.naturalHeight, drawn: drawn / (px.length / 4),
+               visible: box.width > 50 && box.height > 40 };
     });
-    checks.check(`${name}: the failed image is replaced by the placeholder`,
-      first.state === 'placeholder' && !first.img, JSON.stringify(first));
-    checks.check(`${name}: the placeholder is shown, with a cube and the initials`,
-      first.visible && first.cube && first.initials === first.name.slice(0, 2).toUpperCase(),
-      JSON.stringify(first));
-    checks.check(`${name}: the thumbnail URL was asked for and answered 501`,
-      watched.events.some((e) => e.kind === 'response' && e.text === '501' && /thumbnail\.png$/.test(e.url)),
-      watched.describe(watched.events));
+    checks.check(`${name}: the card shows the server's 512x512 PNG`,
+      shown.w === 512 && shown.h === 512 && shown.visible, JSON.stringify(shown));
+    checks.check(`${name}: the PNG shows the model (${(shown.drawn * 100).toFixed(0)}% of it drawn)`,
+      shown.drawn > 0.02, JSON.stringify(shown));
     noProblems(checks, name, watched);
     await context.close();
   },

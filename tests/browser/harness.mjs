@@ -15,6 +15,8 @@ export const SOURCE_ROOT = process.env.VITRINE_SOURCE_ROOT
   || path.resolve(path.dirname(fileURLToPath(import.meta.url)), '..', '..');
 export const SAMPLE_DIR = path.join(SOURCE_ROOT, 'tests', 'fixtures', 'sample');
 const VITRINED = process.env.VITRINED || path.join(SOURCE_ROOT, 'build', 'server', 'vitrined');
+export const VITRINED_NOTHUMBS = process.env.VITRINED_NOTHUMBS ||
+  path.join(SOURCE_ROOT, 'build', 'server', 'vitrined-nothumbs');
 const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
 
 // PLATFORM.md, "WebGL in headless Chromium": these flags, and nothing but loopback.
@@ -75,8 +77,10 @@ export function launchBrowser(chromium) {
 // ---- The daemon ----------------------------------------------------------------------------
 
 export class Daemon {
-  constructor(args = []) {
+  // binary: another vitrined to run (VITRINED_NOTHUMBS: the build without thumbnails).
+  constructor(args = [], { binary = VITRINED } = {}) {
     this.args = args;
+    this.binary = binary;
     this.dir = mkdtempSync(path.join(os.tmpdir(), 'vitrine-browser-'));
     this.log = '';
     this.port = 0;
@@ -87,7 +91,7 @@ export class Daemon {
   start(timeoutMs = 60000) {
     const args = ['--listen', '127.0.0.1:0', '--data', path.join(this.dir, 'data'),
       '--web', path.join(SOURCE_ROOT, 'web'), ...this.args];
-    this.proc = spawn(VITRINED, args, { stdio: ['ignore', 'pipe', 'pipe'] });
+    this.proc = spawn(this.binary, args, { stdio: ['ignore', 'pipe', 'pipe'] });
     this.proc.stderr.on('data', (d) => { this.log += d; });
     this.exited = new Promise((resolve) => this.proc.on('exit', (code, sig) => resolve(code ?? sig)));
     return new Promise((resolve, reject) => {

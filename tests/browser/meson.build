@@ -4,6 +4,11 @@
 if node.found()
   browser_env = test_env
   browser_env.set('VITRINED', vitrined_exe.full_path())
+  browser_env.set('VITRINED_NOTHUMBS', vitrined_nothumbs_exe.full_path())
+  browser_deps = [vitrined_exe, vitrined_worker_exe, vitrined_nothumbs_exe]
+  if have_thumbnails
+    browser_deps += [vitrined_render_exe]
+  endif
 
   # Uploads by file input, drop and folder; progress; errors and warnings as the server words
   # them; paging; the thumbnail placeholder; the token; narrow screens; no console errors or
@@ -14,7 +19,7 @@ if node.found()
     suite : 'browser',
     timeout : 300,
     is_parallel : false, # Chromium takes both cores; timing checks elsewhere would suffer
-    depends : [vitrined_exe, vitrined_worker_exe])
+    depends : browser_deps)
 
   # The viewer draws the model, texture colours, hiding nodes, lighting, mouse = API camera
   # and the hash, texture filters on the samplers, context loss, errors (unknown model, no
@@ -25,5 +30,5 @@ if node.found()
     suite : 'browser',
     timeout : 400,
     is_parallel : false,
-    depends : [vitrined_exe, vitrined_worker_exe])
+    depends : browser_deps)
 endif

@@ -625,6 +625,74 @@ const tests = {
     await context.close();
   },
 
+  async 'the server thumbnail agrees with the viewer'({ browser, checks }) {
+    // The same model, camera (the viewer's start = the thumbnail's default view) and size,
+    // drawn by the viewer in Chromium (ANGLE on SwiftShader) and by vitrined's renderer (EGL on
+    // llvmpipe). Silhouettes (pixels off the background by more than 12) must overlap in at
+    // least 95% of their union (the issue's bound). Inside both, the mean colour difference
+    // must stay under 4 of 255 per channel: the two run the same shaders on the same data, so
+    // what differs is rasteriser rounding, MSAA sample patterns at edges, mipmap selection and
+    // blending precision. Measured here: 0.1 (textured box) to 2.0 (the see-through glass). An
+    // ambient light 0.05 brighter in the renderer gave 5.5-7.5, and a camera turned by 3 degrees
+    // 4-17 (with overlaps of 96-97%, which the silhouette bound alone lets through).
+    if (!ids.glass) {
+      const dir = path.join(SOURCE_ROOT, 'tests', 'fixtures', 'glass');
+      ids.glass = await uploadFiles(['glass.obj', 'glass.mtl'].map(
+        (n) => [n, readFileSync(path.join(dir, n))]), 'glass');
+    }
+    const { page, watched, context } = await openPage(browser, null, { viewport: { width: 256, height: 256 } });
+    await page.route('**/__agree.html', (route) => route.fulfill({ status: 200, contentType: 'text/html',
+      body: `<!doctype html><html><body style="margin:0">
+<canvas id="c" width="256" height="256" style="width:256px;height:256px"></canvas>
+<script type="module">
+import { Viewer } from '/vitrine.js';
+window.agree = async (id) => {
+  const canvas = document.getElementById('c');
+  const v = new Viewer(canvas, { controls: false });
+  await v.load('/api/models/' + id + '/model.gltf');
+  v.render();
+  const gl = v.gl, w = gl.drawingBufferWidth, h = gl.drawingBufferHeight;
+  const ours = new Uint8Array(w * h * 4);
+  gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, ours);
+  const res = await fetch('/api/models/' + id + '/thumbnail.png?w=' + w + '&h=' + h);
+  const img = await createImageBitmap(await res.blob(), { colorSpaceConversion: 'none', premultiplyAlpha: 'none' });
+  const c2 = new OffscreenCanvas(w, h).getContext('2d', { colorSpace: 'srgb' });
+  c2.drawImage(img, 0, 0);
+  const thumb = c2.getImageData(0, 0, w, h).data;
+  const bgA = [ours[0], ours[1], ours[2]], bgB = [thumb[0], thumb[1], thumb[2]];
+  let union = 0, both = 0, diff = 0;
+  for (let y = 0; y < h; y++) {
+    for (let x = 0; x < w; x++) {
+      const a = ((h - 1 - y) * w + x) * 4, b = (y * w + x) * 4; // GL rows bottom up
+      const inA = Math.max(...[0, 1, 2].map((k) => Math.abs(ours[a + k] - bgA[k]))) > 12;
+      const inB = Math.max(...[0, 1, 2].map((k) => Math.abs(thumb[b + k] - bgB[k]))) > 12;
+      if (inA || inB) union++;
+      if (inA && inB) {
+        both++;
+        diff += [0, 1, 2].reduce((n, k) => n + Math.abs(ours[a + k] - thumb[b + k]), 0) / 3;
+      }
+    }
+  }
+  return { status: res.status, w, h, overlap: both / Math.max(union, 1), mean: diff / Math.max(both, 1),
+           covered: both / (w * h), bgA, bgB };
+};
+</script></body></html>` }));
+    await page.goto(daemon.url('/__agree.html'));
+    const models = [['vase (texture, three materials)', ids.vase], ['glass (see-through)', ids.glass]];
+    if (ids.textured) models.push(['box-textured (corpus texture)', ids.textured]);
+    for (const [label, id] of models) {
+      const r = await page.evaluate((i) => window.agree(i), id);
+      checks.check(`${label}: thumbnail and viewer silhouettes overlap ${(r.overlap * 100).toFixed(1)}% (>= 95%)`,
+        r.status === 200 && r.overlap >= 0.95 && r.covered > 0.05, JSON.stringify(r));
+      checks.check(`${label}: mean colour difference inside ${r.mean.toFixed(2)} (< 4 of 255)`,
+        r.status === 200 && r.mean < 4, JSON.stringify(r));
+      checks.check(`${label}: the same background`,
+        r.bgA.every((c, k) => Math.abs(c - r.bgB[k]) <= 1), JSON.stringify(r));
+    }
+    noProblems(checks, 'thumbnail agreement', watched);
+    await context.close();
+  },
+
   async 'embed: the canvas without the panel'({ browser, checks }) {
     const { page, watched, context } = await openPage(browser, null, { viewport: { width: 480, height: 360 } });
     const res = await page.goto(daemon.url(`/embed/${ids.vase}`));

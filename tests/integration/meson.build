@@ -2,7 +2,11 @@
 integration_env = test_env
 integration_env.set('VITRINED', vitrined_exe.full_path())
 integration_env.set('VITRINED_WORKER_BIN', vitrined_worker_exe.full_path())
-integration_deps = [vitrined_exe, vitrined_worker_exe, vitrine_exe]
+integration_env.set('VITRINED_NOTHUMBS', vitrined_nothumbs_exe.full_path())
+integration_deps = [vitrined_exe, vitrined_worker_exe, vitrine_exe, vitrined_nothumbs_exe]
+if have_thumbnails
+  integration_deps += [vitrined_render_exe]
+endif
 
 # API, uploads of the corpus (multipart, raw, zip), hostile requests, configuration.
 test('server', python3,
@@ -35,3 +39,16 @@ test('deploy', python3,
   suite : 'integration',
   timeout : 120,
   depends : integration_deps)
+
+# Thumbnails over HTTP with the real renderer: PNG, ETag/304, the disk cache, the default
+# thumbnail after upload, every bad parameter, a missing model, a renderer that hangs or dies.
+if have_thumbnails
+  thumbs_integration_env = integration_env
+  thumbs_integration_env.set('ASAN_OPTIONS', 'halt_on_error=1:abort_on_error=1:detect_leaks=0')
+  test('thumbnails', python3,
+    args : [files('thumbnails.py')],
+    env : thumbs_integration_env,
+    suite : ['integration', 'thumbnails'],
+    timeout : 600,
+    depends : integration_deps)
+endif

@@ -369,8 +369,9 @@ def api_tests():
             check("deleted: its files are unmapped, so their disk space is freed",
                   st == 200 and not left, left)
             st, h, body = get(d, f"/api/models/{mid}/thumbnail.png")
-            check("thumbnail.png: 501 JSON until thumbnails exist",
-                  st == 501 and (jb(body) or {}).get("error") == "not_implemented", st)
+            check("thumbnail.png: a PNG (thumbnails.py tests them through)",
+                  st == 200 and h.get("content-type") == "image/png" and body[:4] == b"\x89PNG",
+                  (st, body[:200]))
 
             # the viewer's static files
             st, h, body = get(d, "/")

@@ -1478,3 +1478,4 @@ enum vt_status vtr_render_png(struct vtr_renderer *r, const struct vtr_scene *s,
     t->encode = now_ms() - t0;
     return *png ? VT_OK : vt_fail(err, VT_ERR_NOMEM, NULL, 0, 0, "cannot encode the PNG");
 }
+

@@ -264,6 +264,10 @@ static void run(struct renderer *r, struct vtd_thumb_job *job)
     job->ms = (now_s() - t0) * 1e3;
     if (got == 1 && !strncmp(answer, "ok\t", 3)) {
         job->outcome = VTD_THUMB_DONE;
+        size_t bytes;
+        if (sscanf(answer + 3, "%zu\t%lf\t%lf\t%lf", &bytes, &job->load_ms, &job->draw_ms,
+                   &job->encode_ms) != 4)
+            job->load_ms = job->draw_ms = job->encode_ms = 0;
         return;
     }
     if (got == 1 && !strncmp(answer, "error\t", 6)) {
@@ -311,6 +315,9 @@ static void finish(struct vtd_thumb_job *job)
         f->outcome = job->outcome;
         f->signal = job->signal;
         f->ms = job->ms;
+        f->load_ms = job->load_ms;
+        f->draw_ms = job->draw_ms;
+        f->encode_ms = job->encode_ms;
         memcpy(f->message, job->message, sizeof f->message);
         f->next = f->followers = NULL;
         f->done(f);
@@ -455,6 +462,7 @@ static struct vtd_thumb_job *same(struct vtd_thumbs *t, const struct vtd_thumb_j
 bool vtd_thumbs_submit(struct vtd_thumbs *t, struct vtd_thumb_job *job)
 {
     job->next = job->followers = NULL;
+    job->load_ms = job->draw_ms = job->encode_ms = job->ms = 0;
     job->outcome = VTD_THUMB_STOPPED;
     job->message[0] = 0;
     job->signal = 0;

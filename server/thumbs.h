@@ -28,7 +28,8 @@ struct vtd_thumb_job {
     enum vtd_thumb_outcome outcome;
     int signal;
     char message[512];
-    double ms;
+    double ms;                          /* the whole job, as vitrined saw it */
+    double load_ms, draw_ms, encode_ms; /* the renderer's account (0: the model was loaded) */
     /* Called once, on a renderer's thread (or the caller's when it never ran). */
     void (*done)(struct vtd_thumb_job *job);
     void *user;

@@ -1450,6 +1450,14 @@ static enum MHD_Result get_thumbnail(struct server *sv, struct request *rq, cons
         return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_parameter", msg);
     int fd;
     struct stat st;
+    char why[512], name[64];
+    /* Cached: one open (a model's thumbs/ goes with it when it is deleted). */
+    if (sv->thumbs && thumb_file_name(sv, &v, name, sizeof name) &&
+        vtd_store_open_thumb(sv->store, id, name, &fd, &st, NULL) == VT_OK) {
+        snprintf(rq->note, sizeof rq->note, "thumb=cached");
+        struct file_opts o = {"image/png", "public, max-age=86400", NULL, -1, {0}, NULL};
+        return serve_fd(rq, fd, &st, &o);
+    }
     if (vtd_store_open_file(sv->store, id, "model.gltf", &fd, &st, NULL) != VT_OK)
         return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
     close(fd);
@@ -1457,17 +1465,11 @@ static enum MHD_Result get_thumbnail(struct server *sv, struct request *rq, cons
         return send_error(rq, MHD_HTTP_NOT_IMPLEMENTED, "not_implemented",
                           "this server was built without thumbnails (EGL and OpenGL ES were not "
                           "found when it was built)");
-    char why[512], name[64];
     if (!thumb_file_name(sv, &v, name, sizeof name)) {
         if (!vtd_thumbs_unavailable(sv->thumbs, why, sizeof why))
             snprintf(why, sizeof why, "the thumbnail renderer has not started yet");
         rq->retry_after = 10;
         return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "renderer_unavailable", why);
-    }
-    if (vtd_store_open_thumb(sv->store, id, name, &fd, &st, NULL) == VT_OK) {
-        snprintf(rq->note, sizeof rq->note, "thumb=cached");
-        struct file_opts o = {"image/png", "public, max-age=86400", NULL, -1, {0}, NULL};
-        return serve_fd(rq, fd, &st, &o);
     }
     if (vtd_thumbs_unavailable(sv->thumbs, why, sizeof why)) {
         rq->retry_after = 10;
@@ -1499,8 +1501,12 @@ static enum MHD_Result thumbnail_answer(struct server *sv, struct request *rq)
     rq->thumb = NULL;
     struct vtd_thumb_job *j = &t->job;
     enum MHD_Result r;
-    snprintf(rq->note, sizeof rq->note, "thumb=%s render_ms=%.0f",
-             j->outcome == VTD_THUMB_DONE ? "rendered" : "failed", j->ms);
+    if (j->outcome == VTD_THUMB_DONE)
+        snprintf(rq->note, sizeof rq->note,
+                 "thumb=rendered job_ms=%.1f load_ms=%.1f draw_ms=%.1f png_ms=%.1f", j->ms,
+                 j->load_ms, j->draw_ms, j->encode_ms);
+    else
+        snprintf(rq->note, sizeof rq->note, "thumb=failed job_ms=%.0f", j->ms);
     switch (j->outcome) {
     case VTD_THUMB_DONE: r = serve_thumb(sv, rq, t->id, t->name); break;
     case VTD_THUMB_FAILED:

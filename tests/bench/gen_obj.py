@@ -18,6 +18,7 @@ A converter that de-duplicates (v, vt, vn) tuples ends with (NU+1)*(NV+1)
 vertices and 2*NU*NV triangles.
 
 Sizes (--size):  full  = 1000 x 1000 -> 1,000,000 quads = 2,000,000 triangles, ~170 MB
+                 100k  =  224 x  224 ->    50,176 quads =   100,352 triangles, ~8.5 MB
                  small =  100 x  100 ->    10,000 quads =    20,000 triangles, ~1.6 MB
 
 No randomness is involved: the output is byte-identical on every run.
@@ -37,7 +38,7 @@ import sys
 import time
 
 GEN_VERSION = 1
-SIZES = {"small": (100, 100), "full": (1000, 1000)}
+SIZES = {"small": (100, 100), "100k": (224, 224), "full": (1000, 1000)}
 R_MAJOR = 1.0
 R_MINOR = 0.35
 

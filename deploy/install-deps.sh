@@ -4,14 +4,16 @@
 #   deploy/install-deps.sh --test   also the test tools (cmocka, clang for the fuzzer, node,
 #                                   nginx to check deploy/'s example, chromium for the
 #                                   browser suite: Debian's, driven by npm's playwright-core)
-#   deploy/install-deps.sh --bench  also the benchmarks' peers (wrk, nginx)
+#   deploy/install-deps.sh --bench  also the benchmarks' peers (wrk, nginx, f3d under Xvfb)
 set -eu
 SUDO=
 if [ "$(id -u)" -ne 0 ]; then SUDO=sudo; fi
 
-BUILD="gcc meson ninja-build pkg-config libcjson-dev zlib1g-dev libstb-dev libmicrohttpd-dev libzip-dev libmeshoptimizer-dev"
+# Thumbnails: EGL and OpenGL ES headers, and Mesa's drivers (libgl1-mesa-dri: nothing depends on
+# it, and without it EGL cannot start llvmpipe; see ../shared/PLATFORM.md).
+BUILD="gcc meson ninja-build pkg-config libcjson-dev zlib1g-dev libstb-dev libmicrohttpd-dev libzip-dev libmeshoptimizer-dev libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri"
 TEST="libcmocka-dev clang python3 time strace nginx-light chromium"
-BENCH="wrk nginx-light python3 time"
+BENCH="wrk nginx-light python3 time f3d xvfb"
 
 pkgs=$BUILD
 if [ "${1:-}" = "--test" ]; then

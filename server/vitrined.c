@@ -31,6 +31,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -1894,6 +1895,24 @@ static bool seed_store(struct server *sv)
     return ok;
 }
 
+/* Mesa keeps compiled shaders on disk, by default in ~/.cache: in the store instead, the one
+ * place vitrined writes (the systemd unit allows no other). Before any thread starts: setenv
+ * is not safe beside them. The renderers inherit it. */
+static void mesa_cache_in_store(const struct vtd_config *cfg)
+{
+#ifdef VTD_HAVE_THUMBNAILS
+    if (getenv("MESA_SHADER_CACHE_DIR") || getenv("MESA_SHADER_CACHE_DISABLE"))
+        return;
+    char dir[PATH_MAX];
+    snprintf(dir, sizeof dir, "%s/cache", cfg->data);
+    if ((mkdir(dir, 0750) == 0 || errno == EEXIST) &&
+        (size_t)snprintf(dir, sizeof dir, "%s/cache/mesa", cfg->data) < sizeof dir)
+        setenv("MESA_SHADER_CACHE_DIR", dir, 0);
+#else
+    (void)cfg;
+#endif
+}
+
 /* Starts the thumbnail renderers (where this build has them) and queues the default thumbnail
  * of every model that has none. */
 static void start_thumbnails(struct server *sv)
@@ -2069,6 +2088,7 @@ int main(int argc, char **argv)
         .max_inflated = cfg->max_inflated,
         .fsize = cfg->max_inflated * 4 + (256ull << 20),
     };
+    mesa_cache_in_store(cfg);
     sv.jobs = sv.catalog ? vtd_jobs_start(&jc) : NULL;
     if (!sv.jobs) {
         fprintf(stderr, "vitrined: cannot start: %s\n", strerror(errno));

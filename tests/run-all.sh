@@ -4,6 +4,8 @@
 #   build-asan/  gcc with AddressSanitizer + UBSan (halt_on_error=1): the same suites
 #   build-rel/   release (-DNDEBUG): the hostile corpus, the corpus and the server again, as
 #                shipped
+#   build-noegl/ -Dthumbnails=disabled, as a machine without EGL builds it: it must build, and
+#                the unit suite runs (the 501 answers are tested by vitrined-nothumbs above)
 # Prints "N passed, N failed" over all of them and exits non-zero on any failure.
 set -u
 cd "$(dirname "$0")/.."
@@ -46,6 +48,7 @@ fi
 run "gcc" build -Dbuildtype=debugoptimized -- 
 run "asan+ubsan" build-asan -Db_sanitize=address,undefined -Db_lundef=false -Dbuildtype=debug --
 run "release" build-rel -Dbuildtype=release -Db_ndebug=true -- --suite hostile --suite corpus --suite integration
+run "no thumbnails" build-noegl -Dthumbnails=disabled -- --suite unit
 
 echo "meson test suites: $total_pass passed, $total_fail failed"
 if [ "$status" -ne 0 ] && [ "$total_fail" -eq 0 ]; then total_fail=1; fi

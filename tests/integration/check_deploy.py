@@ -445,10 +445,14 @@ def check_unit(builtin, as_is, tmp):
         "ProtectKernelModules": "yes", "ProtectKernelLogs": "yes",
         "ProtectControlGroups": "yes", "ProtectClock": "yes", "ProtectHostname": "yes",
         "RestrictNamespaces": "yes", "LockPersonality": "yes",
-        "MemoryDenyWriteExecute": "yes", "RestrictRealtime": "yes", "RestrictSUIDSGID": "yes",
+        "RestrictRealtime": "yes", "RestrictSUIDSGID": "yes",
         "SystemCallArchitectures": "native", "UMask": "0027",
     }
     wrong = {k: one(k) for k, v in want.items() if one(k) != v}
+    # The renderer's llvmpipe JITs (writable+executable memory): the unit must not forbid it.
+    if one("MemoryDenyWriteExecute") not in (None, "", "no"):
+        wrong["MemoryDenyWriteExecute"] = one("MemoryDenyWriteExecute")
+        want["MemoryDenyWriteExecute"] = "no (llvmpipe's JIT in vitrined-render)"
     check("unit hardening settings", not wrong, f"want {', '.join(f'{k}={want[k]}' for k in wrong)}"
           f"; have {wrong}")
     fams = set(" ".join(svc.get("RestrictAddressFamilies", [])).split())
@@ -677,6 +681,22 @@ def allowed_syscalls(svc, expand):
     return allowed
 
 
+def descendants(trace, roots):
+    """roots and every thread or process they started (clone, fork, vfork), from strace -f."""
+    kids = {}
+    for t in trace:
+        m = re.match(r"^(\d+)\s+(?:clone3?|v?fork)\(.*\)\s+=\s+(\d+)", t)
+        if m:
+            kids.setdefault(int(m.group(1)), []).append(int(m.group(2)))
+    out, todo = set(), list(roots)
+    while todo:
+        p = todo.pop()
+        if p not in out:
+            out.add(p)
+            todo.extend(kids.get(p, []))
+    return out
+
+
 def children(pid):
     """The processes whose parent is pid."""
     out = []
@@ -760,9 +780,14 @@ def check_sandbox(svc, tmp):
             for m in [re.match(r"(AF_\w+)", c.group(2))] if m}
     check(f"RestrictAddressFamilies allows the sockets made ({', '.join(sorted(used))})",
           used <= fams, f"used {used}, allowed {fams}")
+    # Writable+executable memory only in the thumbnail renderer (llvmpipe's JIT), which is why
+    # the unit has no MemoryDenyWriteExecute; vitrined and its converters make none.
+    renderers = descendants(trace, {int(t.split()[0]) for t in trace
+                                    if re.match(r"^\d+\s+execve\(", t) and "vitrined-render" in t})
     wx = [c.group(0) for c in calls if c.group(1) in ("mmap", "mprotect", "pkey_mprotect")
-          and "PROT_WRITE" in c.group(2) and "PROT_EXEC" in c.group(2)]
-    check("MemoryDenyWriteExecute: no writable+executable mapping", not wx, wx[:3])
+          and "PROT_WRITE" in c.group(2) and "PROT_EXEC" in c.group(2)
+          and int(c.group(0).split()[0]) not in renderers]
+    check("no writable+executable mapping outside the thumbnail renderer", not wx, wx[:3])
     ns = [c.group(0) for c in calls if c.group(1) in ("unshare", "setns") or
           (c.group(1).startswith("clone") and "CLONE_NEW" in c.group(2))]
     check("RestrictNamespaces: no namespace created", not ns, ns[:3])

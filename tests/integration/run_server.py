@@ -41,12 +41,15 @@ def asan_build():
 
 
 def store_state(data):
-    """What is published: {id: sorted file names} (the store is 'unchanged' when equal)."""
+    """What is published: {id: sorted file names} (the store is 'unchanged' when equal). The
+    thumbnails in each model's thumbs/ are a cache, rendered in the background: not counted."""
     models = os.path.join(data, "models")
     out = {}
     for m in sorted(os.listdir(models)) if os.path.isdir(models) else []:
         files = []
-        for dp, _, fs in os.walk(os.path.join(models, m)):
+        for dp, dirs, fs in os.walk(os.path.join(models, m)):
+            if dp == os.path.join(models, m) and "thumbs" in dirs:
+                dirs.remove("thumbs")
             files += [os.path.relpath(os.path.join(dp, f), os.path.join(models, m)) for f in fs]
         out[m] = sorted(files)
     return out

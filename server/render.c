@@ -928,7 +928,8 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
         free(w.refs);
         return st;
     }
-    qsort(w.refs, w.count, sizeof *w.refs, ref_order);
+    if (w.count)
+        qsort(w.refs, w.count, sizeof *w.refs, ref_order);
     /* The instance texture: the node's matrix, then no tint. */
     size_t rows = (w.count + INSTANCES_PER_ROW - 1) / INSTANCES_PER_ROW;
     if (!rows)

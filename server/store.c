@@ -565,7 +565,8 @@ void vtd_store_trim_thumbs(struct vtd_store *s, const char *id, uint64_t max_byt
         total += (uint64_t)st.st_size;
         n++;
     }
-    qsort(files, n, sizeof *files, older_first);
+    if (n)
+        qsort(files, n, sizeof *files, older_first);
     for (size_t i = 0; i < n && total > max_bytes; i++) {
         if (unlinkat(dirfd(d), files[i].name, 0) == 0)
             total -= (uint64_t)files[i].size;

@@ -11,6 +11,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/syscall.h>
 #include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
@@ -26,6 +27,7 @@ struct renderer {
     pthread_t thread;
     pid_t pid; /* 0: none running */
     int to, from;
+    int pidfd; /* readable once the renderer has exited (-1 where the kernel has no pidfd) */
     char buf[2048];
     size_t have;
     struct vtd_thumb_job *job; /* running now (for merging identical jobs) */
@@ -68,7 +70,9 @@ static void reap(struct renderer *r, bool kill_it, int *status)
         close(r->to);
     if (r->from >= 0)
         close(r->from);
-    r->to = r->from = -1;
+    if (r->pidfd >= 0)
+        close(r->pidfd);
+    r->to = r->from = r->pidfd = -1;
     r->pid = 0;
     r->have = 0;
     if (status)
@@ -93,13 +97,18 @@ static int read_line(struct renderer *r, char *line, size_t size, double deadlin
         double left = deadline - now_s();
         if (left <= 0)
             return -1;
-        struct pollfd p[2] = {{r->from, POLLIN, 0}, {r->t->cancel[0], POLLIN, 0}};
+        /* The process's exit as well as its pipe's: a child it left behind (a symboliser
+         * under ASan, say) may keep the pipe open after it died. */
+        struct pollfd p[3] = {{r->from, POLLIN, 0}, {r->t->cancel[0], POLLIN, 0},
+                              {r->pidfd, POLLIN, 0}};
         int ms = left > 1 ? 1000 : (int)(left * 1000) + 1;
-        int k = poll(p, 2, ms);
+        int k = poll(p, r->pidfd >= 0 ? 3 : 2, ms);
         if (k < 0 && errno != EINTR)
             return 0;
         if (k > 0 && (p[1].revents & POLLIN))
             return -2;
+        if (k > 0 && (p[2].revents & POLLIN) && !(p[0].revents & POLLIN))
+            return 0; /* exited, nothing more to read */
         if (k > 0 && (p[0].revents & (POLLIN | POLLHUP | POLLERR))) {
             ssize_t got = read(r->from, r->buf + r->have, sizeof r->buf - r->have);
             if (got < 0 && errno == EINTR)
@@ -168,6 +177,7 @@ static bool spawn(struct renderer *r, char *msg, size_t size)
     r->pid = pid;
     r->to = in[1];
     r->from = out[0];
+    r->pidfd = (int)syscall(SYS_pidfd_open, pid, 0);
     r->have = 0;
     char line[1024];
     int got = read_line(r, line, sizeof line, now_s() + READY_SECONDS);
@@ -248,8 +258,9 @@ static void run(struct renderer *r, struct vtd_thumb_job *job)
         }
         /* A renderer that died while idle has closed its stdout (or dies as we write): start
          * another, once. */
-        struct pollfd hup = {r->from, POLLIN, 0};
-        bool dead = poll(&hup, 1, 0) == 1 && (hup.revents & (POLLHUP | POLLERR));
+        struct pollfd hup[2] = {{r->from, POLLIN, 0}, {r->pidfd, POLLIN, 0}};
+        bool dead = poll(hup, r->pidfd >= 0 ? 2 : 1, 0) > 0 &&
+                    ((hup[0].revents & (POLLHUP | POLLERR)) || (hup[1].revents & POLLIN));
         if (!dead && write_all(r->to, line, (size_t)n))
             break;
         reap(r, true, NULL);
@@ -399,7 +410,7 @@ struct vtd_thumbs *vtd_thumbs_start(const struct vtd_thumbs_config *cfg)
     pthread_cond_init(&t->ready, NULL);
     unsigned started = 0;
     for (unsigned i = 0; i < t->n; i++) {
-        t->r[i] = (struct renderer){.t = t, .index = i, .to = -1, .from = -1};
+        t->r[i] = (struct renderer){.t = t, .index = i, .to = -1, .from = -1, .pidfd = -1};
         if (pthread_create(&t->r[i].thread, NULL, renderer_main, &t->r[i]) != 0)
             break;
         started++;

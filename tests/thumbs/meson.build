@@ -10,4 +10,11 @@ if have_thumbnails
     suite : 'thumbnails',
     timeout : 300,
     depends : [vitrine_exe])
+  # vitrine thumbnail on broken and hostile glTF files and bad arguments: clear errors.
+  test('cli', python3,
+    args : [files('run_cli.py')],
+    env : thumbs_env,
+    suite : 'thumbnails',
+    timeout : 300,
+    depends : [vitrine_exe])
 endif

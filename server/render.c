@@ -19,6 +19,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <float.h>
+#include <limits.h>
 #include <math.h>
 #include <stdbool.h>
 #include <stdio.h>
@@ -338,14 +339,19 @@ void vtr_close(struct vtr_renderer *r)
 
 struct file_map {
     void *data;
-    size_t size;
+    size_t size;   /* bytes that may be read (a buffer's byteLength) */
+    size_t mapped; /* bytes mapped, for munmap */
 };
 
 struct loader {
     const char *path; /* the .gltf, for messages */
     int dir;          /* its directory */
     cJSON *root;
-    const cJSON *accessors, *views, *buffers_json;
+    const cJSON *buffers_json;
+    /* The arrays looked up by index, as pointer arrays: cJSON's lists are walked from the
+     * start on every cJSON_GetArrayItem, which made big files quadratic. */
+    const cJSON **accessors, **views, **nodes;
+    size_t naccessors, nviews, nnodes, nmeshes;
     struct file_map *buffers;
     size_t nbuffers;
     struct vt_error *err;
@@ -360,6 +366,35 @@ static enum vt_status bad(struct loader *ld, const char *fmt, ...)
     vsnprintf(msg, sizeof msg, fmt, ap);
     va_end(ap);
     return vt_fail(ld->err, VT_ERR_PARSE, ld->path, 0, 0, "%s", msg);
+}
+
+/* The elements of a JSON array (NULL-terminated; none for a non-array); NULL when out of
+ * memory. */
+static const cJSON **index_array(const cJSON *arr, size_t *n)
+{
+    *n = cJSON_IsArray(arr) ? (size_t)cJSON_GetArraySize(arr) : 0;
+    const cJSON **out = calloc(*n + 1, sizeof *out);
+    if (out && *n) {
+        size_t i = 0;
+        const cJSON *v;
+        cJSON_ArrayForEach(v, arr) out[i++] = v;
+    }
+    return out;
+}
+
+/* Element i of an index array, NULL when i is out of range. */
+static const cJSON *element(const cJSON **arr, size_t n, long long i)
+{
+    return i >= 0 && (unsigned long long)i < n ? arr[i] : NULL;
+}
+
+/* A JSON number as a non-negative index, -1 when it is not one (or too large to be one). */
+static long long index_of(const cJSON *v)
+{
+    return cJSON_IsNumber(v) && v->valuedouble >= 0 && v->valuedouble < 2147483648.0 &&
+                   v->valuedouble == floor(v->valuedouble)
+               ? (long long)v->valuedouble
+               : -1;
 }
 
 /* A non-negative integer member (def when absent); -1 when present but not one. */
@@ -430,11 +465,12 @@ static enum vt_status map_file(struct loader *ld, const char *uri, struct file_m
         return vt_fail(ld->err, VT_ERR_IO, uri, 0, 0, "cannot open (referenced by %s): %s",
                        ld->path, strerror(e));
     }
-    m->size = (size_t)st.st_size;
+    m->size = m->mapped = (size_t)st.st_size;
     m->data = m->size ? mmap(NULL, m->size, PROT_READ, MAP_PRIVATE, fd, 0) : NULL;
     close(fd);
     if (m->size && m->data == MAP_FAILED) {
         m->data = NULL;
+        m->size = m->mapped = 0;
         return vt_fail(ld->err, VT_ERR_IO, uri, 0, 0, "cannot map: %s", strerror(errno));
     }
     return VT_OK;
@@ -444,8 +480,8 @@ static enum vt_status map_file(struct loader *ld, const char *uri, struct file_m
 static enum vt_status view_bytes(struct loader *ld, long long i, const uint8_t **p, size_t *n,
                                  size_t *stride)
 {
-    const cJSON *v = cJSON_GetArrayItem(ld->views, (int)i);
-    if (i < 0 || !cJSON_IsObject(v))
+    const cJSON *v = element(ld->views, ld->nviews, i);
+    if (!cJSON_IsObject(v))
         return bad(ld, "bufferView %lld does not exist", i);
     long long b = int_of(v, "buffer", -1), off = int_of(v, "byteOffset", 0),
               len = int_of(v, "byteLength", -1), st = int_of(v, "byteStride", 0);
@@ -498,8 +534,8 @@ static size_t component_bytes(long long t)
 /* Accessor i, checked: every element lies inside its bufferView. */
 static enum vt_status accessor(struct loader *ld, long long i, struct accessor *a)
 {
-    const cJSON *o = cJSON_GetArrayItem(ld->accessors, (int)i);
-    if (i < 0 || !cJSON_IsObject(o))
+    const cJSON *o = element(ld->accessors, ld->naccessors, i);
+    if (!cJSON_IsObject(o))
         return bad(ld, "accessor %lld does not exist", i);
     memset(a, 0, sizeof *a);
     if (cJSON_GetObjectItemCaseSensitive(o, "sparse"))
@@ -771,8 +807,10 @@ static void load_texture(struct loader *ld, struct vtr_scene *s, size_t i, const
                          const char **warning)
 {
     const cJSON *images = cJSON_GetObjectItemCaseSensitive(ld->root, "images");
-    const cJSON *img = cJSON_GetArrayItem(images, (int)int_of(t, "source", -1));
-    if (int_of(t, "source", -1) < 0 || !img)
+    long long source = int_of(t, "source", -1);
+    const cJSON *img = source >= 0 && source < INT32_MAX ? cJSON_GetArrayItem(images, (int)source)
+                                                         : NULL;
+    if (!img)
         return;
     const uint8_t *bytes = NULL;
     size_t n = 0;
@@ -800,7 +838,7 @@ static void load_texture(struct loader *ld, struct vtr_scene *s, size_t i, const
         *warning = "an image could not be decoded";
     }
     if (m.data)
-        munmap(m.data, m.size);
+        munmap(m.data, m.mapped);
     if (!px)
         return;
     struct texture *tx = &s->textures[i];
@@ -811,9 +849,8 @@ static void load_texture(struct loader *ld, struct vtr_scene *s, size_t i, const
     free(px);
     s->bytes += (size_t)w * (size_t)h * 4 * 4 / 3;
     const cJSON *samplers = cJSON_GetObjectItemCaseSensitive(ld->root, "samplers");
-    const cJSON *sm = cJSON_GetArrayItem(samplers, (int)int_of(t, "sampler", -1));
-    if (int_of(t, "sampler", -1) < 0)
-        sm = NULL;
+    long long si = int_of(t, "sampler", -1);
+    const cJSON *sm = si >= 0 && si < INT32_MAX ? cJSON_GetArrayItem(samplers, (int)si) : NULL;
     long long mag = int_of(sm, "magFilter", GL_LINEAR), min = int_of(sm, "minFilter",
                                                                      GL_LINEAR_MIPMAP_LINEAR);
     long long ws = int_of(sm, "wrapS", GL_REPEAT), wt = int_of(sm, "wrapT", GL_REPEAT);
@@ -833,20 +870,22 @@ struct node_ref {
 
 struct walk {
     struct loader *ld;
-    const cJSON *nodes;
     struct node_ref *refs;
-    size_t count, cap;
-    unsigned char *seen;
+    size_t count, cap, visits;
+    unsigned char *on_path; /* nodes between the root and the one walked: a cycle if seen */
 };
 
 static enum vt_status walk_node(struct walk *w, long long index, const double *parent, int depth)
 {
-    const cJSON *n = cJSON_GetArrayItem(w->nodes, (int)index);
-    if (index < 0 || !cJSON_IsObject(n))
+    const cJSON *n = element(w->ld->nodes, w->ld->nnodes, index);
+    if (!cJSON_IsObject(n))
         return bad(w->ld, "node %lld does not exist", index);
-    if (depth > MAX_DEPTH || w->seen[index])
+    if (depth > MAX_DEPTH || w->on_path[index])
         return bad(w->ld, "node %lld is part of a cycle or nested deeper than %d", index, MAX_DEPTH);
-    w->seen[index] = 1;
+    /* A node reached twice (listed twice, or the child of two) is drawn twice, as the viewer
+     * does; a bound on visits keeps such sharing from exploding. */
+    if (++w->visits > MAX_NODES)
+        return bad(w->ld, "more than %d node instances", MAX_NODES);
     double local[16];
     if (!numbers_of(n, "matrix", local, 16)) {
         double t[3] = {0, 0, 0}, q[4] = {0, 0, 0, 1}, sc[3] = {1, 1, 1};
@@ -862,8 +901,7 @@ static enum vt_status walk_node(struct walk *w, long long index, const double *p
         memcpy(m, local, sizeof m);
     long long mesh = int_of(n, "mesh", -2);
     if (mesh != -2) {
-        const cJSON *meshes = cJSON_GetObjectItemCaseSensitive(w->ld->root, "meshes");
-        if (mesh < 0 || mesh >= cJSON_GetArraySize(meshes))
+        if (mesh < 0 || (size_t)mesh >= w->ld->nmeshes)
             return bad(w->ld, "node %lld: mesh %lld does not exist", index, mesh);
         if (w->count == w->cap) {
             size_t cap = w->cap ? w->cap * 2 : 64;
@@ -879,12 +917,13 @@ static enum vt_status walk_node(struct walk *w, long long index, const double *p
         memcpy(r->matrix, m, sizeof m);
     }
     const cJSON *c;
+    w->on_path[index] = 1;
     cJSON_ArrayForEach(c, cJSON_GetObjectItemCaseSensitive(n, "children")) {
-        long long ci = cJSON_IsNumber(c) && c->valuedouble >= 0 ? (long long)c->valuedouble : -1;
-        enum vt_status st = walk_node(w, ci, m, depth + 1);
+        enum vt_status st = walk_node(w, index_of(c), m, depth + 1);
         if (st != VT_OK)
             return st;
     }
+    w->on_path[index] = 0;
     return VT_OK;
 }
 
@@ -900,30 +939,43 @@ static int ref_order(const void *a, const void *b)
  * per mesh, so each primitive draws all its copies in one instanced call per handedness. */
 static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t *prim_first)
 {
-    const cJSON *nodes = cJSON_GetObjectItemCaseSensitive(ld->root, "nodes");
-    int nn = cJSON_GetArraySize(nodes);
+    size_t nn = ld->nnodes;
     if (nn > MAX_NODES)
-        return bad(ld, "%d nodes: at most %d are drawn", nn, MAX_NODES);
-    struct walk w = {ld, nodes, NULL, 0, 0, calloc((size_t)nn + 1, 1)};
-    if (!w.seen)
+        return bad(ld, "%zu nodes: at most %d are drawn", nn, MAX_NODES);
+    struct walk w = {ld, NULL, 0, 0, 0, calloc(nn + 1, 1)};
+    if (!w.on_path)
         return vt_fail_nomem(ld->err);
     enum vt_status st = VT_OK;
     const cJSON *scenes = cJSON_GetObjectItemCaseSensitive(ld->root, "scenes");
     long long si = int_of(ld->root, "scene", 0);
-    const cJSON *scene = cJSON_GetArrayItem(scenes, (int)(si < 0 ? 0 : si));
+    const cJSON *scene = si >= 0 && si < INT32_MAX ? cJSON_GetArrayItem(scenes, (int)si) : NULL;
     if (scene) {
         const cJSON *r;
         cJSON_ArrayForEach(r, cJSON_GetObjectItemCaseSensitive(scene, "nodes")) {
-            long long ri = cJSON_IsNumber(r) && r->valuedouble >= 0 ? (long long)r->valuedouble : -1;
-            if ((st = walk_node(&w, ri, NULL, 0)) != VT_OK)
+            if ((st = walk_node(&w, index_of(r), NULL, 0)) != VT_OK)
                 break;
         }
     } else {
-        for (int i = 0; i < nn && st == VT_OK; i++)
-            if (!w.seen[i])
-                st = walk_node(&w, i, NULL, 0);
+        /* No scene: every node that is no other's child is a root. */
+        unsigned char *child = calloc(nn + 1, 1);
+        if (!child) {
+            free(w.on_path);
+            return vt_fail_nomem(ld->err);
+        }
+        for (size_t i = 0; i < nn; i++) {
+            const cJSON *c;
+            cJSON_ArrayForEach(c, cJSON_GetObjectItemCaseSensitive(ld->nodes[i], "children")) {
+                long long ci = index_of(c);
+                if (ci >= 0 && (size_t)ci < nn)
+                    child[ci] = 1;
+            }
+        }
+        for (size_t i = 0; i < nn && st == VT_OK; i++)
+            if (!child[i])
+                st = walk_node(&w, (long long)i, NULL, 0);
+        free(child);
     }
-    free(w.seen);
+    free(w.on_path);
     if (st != VT_OK) {
         free(w.refs);
         return st;
@@ -981,9 +1033,17 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
         i = j;
     }
     /* Bounds, as the viewer's computeBounds: every instance's primitive boxes. */
+    size_t nm;
+    const cJSON **mesh_list = index_array(meshes, &nm);
+    if (!mesh_list) {
+        free(tex);
+        free(items);
+        free(w.refs);
+        return vt_fail_nomem(ld->err);
+    }
     for (size_t i = 0; i < w.count; i++) {
         const struct node_ref *r = &w.refs[i];
-        const cJSON *prims = cJSON_GetObjectItemCaseSensitive(cJSON_GetArrayItem(meshes, (int)r->mesh),
+        const cJSON *prims = cJSON_GetObjectItemCaseSensitive(element(mesh_list, nm, r->mesh),
                                                               "primitives");
         const cJSON *p;
         cJSON_ArrayForEach(p, prims) {
@@ -1007,9 +1067,16 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
             }
         }
     }
+    free(mesh_list);
     if (!(s->min[0] <= s->max[0]))
         for (int i = 0; i < 3; i++)
             s->min[i] = s->max[i] = 0;
+    /* A blended primitive without POSITION bounds sorts by the file's centre, untransformed
+     * (the viewer's itemCenter). */
+    for (size_t i = 0; i < nitems; i++)
+        if (!items[i].prim->has_center)
+            for (int k = 0; k < 3; k++)
+                items[i].center[k] = (s->min[k] + s->max[k]) / 2;
     free(w.refs);
     glGenTextures(1, &s->instances);
     glBindTexture(GL_TEXTURE_2D, s->instances);
@@ -1032,17 +1099,17 @@ static enum vt_status load(struct loader *ld, struct vtr_scene *s)
     if (st != VT_OK)
         return st;
     if (json.size > MAX_GLTF_BYTES) {
-        munmap(json.data, json.size);
+        munmap(json.data, json.mapped);
         return bad(ld, "the manifest is larger than %u MiB", MAX_GLTF_BYTES >> 20);
     }
     if (json.size >= 4 && !memcmp(json.data, "glTF", 4)) {
-        munmap(json.data, json.size);
+        munmap(json.data, json.mapped);
         return bad(ld, "a binary .glb: give the .gltf (vitrine convert writes both)");
     }
     const char *end = NULL;
     ld->root = cJSON_ParseWithLengthOpts(json.data, json.size, &end, false);
     if (json.data)
-        munmap(json.data, json.size);
+        munmap(json.data, json.mapped);
     if (!ld->root)
         return bad(ld, "not JSON");
     const cJSON *asset = cJSON_GetObjectItemCaseSensitive(ld->root, "asset");
@@ -1055,8 +1122,13 @@ static enum vt_status load(struct loader *ld, struct vtr_scene *s)
         if (!e || strcmp(e, "KHR_texture_transform") != 0)
             return bad(ld, "needs extension %s, which is not supported", e ? e : "?");
     }
-    ld->accessors = cJSON_GetObjectItemCaseSensitive(ld->root, "accessors");
-    ld->views = cJSON_GetObjectItemCaseSensitive(ld->root, "bufferViews");
+    ld->accessors = index_array(cJSON_GetObjectItemCaseSensitive(ld->root, "accessors"),
+                                &ld->naccessors);
+    ld->views = index_array(cJSON_GetObjectItemCaseSensitive(ld->root, "bufferViews"), &ld->nviews);
+    ld->nodes = index_array(cJSON_GetObjectItemCaseSensitive(ld->root, "nodes"), &ld->nnodes);
+    ld->nmeshes = (size_t)cJSON_GetArraySize(cJSON_GetObjectItemCaseSensitive(ld->root, "meshes"));
+    if (!ld->accessors || !ld->views || !ld->nodes)
+        return vt_fail_nomem(ld->err);
     ld->buffers_json = cJSON_GetObjectItemCaseSensitive(ld->root, "buffers");
     int nb = cJSON_GetArraySize(ld->buffers_json);
     ld->buffers = calloc((size_t)nb + 1, sizeof *ld->buffers);
@@ -1075,7 +1147,7 @@ static enum vt_status load(struct loader *ld, struct vtr_scene *s)
             return bad(ld, "buffer %d (%s) is shorter than its byteLength", i, uri);
         ld->buffers[i].size = (size_t)len; /* nothing past byteLength is read */
     }
-    s->nviews = (size_t)cJSON_GetArraySize(ld->views);
+    s->nviews = ld->nviews;
     s->buffers = calloc(s->nviews + 1, sizeof *s->buffers);
     const cJSON *mats = cJSON_GetObjectItemCaseSensitive(ld->root, "materials");
     s->nmaterials = (size_t)cJSON_GetArraySize(mats);
@@ -1160,8 +1232,11 @@ enum vt_status vtr_load(struct vtr_renderer *r, const char *gltf_path, struct vt
         st = load(&ld, s);
     for (size_t i = 0; i < ld.nbuffers; i++)
         if (ld.buffers[i].data)
-            munmap(ld.buffers[i].data, ld.buffers[i].size);
+            munmap(ld.buffers[i].data, ld.buffers[i].mapped);
     free(ld.buffers);
+    free(ld.accessors);
+    free(ld.views);
+    free(ld.nodes);
     cJSON_Delete(ld.root);
     if (ld.dir >= 0)
         close(ld.dir);

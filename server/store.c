@@ -518,7 +518,7 @@ static int older_first(const void *a, const void *b)
 }
 
 void vtd_store_trim_thumbs(struct vtd_store *s, const char *id, uint64_t max_bytes,
-                           const char *keep)
+                           const char *keep, const char *keep2)
 {
     if (!vtd_id_valid(id))
         return;
@@ -549,7 +549,7 @@ void vtd_store_trim_thumbs(struct vtd_store *s, const char *id, uint64_t max_byt
                 unlinkat(dirfd(d), e->d_name, 0);
             continue;
         }
-        if (keep && !strcmp(e->d_name, keep))
+        if ((keep && !strcmp(e->d_name, keep)) || (keep2 && !strcmp(e->d_name, keep2)))
             continue;
         if (n == cap) {
             size_t c = cap ? cap * 2 : 32;

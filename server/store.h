@@ -71,10 +71,10 @@ enum vt_status vtd_store_open_thumb(struct vtd_store *store, const char *id, con
 enum vt_status vtd_store_thumb_paths(struct vtd_store *store, const char *id, const char *name,
                                      char *gltf, size_t gltf_size, char *out, size_t out_size,
                                      struct vt_error *err);
-/* Removes the oldest thumbnails until those left take at most max_bytes (keep is never
- * removed), and temporaries a killed renderer left. */
+/* Removes the oldest thumbnails until the others left take at most max_bytes (keep and keep2,
+ * either may be NULL, are never removed nor counted), and temporaries a killed renderer left. */
 void vtd_store_trim_thumbs(struct vtd_store *store, const char *id, uint64_t max_bytes,
-                           const char *keep);
+                           const char *keep, const char *keep2);
 /* Reads a published model's whole file (at most max bytes) into a NUL-terminated buffer the
  * caller frees. */
 enum vt_status vtd_store_read_file(struct vtd_store *store, const char *id, const char *name,

@@ -20,6 +20,7 @@ extern char **environ;
 
 #define READY_SECONDS 60 /* EGL start and shader compile: well under a second, slower under ASan */
 #define RETRY_SECONDS 5  /* after a renderer could not start */
+#define START_WAIT 10    /* vtd_thumbs_start waits this long for a first renderer */
 
 struct renderer {
     struct vtd_thumbs *t;
@@ -60,16 +61,17 @@ static double now_s(void)
 static void reap(struct renderer *r, bool kill_it, int *status)
 {
     int st = 0;
+    /* The pipes first: a renderer left alive (kill_it false) sees its stdin end and exits. */
+    if (r->to >= 0)
+        close(r->to);
+    if (r->from >= 0)
+        close(r->from);
     if (r->pid > 0) {
         if (kill_it)
             kill(r->pid, SIGKILL);
         while (waitpid(r->pid, &st, 0) < 0 && errno == EINTR) {
         }
     }
-    if (r->to >= 0)
-        close(r->to);
-    if (r->from >= 0)
-        close(r->from);
     if (r->pidfd >= 0)
         close(r->pidfd);
     r->to = r->from = r->pidfd = -1;
@@ -183,6 +185,7 @@ static bool spawn(struct renderer *r, char *msg, size_t size)
     int got = read_line(r, line, sizeof line, now_s() + READY_SECONDS);
     if (got == 1 && !strncmp(line, "ready\t", 6) && strlen(line) > 23 && line[22] == '\t') {
         pthread_mutex_lock(&t->lock);
+        bool first = !t->fingerprint[0];
         memcpy(t->fingerprint, line + 6, 16);
         t->fingerprint[16] = 0;
         snprintf(t->description, sizeof t->description, "%.250s", line + 23);
@@ -190,6 +193,8 @@ static bool spawn(struct renderer *r, char *msg, size_t size)
         t->answered = true;
         pthread_cond_broadcast(&t->ready);
         pthread_mutex_unlock(&t->lock);
+        if (first && t->cfg.on_ready)
+            t->cfg.on_ready(t->cfg.user);
         return true;
     }
     int status;
@@ -270,8 +275,10 @@ static void run(struct renderer *r, struct vtd_thumb_job *job)
             return;
         }
     }
+    /* The timeout runs from the job's start in the renderer, not from a renderer's start. */
+    double sent = now_s();
     char answer[1200];
-    int got = read_line(r, answer, sizeof answer, t0 + t->cfg.timeout_seconds);
+    int got = read_line(r, answer, sizeof answer, sent + t->cfg.timeout_seconds);
     job->ms = (now_s() - t0) * 1e3;
     if (got == 1 && !strncmp(answer, "ok\t", 3)) {
         job->outcome = VTD_THUMB_DONE;
@@ -294,7 +301,7 @@ static void run(struct renderer *r, struct vtd_thumb_job *job)
         snprintf(job->message, sizeof job->message, "the server is stopping");
         return;
     }
-    reap(r, got != 0, &status);
+    reap(r, true, &status); /* killing one that already died changes nothing */
     if (got == -1) {
         job->outcome = VTD_THUMB_TIMEOUT;
         snprintf(job->message, sizeof job->message,
@@ -308,10 +315,13 @@ static void run(struct renderer *r, struct vtd_thumb_job *job)
             snprintf(job->message, sizeof job->message,
                      "the renderer died drawing this thumbnail (signal %s); it starts again",
                      signal_name(job->signal));
+        else if (got == 1)
+            snprintf(job->message, sizeof job->message,
+                     "the renderer answered nonsense; it was stopped and starts again");
         else
             snprintf(job->message, sizeof job->message,
-                     "the renderer quit drawing this thumbnail (%s); it starts again",
-                     got == 1 ? "it answered nonsense" : "status");
+                     "the renderer quit drawing this thumbnail (exit status %d); it starts again",
+                     WIFEXITED(status) ? WEXITSTATUS(status) : -1);
     }
 }
 
@@ -350,8 +360,26 @@ static void *renderer_main(void *arg)
     }
     pthread_mutex_lock(&t->lock);
     for (;;) {
-        while (!t->head && !t->bg_head && !t->stopping)
-            pthread_cond_wait(&t->wake, &t->lock);
+        while (!t->head && !t->bg_head && !t->stopping) {
+            if (r->pid) {
+                pthread_cond_wait(&t->wake, &t->lock);
+                continue;
+            }
+            /* No renderer (it could not start): try again every RETRY_SECONDS, so that
+             * thumbnails come back by themselves once whatever stopped it is fixed. */
+            struct timespec until;
+            clock_gettime(CLOCK_REALTIME, &until);
+            until.tv_sec += RETRY_SECONDS;
+            if (pthread_cond_timedwait(&t->wake, &t->lock, &until) == 0 || t->stopping ||
+                t->head || t->bg_head)
+                continue;
+            pthread_mutex_unlock(&t->lock);
+            if (spawn(r, msg, sizeof msg))
+                r->failed_at = 0;
+            else
+                r->failed_at = now_s();
+            pthread_mutex_lock(&t->lock);
+        }
         struct vtd_thumb_job *job = t->head ? t->head : t->bg_head;
         if (!job)
             break;
@@ -408,6 +436,8 @@ struct vtd_thumbs *vtd_thumbs_start(const struct vtd_thumbs_config *cfg)
     pthread_mutex_init(&t->lock, NULL);
     pthread_cond_init(&t->wake, NULL);
     pthread_cond_init(&t->ready, NULL);
+    if (cfg->publish)
+        *cfg->publish = t;
     unsigned started = 0;
     for (unsigned i = 0; i < t->n; i++) {
         t->r[i] = (struct renderer){.t = t, .index = i, .to = -1, .from = -1, .pidfd = -1};
@@ -418,13 +448,16 @@ struct vtd_thumbs *vtd_thumbs_start(const struct vtd_thumbs_config *cfg)
     if (started < t->n) {
         t->n = started;
         vtd_thumbs_stop(t);
+        if (cfg->publish)
+            *cfg->publish = NULL;
+        vtd_thumbs_free(t);
         errno = EAGAIN;
         return NULL;
     }
     pthread_mutex_lock(&t->lock);
     struct timespec until;
     clock_gettime(CLOCK_REALTIME, &until);
-    until.tv_sec += READY_SECONDS;
+    until.tv_sec += START_WAIT;
     while (!t->answered && pthread_cond_timedwait(&t->ready, &t->lock, &until) == 0) {
     }
     pthread_mutex_unlock(&t->lock);
@@ -532,6 +565,10 @@ void vtd_thumbs_stop(struct vtd_thumbs *t)
     if (!t)
         return;
     pthread_mutex_lock(&t->lock);
+    if (t->stopping) {
+        pthread_mutex_unlock(&t->lock);
+        return;
+    }
     t->stopping = true;
     pthread_cond_broadcast(&t->wake);
     pthread_mutex_unlock(&t->lock);
@@ -551,6 +588,13 @@ void vtd_thumbs_stop(struct vtd_thumbs *t)
             q = next;
         }
     }
+    t->head = t->bg_head = NULL;
+}
+
+void vtd_thumbs_free(struct vtd_thumbs *t)
+{
+    if (!t)
+        return;
     close(t->cancel[0]);
     close(t->cancel[1]);
     pthread_mutex_destroy(&t->lock);

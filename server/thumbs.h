@@ -40,11 +40,18 @@ struct vtd_thumbs_config {
     const char *renderer; /* path of vitrined-render */
     unsigned renderers, queue, timeout_seconds;
     uint64_t memory, cache_bytes;
+    /* Called once, on a renderer's thread, when the first renderer is ready (the fingerprint
+     * is known from then on); may submit jobs. NULL: none. */
+    void (*on_ready)(void *user);
+    void *user;
+    /* Where to store the new object before any renderer thread starts (on_ready may read it
+     * there); set back to NULL when the start fails. NULL: nowhere. */
+    struct vtd_thumbs **publish;
 };
 
 struct vtd_thumbs;
 
-/* Starts the renderers and waits (a few seconds at most) until the first says it is ready.
+/* Starts the renderers and waits (10 seconds at most) until the first says it is ready.
  * Returns NULL (errno set) when threads cannot be made; a renderer that cannot start is not an
  * error here: vtd_thumbs_unavailable() says why. */
 struct vtd_thumbs *vtd_thumbs_start(const struct vtd_thumbs_config *cfg);
@@ -55,7 +62,10 @@ void vtd_thumbs_identity(struct vtd_thumbs *t, char fingerprint[17], char *descr
 bool vtd_thumbs_unavailable(struct vtd_thumbs *t, char *buf, size_t size);
 /* Queues a job; false when the queue is full or the server is stopping (done() not called). */
 bool vtd_thumbs_submit(struct vtd_thumbs *t, struct vtd_thumb_job *job);
-/* Fails queued jobs (VTD_THUMB_STOPPED), kills the renderers, joins the threads, frees. */
+/* Fails queued jobs (VTD_THUMB_STOPPED), kills the renderers, joins the threads. Afterwards
+ * submit refuses and the identity calls still answer; free it once nothing can call (after
+ * the HTTP daemon has stopped). Both accept NULL. */
 void vtd_thumbs_stop(struct vtd_thumbs *t);
+void vtd_thumbs_free(struct vtd_thumbs *t);
 
 #endif

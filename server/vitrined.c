@@ -1383,7 +1383,7 @@ static void thumb_done(struct vtd_thumb_job *job)
         char def[64];
         bool have_def = thumb_file_name(t->sv, &thumb_default, def, sizeof def);
         vtd_store_trim_thumbs(t->sv->store, t->id, t->sv->cfg.thumbnail_cache,
-                              have_def ? def : NULL);
+                              have_def ? def : NULL, t->name);
     } else if (job->outcome != VTD_THUMB_STOPPED) {
         fprintf(stderr, "vitrined: model=%s thumbnail %s failed: %s\n", t->id, t->name,
                 job->message);
@@ -1469,10 +1469,6 @@ static enum MHD_Result get_thumbnail(struct server *sv, struct request *rq, cons
     if (!thumb_file_name(sv, &v, name, sizeof name)) {
         if (!vtd_thumbs_unavailable(sv->thumbs, why, sizeof why))
             snprintf(why, sizeof why, "the thumbnail renderer has not started yet");
-        rq->retry_after = 10;
-        return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "renderer_unavailable", why);
-    }
-    if (vtd_thumbs_unavailable(sv->thumbs, why, sizeof why)) {
         rq->retry_after = 10;
         return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "renderer_unavailable", why);
     }
@@ -1913,8 +1909,26 @@ static void mesa_cache_in_store(const struct vtd_config *cfg)
 #endif
 }
 
-/* Starts the thumbnail renderers (where this build has them) and queues the default thumbnail
- * of every model that has none. */
+#ifdef VTD_HAVE_THUMBNAILS
+/* The first renderer is ready (on its thread): the default thumbnail of every model that has
+ * none is queued. */
+static void thumbnails_ready(void *user)
+{
+    struct server *sv = user;
+    char **ids;
+    size_t n;
+    if (vtd_store_list(sv->store, &ids, &n, NULL) != VT_OK)
+        return;
+    for (size_t i = 0; i < n; i++) {
+        queue_default_thumb(sv, ids[i]);
+        free(ids[i]);
+    }
+    free(ids);
+}
+#endif
+
+/* Starts the thumbnail renderers (where this build has them); once the first is ready, the
+ * default thumbnail of every model that has none is queued. */
 static void start_thumbnails(struct server *sv)
 {
 #ifdef VTD_HAVE_THUMBNAILS
@@ -1927,27 +1941,24 @@ static void start_thumbnails(struct server *sv)
         .memory = cfg->thumbnail_memory,
         .cache_bytes = cfg->thumbnail_models,
     };
-    sv->thumbs = cfg->renderer ? vtd_thumbs_start(&tc) : NULL;
-    if (!sv->thumbs) {
+    tc.on_ready = thumbnails_ready;
+    tc.user = sv;
+    tc.publish = &sv->thumbs; /* before the first renderer can be ready: on_ready reads it */
+    struct vtd_thumbs *t = cfg->renderer ? vtd_thumbs_start(&tc) : NULL;
+    if (!t) {
         fprintf(stderr, "vitrined: thumbnails are off: cannot start the renderer threads\n");
         return;
     }
     char fp[17], desc[256], why[512];
-    vtd_thumbs_identity(sv->thumbs, fp, desc, sizeof desc);
+    vtd_thumbs_identity(t, fp, desc, sizeof desc);
     if (fp[0])
         fprintf(stderr, "vitrined: thumbnails by %s (%u renderer%s)\n", desc,
                 cfg->thumbnail_renderers, cfg->thumbnail_renderers == 1 ? "" : "s");
-    else if (vtd_thumbs_unavailable(sv->thumbs, why, sizeof why))
+    else if (vtd_thumbs_unavailable(t, why, sizeof why))
         fprintf(stderr, "vitrined: warning: thumbnails answer 503 for now: %s\n", why);
-    char **ids;
-    size_t n;
-    if (vtd_store_list(sv->store, &ids, &n, NULL) != VT_OK)
-        return;
-    for (size_t i = 0; i < n; i++) {
-        queue_default_thumb(sv, ids[i]);
-        free(ids[i]);
-    }
-    free(ids);
+    else
+        fprintf(stderr, "vitrined: the thumbnail renderer is slow to start; thumbnails answer "
+                        "503 until it is ready\n");
 #else
     (void)sv;
     fprintf(stderr, "vitrined: this build has no thumbnails (no EGL/OpenGL ES when it was "
@@ -2128,6 +2139,7 @@ int main(int argc, char **argv)
         vtd_mapcache_free(sv.maps);
         vtd_jobs_stop(sv.jobs);
         vtd_thumbs_stop(sv.thumbs);
+        vtd_thumbs_free(sv.thumbs);
         vtd_catalog_free(sv.catalog);
         vtd_store_close(sv.store);
         vtd_config_free(cfg);
@@ -2151,6 +2163,7 @@ int main(int argc, char **argv)
     vtd_thumbs_stop(sv.thumbs); /* requests waiting for a thumbnail answer 503 */
     pthread_join(sweep, NULL);
     MHD_stop_daemon(sv.daemon);
+    vtd_thumbs_free(sv.thumbs); /* no request can reach it now */
     if (lfd != MHD_INVALID_SOCKET)
         close(lfd);
     vtd_mapcache_free(sv.maps);

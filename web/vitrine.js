@@ -805,13 +805,17 @@ export class Viewer extends EventTarget {
 
   // ---- Camera (the 2012 API) -------------------------------------------------------------
 
-  // Fits the visible scene: pivot at its centre, distance framing its bounding sphere.
+  // Fits the visible scene: pivot at its centre, distance framing its bounding sphere in the
+  // narrower of the two fields of view (the horizontal one on a canvas taller than wide), as
+  // the server's thumbnails do.
   frame() {
     const b = this.bounds();
     const center = [0, 1, 2].map((i) => (b.min[i] + b.max[i]) / 2);
     this.radius = Math.max(M.length(M.sub(b.max, b.min)) / 2, 1e-6);
     this.camera.pivot = center;
-    this.camera.translation = [0, 0, -this.radius / Math.sin(FOV / 2) * 1.05];
+    const aspect = this.canvas.width / Math.max(this.canvas.height, 1);
+    const half = aspect < 1 ? Math.atan(Math.tan(FOV / 2) * aspect) : FOV / 2;
+    this.camera.translation = [0, 0, -this.radius / Math.sin(half) * 1.05];
     this.changedCamera();
   }
 

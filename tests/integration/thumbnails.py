@@ -68,7 +68,7 @@ def upload_sample(d):
 
 
 def main():
-    with Daemon(args=["--thumbnail-timeout", "3", "--quiet"]) as d:
+    with Daemon(args=["--quiet"]) as d:
         mid = upload_sample(d)
         # The default thumbnail is made after the upload without anyone asking for it.
         made = wait_until(lambda: len(pngs(d, mid)) == 1, timeout=30)
@@ -152,21 +152,6 @@ def main():
         st, h, body = d.request("POST", base, body=b"")
         check("POST thumbnail.png: 405", st == 405, st)
 
-        # A hung renderer: stopped, the job times out (3 s), it is killed and started again.
-        pids = renderer_pids(d)
-        check("one renderer process runs", len(pids) == 1, pids)
-        os.kill(pids[0], signal.SIGSTOP)
-        t0 = time.monotonic()
-        st, h, body = get(d, base + "?w=100&yaw=1")
-        took = time.monotonic() - t0
-        check(f"a renderer that hangs: 503 render_timeout after the timeout ({took:.1f} s)",
-              is_error(st, body, 503, "render_timeout") and 2.5 < took < 20 and
-              h.get("retry-after"), (st, body[:200], took))
-        st, h, body = get(d, base + "?w=100&yaw=1")
-        new = renderer_pids(d)
-        check("the next request succeeds on a new renderer",
-              st == 200 and png.size(body) == (100, 100) and new and new[0] != pids[0], (st, new))
-
         # A renderer that dies in the middle of a job: 503 renderer_crashed, then restarted.
         pid = renderer_pids(d)[0]
         os.kill(pid, signal.SIGSTOP)
@@ -194,9 +179,10 @@ def main():
         check("the idle renderer is dead (a zombie nobody reaped yet)",
               wait_until(lambda: dead(pid), timeout=10))
         st, h, body = get(d, base + "?w=100&yaw=3")
-        check("a renderer that died idle: the next request still succeeds", st == 200, st)
-        check("the log says why each failed render failed",
-              "render_timeout" in d.log() or "took longer" in d.log(), d.log()[-1500:])
+        check("a renderer that died idle: the next request still succeeds", st == 200,
+              (st, body[:300]))
+        check("the log says why the failed render failed",
+              "died drawing this thumbnail (signal KILL)" in d.log(), d.log()[-1500:])
 
         # A model whose files were damaged on disk: an error, not a crash.
         mid2 = upload_sample(d)
@@ -219,6 +205,27 @@ def main():
         check("DELETE removes the model and its thumbnails",
               st == 200 and not os.path.exists(os.path.join(d.data, "models", mid2)), st)
 
+    # A hung renderer: stopped, the job times out (3 s here), it is killed and started again.
+    # (A daemon of its own: the other tests keep the default timeout, which a loaded machine
+    # needs for a new renderer's first draw.)
+    with Daemon(args=["--thumbnail-timeout", "3", "--quiet"]) as d:
+        mid = upload_sample(d)
+        wait_until(lambda: len(pngs(d, mid)) == 1, timeout=30)
+        base = f"/api/models/{mid}/thumbnail.png"
+        pids = renderer_pids(d)
+        check("one renderer process runs", len(pids) == 1, pids)
+        os.kill(pids[0], signal.SIGSTOP)
+        t0 = time.monotonic()
+        st, h, body = get(d, base + "?w=100&yaw=1")
+        took = time.monotonic() - t0
+        check(f"a renderer that hangs: 503 render_timeout after the timeout ({took:.1f} s)",
+              is_error(st, body, 503, "render_timeout") and 2.5 < took < 20 and
+              h.get("retry-after"), (st, body[:200], took))
+        st, h, body = get(d, base + "?w=100&yaw=1")
+        new = renderer_pids(d)
+        check("the next request succeeds on a new renderer",
+              st == 200 and png.size(body) == (100, 100) and new and new[0] != pids[0], (st, new))
+
     # The cache bound: many views of one model keep at most thumbnail-cache bytes (plus the
     # default one, which is never removed).
     with Daemon(args=["--thumbnail-cache", "60K", "--quiet"]) as d:
@@ -228,9 +235,11 @@ def main():
         for yaw in range(0, 360, 30):
             get(d, f"/api/models/{mid}/thumbnail.png?w=256&yaw={yaw}")
         kept = pngs(d, mid)
-        size = sum(os.path.getsize(os.path.join(thumbs_dir(d, mid), f)) for f in kept
-                   if f != default)
-        check(f"thumbnail-cache 60K: {len(kept)} files kept, {size} bytes besides the default",
+        paths = [os.path.join(thumbs_dir(d, mid), f) for f in kept if f != default]
+        newest = max(paths, key=os.path.getmtime)
+        size = sum(os.path.getsize(p) for p in paths if p != newest)
+        check(f"thumbnail-cache 60K: {len(kept)} files kept, {size} bytes besides the default "
+              "and the one just rendered (neither is removed)",
               default in kept and size <= 60 * 1024 and 1 < len(kept) < 13, (kept, size))
         st, h, body = get(d, f"/api/models/{mid}/thumbnail.png?w=256&yaw=0")
         check("an evicted view is rendered again on request", st == 200, st)

@@ -38,7 +38,7 @@ if have_thumbnails
     link_with : vtd_render_lib,
     dependencies : [vitrine_dep, egl_dep, gles_dep, cjson_dep, m_dep])
   vitrined_render_exe = executable('vitrined-render', 'renderd.c',
-    dependencies : vtd_render_dep,
+    dependencies : [vtd_render_dep, vtd_store_dep],
     install : true,
     install_dir : get_option('libexecdir'))
 endif

@@ -21,6 +21,7 @@
 #include "render.h"
 
 #include "internal.h" /* vt_fail */
+#include "store.h"    /* vtd_write_all */
 
 #include <errno.h>
 #include <fcntl.h>
@@ -119,20 +120,6 @@ static enum vt_status scene_of(struct vtr_renderer *r, const char *path, struct 
     return VT_OK;
 }
 
-static bool write_all(int fd, const uint8_t *p, size_t n)
-{
-    while (n) {
-        ssize_t w = write(fd, p, n);
-        if (w < 0 && errno == EINTR)
-            continue;
-        if (w <= 0)
-            return false;
-        p += w;
-        n -= (size_t)w;
-    }
-    return true;
-}
-
 /* out, all or nothing: a temporary beside it, fsynced, renamed. */
 static enum vt_status publish(const char *out, const uint8_t *png, size_t n, struct vt_error *err)
 {
@@ -142,7 +129,7 @@ static enum vt_status publish(const char *out, const uint8_t *png, size_t n, str
     int fd = mkostemp(tmp, O_CLOEXEC);
     if (fd < 0)
         return vt_fail(err, VT_ERR_IO, NULL, 0, 0, "cannot create %s: %s", tmp, strerror(errno));
-    bool ok = fchmod(fd, 0644) == 0 && write_all(fd, png, n) && fdatasync(fd) == 0;
+    bool ok = fchmod(fd, 0644) == 0 && vtd_write_all(fd, png, n) && fdatasync(fd) == 0;
     int e = errno;
     close(fd);
     if (ok && rename(tmp, out) == 0)

@@ -251,7 +251,7 @@ int vtd_stage_subdir(struct vtd_stage *g, const char *name)
     return open_subdir(g->dir, name);
 }
 
-static bool write_all(int fd, const void *data, size_t n)
+bool vtd_write_all(int fd, const void *data, size_t n)
 {
     const char *p = data;
     while (n) {
@@ -261,6 +261,8 @@ static bool write_all(int fd, const void *data, size_t n)
                 continue;
             return false;
         }
+        if (w == 0)
+            return false;
         p += w;
         n -= (size_t)w;
     }
@@ -275,7 +277,7 @@ enum vt_status vtd_stage_write(struct vtd_stage *g, const char *name, const void
     int fd = openat(g->dir, name, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
     if (fd < 0)
         return fail(err, VT_ERR_IO, name, "cannot create: %s", strerror(errno));
-    bool ok = write_all(fd, data, n);
+    bool ok = vtd_write_all(fd, data, n);
     int e = errno;
     if (close(fd) != 0 && ok) {
         ok = false;

@@ -82,6 +82,8 @@ enum vt_status vtd_store_read_file(struct vtd_store *store, const char *id, cons
 /* The first n bytes of fd (read with pread, from offset 0) and a NUL after them, in a buffer
  * the caller frees; NULL when they cannot be read or memory runs out (errno ENOMEM). */
 char *vtd_read_fd(int fd, size_t n);
+/* Writes all n bytes to fd (a pipe or file), retrying short writes and EINTR. */
+bool vtd_write_all(int fd, const void *data, size_t n);
 /* Unpublishes a model at once (rename out of models/), then removes its files. */
 enum vt_status vtd_store_remove(struct vtd_store *store, const char *id, struct vt_error *err);
 

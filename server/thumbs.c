@@ -2,6 +2,8 @@
 #define _GNU_SOURCE
 #include "thumbs.h"
 
+#include "store.h" /* vtd_write_all */
+
 #include <errno.h>
 #include <fcntl.h>
 #include <poll.h>
@@ -213,20 +215,6 @@ static bool spawn(struct renderer *r, char *msg, size_t size)
     return false;
 }
 
-static bool write_all(int fd, const char *p, size_t n)
-{
-    while (n) {
-        ssize_t w = write(fd, p, n);
-        if (w < 0 && errno == EINTR)
-            continue;
-        if (w <= 0)
-            return false;
-        p += w;
-        n -= (size_t)w;
-    }
-    return true;
-}
-
 /* Runs one job on r's renderer, starting one where none runs. */
 static void run(struct renderer *r, struct vtd_thumb_job *job)
 {
@@ -266,7 +254,7 @@ static void run(struct renderer *r, struct vtd_thumb_job *job)
         struct pollfd hup[2] = {{r->from, POLLIN, 0}, {r->pidfd, POLLIN, 0}};
         bool dead = poll(hup, r->pidfd >= 0 ? 2 : 1, 0) > 0 &&
                     ((hup[0].revents & (POLLHUP | POLLERR)) || (hup[1].revents & POLLIN));
-        if (!dead && write_all(r->to, line, (size_t)n))
+        if (!dead && vtd_write_all(r->to, line, (size_t)n))
             break;
         reap(r, true, NULL);
         if (attempt) {

@@ -639,20 +639,6 @@ static void upload_fail(struct request *rq, unsigned status, const char *code, c
     va_end(ap);
 }
 
-static bool write_all(int fd, const char *p, size_t n)
-{
-    while (n) {
-        ssize_t w = write(fd, p, n);
-        if (w < 0 && errno == EINTR)
-            continue;
-        if (w <= 0)
-            return false;
-        p += w;
-        n -= (size_t)w;
-    }
-    return true;
-}
-
 /* Starts the next stored file of the upload (client name `name`). */
 static bool upload_open(struct request *rq, const char *name)
 {
@@ -699,7 +685,7 @@ static bool upload_write(struct request *rq, const char *data, size_t n)
 {
     if (rq->out < 0 || !rq->nfiles)
         return false;
-    if (!write_all(rq->out, data, n)) {
+    if (!vtd_write_all(rq->out, data, n)) {
         upload_fail(rq,
                     errno == EFBIG || errno == ENOSPC ? MHD_HTTP_INSUFFICIENT_STORAGE
                                                       : MHD_HTTP_INTERNAL_SERVER_ERROR,
@@ -895,7 +881,7 @@ static bool write_upload_record(struct request *rq, const char *kind, const char
                            O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644)
                   : -1;
     if (fd >= 0) {
-        ok = write_all(fd, text, strlen(text));
+        ok = vtd_write_all(fd, text, strlen(text));
         ok = close(fd) == 0 && ok;
     }
     free(text);

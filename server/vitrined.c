@@ -1225,6 +1225,113 @@ static enum MHD_Result method_not_allowed(struct request *rq, const char *allow)
 }
 
 /* The first call of a request: headers are in. Returns MHD_YES to read a body. */
+/* ---- Primitives: GET /api/primitives/{type}.gltf|.bin ----------------------------------------- */
+
+struct arg_names {
+    const char *const *allowed;
+    const char *bad;
+};
+
+static enum MHD_Result check_arg_name(void *cls, enum MHD_ValueKind kind, const char *key,
+                                      const char *value)
+{
+    struct arg_names *a = cls;
+    (void)kind;
+    (void)value;
+    for (const char *const *n = a->allowed; *n; n++)
+        if (key && !strcmp(key, *n))
+            return MHD_YES;
+    a->bad = key ? key : "";
+    return MHD_NO;
+}
+
+static const char *query_arg(void *user, const char *name)
+{
+    return MHD_lookup_connection_value(user, MHD_GET_ARGUMENT_KIND, name);
+}
+
+/* A primitive built from the query: the manifest, whose buffer is {type}.bin with the same
+ * (canonical) query, or that buffer. Both are a function of the canonical query and this
+ * version: an ETag from them, cached for a day. */
+static enum MHD_Result get_primitive(struct server *sv, struct request *rq, const char *name)
+{
+    (void)sv;
+    char type[24];
+    const char *dot = strrchr(name, '.');
+    size_t n = dot ? (size_t)(dot - name) : 0;
+    bool gltf = dot && !strcmp(dot, ".gltf"), bin = dot && !strcmp(dot, ".bin");
+    if (!n || n >= sizeof type || (!gltf && !bin))
+        return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found",
+                          "no such primitive: ask for /api/primitives/TYPE.gltf");
+    memcpy(type, name, n);
+    type[n] = 0;
+    const char *const *allowed = vt_primitive_params(type);
+    if (!allowed)
+        return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found",
+                          "no such primitive: box, rectangle, quad, triangle, circle, cylinder, "
+                          "sphere, line or polyline");
+    struct arg_names a = {allowed, NULL};
+    MHD_get_connection_values(rq->c, MHD_GET_ARGUMENT_KIND, check_arg_name, &a);
+    if (a.bad) {
+        char msg[400];
+        size_t used = (size_t)snprintf(msg, sizeof msg, "%s takes no parameter '%.40s'; it takes",
+                                       type, a.bad);
+        for (const char *const *p = allowed; *p && used < sizeof msg; p++)
+            used += (size_t)snprintf(msg + used, sizeof msg - used, " %s", *p);
+        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_parameter", msg);
+    }
+    struct vt_primitive_mesh *p;
+    struct vt_error err = {0};
+    if (vt_primitive_create(&p, type, query_arg, rq->c, &err) != VT_OK)
+        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_parameter", err.message);
+    const char *q = vt_primitive_query(p);
+    char etag[64];
+    uint64_t h = 0xcbf29ce484222325ull;
+    for (const char *s = VT_VERSION_STRING "|"; *s; s++)
+        h = (h ^ (unsigned char)*s) * 0x100000001b3ull;
+    for (const char *s = q; *s; s++)
+        h = (h ^ (unsigned char)*s) * 0x100000001b3ull;
+    snprintf(etag, sizeof etag, "\"p%016llx%s\"", (unsigned long long)h, gltf ? "g" : "b");
+    const char *inm = header(rq->c, MHD_HTTP_HEADER_IF_NONE_MATCH);
+    struct MHD_Response *r;
+    unsigned status = MHD_HTTP_OK;
+    uint64_t bytes = 0;
+    if (inm && etag_matches(inm, etag)) {
+        vt_primitive_destroy(p);
+        r = MHD_create_response_from_buffer(0, NULL, MHD_RESPMEM_PERSISTENT);
+        status = MHD_HTTP_NOT_MODIFIED;
+    } else {
+        size_t urin = strlen(type) + strlen(q) + 8;
+        char *uri = malloc(urin), *json = NULL;
+        uint8_t *buf = NULL;
+        size_t size = 0;
+        if (uri)
+            snprintf(uri, urin, "%s.bin?%s", type, q);
+        enum vt_status st = uri ? vt_primitive_gltf(p, uri, &json, &buf, &size, &err) : VT_ERR_NOMEM;
+        free(uri);
+        vt_primitive_destroy(p);
+        if (st != VT_OK)
+            return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "nomem", "out of memory");
+        if (gltf) {
+            free(buf);
+            bytes = strlen(json);
+            r = MHD_create_response_from_buffer(bytes, json, MHD_RESPMEM_MUST_FREE);
+        } else {
+            free(json);
+            bytes = size;
+            r = MHD_create_response_from_buffer(size, buf, MHD_RESPMEM_MUST_FREE);
+        }
+        if (!r)
+            return MHD_NO;
+        common_headers(r, gltf ? "model/gltf+json" : "application/octet-stream");
+    }
+    if (!r)
+        return MHD_NO;
+    MHD_add_response_header(r, MHD_HTTP_HEADER_ETAG, etag);
+    MHD_add_response_header(r, MHD_HTTP_HEADER_CACHE_CONTROL, "public, max-age=86400");
+    return queue(rq, status, r, bytes);
+}
+
 /* ---- Thumbnails ---------------------------------------------------------------------------- */
 
 static const char *const thumb_params[] = {"w", "h", "yaw", "pitch", "bg"};
@@ -1564,6 +1671,11 @@ static enum MHD_Result route(struct server *sv, struct request *rq, const char *
         if (!vtd_name_valid(name))
             return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such file");
         return serve_model_file(sv, rq, id, name);
+    }
+    if (!strncmp(url, "/api/primitives/", 16)) {
+        if (!is_get(method))
+            return method_not_allowed(rq, "GET, HEAD");
+        return get_primitive(sv, rq, url + 16);
     }
     if (!strncmp(url, "/api/", 5) || !strcmp(url, "/api"))
         return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such resource");

@@ -52,3 +52,11 @@ if have_thumbnails
     timeout : 600,
     depends : integration_deps)
 endif
+
+# GET /api/primitives/{type}.gltf|.bin: every type fetched as a client would and validated.
+test('primitives', python3,
+  args : [files('primitives.py')],
+  env : integration_env,
+  suite : 'integration',
+  timeout : 300,
+  depends : integration_deps)

@@ -18,6 +18,7 @@ unit_modules = [
   'gltf',
   'store',
   'mapcache',
+  'primitive',
 ]
 
 foreach mod : unit_modules

@@ -205,6 +205,47 @@ char *vt_gltf_manifest(const struct vt_model *model, struct vt_error *err);
  * (the image files vt_gltf_write writes beside model.gltf, absent when none). */
 char *vt_model_summary(const struct vt_model *model, struct vt_error *err);
 
+/* ---- Primitives ------------------------------------------------------------------------ */
+
+/* Meshes built from parameters (the 2012 library's primitives), written as glTF: one node, one
+ * mesh, one primitive with POSITION, NORMAL, TEXCOORD_0 and indices, one material. Y is up;
+ * sizes are in the model's units. Flat shapes lie in the XY plane facing +Z (double-sided).
+ *
+ *   box        w h d                 centred; 24 vertices, flat faces
+ *   rectangle  w h                   centred in XY
+ *   quad       p = 12 numbers        4 corners (convex, planar), p0 p1 p2 counter-clockwise
+ *   triangle   p = 9 numbers         3 corners, counter-clockwise
+ *   circle     r segments            a disc: a polygon inscribed in the circle
+ *   cylinder   r h segments capped   axis Y, centred; capped 1 or 0
+ *   sphere     r segments            UV sphere, segments round, segments/2 from pole to pole
+ *   line       a = x,y  b = x,y  width  z  segments  side     a thick line in XY with round
+ *              caps (segments per half circle); side "top" faces +Z, "bottom" -Z
+ *   polyline   lines = x1,y1,x2,y2[,width];...  or  points = x,y;x,y;...  width z segments side
+ *              many thick lines in one mesh (a batch: one draw call)
+ *
+ * Every type also takes color = RRGGBB. Parameters come through a lookup (a query string,
+ * command-line options): get(user, name) returns the text or NULL when absent. */
+typedef const char *(*vt_param_fn)(void *user, const char *name);
+
+struct vt_primitive_mesh;
+
+/* The parameter names a type takes (NULL-terminated), or NULL for an unknown type. */
+const char *const *vt_primitive_params(const char *type);
+/* Builds one. VT_ERR_INVALID names the parameter and why (e.g. "box: w must be a positive
+ * number, not 'abc'"); VT_ERR_LIMIT when it would be too big (over 4M vertices). */
+enum vt_status vt_primitive_create(struct vt_primitive_mesh **out, const char *type, vt_param_fn get,
+                                   void *user, struct vt_error *err);
+/* The parameters as a canonical query string ("w=1&h=2&d=3&color=cccccc"): every parameter,
+ * defaults filled in, numbers in shortest round-trip form. Equal strings mean equal output. */
+const char *vt_primitive_query(const struct vt_primitive_mesh *p);
+size_t vt_primitive_vertex_count(const struct vt_primitive_mesh *p);
+size_t vt_primitive_triangle_count(const struct vt_primitive_mesh *p);
+/* The glTF: the manifest (NUL-terminated JSON; its one buffer's uri is bin_uri) and the buffer,
+ * both malloc'd for the caller. */
+enum vt_status vt_primitive_gltf(const struct vt_primitive_mesh *p, const char *bin_uri, char **json,
+                                 uint8_t **bin, size_t *bin_size, struct vt_error *err);
+void vt_primitive_destroy(struct vt_primitive_mesh *p); /* accepts NULL */
+
 #ifdef __cplusplus
 }
 #endif

@@ -1,0 +1,763 @@
+/* Primitives built from parameters, written as glTF (vitrine.h, "Primitives").
+ *
+ * Each builder appends vertices (position, normal, uv: 8 floats) and triangles to one mesh.
+ * Winding is counter-clockwise seen from outside (or from the side a flat shape faces); normals
+ * are unit length and point out; round shapes are polygons inscribed in their circle, so a part
+ * never pokes past the size it was given. */
+#include "internal.h"
+
+#include <cjson/cJSON.h>
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define MAX_VERTICES (4u << 20)
+#define MAX_SEGMENTS 4096
+#define MAX_LINES 1000000
+
+struct vt_primitive_mesh {
+    char type[16];
+    float *v;     /* 8 floats a vertex */
+    uint32_t *ix; /* 3 a triangle */
+    size_t nv, nt, cap_v, cap_t;
+    float color[3];
+    bool flat; /* double-sided */
+    char *query;
+    size_t query_len, query_cap;
+};
+
+static const char *const P_BOX[] = {"w", "h", "d", "color", NULL};
+static const char *const P_RECT[] = {"w", "h", "color", NULL};
+static const char *const P_QUAD[] = {"p", "color", NULL};
+static const char *const P_TRI[] = {"p", "color", NULL};
+static const char *const P_CIRCLE[] = {"r", "segments", "color", NULL};
+static const char *const P_CYL[] = {"r", "h", "segments", "capped", "color", NULL};
+static const char *const P_SPHERE[] = {"r", "segments", "color", NULL};
+static const char *const P_LINE[] = {"a", "b", "width", "z", "segments", "side", "color", NULL};
+static const char *const P_POLY[] = {"lines", "points", "width", "z", "segments", "side", "color",
+                                     NULL};
+
+static const struct {
+    const char *type;
+    const char *const *params;
+} TYPES[] = {
+    {"box", P_BOX},       {"rectangle", P_RECT}, {"quad", P_QUAD},
+    {"triangle", P_TRI},  {"circle", P_CIRCLE},  {"cylinder", P_CYL},
+    {"sphere", P_SPHERE}, {"line", P_LINE},      {"polyline", P_POLY},
+};
+
+const char *const *vt_primitive_params(const char *type)
+{
+    for (size_t i = 0; type && i < VT_ARRAY_LEN(TYPES); i++)
+        if (!strcmp(type, TYPES[i].type))
+            return TYPES[i].params;
+    return NULL;
+}
+
+/* ---- Parameters ---------------------------------------------------------------------------- */
+
+struct args {
+    struct vt_primitive_mesh *p;
+    vt_param_fn get;
+    void *user;
+    struct vt_error *err;
+};
+
+static enum vt_status bad(struct args *a, const char *fmt, ...) VT_PRINTF(2, 3);
+static enum vt_status bad(struct args *a, const char *fmt, ...)
+{
+    char msg[400];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    return vt_fail(a->err, VT_ERR_INVALID, NULL, 0, 0, "%s: %s", a->p->type, msg);
+}
+
+static bool query_add(struct vt_primitive_mesh *p, const char *name, const char *value)
+{
+    size_t need = p->query_len + strlen(name) + strlen(value) + 3;
+    if (need > p->query_cap) {
+        size_t cap = need * 2 + 64;
+        char *q = realloc(p->query, cap);
+        if (!q)
+            return false;
+        p->query = q;
+        p->query_cap = cap;
+    }
+    p->query_len += (size_t)snprintf(p->query + p->query_len, p->query_cap - p->query_len, "%s%s=%s",
+                                     p->query_len ? "&" : "", name, value);
+    return true;
+}
+
+static void fmt_num(char *out, size_t n, double v)
+{
+    snprintf(out, n, "%.9g", v == 0 ? 0.0 : v); /* no "-0" */
+}
+
+/* One finite number; *out = def when absent. lo/hi bound it (inclusive); positive: > 0. */
+static enum vt_status number(struct args *a, const char *name, double def, double lo, double hi,
+                             bool positive, double *out)
+{
+    const char *s = a->get(a->user, name);
+    double v = def;
+    if (s) {
+        char *end;
+        errno = 0;
+        v = strtod(s, &end);
+        if (!s[0] || *end || errno || !isfinite(v) || strspn(s, "+-.0123456789eE") != strlen(s))
+            return bad(a, "%s must be a number, not '%.40s'", name, s);
+    }
+    if ((positive && !(v > 0)) || v < lo || v > hi)
+        return bad(a, "%s must be %s%g and at most %g, not %g", name,
+                   positive ? "above " : "at least ", positive ? 0.0 : lo, hi, v);
+    char buf[32];
+    fmt_num(buf, sizeof buf, v);
+    if (!query_add(a->p, name, buf))
+        return vt_fail_nomem(a->err);
+    *out = v;
+    return VT_OK;
+}
+
+static enum vt_status integer(struct args *a, const char *name, long def, long lo, long hi,
+                              long *out)
+{
+    const char *s = a->get(a->user, name);
+    long v = def;
+    if (s) {
+        char *end;
+        errno = 0;
+        v = strtol(s, &end, 10);
+        if (!s[0] || *end || errno || strspn(s, "+-0123456789") != strlen(s))
+            return bad(a, "%s must be a whole number, not '%.40s'", name, s);
+    }
+    if (v < lo || v > hi)
+        return bad(a, "%s must be from %ld to %ld, not %ld", name, lo, hi, v);
+    char buf[32];
+    snprintf(buf, sizeof buf, "%ld", v);
+    if (!query_add(a->p, name, buf))
+        return vt_fail_nomem(a->err);
+    *out = v;
+    return VT_OK;
+}
+
+/* n comma-separated finite numbers (exactly n). */
+static enum vt_status numbers(struct args *a, const char *name, const char *def, double *out,
+                              int n)
+{
+    const char *s = a->get(a->user, name);
+    if (!s)
+        s = def;
+    if (!s)
+        return bad(a, "%s is required: %d numbers separated by commas", name, n);
+    const char *p = s;
+    char canon[400] = "";
+    size_t used = 0;
+    for (int i = 0; i < n; i++) {
+        char *end;
+        errno = 0;
+        double v = strtod(p, &end);
+        if (end == p || errno || !isfinite(v) || fabs(v) > 1e9 || (i < n - 1 && *end != ',') ||
+            (i == n - 1 && *end))
+            return bad(a, "%s must be %d numbers separated by commas, not '%.60s'", name, n, s);
+        out[i] = v;
+        char buf[32];
+        fmt_num(buf, sizeof buf, v);
+        used += (size_t)snprintf(canon + used, sizeof canon - used, "%s%s", i ? "," : "", buf);
+        p = end + 1;
+    }
+    if (!query_add(a->p, name, canon))
+        return vt_fail_nomem(a->err);
+    return VT_OK;
+}
+
+static enum vt_status color(struct args *a)
+{
+    const char *s = a->get(a->user, "color");
+    if (!s)
+        s = "cccccc";
+    if (s[0] == '#')
+        s++;
+    if (strlen(s) != 6 || strspn(s, "0123456789abcdefABCDEF") != 6)
+        return bad(a, "color must be 6 hex digits, RRGGBB, not '%.20s'", s);
+    unsigned long v = strtoul(s, NULL, 16);
+    for (int i = 0; i < 3; i++)
+        a->p->color[i] = (float)((v >> (16 - 8 * i)) & 0xff) / 255.0f;
+    char buf[8];
+    snprintf(buf, sizeof buf, "%06lx", v);
+    return query_add(a->p, "color", buf) ? VT_OK : vt_fail_nomem(a->err);
+}
+
+/* ---- Mesh building ------------------------------------------------------------------------- */
+
+static bool reserve(struct vt_primitive_mesh *p, size_t more_v, size_t more_t)
+{
+    if (p->nv + more_v > MAX_VERTICES)
+        return false;
+    if (p->nv + more_v > p->cap_v) {
+        size_t cap = (p->nv + more_v) * 2;
+        float *v = realloc(p->v, cap * 8 * sizeof *v);
+        if (!v)
+            return false;
+        p->v = v;
+        p->cap_v = cap;
+    }
+    if (p->nt + more_t > p->cap_t) {
+        size_t cap = (p->nt + more_t) * 2;
+        uint32_t *ix = realloc(p->ix, cap * 3 * sizeof *ix);
+        if (!ix)
+            return false;
+        p->ix = ix;
+        p->cap_t = cap;
+    }
+    return true;
+}
+
+/* Callers reserve first. Returns the vertex's index. */
+static uint32_t vertex(struct vt_primitive_mesh *p, double x, double y, double z, double nx, double ny,
+                       double nz, double u, double v)
+{
+    float *o = p->v + p->nv * 8;
+    o[0] = (float)x, o[1] = (float)y, o[2] = (float)z;
+    o[3] = (float)nx, o[4] = (float)ny, o[5] = (float)nz;
+    o[6] = (float)u, o[7] = (float)v;
+    return (uint32_t)p->nv++;
+}
+
+static void tri(struct vt_primitive_mesh *p, uint32_t a, uint32_t b, uint32_t c)
+{
+    uint32_t *o = p->ix + p->nt * 3;
+    o[0] = a, o[1] = b, o[2] = c;
+    p->nt++;
+}
+
+static enum vt_status too_big(struct args *a)
+{
+    return vt_fail(a->err, VT_ERR_LIMIT, NULL, 0, 0, "%s: more than %u vertices", a->p->type,
+                   MAX_VERTICES);
+}
+
+static enum vt_status build_box(struct args *a)
+{
+    double e[3];
+    enum vt_status st;
+    if ((st = number(a, "w", 1, 0, 1e9, true, &e[0])) || (st = number(a, "h", 1, 0, 1e9, true, &e[1])) ||
+        (st = number(a, "d", 1, 0, 1e9, true, &e[2])))
+        return st;
+    static const double faces[6][3][3] = {
+        /* normal, u, v with u x v = normal */
+        {{1, 0, 0}, {0, 0, -1}, {0, 1, 0}},  {{-1, 0, 0}, {0, 0, 1}, {0, 1, 0}},
+        {{0, 1, 0}, {1, 0, 0}, {0, 0, -1}},  {{0, -1, 0}, {1, 0, 0}, {0, 0, 1}},
+        {{0, 0, 1}, {1, 0, 0}, {0, 1, 0}},   {{0, 0, -1}, {-1, 0, 0}, {0, 1, 0}},
+    };
+    if (!reserve(a->p, 24, 12))
+        return vt_fail_nomem(a->err);
+    for (int f = 0; f < 6; f++) {
+        const double *n = faces[f][0], *u = faces[f][1], *v = faces[f][2];
+        uint32_t first = (uint32_t)a->p->nv;
+        static const int corner[4][2] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+        for (int c = 0; c < 4; c++) {
+            double s = corner[c][0] * 2.0 - 1, t = corner[c][1] * 2.0 - 1, q[3];
+            for (int i = 0; i < 3; i++)
+                q[i] = (n[i] + s * u[i] + t * v[i]) * e[i] / 2;
+            vertex(a->p, q[0], q[1], q[2], n[0], n[1], n[2], corner[c][0], 1 - corner[c][1]);
+        }
+        tri(a->p, first, first + 1, first + 2);
+        tri(a->p, first, first + 2, first + 3);
+    }
+    return VT_OK;
+}
+
+/* A convex planar polygon of n corners (counter-clockwise about normal n), fanned from corner 0;
+ * uv from the corners' given uvs. */
+static void polygon(struct vt_primitive_mesh *p, const double (*q)[3], const double (*uv)[2], int n,
+                    const double *nrm)
+{
+    uint32_t first = (uint32_t)p->nv;
+    for (int i = 0; i < n; i++)
+        vertex(p, q[i][0], q[i][1], q[i][2], nrm[0], nrm[1], nrm[2], uv[i][0], uv[i][1]);
+    for (int i = 1; i + 1 < n; i++)
+        tri(p, first, first + (uint32_t)i, first + (uint32_t)i + 1);
+}
+
+/* Newell's normal of n points, normalised; false when degenerate. */
+static bool newell(const double (*q)[3], int n, double *out)
+{
+    double x = 0, y = 0, z = 0;
+    for (int i = 0; i < n; i++) {
+        const double *a = q[i], *b = q[(i + 1) % n];
+        x += (a[1] - b[1]) * (a[2] + b[2]);
+        y += (a[2] - b[2]) * (a[0] + b[0]);
+        z += (a[0] - b[0]) * (a[1] + b[1]);
+    }
+    double l = sqrt(x * x + y * y + z * z);
+    if (!(l > 1e-12))
+        return false;
+    out[0] = x / l, out[1] = y / l, out[2] = z / l;
+    return true;
+}
+
+static enum vt_status build_rectangle(struct args *a)
+{
+    double w, h;
+    enum vt_status st;
+    if ((st = number(a, "w", 1, 0, 1e9, true, &w)) || (st = number(a, "h", 1, 0, 1e9, true, &h)))
+        return st;
+    const double q[4][3] = {{-w / 2, -h / 2, 0}, {w / 2, -h / 2, 0}, {w / 2, h / 2, 0}, {-w / 2, h / 2, 0}};
+    const double uv[4][2] = {{0, 1}, {1, 1}, {1, 0}, {0, 0}}, n[3] = {0, 0, 1};
+    if (!reserve(a->p, 4, 2))
+        return vt_fail_nomem(a->err);
+    polygon(a->p, q, uv, 4, n);
+    return VT_OK;
+}
+
+static enum vt_status build_corners(struct args *a, int n)
+{
+    double flat[12], q[4][3], nrm[3];
+    enum vt_status st = numbers(a, "p", n == 4 ? "-0.5,-0.5,0,0.5,-0.5,0,0.5,0.5,0,-0.5,0.5,0"
+                                               : "-0.5,-0.5,0,0.5,-0.5,0,0,0.5,0",
+                                flat, n * 3);
+    if (st)
+        return st;
+    for (int i = 0; i < n; i++)
+        for (int k = 0; k < 3; k++)
+            q[i][k] = flat[i * 3 + k];
+    if (!newell((const double(*)[3])q, n, nrm))
+        return bad(a, "the corners lie on a line or a point: no face to draw");
+    static const double uv4[4][2] = {{0, 1}, {1, 1}, {1, 0}, {0, 0}};
+    static const double uv3[3][2] = {{0, 1}, {1, 1}, {0.5, 0}};
+    if (!reserve(a->p, 4, 2))
+        return vt_fail_nomem(a->err);
+    polygon(a->p, (const double(*)[3])q, n == 4 ? uv4 : uv3, n, nrm);
+    return VT_OK;
+}
+
+static enum vt_status build_circle(struct args *a)
+{
+    double r;
+    long n;
+    enum vt_status st;
+    if ((st = number(a, "r", 0.5, 0, 1e9, true, &r)) ||
+        (st = integer(a, "segments", 32, 3, MAX_SEGMENTS, &n)))
+        return st;
+    if (!reserve(a->p, (size_t)n + 1, (size_t)n))
+        return vt_fail_nomem(a->err);
+    uint32_t c = vertex(a->p, 0, 0, 0, 0, 0, 1, 0.5, 0.5);
+    for (long i = 0; i < n; i++) {
+        double t = 2 * M_PI * (double)i / (double)n;
+        vertex(a->p, r * cos(t), r * sin(t), 0, 0, 0, 1, 0.5 + 0.5 * cos(t), 0.5 - 0.5 * sin(t));
+    }
+    for (long i = 0; i < n; i++)
+        tri(a->p, c, c + 1 + (uint32_t)i, c + 1 + (uint32_t)((i + 1) % n));
+    return VT_OK;
+}
+
+static enum vt_status build_cylinder(struct args *a)
+{
+    double r, h;
+    long n, capped;
+    enum vt_status st;
+    if ((st = number(a, "r", 0.5, 0, 1e9, true, &r)) || (st = number(a, "h", 1, 0, 1e9, true, &h)) ||
+        (st = integer(a, "segments", 32, 3, MAX_SEGMENTS, &n)) ||
+        (st = integer(a, "capped", 1, 0, 1, &capped)))
+        return st;
+    size_t nv = (size_t)(n + 1) * 2 + (capped ? (size_t)(n + 1) * 2 : 0);
+    if (!reserve(a->p, nv, (size_t)n * (capped ? 4 : 2)))
+        return vt_fail_nomem(a->err);
+    /* The side: a seam of duplicated vertices at angle 0 (+Z) for the texture's wrap. */
+    uint32_t side = (uint32_t)a->p->nv;
+    for (long i = 0; i <= n; i++) {
+        double t = 2 * M_PI * (double)(i % n) / (double)n, s = sin(t), c = cos(t);
+        double u = (double)i / (double)n;
+        vertex(a->p, r * s, -h / 2, r * c, s, 0, c, u, 1);
+        vertex(a->p, r * s, h / 2, r * c, s, 0, c, u, 0);
+    }
+    for (long i = 0; i < n; i++) {
+        uint32_t b0 = side + (uint32_t)i * 2, t0 = b0 + 1, b1 = b0 + 2, t1 = b0 + 3;
+        tri(a->p, b0, b1, t1);
+        tri(a->p, b0, t1, t0);
+    }
+    if (capped) {
+        for (int top = 0; top < 2; top++) {
+            double y = top ? h / 2 : -h / 2, ny = top ? 1 : -1;
+            uint32_t c = vertex(a->p, 0, y, 0, 0, ny, 0, 0.5, 0.5);
+            for (long i = 0; i < n; i++) {
+                double t = 2 * M_PI * (double)i / (double)n, s = sin(t), co = cos(t);
+                vertex(a->p, r * s, y, r * co, 0, ny, 0, 0.5 + 0.5 * s, 0.5 - 0.5 * co * ny);
+            }
+            for (long i = 0; i < n; i++) {
+                uint32_t p0 = c + 1 + (uint32_t)i, p1 = c + 1 + (uint32_t)((i + 1) % n);
+                if (top)
+                    tri(a->p, c, p0, p1);
+                else
+                    tri(a->p, c, p1, p0);
+            }
+        }
+    }
+    return VT_OK;
+}
+
+static enum vt_status build_sphere(struct args *a)
+{
+    double r;
+    long n;
+    enum vt_status st;
+    if ((st = number(a, "r", 0.5, 0, 1e9, true, &r)) ||
+        (st = integer(a, "segments", 32, 3, MAX_SEGMENTS, &n)))
+        return st;
+    long m = n / 2 < 2 ? 2 : n / 2; /* bands from pole to pole */
+    if ((size_t)(m + 1) * (size_t)(n + 1) > MAX_VERTICES)
+        return too_big(a);
+    if (!reserve(a->p, (size_t)(m + 1) * (size_t)(n + 1), (size_t)m * (size_t)n * 2))
+        return vt_fail_nomem(a->err);
+    for (long j = 0; j <= m; j++) {
+        double phi = M_PI * (double)j / (double)m, sp = sin(phi), cp = cos(phi);
+        if (j == 0 || j == m)
+            sp = 0, cp = j == 0 ? 1 : -1; /* the poles exactly */
+        for (long i = 0; i <= n; i++) {
+            double t = 2 * M_PI * (double)(i % n) / (double)n, x = sp * sin(t), z = sp * cos(t);
+            vertex(a->p, r * x, r * cp, r * z, x, cp, z, (double)i / (double)n,
+                   (double)j / (double)m);
+        }
+    }
+    for (long j = 0; j < m; j++) {
+        for (long i = 0; i < n; i++) {
+            uint32_t p0 = (uint32_t)(j * (n + 1) + i), p1 = p0 + (uint32_t)(n + 1);
+            if (j != m - 1)
+                tri(a->p, p0, p1, p1 + 1); /* not at the south pole, where p1 = p1 + 1 */
+            if (j != 0)
+                tri(a->p, p0, p1 + 1, p0 + 1); /* not at the north pole */
+        }
+    }
+    return VT_OK;
+}
+
+/* A thick line from (x1, y1) to (x2, y2) at height z with round caps, one convex outline fanned
+ * from its middle; normal +Z (or -Z, wound the other way, for the bottom side). */
+static bool stadium(struct vt_primitive_mesh *p, double x1, double y1, double x2, double y2,
+                    double width, double z, long k, bool bottom)
+{
+    double dx = x2 - x1, dy = y2 - y1, len = sqrt(dx * dx + dy * dy), hw = width / 2;
+    if (!(len > 1e-12))
+        dx = 1, dy = 0, len = 0;
+    else
+        dx /= len, dy /= len;
+    double base = atan2(dy, dx), nz = bottom ? -1 : 1;
+    size_t nv = (size_t)(k + 1) * 2 + 1;
+    if (!reserve(p, nv, nv - 1))
+        return false;
+    double span = len + width;
+    double mx = (x1 + x2) / 2, my = (y1 + y2) / 2;
+    uint32_t c = vertex(p, mx, my, z, 0, 0, nz, 0.5, 0.5);
+    for (int end = 0; end < 2; end++) {
+        double cx = end ? x1 : x2, cy = end ? y1 : y2;
+        for (long i = 0; i <= k; i++) {
+            double t = base - M_PI / 2 + M_PI * (double)i / (double)k + (end ? M_PI : 0);
+            double x = cx + hw * cos(t), y = cy + hw * sin(t);
+            /* u along the line, v across it */
+            double along = (x - mx) * dx + (y - my) * dy, across = -(x - mx) * dy + (y - my) * dx;
+            vertex(p, x, y, z, 0, 0, nz, 0.5 + along / span, 0.5 - across / width);
+        }
+    }
+    uint32_t ring = (uint32_t)(k + 1) * 2;
+    for (uint32_t i = 0; i < ring; i++) {
+        uint32_t a = c + 1 + i, b = c + 1 + (i + 1) % ring;
+        if (bottom)
+            tri(p, c, b, a);
+        else
+            tri(p, c, a, b);
+    }
+    return true;
+}
+
+static enum vt_status line_common(struct args *a, double *width, double *z, long *k, bool *bottom)
+{
+    enum vt_status st;
+    if ((st = number(a, "width", 0.1, 0, 1e9, true, width)) ||
+        (st = number(a, "z", 0, -1e9, 1e9, false, z)) ||
+        (st = integer(a, "segments", 8, 1, 256, k)))
+        return st;
+    const char *side = a->get(a->user, "side");
+    if (side && strcmp(side, "top") && strcmp(side, "bottom"))
+        return bad(a, "side must be top or bottom, not '%.20s'", side);
+    *bottom = side && !strcmp(side, "bottom");
+    return query_add(a->p, "side", *bottom ? "bottom" : "top") ? VT_OK : vt_fail_nomem(a->err);
+}
+
+static enum vt_status build_line(struct args *a)
+{
+    double pa[2], pb[2], width, z;
+    long k;
+    bool bottom;
+    enum vt_status st;
+    if ((st = numbers(a, "a", "0,0", pa, 2)) || (st = numbers(a, "b", "1,0", pb, 2)) ||
+        (st = line_common(a, &width, &z, &k, &bottom)))
+        return st;
+    return stadium(a->p, pa[0], pa[1], pb[0], pb[1], width, z, k, bottom) ? VT_OK : too_big(a);
+}
+
+/* "x,y;x,y;..." or "x1,y1,x2,y2[,w];..." into a list of numbers, each item `per` (or, with
+ * optional_last, per - 1) numbers long. Returns the count of items; -1 on a malformed list. */
+static long parse_list(const char *s, int per, bool optional_last, double *out, long max,
+                       int *counts)
+{
+    long items = 0;
+    const char *p = s;
+    while (*p) {
+        if (items == max)
+            return -2;
+        int got = 0;
+        for (;;) {
+            char *end;
+            errno = 0;
+            double v = strtod(p, &end);
+            if (end == p || errno || !isfinite(v) || fabs(v) > 1e9 || got == per)
+                return -1;
+            out[items * per + got++] = v;
+            p = end;
+            if (*p == ',') {
+                p++;
+                continue;
+            }
+            break;
+        }
+        if (got != per && !(optional_last && got == per - 1))
+            return -1;
+        counts[items] = got;
+        items++;
+        if (*p == ';')
+            p++;
+        else if (*p)
+            return -1;
+    }
+    return items;
+}
+
+static enum vt_status build_polyline(struct args *a)
+{
+    double width, z;
+    long k;
+    bool bottom;
+    const char *lines = a->get(a->user, "lines"), *points = a->get(a->user, "points");
+    if (!lines == !points)
+        return bad(a, "give either lines (x1,y1,x2,y2[,width];...) or points (x,y;x,y;...)");
+    const char *list = lines ? lines : points;
+    size_t n = strlen(list) / 2 + 2; /* items are at least "x,y": an upper bound */
+    if (n > MAX_LINES)
+        n = MAX_LINES;
+    int per = lines ? 5 : 2;
+    double *v = malloc(n * (size_t)per * sizeof *v);
+    int *counts = malloc(n * sizeof *counts);
+    if (!v || !counts) {
+        free(v);
+        free(counts);
+        return vt_fail_nomem(a->err);
+    }
+    long items = parse_list(list, per, lines != NULL, v, (long)n, counts);
+    enum vt_status st = VT_OK;
+    if (items == -2)
+        st = vt_fail(a->err, VT_ERR_LIMIT, NULL, 0, 0, "polyline: more than %u lines", MAX_LINES);
+    else if (items < (lines ? 1 : 2))
+        st = bad(a, lines ? "lines must be x1,y1,x2,y2[,width] groups separated by ';'"
+                          : "points must be at least two x,y pairs separated by ';'");
+    if (!st)
+        st = line_common(a, &width, &z, &k, &bottom);
+    if (!st && !query_add(a->p, lines ? "lines" : "points", list))
+        st = vt_fail_nomem(a->err);
+    for (long i = 0; !st && i < (lines ? items : items - 1); i++) {
+        bool ok;
+        if (lines) {
+            const double *q = v + i * 5;
+            double w = counts[i] == 5 ? q[4] : width;
+            if (!(w > 0)) {
+                st = bad(a, "line %ld has a width of %g: it must be above 0", i + 1, w);
+                break;
+            }
+            ok = stadium(a->p, q[0], q[1], q[2], q[3], w, z, k, bottom);
+        } else {
+            ok = stadium(a->p, v[i * 2], v[i * 2 + 1], v[i * 2 + 2], v[i * 2 + 3], width, z, k,
+                         bottom);
+        }
+        if (!ok)
+            st = too_big(a);
+    }
+    free(v);
+    free(counts);
+    return st;
+}
+
+enum vt_status vt_primitive_create(struct vt_primitive_mesh **out, const char *type, vt_param_fn get,
+                                   void *user, struct vt_error *err)
+{
+    *out = NULL;
+    if (!vt_primitive_params(type))
+        return vt_fail(err, VT_ERR_INVALID, NULL, 0, 0,
+                       "no primitive '%.40s': box, rectangle, quad, triangle, circle, cylinder, "
+                       "sphere, line or polyline",
+                       type ? type : "");
+    struct vt_primitive_mesh *p = calloc(1, sizeof *p);
+    if (!p)
+        return vt_fail_nomem(err);
+    snprintf(p->type, sizeof p->type, "%s", type);
+    struct args a = {p, get, user, err};
+    enum vt_status st;
+    p->flat = strcmp(type, "box") && strcmp(type, "cylinder") && strcmp(type, "sphere");
+    if (!strcmp(type, "box"))
+        st = build_box(&a);
+    else if (!strcmp(type, "rectangle"))
+        st = build_rectangle(&a);
+    else if (!strcmp(type, "quad"))
+        st = build_corners(&a, 4);
+    else if (!strcmp(type, "triangle"))
+        st = build_corners(&a, 3);
+    else if (!strcmp(type, "circle"))
+        st = build_circle(&a);
+    else if (!strcmp(type, "cylinder"))
+        st = build_cylinder(&a);
+    else if (!strcmp(type, "sphere"))
+        st = build_sphere(&a);
+    else if (!strcmp(type, "line"))
+        st = build_line(&a);
+    else
+        st = build_polyline(&a);
+    if (!st)
+        st = color(&a);
+    if (st) {
+        vt_primitive_destroy(p);
+        return st;
+    }
+    *out = p;
+    return VT_OK;
+}
+
+const char *vt_primitive_query(const struct vt_primitive_mesh *p)
+{
+    return p->query ? p->query : "";
+}
+
+size_t vt_primitive_vertex_count(const struct vt_primitive_mesh *p)
+{
+    return p->nv;
+}
+
+size_t vt_primitive_triangle_count(const struct vt_primitive_mesh *p)
+{
+    return p->nt;
+}
+
+void vt_primitive_destroy(struct vt_primitive_mesh *p)
+{
+    if (!p)
+        return;
+    free(p->v);
+    free(p->ix);
+    free(p->query);
+    free(p);
+}
+
+/* ---- glTF ---------------------------------------------------------------------------------- */
+
+static cJSON *floats(const double *v, int n)
+{
+    cJSON *a = cJSON_CreateArray();
+    for (int i = 0; a && i < n; i++)
+        cJSON_AddItemToArray(a, cJSON_CreateNumber(v[i]));
+    return a;
+}
+
+enum vt_status vt_primitive_gltf(const struct vt_primitive_mesh *p, const char *bin_uri, char **json,
+                                 uint8_t **bin, size_t *bin_size, struct vt_error *err)
+{
+    *json = NULL;
+    *bin = NULL;
+    bool wide = p->nv > 65535;
+    size_t vbytes = p->nv * 32, ibytes = p->nt * 3 * (wide ? 4 : 2);
+    size_t pad = (4 - ibytes % 4) % 4, total = vbytes + ibytes + pad;
+    uint8_t *b = calloc(total ? total : 1, 1);
+    if (!b)
+        return vt_fail_nomem(err);
+    memcpy(b, p->v, vbytes);
+    double mn[3] = {INFINITY, INFINITY, INFINITY}, mx[3] = {-INFINITY, -INFINITY, -INFINITY};
+    for (size_t i = 0; i < p->nv; i++)
+        for (int k = 0; k < 3; k++) {
+            mn[k] = fmin(mn[k], p->v[i * 8 + k]);
+            mx[k] = fmax(mx[k], p->v[i * 8 + k]);
+        }
+    for (size_t i = 0; i < p->nt * 3; i++) {
+        if (wide) {
+            memcpy(b + vbytes + i * 4, &p->ix[i], 4);
+        } else {
+            uint16_t v = (uint16_t)p->ix[i];
+            memcpy(b + vbytes + i * 2, &v, 2);
+        }
+    }
+    char doc[1024];
+    snprintf(doc, sizeof doc,
+             "{\"asset\":{\"version\":\"2.0\",\"generator\":\"Vitrine " VT_VERSION_STRING "\"},"
+             "\"scene\":0,\"scenes\":[{\"nodes\":[0]}],\"nodes\":[{\"name\":\"%s\",\"mesh\":0}],"
+             "\"meshes\":[{\"name\":\"%s\",\"primitives\":[{\"attributes\":{\"POSITION\":0,"
+             "\"NORMAL\":1,\"TEXCOORD_0\":2},\"indices\":3,\"material\":0,\"mode\":4}]}],"
+             "\"bufferViews\":[{\"buffer\":0,\"byteLength\":%zu,\"byteStride\":32,\"target\":34962},"
+             "{\"buffer\":0,\"byteOffset\":%zu,\"byteLength\":%zu,\"target\":34963}]}",
+             p->type, p->type, vbytes, vbytes, ibytes);
+    cJSON *root = cJSON_Parse(doc);
+    cJSON *acc = cJSON_AddArrayToObject(root, "accessors");
+    static const struct {
+        size_t offset;
+        const char *type;
+    } attrs[3] = {{0, "VEC3"}, {12, "VEC3"}, {24, "VEC2"}};
+    for (int i = 0; acc && i < 3; i++) {
+        cJSON *x = cJSON_CreateObject();
+        cJSON_AddNumberToObject(x, "bufferView", 0);
+        if (attrs[i].offset)
+            cJSON_AddNumberToObject(x, "byteOffset", (double)attrs[i].offset);
+        cJSON_AddNumberToObject(x, "componentType", 5126);
+        cJSON_AddNumberToObject(x, "count", (double)p->nv);
+        cJSON_AddStringToObject(x, "type", attrs[i].type);
+        if (i == 0) {
+            cJSON_AddItemToObject(x, "min", floats(mn, 3));
+            cJSON_AddItemToObject(x, "max", floats(mx, 3));
+        }
+        cJSON_AddItemToArray(acc, x);
+    }
+    cJSON *ia = cJSON_CreateObject();
+    cJSON_AddNumberToObject(ia, "bufferView", 1);
+    cJSON_AddNumberToObject(ia, "componentType", wide ? 5125 : 5123);
+    cJSON_AddNumberToObject(ia, "count", (double)(p->nt * 3));
+    cJSON_AddStringToObject(ia, "type", "SCALAR");
+    cJSON_AddItemToArray(acc, ia);
+    cJSON *mats = cJSON_AddArrayToObject(root, "materials");
+    cJSON *m = cJSON_CreateObject();
+    cJSON_AddStringToObject(m, "name", p->type);
+    cJSON *pbr = cJSON_AddObjectToObject(m, "pbrMetallicRoughness");
+    double base[4] = {p->color[0], p->color[1], p->color[2], 1};
+    cJSON_AddItemToObject(pbr, "baseColorFactor", floats(base, 4));
+    cJSON_AddNumberToObject(pbr, "metallicFactor", 0);
+    cJSON_AddNumberToObject(pbr, "roughnessFactor", 0.8);
+    if (p->flat)
+        cJSON_AddTrueToObject(m, "doubleSided");
+    cJSON_AddItemToArray(mats, m);
+    cJSON *bufs = cJSON_AddArrayToObject(root, "buffers");
+    cJSON *bo = cJSON_CreateObject();
+    cJSON_AddNumberToObject(bo, "byteLength", (double)total);
+    cJSON_AddStringToObject(bo, "uri", bin_uri);
+    cJSON_AddItemToArray(bufs, bo);
+    cJSON *extras = cJSON_AddObjectToObject(cJSON_GetObjectItem(root, "asset"), "extras");
+    cJSON *vx = cJSON_AddObjectToObject(extras, "vitrine");
+    cJSON_AddStringToObject(vx, "primitive", p->type);
+    cJSON_AddStringToObject(vx, "params", vt_primitive_query(p));
+    cJSON_AddNumberToObject(vx, "vertices", (double)p->nv);
+    cJSON_AddNumberToObject(vx, "triangles", (double)p->nt);
+    char *text = root ? cJSON_PrintUnformatted(root) : NULL;
+    cJSON_Delete(root);
+    if (!text) {
+        free(b);
+        return vt_fail_nomem(err);
+    }
+    *json = text;
+    *bin = b;
+    *bin_size = total;
+    return VT_OK;
+}

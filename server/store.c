@@ -17,7 +17,7 @@
 #include <unistd.h>
 
 struct vtd_store {
-    int root, models, tmp; /* directory fds */
+    int root, models, tmp, scenes; /* directory fds */
     char *root_path;
 };
 
@@ -131,7 +131,7 @@ enum vt_status vtd_store_open(struct vtd_store **out, const char *root, struct v
     struct vtd_store *s = calloc(1, sizeof *s);
     if (!s)
         return fail(err, VT_ERR_NOMEM, root, "out of memory");
-    s->models = s->tmp = -1;
+    s->models = s->tmp = s->scenes = -1;
     s->root = open(root, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
     s->root_path = strdup(root);
     if (s->root < 0 || !s->root_path) {
@@ -142,7 +142,8 @@ enum vt_status vtd_store_open(struct vtd_store **out, const char *root, struct v
     }
     s->models = open_subdir(s->root, "models");
     s->tmp = open_subdir(s->root, "tmp");
-    if (s->models < 0 || s->tmp < 0) {
+    s->scenes = open_subdir(s->root, "scenes");
+    if (s->models < 0 || s->tmp < 0 || s->scenes < 0) {
         enum vt_status st =
             fail(err, VT_ERR_IO, root, "cannot open models/ and tmp/: %s", strerror(errno));
         vtd_store_close(s);
@@ -173,11 +174,13 @@ void vtd_store_close(struct vtd_store *s)
         close(s->models);
     if (s->tmp >= 0)
         close(s->tmp);
+    if (s->scenes >= 0)
+        close(s->scenes);
     free(s->root_path);
     free(s);
 }
 
-static bool new_id(char out[VTD_ID_LEN + 1])
+bool vtd_new_id(char out[VTD_ID_LEN + 1])
 {
     unsigned char r[16];
     size_t got = 0;
@@ -209,7 +212,7 @@ enum vt_status vtd_stage_begin(struct vtd_store *s, struct vtd_stage **out, stru
     g->store = s;
     g->dir = -1;
     for (int tries = 0; tries < 8 && g->dir < 0; tries++) {
-        if (!new_id(g->id))
+        if (!vtd_new_id(g->id))
             break;
         if (mkdirat(s->tmp, g->id, 0755) == 0)
             g->dir = openat(s->tmp, g->id, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
@@ -635,5 +638,65 @@ enum vt_status vtd_store_remove(struct vtd_store *s, const char *id, struct vt_e
     if (fsync(s->models) != 0)
         return fail(err, VT_ERR_IO, id, "cannot flush the models directory: %s", strerror(errno));
     remove_tree_at(s->tmp, gone);
+    return VT_OK;
+}
+
+/* ---- Scenes: ROOT/scenes/ID.json ------------------------------------------------------------ */
+
+enum vt_status vtd_scene_write(struct vtd_store *s, const char *id, const char *text, size_t n,
+                               struct vt_error *err)
+{
+    if (!vtd_id_valid(id))
+        return fail(err, VT_ERR_INVALID, id, "not a scene id");
+    char name[VTD_ID_LEN + 8], tmp[VTD_ID_LEN + 16];
+    snprintf(name, sizeof name, "%s.json", id);
+    snprintf(tmp, sizeof tmp, ".%s.tmp", id);
+    int fd = openat(s->scenes, tmp, O_WRONLY | O_CREAT | O_TRUNC | O_NOFOLLOW | O_CLOEXEC, 0640);
+    if (fd < 0)
+        return fail(err, VT_ERR_IO, name, "%s", strerror(errno));
+    bool ok = vtd_write_all(fd, text, n) && fsync(fd) == 0;
+    int e = errno;
+    close(fd);
+    if (!ok || renameat(s->scenes, tmp, s->scenes, name) != 0 || fsync(s->scenes) != 0) {
+        if (ok)
+            e = errno;
+        unlinkat(s->scenes, tmp, 0);
+        return fail(err, VT_ERR_IO, name, "cannot write: %s", strerror(e));
+    }
+    return VT_OK;
+}
+
+enum vt_status vtd_scene_read(struct vtd_store *s, const char *id, char **text, size_t *n,
+                              struct stat *st, struct vt_error *err)
+{
+    *text = NULL;
+    if (!vtd_id_valid(id))
+        return fail(err, VT_ERR_INVALID, id, "not a scene id");
+    char name[VTD_ID_LEN + 8];
+    snprintf(name, sizeof name, "%s.json", id);
+    int fd = openat(s->scenes, name, O_RDONLY | O_NOFOLLOW | O_CLOEXEC);
+    if (fd < 0)
+        return fail(err, VT_ERR_IO, name, "%s", strerror(errno));
+    if (fstat(fd, st) != 0 || !S_ISREG(st->st_mode) || st->st_size > (64 << 20)) {
+        close(fd);
+        return fail(err, VT_ERR_IO, name, "not a readable scene");
+    }
+    *text = vtd_read_fd(fd, (size_t)st->st_size);
+    close(fd);
+    if (!*text)
+        return fail(err, VT_ERR_NOMEM, name, "cannot read");
+    *n = (size_t)st->st_size;
+    return VT_OK;
+}
+
+enum vt_status vtd_scene_remove(struct vtd_store *s, const char *id, struct vt_error *err)
+{
+    if (!vtd_id_valid(id))
+        return fail(err, VT_ERR_INVALID, id, "not a scene id");
+    char name[VTD_ID_LEN + 8];
+    snprintf(name, sizeof name, "%s.json", id);
+    if (unlinkat(s->scenes, name, 0) != 0)
+        return fail(err, VT_ERR_IO, name, "%s", strerror(errno));
+    fsync(s->scenes);
     return VT_OK;
 }

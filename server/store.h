@@ -82,6 +82,17 @@ enum vt_status vtd_store_read_file(struct vtd_store *store, const char *id, cons
 /* The first n bytes of fd (read with pread, from offset 0) and a NUL after them, in a buffer
  * the caller frees; NULL when they cannot be read or memory runs out (errno ENOMEM). */
 char *vtd_read_fd(int fd, size_t n);
+/* A fresh id (VTD_ID_LEN characters of base32 from 128 random bits). */
+bool vtd_new_id(char out[VTD_ID_LEN + 1]);
+
+/* Scenes: one JSON document each, ROOT/scenes/ID.json, replaced all-or-nothing (temporary,
+ * fsync, rename, fsync of the directory). Read fills st (for ETags). */
+enum vt_status vtd_scene_write(struct vtd_store *store, const char *id, const char *text,
+                               size_t n, struct vt_error *err);
+enum vt_status vtd_scene_read(struct vtd_store *store, const char *id, char **text, size_t *n,
+                              struct stat *st, struct vt_error *err);
+enum vt_status vtd_scene_remove(struct vtd_store *store, const char *id, struct vt_error *err);
+
 /* Writes all n bytes to fd (a pipe or file), retrying short writes and EINTR. */
 bool vtd_write_all(int fd, const void *data, size_t n);
 /* Unpublishes a model at once (rename out of models/), then removes its files. */

@@ -350,7 +350,31 @@ static void *renderer_main(void *arg)
     for (;;) {
         while (!t->head && !t->bg_head && !t->stopping) {
             if (r->pid) {
-                pthread_cond_wait(&t->wake, &t->lock);
+                /* Idle: look at the renderer every second, and start another at once if it
+                 * died (the OOM killer, a signal), so the next request finds one warm. */
+                struct timespec tick;
+                clock_gettime(CLOCK_REALTIME, &tick);
+                tick.tv_sec += 1;
+                if (pthread_cond_timedwait(&t->wake, &t->lock, &tick) == 0 || t->head ||
+                    t->bg_head || t->stopping)
+                    continue;
+                struct pollfd exited = {r->pidfd, POLLIN, 0};
+                if (r->pidfd < 0 || poll(&exited, 1, 0) != 1)
+                    continue;
+                pthread_mutex_unlock(&t->lock);
+                int status;
+                reap(r, true, &status);
+                fprintf(stderr, "vitrined: thumbnails: the idle renderer died (%s %d); starting "
+                                "another\n",
+                        WIFSIGNALED(status) ? "signal" : "exit status",
+                        WIFSIGNALED(status) ? WTERMSIG(status) : WEXITSTATUS(status));
+                if (spawn(r, msg, sizeof msg)) {
+                    r->failed_at = 0;
+                } else {
+                    r->failed_at = now_s();
+                    set_unavailable(t, msg);
+                }
+                pthread_mutex_lock(&t->lock);
                 continue;
             }
             /* No renderer (it could not start): try again every RETRY_SECONDS, so that

@@ -11,6 +11,7 @@
 #include "jobs.h"
 #include "mapcache.h"
 #include "store.h"
+#include "scene.h"
 #include "thumbs.h"
 
 #include <arpa/inet.h>
@@ -116,6 +117,12 @@ struct request {
 
     /* A thumbnail being rendered for this request (GET .../thumbnail.png). */
     struct thumb *thumb;
+
+    /* A scene document being received (POST /api/scenes, PUT /api/scenes/ID). */
+    bool scene_body;
+    char scene_id[VTD_ID_LEN + 1]; /* PUT: the scene replaced */
+    char *body;
+    size_t body_len, body_cap;
 };
 
 static void queue_default_thumb(struct server *sv, const char *id);
@@ -1332,6 +1339,188 @@ static enum MHD_Result get_primitive(struct server *sv, struct request *rq, cons
     return queue(rq, status, r, bytes);
 }
 
+/* ---- Scenes --------------------------------------------------------------------------------- */
+
+#define SCENE_MAX_BODY (16u << 20)
+
+static cJSON *scene_urls(const char *id)
+{
+    char u[128];
+    cJSON *urls = cJSON_CreateObject();
+    snprintf(u, sizeof u, "/api/scenes/%s", id);
+    cJSON_AddStringToObject(urls, "scene", u);
+    snprintf(u, sizeof u, "/api/scenes/%s/scene.gltf", id);
+    cJSON_AddStringToObject(urls, "gltf", u);
+    snprintf(u, sizeof u, "/view/scene/%s", id);
+    cJSON_AddStringToObject(urls, "viewer", u);
+    return urls;
+}
+
+/* POST /api/scenes or PUT /api/scenes/ID: the body is collected, then checked. */
+static enum MHD_Result scene_begin(struct server *sv, struct request *rq, const char *id)
+{
+    if (!token_ok(sv, rq->c))
+        return send_error(rq, MHD_HTTP_UNAUTHORIZED, "token",
+                          "this server needs 'Authorization: Bearer TOKEN' to change scenes");
+    const char *len = header(rq->c, MHD_HTTP_HEADER_CONTENT_LENGTH);
+    if (len && strtoull(len, NULL, 10) > SCENE_MAX_BODY)
+        return send_error(rq, MHD_HTTP_CONTENT_TOO_LARGE, "too_large",
+                          "a scene document is at most 16 MiB");
+    if (id) {
+        char *text;
+        size_t n;
+        struct stat st;
+        if (vtd_scene_read(sv->store, id, &text, &n, &st, NULL) != VT_OK)
+            return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such scene");
+        free(text);
+        snprintf(rq->scene_id, sizeof rq->scene_id, "%s", id);
+    }
+    rq->scene_body = true;
+    return MHD_YES;
+}
+
+static enum MHD_Result scene_chunk(struct request *rq, const char *data, size_t n)
+{
+    if (rq->body_len + n > SCENE_MAX_BODY) {
+        rq->scene_body = false;
+        return send_error(rq, MHD_HTTP_CONTENT_TOO_LARGE, "too_large",
+                          "a scene document is at most 16 MiB");
+    }
+    if (rq->body_len + n + 1 > rq->body_cap) {
+        size_t cap = (rq->body_len + n + 1) * 2;
+        char *b = realloc(rq->body, cap);
+        if (!b)
+            return MHD_NO;
+        rq->body = b;
+        rq->body_cap = cap;
+    }
+    memcpy(rq->body + rq->body_len, data, n);
+    rq->body_len += n;
+    rq->body[rq->body_len] = 0;
+    return MHD_YES;
+}
+
+static enum MHD_Result scene_finish(struct server *sv, struct request *rq)
+{
+    rq->scene_body = false;
+    char msg[600];
+    cJSON *doc = vtd_scene_check(rq->body ? rq->body : "", rq->body_len, sv->store, msg, sizeof msg);
+    if (!doc)
+        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_scene", msg);
+    cJSON_Delete(doc);
+    bool created = !rq->scene_id[0];
+    char id[VTD_ID_LEN + 1];
+    if (created && !vtd_new_id(id))
+        return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "io", "no random id");
+    if (!created)
+        snprintf(id, sizeof id, "%s", rq->scene_id);
+    struct vt_error err;
+    if (vtd_scene_write(sv->store, id, rq->body, rq->body_len, &err) != VT_OK) {
+        fprintf(stderr, "vitrined: req=%lu scene %s: %s\n", rq->id, id, err.message);
+        return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "store", "cannot store the scene");
+    }
+    snprintf(rq->note, sizeof rq->note, "scene=%s", id);
+    cJSON *b = cJSON_CreateObject();
+    cJSON_AddStringToObject(b, "id", id);
+    cJSON_AddItemToObject(b, "urls", scene_urls(id));
+    char *text = cJSON_PrintUnformatted(b);
+    cJSON_Delete(b);
+    char loc[96];
+    snprintf(loc, sizeof loc, "/api/scenes/%s", id);
+    return send_text_json(rq, created ? MHD_HTTP_CREATED : MHD_HTTP_OK, text, loc, 0);
+}
+
+/* Sends bytes (taken) with an ETag from the scene file's identity and what they are. */
+static enum MHD_Result send_scene_bytes(struct request *rq, const struct stat *st, char kind,
+                                        void *data, size_t n, const char *type)
+{
+    char etag[96];
+    snprintf(etag, sizeof etag, "\"s%llx-%llx-%llx%c\"", (unsigned long long)st->st_ino,
+             (unsigned long long)st->st_mtim.tv_sec, (unsigned long long)st->st_mtim.tv_nsec, kind);
+    const char *inm = header(rq->c, MHD_HTTP_HEADER_IF_NONE_MATCH);
+    struct MHD_Response *r;
+    unsigned status = MHD_HTTP_OK;
+    if (inm && etag_matches(inm, etag)) {
+        free(data);
+        n = 0;
+        r = MHD_create_response_from_buffer(0, NULL, MHD_RESPMEM_PERSISTENT);
+        status = MHD_HTTP_NOT_MODIFIED;
+    } else {
+        r = MHD_create_response_from_buffer(n, data, MHD_RESPMEM_MUST_FREE);
+    }
+    if (!r)
+        return MHD_NO;
+    common_headers(r, status == MHD_HTTP_OK ? type : NULL);
+    MHD_add_response_header(r, MHD_HTTP_HEADER_ETAG, etag);
+    /* A scene can be replaced (PUT): revalidate every time. */
+    MHD_add_response_header(r, MHD_HTTP_HEADER_CACHE_CONTROL, "no-cache");
+    return queue(rq, status, r, n);
+}
+
+static enum MHD_Result scene_route(struct server *sv, struct request *rq, const char *method,
+                                   const char *rest)
+{
+    const char *slash = strchr(rest, '/');
+    size_t idn = slash ? (size_t)(slash - rest) : strlen(rest);
+    char id[VTD_ID_LEN + 1];
+    if (idn != VTD_ID_LEN)
+        return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such scene");
+    memcpy(id, rest, idn);
+    id[idn] = 0;
+    if (!vtd_id_valid(id))
+        return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such scene");
+    const char *file = slash ? slash + 1 : "";
+    if (!*file) {
+        if (!strcmp(method, "PUT"))
+            return scene_begin(sv, rq, id);
+        if (!strcmp(method, "DELETE")) {
+            if (!token_ok(sv, rq->c))
+                return send_error(rq, MHD_HTTP_UNAUTHORIZED, "token",
+                                  "this server needs 'Authorization: Bearer TOKEN' to delete");
+            if (vtd_scene_remove(sv->store, id, NULL) != VT_OK)
+                return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such scene");
+            cJSON *b = cJSON_CreateObject();
+            cJSON_AddStringToObject(b, "deleted", id);
+            return send_json(rq, MHD_HTTP_OK, b);
+        }
+        if (!is_get(method))
+            return method_not_allowed(rq, "GET, HEAD, PUT, DELETE");
+    } else if (!is_get(method)) {
+        return method_not_allowed(rq, "GET, HEAD");
+    }
+    char *text;
+    size_t n;
+    struct stat st;
+    if (vtd_scene_read(sv->store, id, &text, &n, &st, NULL) != VT_OK)
+        return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such scene");
+    if (!*file)
+        return send_scene_bytes(rq, &st, 'j', text, n, "application/json");
+    bool gltf = !strcmp(file, "scene.gltf"), bin = !strcmp(file, "instances.bin");
+    if (!gltf && !bin) {
+        free(text);
+        return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found",
+                          "a scene has scene.gltf and instances.bin");
+    }
+    char msg[600];
+    cJSON *doc = vtd_scene_check(text, n, sv->store, msg, sizeof msg);
+    free(text);
+    char *json = NULL;
+    uint8_t *data = NULL;
+    size_t size = 0;
+    if (!doc || !vtd_scene_compose(sv->store, doc, &json, &data, &size, msg, sizeof msg)) {
+        /* A model it places was deleted since: say which. */
+        cJSON_Delete(doc);
+        return send_error(rq, MHD_HTTP_CONFLICT, "scene_broken", msg);
+    }
+    cJSON_Delete(doc);
+    if (gltf) {
+        free(data);
+        return send_scene_bytes(rq, &st, 'g', json, strlen(json), "model/gltf+json");
+    }
+    free(json);
+    return send_scene_bytes(rq, &st, 'b', data, size, "application/octet-stream");
+}
+
 /* ---- Thumbnails ---------------------------------------------------------------------------- */
 
 static const char *const thumb_params[] = {"w", "h", "yaw", "pitch", "bg"};
@@ -1672,6 +1861,13 @@ static enum MHD_Result route(struct server *sv, struct request *rq, const char *
             return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such file");
         return serve_model_file(sv, rq, id, name);
     }
+    if (!strcmp(url, "/api/scenes") || !strcmp(url, "/api/scenes/")) {
+        if (!strcmp(method, "POST"))
+            return scene_begin(sv, rq, NULL);
+        return method_not_allowed(rq, "POST");
+    }
+    if (!strncmp(url, "/api/scenes/", 12))
+        return scene_route(sv, rq, method, url + 12);
     if (!strncmp(url, "/api/primitives/", 16)) {
         if (!is_get(method))
             return method_not_allowed(rq, "GET, HEAD");
@@ -1710,7 +1906,7 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
             rq->conn->in_headers = false; /* the header deadline is met */
             pthread_mutex_unlock(&sv->conns_lock);
         }
-        if (strcmp(method, "POST") != 0)
+        if (strcmp(method, "POST") != 0 && strcmp(method, "PUT") != 0)
             return MHD_YES; /* answered on the next call, which keeps the connection alive */
         return route(sv, rq, method, url);
     }
@@ -1734,6 +1930,14 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
     }
     if (rq->thumb)
         return thumbnail_answer(sv, rq);
+    if (rq->scene_body) {
+        if (*upload_size) {
+            size_t n = *upload_size;
+            *upload_size = 0;
+            return scene_chunk(rq, upload_data, n);
+        }
+        return scene_finish(sv, rq);
+    }
     if (*upload_size) {
         /* No other endpoint takes a body: discard it, then answer. */
         *upload_size = 0;
@@ -1756,6 +1960,7 @@ static void free_request(struct request *rq)
     free(rq->files);
     free(rq->part_name);
     free(rq->reply);
+    free(rq->body);
     /* A connection is not closed while suspended: a thumbnail here has been rendered. */
     if (rq->thumb && atomic_load(&rq->thumb->done))
         free(rq->thumb);

@@ -60,3 +60,11 @@ test('primitives', python3,
   suite : 'integration',
   timeout : 300,
   depends : integration_deps)
+
+# Scenes: the API, the document checks, scene.gltf (instancing, extras, validator).
+test('scenes', python3,
+  args : [files('scenes.py')],
+  env : integration_env,
+  suite : 'integration',
+  timeout : 300,
+  depends : integration_deps)

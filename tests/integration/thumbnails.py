@@ -168,19 +168,17 @@ def main():
         check("the same request again succeeds", st == 200 and png.size(body) == (100, 100), st)
         check("the daemon is still up", d.proc.poll() is None)
 
-        # One that died while idle: the next job finds a dead pipe and starts another.
+        # One that died while idle: vitrined notices within a second and starts another.
         pid = renderer_pids(d)[0]
         os.kill(pid, signal.SIGSEGV)
-        def dead(p):
-            try:
-                return open(f"/proc/{p}/stat").read().rsplit(")", 1)[1].split()[0] in "ZX"
-            except OSError:
-                return True
-        check("the idle renderer is dead (a zombie nobody reaped yet)",
-              wait_until(lambda: dead(pid), timeout=10))
+        check("a renderer that died while idle is replaced by itself",
+              wait_until(lambda: renderer_pids(d) and pid not in renderer_pids(d), timeout=30),
+              renderer_pids(d))
+        wait_until(lambda: "starting another" in d.log(), timeout=10)
         st, h, body = get(d, base + "?w=100&yaw=3")
-        check("a renderer that died idle: the next request still succeeds", st == 200,
-              (st, body[:300]))
+        if not check("a renderer that died idle: the next request still succeeds", st == 200,
+                     (st, body[:300])):
+            print("     the daemon's log ends:\n" + d.log()[-4000:])
         check("the log says why the failed render failed",
               "died drawing this thumbnail (signal KILL)" in d.log(), d.log()[-1500:])
 

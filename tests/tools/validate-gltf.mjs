@@ -3,7 +3,7 @@
 // Khronos glTF validator (npm package `gltf-validator`, installed by `npm ci`).
 //
 // Usage:
-//   node tests/tools/validate-gltf.mjs [--json] [--verbose] [--max-issues N] FILE.gltf|FILE.glb [...]
+//   node tests/tools/validate-gltf.mjs [--json] [--verbose] [--max-issues N] [--root DIR] FILE.gltf|FILE.glb [...]
 //
 //   Prints, per file:  "FILE: N errors, N warnings, N infos, N hints"
 //   followed by every error as "  error CODE at POINTER: MESSAGE".
@@ -12,6 +12,7 @@
 //                 report object; several files: an array of reports, in order);
 //                 the summary lines then go to stderr.
 //   --max-issues  cap on reported issues per file (default 0 = unlimited).
+//   --root DIR    resources may resolve anywhere under DIR (not only the file's directory).
 //
 // External resources (buffers, images) are read only from the .gltf's own directory
 // tree: a URI that resolves (after symlinks) outside it is refused, and the refusal
@@ -42,6 +43,7 @@ const files = [];
 let json = false;
 let verbose = false;
 let maxIssues = 0;
+let root = null;
 const argv = process.argv.slice(2);
 for (let i = 0; i < argv.length; i++) {
   const a = argv[i];
@@ -51,6 +53,9 @@ for (let i = 0; i < argv.length; i++) {
     const n = Number(argv[++i]);
     if (!Number.isInteger(n) || n < 0) usage('--max-issues needs a non-negative integer');
     maxIssues = n;
+  } else if (a === '--root') {
+    root = argv[++i];
+    if (!root) usage('--root needs a directory');
   } else if (a === '-h' || a === '--help') usage();
   else if (a === '--') { files.push(...argv.slice(i + 1)); break; }
   else if (a.startsWith('-') && a !== '-') usage(`unknown option ${a}`);
@@ -69,7 +74,10 @@ function isInside(dir, target) {
 }
 
 function makeResourceLoader(file) {
-  const dir = path.dirname(path.resolve(file));
+  const base = path.dirname(path.resolve(file));
+  // Resources may resolve anywhere under --root (a mirror of a server's URL tree, for
+  // documents that point at ../../models/ID/...), else under the file's own directory.
+  const dir = root ? path.resolve(root) : base;
   let realDir;
   try { realDir = fs.realpathSync(dir); } catch { realDir = dir; }
   return async (uri) => {
@@ -83,7 +91,7 @@ function makeResourceLoader(file) {
     if (/^[a-zA-Z][a-zA-Z0-9+.-]*:/.test(rel) || path.isAbsolute(rel) || rel.includes('\0')) {
       throw new Error(`refusing non-relative URI: ${uri}`);
     }
-    const target = path.resolve(dir, rel);
+    const target = path.resolve(base, rel);
     if (!isInside(dir, target)) throw new Error(`refusing URI outside ${dir}: ${uri}`);
     let real;
     try {

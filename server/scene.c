@@ -1,0 +1,860 @@
+/* Scenes (scene.h): the checker and the glTF composer. */
+#define _GNU_SOURCE
+#include "scene.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdbool.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#define MAX_SCENE_BYTES (16u << 20)
+#define INSTANCING_MIN 2 /* copies of one model drawn through EXT_mesh_gpu_instancing */
+
+static bool say(char *msg, size_t size, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
+static bool say(char *msg, size_t size, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, size, fmt, ap);
+    va_end(ap);
+    return false;
+}
+
+static bool is_hex6(const cJSON *v)
+{
+    const char *s = cJSON_GetStringValue(v);
+    if (s && s[0] == '#')
+        s++;
+    return s && strlen(s) == 6 && strspn(s, "0123456789abcdefABCDEF") == 6;
+}
+
+static bool vec_of(const cJSON *v, int n, double lo, double hi, double *out)
+{
+    if (!cJSON_IsArray(v) || cJSON_GetArraySize(v) != n)
+        return false;
+    int i = 0;
+    const cJSON *x;
+    cJSON_ArrayForEach(x, v) {
+        if (!cJSON_IsNumber(x) || !isfinite(x->valuedouble) || x->valuedouble < lo ||
+            x->valuedouble > hi)
+            return false;
+        if (out)
+            out[i] = x->valuedouble;
+        i++;
+    }
+    return true;
+}
+
+/* Only the names in allowed (NULL-terminated); msg names the first other one. */
+static bool known_fields(const cJSON *o, const char *const *allowed, const char *where, char *msg,
+                         size_t size)
+{
+    const cJSON *f;
+    cJSON_ArrayForEach(f, o) {
+        bool ok = false;
+        for (const char *const *a = allowed; *a && !ok; a++)
+            ok = !strcmp(f->string, *a);
+        if (!ok)
+            return say(msg, size, "%s%s%.60s: unknown field", where, *where ? "." : "", f->string);
+    }
+    return true;
+}
+
+struct prim_args {
+    const cJSON *params;
+    char buf[64];
+};
+
+/* A primitive's parameters from its JSON object: strings as they are, numbers printed. */
+static const char *prim_param(void *user, const char *name)
+{
+    struct prim_args *a = user;
+    const cJSON *v = cJSON_GetObjectItemCaseSensitive(a->params, name);
+    if (cJSON_IsString(v))
+        return v->valuestring;
+    if (cJSON_IsNumber(v)) {
+        snprintf(a->buf, sizeof a->buf, "%.17g", v->valuedouble);
+        return a->buf;
+    }
+    return NULL;
+}
+
+static struct vt_primitive_mesh *build_primitive(const cJSON *prim, const char *where, char *msg,
+                                                 size_t size)
+{
+    static const char *const fields[] = {"type", "params", NULL};
+    char at[64];
+    snprintf(at, sizeof at, "%s.primitive", where);
+    if (!cJSON_IsObject(prim)) {
+        say(msg, size, "%s: an object {\"type\": ..., \"params\": {...}}", at);
+        return NULL;
+    }
+    if (!known_fields(prim, fields, at, msg, size))
+        return NULL;
+    const char *type = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(prim, "type"));
+    const cJSON *params = cJSON_GetObjectItemCaseSensitive(prim, "params");
+    const char *const *names = vt_primitive_params(type);
+    if (!names) {
+        say(msg, size, "%s.type: no primitive '%.40s'", at, type ? type : "");
+        return NULL;
+    }
+    if (params && !cJSON_IsObject(params)) {
+        say(msg, size, "%s.params: an object of parameters", at);
+        return NULL;
+    }
+    const cJSON *p;
+    cJSON_ArrayForEach(p, params) {
+        bool ok = false;
+        for (const char *const *n = names; *n && !ok; n++)
+            ok = !strcmp(p->string, *n);
+        if (!ok || (!cJSON_IsString(p) && !cJSON_IsNumber(p))) {
+            say(msg, size, "%s.params.%.40s: %s", at, p->string,
+                ok ? "a string or a number" : "not a parameter of this primitive");
+            return NULL;
+        }
+    }
+    struct prim_args a = {params, ""};
+    struct vt_primitive_mesh *m;
+    struct vt_error err = {0};
+    if (vt_primitive_create(&m, type, prim_param, &a, &err) != VT_OK) {
+        say(msg, size, "%s: %s", at, err.message);
+        return NULL;
+    }
+    return m;
+}
+
+static bool check_instance(const cJSON *in, int i, struct vtd_store *store, char *msg, size_t size)
+{
+    static const char *const fields[] = {"name", "model", "primitive", "translation", "rotation",
+                                         "scale", "visible", "color", "overrides",
+                                         "texture_filter", "layer", "info", NULL};
+    char where[48];
+    snprintf(where, sizeof where, "instances[%d]", i);
+    if (!cJSON_IsObject(in))
+        return say(msg, size, "%s: an object", where);
+    if (!known_fields(in, fields, where, msg, size))
+        return false;
+    const cJSON *model = cJSON_GetObjectItemCaseSensitive(in, "model");
+    const cJSON *prim = cJSON_GetObjectItemCaseSensitive(in, "primitive");
+    if (!model == !prim)
+        return say(msg, size, "%s: give either \"model\" (a stored model's id) or \"primitive\"",
+                   where);
+    if (model) {
+        const char *id = cJSON_GetStringValue(model);
+        int fd;
+        struct stat st;
+        if (!id || !vtd_id_valid(id) ||
+            vtd_store_open_file(store, id, "model.gltf", &fd, &st, NULL) != VT_OK)
+            return say(msg, size, "%s.model: no stored model '%.40s'", where, id ? id : "?");
+        close(fd);
+    } else {
+        struct vt_primitive_mesh *m = build_primitive(prim, where, msg, size);
+        if (!m)
+            return false;
+        vt_primitive_destroy(m);
+    }
+    const cJSON *v;
+    if ((v = cJSON_GetObjectItemCaseSensitive(in, "name")) &&
+        (!cJSON_IsString(v) || strlen(v->valuestring) > 200))
+        return say(msg, size, "%s.name: a string of at most 200 bytes", where);
+    if ((v = cJSON_GetObjectItemCaseSensitive(in, "translation")) && !vec_of(v, 3, -1e9, 1e9, NULL))
+        return say(msg, size, "%s.translation: 3 finite numbers [x, y, z]", where);
+    if ((v = cJSON_GetObjectItemCaseSensitive(in, "rotation")) && !vec_of(v, 3, -1e6, 1e6, NULL))
+        return say(msg, size, "%s.rotation: 3 finite numbers, degrees about X, Y, Z", where);
+    if ((v = cJSON_GetObjectItemCaseSensitive(in, "scale"))) {
+        double s[3];
+        bool ok = cJSON_IsNumber(v) ? isfinite(v->valuedouble) && v->valuedouble != 0 &&
+                                          fabs(v->valuedouble) < 1e9
+                                    : vec_of(v, 3, -1e9, 1e9, s) && s[0] && s[1] && s[2];
+        if (!ok)
+            return say(msg, size, "%s.scale: a number or 3 numbers, none of them 0", where);
+    }
+    if ((v = cJSON_GetObjectItemCaseSensitive(in, "visible")) && !cJSON_IsBool(v))
+        return say(msg, size, "%s.visible: true or false", where);
+    if ((v = cJSON_GetObjectItemCaseSensitive(in, "color")) && !is_hex6(v))
+        return say(msg, size, "%s.color: RRGGBB", where);
+    if ((v = cJSON_GetObjectItemCaseSensitive(in, "texture_filter"))) {
+        const char *f = cJSON_GetStringValue(v);
+        if (!f || (strcmp(f, "nearest") && strcmp(f, "bilinear") && strcmp(f, "trilinear") &&
+                   strcmp(f, "anisotropic")))
+            return say(msg, size, "%s.texture_filter: nearest, bilinear, trilinear or anisotropic",
+                       where);
+    }
+    if ((v = cJSON_GetObjectItemCaseSensitive(in, "layer")) &&
+        (!cJSON_IsString(v) || strlen(v->valuestring) > 100))
+        return say(msg, size, "%s.layer: a string of at most 100 bytes", where);
+    if ((v = cJSON_GetObjectItemCaseSensitive(in, "info"))) {
+        if (!cJSON_IsObject(v))
+            return say(msg, size, "%s.info: an object of strings", where);
+        const cJSON *x;
+        cJSON_ArrayForEach(x, v) if (!cJSON_IsString(x) || strlen(x->valuestring) > 500)
+            return say(msg, size, "%s.info.%.40s: a string of at most 500 bytes", where, x->string);
+    }
+    if ((v = cJSON_GetObjectItemCaseSensitive(in, "overrides"))) {
+        static const char *const ofields[] = {"color", "texture", NULL};
+        if (!cJSON_IsObject(v))
+            return say(msg, size, "%s.overrides: an object {geometry name: {color or texture}}",
+                       where);
+        const cJSON *g;
+        cJSON_ArrayForEach(g, v) {
+            char at[120];
+            snprintf(at, sizeof at, "%s.overrides.%.40s", where, g->string);
+            if (!cJSON_IsObject(g))
+                return say(msg, size, "%s: an object {\"color\": RRGGBB} or {\"texture\": URL}", at);
+            if (!known_fields(g, ofields, at, msg, size))
+                return false;
+            const cJSON *c = cJSON_GetObjectItemCaseSensitive(g, "color");
+            const cJSON *t = cJSON_GetObjectItemCaseSensitive(g, "texture");
+            if (c && !is_hex6(c))
+                return say(msg, size, "%s.color: RRGGBB", at);
+            if (t && (!cJSON_IsString(t) || strlen(t->valuestring) > 1000 ||
+                      strncmp(t->valuestring, "/", 1) != 0))
+                return say(msg, size, "%s.texture: a URL path on this server (/api/...)", at);
+        }
+    }
+    return true;
+}
+
+cJSON *vtd_scene_check(const char *text, size_t n, struct vtd_store *store, char *msg,
+                       size_t size)
+{
+    static const char *const fields[] = {"name", "background", "ambient", "light", "camera",
+                                         "instances", NULL};
+    if (n > MAX_SCENE_BYTES) {
+        say(msg, size, "the scene is larger than %u MiB", MAX_SCENE_BYTES >> 20);
+        return NULL;
+    }
+    const char *end = NULL;
+    cJSON *doc = cJSON_ParseWithLengthOpts(text, n, &end, false);
+    if (!doc) {
+        say(msg, size, "not JSON (at byte %zu)", end ? (size_t)(end - text) : (size_t)0);
+        return NULL;
+    }
+    const cJSON *v;
+    bool ok = true;
+    if (!cJSON_IsObject(doc))
+        ok = say(msg, size, "a scene is a JSON object");
+    else if (!known_fields(doc, fields, "", msg, size))
+        ok = false;
+    else if ((v = cJSON_GetObjectItemCaseSensitive(doc, "name")) &&
+             (!cJSON_IsString(v) || strlen(v->valuestring) > 200))
+        ok = say(msg, size, "name: a string of at most 200 bytes");
+    else if ((v = cJSON_GetObjectItemCaseSensitive(doc, "background")) && !is_hex6(v))
+        ok = say(msg, size, "background: RRGGBB");
+    else if ((v = cJSON_GetObjectItemCaseSensitive(doc, "ambient")) && !is_hex6(v))
+        ok = say(msg, size, "ambient: RRGGBB");
+    if (ok && (v = cJSON_GetObjectItemCaseSensitive(doc, "light"))) {
+        static const char *const lf[] = {"direction", "color", NULL};
+        const cJSON *d = cJSON_GetObjectItemCaseSensitive(v, "direction");
+        const cJSON *c = cJSON_GetObjectItemCaseSensitive(v, "color");
+        double dir[3] = {0, 0, 0};
+        if (!cJSON_IsObject(v))
+            ok = say(msg, size, "light: an object {\"direction\": [x, y, z], \"color\": RRGGBB}");
+        else if (!known_fields(v, lf, "light", msg, size))
+            ok = false;
+        else if (d && (!vec_of(d, 3, -1e9, 1e9, dir) || !(dir[0] || dir[1] || dir[2])))
+            ok = say(msg, size, "light.direction: 3 numbers, not all 0");
+        else if (c && !is_hex6(c))
+            ok = say(msg, size, "light.color: RRGGBB");
+    }
+    if (ok && (v = cJSON_GetObjectItemCaseSensitive(doc, "camera"))) {
+        static const char *const cf[] = {"yaw", "pitch", NULL};
+        const cJSON *y = cJSON_GetObjectItemCaseSensitive(v, "yaw");
+        const cJSON *p = cJSON_GetObjectItemCaseSensitive(v, "pitch");
+        if (!cJSON_IsObject(v))
+            ok = say(msg, size, "camera: an object {\"yaw\": degrees, \"pitch\": degrees}");
+        else if (!known_fields(v, cf, "camera", msg, size))
+            ok = false;
+        else if ((y && (!cJSON_IsNumber(y) || !isfinite(y->valuedouble))) ||
+                 (p && (!cJSON_IsNumber(p) || !isfinite(p->valuedouble))))
+            ok = say(msg, size, "camera: yaw and pitch are numbers of degrees");
+    }
+    const cJSON *list = cJSON_GetObjectItemCaseSensitive(doc, "instances");
+    if (ok && (!cJSON_IsArray(list) || cJSON_GetArraySize(list) < 1 ||
+               cJSON_GetArraySize(list) > VTD_SCENE_MAX_INSTANCES))
+        ok = say(msg, size, "instances: a list of 1 to %d instances", VTD_SCENE_MAX_INSTANCES);
+    int i = 0;
+    const cJSON *in;
+    if (ok)
+        cJSON_ArrayForEach(in, list) {
+            if (!(ok = check_instance(in, i++, store, msg, size)))
+                break;
+        }
+    if (!ok) {
+        cJSON_Delete(doc);
+        return NULL;
+    }
+    return doc;
+}
+
+/* ---- Composition ---------------------------------------------------------------------------- */
+
+/* One distinct source (a stored model, or a primitive with its parameters), merged once. */
+struct source {
+    char key[4200];      /* the model id, or TYPE?QUERY */
+    cJSON *roots;        /* its root node indices in the output (array of numbers) */
+    bool identity;       /* no node carries a transform: instanceable */
+    int *instances;      /* indices into the scene's instance list */
+    size_t count, cap;
+};
+
+struct out {
+    cJSON *doc, *nodes, *meshes, *accessors, *views, *buffers, *materials, *textures, *images,
+        *samplers;
+    bool texture_transform;
+};
+
+static int size_of(const cJSON *a)
+{
+    return cJSON_IsArray(a) ? cJSON_GetArraySize(a) : 0;
+}
+
+static void shift(cJSON *o, const char *key, int by)
+{
+    cJSON *v = cJSON_GetObjectItemCaseSensitive(o, key);
+    if (cJSON_IsNumber(v))
+        cJSON_SetNumberValue(v, v->valuedouble + by);
+}
+
+static void shift_texture_info(cJSON *info, int tex_off)
+{
+    if (cJSON_IsObject(info))
+        shift(info, "index", tex_off);
+}
+
+/* Moves array `key` of src into dst, each element passed to fix. */
+static void move_all(cJSON *src, const char *key, cJSON *dst, void (*fix)(cJSON *, const int *),
+                     const int *off)
+{
+    cJSON *a = cJSON_DetachItemFromObjectCaseSensitive(src, key);
+    if (!cJSON_IsArray(a)) {
+        cJSON_Delete(a);
+        return;
+    }
+    cJSON *e;
+    while ((e = cJSON_DetachItemFromArray(a, 0))) {
+        if (fix)
+            fix(e, off);
+        cJSON_AddItemToArray(dst, e);
+    }
+    cJSON_Delete(a);
+}
+
+enum { O_NODE, O_MESH, O_ACC, O_VIEW, O_BUF, O_MAT, O_TEX, O_IMG, O_SAMP };
+
+static void fix_accessor(cJSON *e, const int *o) { shift(e, "bufferView", o[O_VIEW]); }
+static void fix_view(cJSON *e, const int *o) { shift(e, "buffer", o[O_BUF]); }
+static void fix_texture(cJSON *e, const int *o)
+{
+    shift(e, "source", o[O_IMG]);
+    shift(e, "sampler", o[O_SAMP]);
+}
+static void fix_material(cJSON *e, const int *o)
+{
+    cJSON *pbr = cJSON_GetObjectItemCaseSensitive(e, "pbrMetallicRoughness");
+    shift_texture_info(cJSON_GetObjectItemCaseSensitive(pbr, "baseColorTexture"), o[O_TEX]);
+    shift_texture_info(cJSON_GetObjectItemCaseSensitive(pbr, "metallicRoughnessTexture"), o[O_TEX]);
+    shift_texture_info(cJSON_GetObjectItemCaseSensitive(e, "normalTexture"), o[O_TEX]);
+    shift_texture_info(cJSON_GetObjectItemCaseSensitive(e, "occlusionTexture"), o[O_TEX]);
+    shift_texture_info(cJSON_GetObjectItemCaseSensitive(e, "emissiveTexture"), o[O_TEX]);
+}
+static void fix_mesh(cJSON *e, const int *o)
+{
+    cJSON *p;
+    cJSON_ArrayForEach(p, cJSON_GetObjectItemCaseSensitive(e, "primitives")) {
+        cJSON *a;
+        cJSON_ArrayForEach(a, cJSON_GetObjectItemCaseSensitive(p, "attributes"))
+            cJSON_SetNumberValue(a, a->valuedouble + o[O_ACC]);
+        shift(p, "indices", o[O_ACC]);
+        shift(p, "material", o[O_MAT]);
+    }
+}
+static void fix_node(cJSON *e, const int *o)
+{
+    shift(e, "mesh", o[O_MESH]);
+    cJSON *c;
+    cJSON_ArrayForEach(c, cJSON_GetObjectItemCaseSensitive(e, "children"))
+        cJSON_SetNumberValue(c, c->valuedouble + o[O_NODE]);
+}
+
+/* Prefixes relative URIs of buffers or images with base. */
+static void rebase_uris(cJSON *list, const char *base)
+{
+    cJSON *e;
+    cJSON_ArrayForEach(e, list) {
+        cJSON *u = cJSON_GetObjectItemCaseSensitive(e, "uri");
+        const char *s = cJSON_GetStringValue(u);
+        if (!s || strchr(s, ':') || s[0] == '/')
+            continue;
+        size_t n = strlen(base) + strlen(s) + 1;
+        char *joined = malloc(n);
+        if (!joined)
+            continue;
+        snprintf(joined, n, "%s%s", base, s);
+        cJSON_ReplaceItemInObjectCaseSensitive(e, "uri", cJSON_CreateString(joined));
+        free(joined);
+    }
+}
+
+/* Merges a source's glTF (taken) into out; fills src->roots and src->identity. */
+static bool merge(struct out *o, cJSON *g, const char *base, struct source *src, char *msg,
+                  size_t size)
+{
+    int off[9] = {size_of(o->nodes),     size_of(o->meshes),    size_of(o->accessors),
+                  size_of(o->views),     size_of(o->buffers),   size_of(o->materials),
+                  size_of(o->textures),  size_of(o->images),    size_of(o->samplers)};
+    cJSON *req = cJSON_GetObjectItemCaseSensitive(g, "extensionsRequired");
+    const cJSON *e;
+    cJSON_ArrayForEach(e, req) {
+        const char *x = cJSON_GetStringValue(e);
+        if (!x || strcmp(x, "KHR_texture_transform"))
+            return say(msg, size, "%s needs the extension %s, which scenes do not carry", src->key,
+                       x ? x : "?");
+    }
+    cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(g, "extensionsUsed"))
+        if (cJSON_GetStringValue(e) && !strcmp(e->valuestring, "KHR_texture_transform"))
+            o->texture_transform = true;
+    src->identity = true;
+    cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(g, "nodes"))
+        if (cJSON_GetObjectItemCaseSensitive(e, "matrix") ||
+            cJSON_GetObjectItemCaseSensitive(e, "translation") ||
+            cJSON_GetObjectItemCaseSensitive(e, "rotation") ||
+            cJSON_GetObjectItemCaseSensitive(e, "scale"))
+            src->identity = false;
+    rebase_uris(cJSON_GetObjectItemCaseSensitive(g, "buffers"), base);
+    rebase_uris(cJSON_GetObjectItemCaseSensitive(g, "images"), base);
+    cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(g, "images"))
+        shift((cJSON *)e, "bufferView", off[O_VIEW]);
+    /* Roots: the default scene's nodes (or every node no one's child). */
+    src->roots = cJSON_CreateArray();
+    const cJSON *scenes = cJSON_GetObjectItemCaseSensitive(g, "scenes");
+    const cJSON *sc = cJSON_GetArrayItem(scenes, cJSON_IsNumber(cJSON_GetObjectItem(g, "scene"))
+                                                     ? cJSON_GetObjectItem(g, "scene")->valueint
+                                                     : 0);
+    cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(sc, "nodes"))
+        if (cJSON_IsNumber(e))
+            cJSON_AddItemToArray(src->roots, cJSON_CreateNumber(e->valuedouble + off[O_NODE]));
+    move_all(g, "nodes", o->nodes, fix_node, off);
+    move_all(g, "meshes", o->meshes, fix_mesh, off);
+    move_all(g, "accessors", o->accessors, fix_accessor, off);
+    move_all(g, "bufferViews", o->views, fix_view, off);
+    move_all(g, "buffers", o->buffers, NULL, off);
+    move_all(g, "materials", o->materials, fix_material, off);
+    move_all(g, "textures", o->textures, fix_texture, off);
+    move_all(g, "images", o->images, NULL, off);
+    move_all(g, "samplers", o->samplers, NULL, off);
+    cJSON_Delete(g);
+    return true;
+}
+
+/* Copies the node subtree rooted at index (output indices) and returns the copy's index. */
+static int copy_subtree(struct out *o, int index, int depth)
+{
+    cJSON *n = cJSON_Duplicate(cJSON_GetArrayItem(o->nodes, index), true);
+    if (!n || depth > 64) {
+        cJSON_Delete(n);
+        return -1;
+    }
+    cJSON *kids = cJSON_DetachItemFromObjectCaseSensitive(n, "children");
+    int me = size_of(o->nodes);
+    cJSON_AddItemToArray(o->nodes, n);
+    if (kids) {
+        cJSON *copy = cJSON_CreateArray();
+        cJSON *c;
+        cJSON_ArrayForEach(c, kids) {
+            int k = copy_subtree(o, c->valueint, depth + 1);
+            if (k >= 0)
+                cJSON_AddItemToArray(copy, cJSON_CreateNumber(k));
+        }
+        cJSON_AddItemToObject(cJSON_GetArrayItem(o->nodes, me), "children", copy);
+        cJSON_Delete(kids);
+    }
+    return me;
+}
+
+/* An instance's TRS: translation, rotation (Euler degrees X then Y then Z, as a quaternion),
+ * scale. */
+static void trs_of(const cJSON *in, double *t, double *q, double *s)
+{
+    t[0] = t[1] = t[2] = 0;
+    vec_of(cJSON_GetObjectItemCaseSensitive(in, "translation"), 3, -1e9, 1e9, t);
+    double r[3] = {0, 0, 0};
+    vec_of(cJSON_GetObjectItemCaseSensitive(in, "rotation"), 3, -1e6, 1e6, r);
+    const cJSON *sc = cJSON_GetObjectItemCaseSensitive(in, "scale");
+    s[0] = s[1] = s[2] = cJSON_IsNumber(sc) ? sc->valuedouble : 1;
+    if (cJSON_IsArray(sc))
+        vec_of(sc, 3, -1e9, 1e9, s);
+    /* q = qz * qy * qx (math.js quatFromEuler) */
+    double hx = r[0] * M_PI / 360, hy = r[1] * M_PI / 360, hz = r[2] * M_PI / 360;
+    double qx[4] = {sin(hx), 0, 0, cos(hx)}, qy[4] = {0, sin(hy), 0, cos(hy)},
+           qz[4] = {0, 0, sin(hz), cos(hz)}, a[4];
+#define QMUL(o, x, y)                                                                              \
+    do {                                                                                           \
+        double _r[4] = {x[3] * y[0] + x[0] * y[3] + x[1] * y[2] - x[2] * y[1],                     \
+                        x[3] * y[1] - x[0] * y[2] + x[1] * y[3] + x[2] * y[0],                     \
+                        x[3] * y[2] + x[0] * y[1] - x[1] * y[0] + x[2] * y[3],                     \
+                        x[3] * y[3] - x[0] * y[0] - x[1] * y[1] - x[2] * y[2]};                    \
+        memcpy(o, _r, sizeof _r);                                                                  \
+    } while (0)
+    QMUL(a, qy, qx);
+    QMUL(q, qz, a);
+#undef QMUL
+    double l = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    for (int i = 0; i < 4; i++)
+        q[i] /= l;
+}
+
+/* The instance's overrides for our viewer (glTF has no place for them). */
+static cJSON *instance_extras(const cJSON *in, int index)
+{
+    cJSON *x = cJSON_CreateObject();
+    cJSON_AddNumberToObject(x, "instance", index);
+    static const char *const keep[] = {"name", "visible", "color", "overrides", "texture_filter",
+                                       "layer", "info", NULL};
+    for (const char *const *k = keep; *k; k++) {
+        const cJSON *v = cJSON_GetObjectItemCaseSensitive(in, *k);
+        if (v)
+            cJSON_AddItemToObject(x, *k, cJSON_Duplicate(v, true));
+    }
+    return x;
+}
+
+static cJSON *numbers_json(const double *v, int n)
+{
+    cJSON *a = cJSON_CreateArray();
+    for (int i = 0; i < n; i++)
+        cJSON_AddItemToArray(a, cJSON_CreateNumber(v[i]));
+    return a;
+}
+
+struct blob {
+    uint8_t *data;
+    size_t size, cap;
+};
+
+static bool blob_add(struct blob *b, const void *p, size_t n)
+{
+    if (b->size + n > b->cap) {
+        size_t cap = (b->size + n) * 2 + 1024;
+        uint8_t *d = realloc(b->data, cap);
+        if (!d)
+            return false;
+        b->data = d;
+        b->cap = cap;
+    }
+    memcpy(b->data + b->size, p, n);
+    b->size += n;
+    return true;
+}
+
+/* Adds a float accessor of count elements (comps each) for the instances buffer; returns its
+ * index. */
+static int instance_accessor(struct out *o, struct blob *b, int buffer, const float *data,
+                             size_t count, int comps)
+{
+    size_t offset = b->size;
+    if (!blob_add(b, data, count * (size_t)comps * sizeof(float)))
+        return -1;
+    cJSON *v = cJSON_CreateObject();
+    cJSON_AddNumberToObject(v, "buffer", buffer);
+    cJSON_AddNumberToObject(v, "byteOffset", (double)offset);
+    cJSON_AddNumberToObject(v, "byteLength", (double)(count * (size_t)comps * sizeof(float)));
+    cJSON_AddItemToArray(o->views, v);
+    cJSON *a = cJSON_CreateObject();
+    cJSON_AddNumberToObject(a, "bufferView", size_of(o->views) - 1);
+    cJSON_AddNumberToObject(a, "componentType", 5126);
+    cJSON_AddNumberToObject(a, "count", (double)count);
+    cJSON_AddStringToObject(a, "type", comps == 3 ? "VEC3" : "VEC4");
+    cJSON_AddItemToArray(o->accessors, a);
+    return size_of(o->accessors) - 1;
+}
+
+bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf, uint8_t **bin,
+                       size_t *bin_size, char *msg, size_t size)
+{
+    *gltf = NULL;
+    *bin = NULL;
+    *bin_size = 0;
+    const cJSON *list = cJSON_GetObjectItemCaseSensitive(scene, "instances");
+    size_t ninst = (size_t)size_of(list);
+    struct source *srcs = calloc(ninst + 1, sizeof *srcs);
+    int *src_of = calloc(ninst + 1, sizeof *src_of);
+    struct out o = {0};
+    o.doc = cJSON_CreateObject();
+    bool ok = srcs && src_of && o.doc;
+    size_t nsrc = 0;
+    struct blob b = {0};
+    if (ok) {
+        cJSON *asset = cJSON_AddObjectToObject(o.doc, "asset");
+        cJSON_AddStringToObject(asset, "version", "2.0");
+        cJSON_AddStringToObject(asset, "generator", "Vitrine " VT_VERSION_STRING " scene");
+        o.nodes = cJSON_AddArrayToObject(o.doc, "nodes");
+        o.meshes = cJSON_AddArrayToObject(o.doc, "meshes");
+        o.accessors = cJSON_AddArrayToObject(o.doc, "accessors");
+        o.views = cJSON_AddArrayToObject(o.doc, "bufferViews");
+        o.buffers = cJSON_AddArrayToObject(o.doc, "buffers");
+        o.materials = cJSON_AddArrayToObject(o.doc, "materials");
+        o.textures = cJSON_AddArrayToObject(o.doc, "textures");
+        o.images = cJSON_AddArrayToObject(o.doc, "images");
+        o.samplers = cJSON_AddArrayToObject(o.doc, "samplers");
+    }
+    /* Each distinct source once. */
+    int k = 0;
+    const cJSON *in;
+    cJSON_ArrayForEach(in, list) {
+        if (!ok)
+            break;
+        char key[4200];
+        const char *id = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(in, "model"));
+        struct vt_primitive_mesh *pm = NULL;
+        if (id) {
+            snprintf(key, sizeof key, "%s", id);
+        } else {
+            pm = build_primitive(cJSON_GetObjectItemCaseSensitive(in, "primitive"), "instance",
+                                 msg, size);
+            if (!pm) {
+                ok = false;
+                break;
+            }
+            snprintf(key, sizeof key, "%s?%s",
+                     cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(
+                         cJSON_GetObjectItemCaseSensitive(in, "primitive"), "type")),
+                     vt_primitive_query(pm));
+        }
+        size_t s = 0;
+        while (s < nsrc && strcmp(srcs[s].key, key) != 0)
+            s++;
+        if (s == nsrc) {
+            struct source *src = &srcs[nsrc++];
+            snprintf(src->key, sizeof src->key, "%s", key);
+            cJSON *g = NULL;
+            char base[4300];
+            if (id) {
+                char *text;
+                size_t n;
+                struct vt_error err;
+                if (vtd_store_read_file(store, id, "model.gltf", &text, &n, 64u << 20, &err) ==
+                    VT_OK) {
+                    g = cJSON_ParseWithLength(text, n);
+                    free(text);
+                }
+                snprintf(base, sizeof base, "../../models/%s/", id);
+            } else {
+                char *json;
+                uint8_t *pbin;
+                size_t pn;
+                struct vt_error err;
+                const char *q = strchr(key, '?');
+                char uri[4300];
+                snprintf(uri, sizeof uri, "%.*s.bin%s", (int)(q - key), key, q);
+                if (vt_primitive_gltf(pm, uri, &json, &pbin, &pn, &err) == VT_OK) {
+                    g = cJSON_Parse(json);
+                    free(json);
+                    free(pbin);
+                }
+                snprintf(base, sizeof base, "../../primitives/");
+            }
+            if (!g)
+                ok = say(msg, size, "instances[%d]: the %s cannot be read", k,
+                         id ? "model's manifest" : "primitive");
+            else
+                ok = merge(&o, g, base, src, msg, size);
+        }
+        vt_primitive_destroy(pm);
+        if (ok) {
+            struct source *src = &srcs[s];
+            if (src->count == src->cap) {
+                size_t cap = src->cap ? src->cap * 2 : 4;
+                int *g2 = realloc(src->instances, cap * sizeof *g2);
+                if (!g2) {
+                    ok = say(msg, size, "out of memory");
+                    break;
+                }
+                src->instances = g2;
+                src->cap = cap;
+            }
+            src->instances[src->count++] = k;
+            src_of[k] = (int)s;
+        }
+        k++;
+    }
+    /* The nodes of the scene: per source, its copies. */
+    cJSON *roots = cJSON_CreateArray();
+    int instance_buffer = -1;
+    for (size_t s = 0; ok && s < nsrc; s++) {
+        struct source *src = &srcs[s];
+        if (src->count >= INSTANCING_MIN && src->identity) {
+            /* EXT_mesh_gpu_instancing: one node per mesh node of the source, all sharing the
+             * instances' TRANSLATION, ROTATION and SCALE. */
+            if (instance_buffer < 0) {
+                instance_buffer = size_of(o.buffers);
+                cJSON *buf = cJSON_CreateObject();
+                cJSON_AddStringToObject(buf, "uri", "instances.bin");
+                cJSON_AddItemToArray(o.buffers, buf); /* byteLength set at the end */
+            }
+            float *t = malloc(src->count * 3 * sizeof *t), *r = malloc(src->count * 4 * sizeof *r),
+                  *sc = malloc(src->count * 3 * sizeof *sc);
+            if (!t || !r || !sc) {
+                free(t);
+                free(r);
+                free(sc);
+                ok = say(msg, size, "out of memory");
+                break;
+            }
+            cJSON *extras = cJSON_CreateArray();
+            for (size_t i = 0; i < src->count; i++) {
+                const cJSON *x = cJSON_GetArrayItem(list, src->instances[i]);
+                double tt[3], q[4], ss[3];
+                trs_of(x, tt, q, ss);
+                for (int c = 0; c < 3; c++) {
+                    t[i * 3 + c] = (float)tt[c];
+                    sc[i * 3 + c] = (float)ss[c];
+                }
+                for (int c = 0; c < 4; c++)
+                    r[i * 4 + c] = (float)q[c];
+                cJSON_AddItemToArray(extras, instance_extras(x, src->instances[i]));
+            }
+            int at = instance_accessor(&o, &b, instance_buffer, t, src->count, 3);
+            int ar = instance_accessor(&o, &b, instance_buffer, r, src->count, 4);
+            int as = instance_accessor(&o, &b, instance_buffer, sc, src->count, 3);
+            free(t);
+            free(r);
+            free(sc);
+            if (at < 0 || ar < 0 || as < 0) {
+                ok = say(msg, size, "out of memory");
+                break;
+            }
+            /* The group: a node without a mesh holding one instanced node per mesh node. */
+            cJSON *group = cJSON_CreateObject();
+            cJSON_AddStringToObject(group, "name", src->key);
+            cJSON *kids = cJSON_AddArrayToObject(group, "children");
+            cJSON *gx = cJSON_AddObjectToObject(group, "extras");
+            cJSON_AddItemToObject(cJSON_AddObjectToObject(gx, "vitrine"), "instances", extras);
+            /* Mesh nodes of the source: its roots and their descendants. */
+            int stack[256], top = 0;
+            cJSON *rn;
+            cJSON_ArrayForEach(rn, src->roots) if (top < 256) stack[top++] = rn->valueint;
+            while (top) {
+                int ni = stack[--top];
+                cJSON *node = cJSON_GetArrayItem(o.nodes, ni);
+                cJSON *c;
+                cJSON_ArrayForEach(c, cJSON_GetObjectItemCaseSensitive(node, "children"))
+                    if (top < 256) stack[top++] = c->valueint;
+                cJSON *mesh = cJSON_GetObjectItemCaseSensitive(node, "mesh");
+                if (!cJSON_IsNumber(mesh))
+                    continue;
+                cJSON *inst = cJSON_CreateObject();
+                const char *nm = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(node, "name"));
+                if (nm)
+                    cJSON_AddStringToObject(inst, "name", nm);
+                cJSON_AddNumberToObject(inst, "mesh", mesh->valuedouble);
+                cJSON *attrs = cJSON_AddObjectToObject(
+                    cJSON_AddObjectToObject(cJSON_AddObjectToObject(inst, "extensions"),
+                                            "EXT_mesh_gpu_instancing"),
+                    "attributes");
+                cJSON_AddNumberToObject(attrs, "TRANSLATION", at);
+                cJSON_AddNumberToObject(attrs, "ROTATION", ar);
+                cJSON_AddNumberToObject(attrs, "SCALE", as);
+                cJSON_AddItemToArray(o.nodes, inst);
+                cJSON_AddItemToArray(kids, cJSON_CreateNumber(size_of(o.nodes) - 1));
+            }
+            cJSON_AddItemToArray(o.nodes, group);
+            cJSON_AddItemToArray(roots, cJSON_CreateNumber(size_of(o.nodes) - 1));
+        } else {
+            /* One node per instance, holding a copy of the source's node tree. */
+            for (size_t i = 0; i < src->count; i++) {
+                const cJSON *x = cJSON_GetArrayItem(list, src->instances[i]);
+                double tt[3], q[4], ss[3];
+                trs_of(x, tt, q, ss);
+                cJSON *node = cJSON_CreateObject();
+                const char *nm = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(x, "name"));
+                cJSON_AddStringToObject(node, "name", nm ? nm : src->key);
+                cJSON_AddItemToObject(node, "translation", numbers_json(tt, 3));
+                cJSON_AddItemToObject(node, "rotation", numbers_json(q, 4));
+                cJSON_AddItemToObject(node, "scale", numbers_json(ss, 3));
+                cJSON *kids = cJSON_AddArrayToObject(node, "children");
+                cJSON *rn;
+                cJSON_ArrayForEach(rn, src->roots) {
+                    /* The first instance takes the merged nodes; the others copies of them. */
+                    int c = i == 0 ? rn->valueint : copy_subtree(&o, rn->valueint, 0);
+                    if (c >= 0)
+                        cJSON_AddItemToArray(kids, cJSON_CreateNumber(c));
+                }
+                if (!size_of(kids))
+                    cJSON_DeleteItemFromObjectCaseSensitive(node, "children");
+                cJSON *ex = cJSON_AddObjectToObject(node, "extras");
+                cJSON_AddItemToObject(ex, "vitrine", instance_extras(x, src->instances[i]));
+                cJSON_AddItemToArray(o.nodes, node);
+                cJSON_AddItemToArray(roots, cJSON_CreateNumber(size_of(o.nodes) - 1));
+            }
+        }
+    }
+    if (ok) {
+        if (instance_buffer >= 0) {
+            while (b.size % 4)
+                blob_add(&b, "", 1);
+            cJSON_AddNumberToObject(cJSON_GetArrayItem(o.buffers, instance_buffer), "byteLength",
+                                    (double)b.size);
+        }
+        cJSON *used = cJSON_CreateArray();
+        if (o.texture_transform)
+            cJSON_AddItemToArray(used, cJSON_CreateString("KHR_texture_transform"));
+        if (instance_buffer >= 0) {
+            cJSON_AddItemToArray(used, cJSON_CreateString("EXT_mesh_gpu_instancing"));
+            cJSON *req = cJSON_AddArrayToObject(o.doc, "extensionsRequired");
+            cJSON_AddItemToArray(req, cJSON_CreateString("EXT_mesh_gpu_instancing"));
+        }
+        if (size_of(used))
+            cJSON_AddItemToObject(o.doc, "extensionsUsed", used);
+        else
+            cJSON_Delete(used);
+        cJSON_AddNumberToObject(o.doc, "scene", 0);
+        cJSON *scenes = cJSON_AddArrayToObject(o.doc, "scenes");
+        cJSON *sc = cJSON_CreateObject();
+        const char *name = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(scene, "name"));
+        if (name)
+            cJSON_AddStringToObject(sc, "name", name);
+        cJSON_AddItemToObject(sc, "nodes", roots);
+        roots = NULL;
+        /* Lights, background and camera for our viewer. */
+        cJSON *vx = cJSON_AddObjectToObject(cJSON_AddObjectToObject(sc, "extras"), "vitrine");
+        static const char *const keep[] = {"background", "ambient", "light", "camera", NULL};
+        for (const char *const *kk = keep; *kk; kk++) {
+            const cJSON *v = cJSON_GetObjectItemCaseSensitive(scene, *kk);
+            if (v)
+                cJSON_AddItemToObject(vx, *kk, cJSON_Duplicate(v, true));
+        }
+        cJSON_AddItemToArray(scenes, sc);
+        /* Empty arrays are not allowed in glTF. */
+        static const char *const arrays[] = {"meshes", "accessors", "bufferViews", "buffers",
+                                             "materials", "textures", "images", "samplers"};
+        for (size_t a = 0; a < sizeof arrays / sizeof *arrays; a++)
+            if (!size_of(cJSON_GetObjectItemCaseSensitive(o.doc, arrays[a])))
+                cJSON_DeleteItemFromObjectCaseSensitive(o.doc, arrays[a]);
+        *gltf = cJSON_PrintUnformatted(o.doc);
+        ok = *gltf != NULL;
+        if (!ok)
+            say(msg, size, "out of memory");
+    }
+    cJSON_Delete(roots);
+    for (size_t s = 0; s < nsrc; s++) {
+        cJSON_Delete(srcs[s].roots);
+        free(srcs[s].instances);
+    }
+    free(srcs);
+    free(src_of);
+    cJSON_Delete(o.doc);
+    if (!ok) {
+        free(b.data);
+        free(*gltf);
+        *gltf = NULL;
+        return false;
+    }
+    *bin = b.data;
+    *bin_size = b.size;
+    return true;
+}

@@ -1,0 +1,39 @@
+/* Scenes: JSON documents placing stored models and primitives, checked, and composed into one
+ * glTF 2.0 document that references the models' own buffers by URL (see docs/api.md, Scenes).
+ *
+ *     {"name": "desk", "background": "ffffff", "ambient": "595959",
+ *      "light": {"direction": [0.4, 0.7, 0.6], "color": "d9d9d9"},
+ *      "camera": {"yaw": 35, "pitch": 25},
+ *      "instances": [
+ *        {"name": "chair 1", "model": "ID", "translation": [1, 0, 0], "rotation": [0, 90, 0],
+ *         "scale": 1, "visible": true, "color": "ff0000",
+ *         "overrides": {"seat": {"color": "00ff00"}}, "texture_filter": "nearest",
+ *         "info": {"reference": "R1"}},
+ *        {"primitive": {"type": "box", "params": {"w": 2}}, "translation": [0, -0.5, 0]}]}
+ *
+ * Rotations are degrees about X, then Y, then Z (vitrine.js setRotation). */
+#ifndef VITRINE_SERVER_SCENE_H
+#define VITRINE_SERVER_SCENE_H
+
+#include "store.h"
+
+#include <cjson/cJSON.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#define VTD_SCENE_MAX_INSTANCES 100000
+
+/* Parses and checks a scene document: every field known, every value of its type and range,
+ * every model stored, every primitive buildable. Returns the document (the caller's, with
+ * nothing added), or NULL with msg saying where and what ("instances[3].scale: ..."). */
+cJSON *vtd_scene_check(const char *text, size_t n, struct vtd_store *store, char *msg,
+                       size_t size);
+
+/* Composes a checked scene into glTF: *gltf (JSON, NUL-terminated) and *bin (instances.bin:
+ * the EXT_mesh_gpu_instancing transforms), both for the caller to free. URIs are relative to
+ * /api/scenes/ID/scene.gltf: the models' buffers and images at ../../models/ID/..., the
+ * primitives' at ../../primitives/TYPE.bin?QUERY, the transforms at instances.bin. */
+bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf, uint8_t **bin,
+                       size_t *bin_size, char *msg, size_t size);
+
+#endif

@@ -1,0 +1,200 @@
+"""Scenes on the real vitrined: POST/GET/PUT/DELETE /api/scenes, the checks on a document (which
+instance, which field), and GET scene.gltf: one glTF for the whole scene that points at the
+models' own buffers, uses EXT_mesh_gpu_instancing for models placed more than once, carries
+visibility and overrides in extras, and passes the Khronos validator (its resources fetched
+from the server as a client would, into a mirror of the URL tree)."""
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import urllib.parse
+
+from vtd import (SOURCE_ROOT, Checks, Daemon, json_body, multipart, sample_files,
+                 upload_multipart)
+
+checks = Checks()
+check = checks.check
+
+
+def upload(d, files):
+    st, h, body = upload_multipart(d, files)
+    if st != 201:
+        raise RuntimeError(f"upload: {st} {body[:300]}")
+    return json_body(body)["id"]
+
+
+def fixture(name):
+    folder = os.path.join(SOURCE_ROOT, "tests", "fixtures", name)
+    return [(f, open(os.path.join(folder, f), "rb").read()) for f in sorted(os.listdir(folder))
+            if not f.endswith(".py")]
+
+
+def post(d, doc, method="POST", path="/api/scenes", headers=None):
+    body = doc if isinstance(doc, bytes) else json.dumps(doc).encode()
+    h = {"Content-Type": "application/json"}
+    h.update(headers or {})
+    return d.request(method, path, body=body, headers=h)
+
+
+def main():
+    validator = os.path.join(SOURCE_ROOT, "tests", "tools", "validate-gltf.mjs")
+    have_validator = os.path.isdir(os.path.join(SOURCE_ROOT, "node_modules", "gltf-validator"))
+    with Daemon(args=["--quiet"]) as d, tempfile.TemporaryDirectory(prefix="vt-scene-") as tmp:
+        vase = upload(d, sample_files())
+        glass = upload(d, fixture("glass"))
+        scene = {
+            "name": "a shelf", "background": "ffffff", "ambient": "404040",
+            "light": {"direction": [1, 1, 1], "color": "ffffff"}, "camera": {"yaw": 20, "pitch": 30},
+            "instances": [
+                {"name": "vase 1", "model": vase, "translation": [0, 0, 0]},
+                {"name": "vase 2", "model": vase, "translation": [2, 0, 0], "rotation": [0, 90, 0],
+                 "color": "ff0000"},
+                {"name": "vase 3", "model": vase, "translation": [4, 0, 0], "scale": 0.5,
+                 "visible": False, "overrides": {"lid": {"color": "00ff00"}}},
+                {"name": "glass", "model": glass, "translation": [0, 0, 3], "scale": [1, 2, 1],
+                 "texture_filter": "nearest", "info": {"reference": "G1"}},
+                {"name": "shelf", "primitive": {"type": "box", "params": {"w": 6, "h": 0.1, "d": 5}},
+                 "translation": [2, -0.05, 1.5]},
+                {"name": "post a", "primitive": {"type": "cylinder", "params": {"r": 0.05, "h": 2}},
+                 "translation": [-1, 1, 0]},
+                {"name": "post b", "primitive": {"type": "cylinder", "params": {"r": 0.05, "h": 2}},
+                 "translation": [5, 1, 0]},
+            ]}
+        st, h, body = post(d, scene)
+        made = json_body(body) or {}
+        sid = made.get("id", "")
+        check("POST /api/scenes: 201 with the id, its URLs and a Location",
+              st == 201 and len(sid) == 26 and h.get("location") == f"/api/scenes/{sid}" and
+              made.get("urls", {}).get("gltf") == f"/api/scenes/{sid}/scene.gltf", (st, body[:300]))
+        st, h, body = d.request("GET", f"/api/scenes/{sid}")
+        check("GET the scene: the document as sent", st == 200 and json_body(body) == scene, st)
+        st2, _, _ = d.request("GET", f"/api/scenes/{sid}", headers={"If-None-Match": h.get("etag")})
+        check("its ETag gives 304", st2 == 304, st2)
+
+        st, h, body = d.request("GET", f"/api/scenes/{sid}/scene.gltf")
+        g = json_body(body) or {}
+        check("GET scene.gltf: 200 model/gltf+json", st == 200 and
+              h.get("content-type") == "model/gltf+json" and g.get("asset", {}).get("version") == "2.0",
+              (st, body[:300]))
+        used = g.get("extensionsUsed", [])
+        inst = [n for n in g.get("nodes", []) if "EXT_mesh_gpu_instancing" in n.get("extensions", {})]
+        counts = {g["accessors"][n["extensions"]["EXT_mesh_gpu_instancing"]["attributes"]["TRANSLATION"]]["count"]
+                  for n in inst}
+        check("the vase (3 copies) and the post (2) are drawn with EXT_mesh_gpu_instancing: "
+              "one node per mesh node, counts 3 and 2",
+              "EXT_mesh_gpu_instancing" in used and len(inst) == 3 + 1 and counts == {3, 2},
+              (used, len(inst), counts))
+        uris = [b["uri"] for b in g.get("buffers", [])]
+        check("buffers are the models' own, by URL (not copied), the primitives', and the "
+              "instances' transforms",
+              f"../../models/{vase}/model.bin" in uris and f"../../models/{glass}/model.bin" in uris and
+              any(u.startswith("../../primitives/box.bin?") for u in uris) and "instances.bin" in uris,
+              uris)
+        groups = [n for n in g["nodes"] if n.get("extras", {}).get("vitrine", {}).get("instances")]
+        vase_group = [x for x in groups if x["name"] == vase]
+        extras = vase_group[0]["extras"]["vitrine"]["instances"] if vase_group else []
+        check("visibility and overrides ride in extras, per instance",
+              len(extras) == 3 and extras[2].get("visible") is False and
+              extras[1].get("color") == "ff0000" and extras[2]["overrides"]["lid"]["color"] == "00ff00",
+              extras)
+        sc = g["scenes"][0]
+        check("lights, background and camera in the scene's extras",
+              sc["extras"]["vitrine"]["background"] == "ffffff" and
+              sc["extras"]["vitrine"]["camera"]["yaw"] == 20, sc.get("extras"))
+        single = [n for n in g["nodes"] if n.get("name") == "glass"]
+        check("a model placed once is a node with its transform (scale 1,2,1) over its nodes",
+              single and single[0]["scale"] == [1, 2, 1] and single[0].get("children"), single)
+
+        # Everything the document points at, fetched relative to its URL, into a mirror.
+        base = f"/api/scenes/{sid}/scene.gltf"
+        root = os.path.join(tmp, "mirror")
+        doc_path = os.path.join(root, base.lstrip("/"))
+        os.makedirs(os.path.dirname(doc_path))
+        with open(doc_path, "wb") as f:
+            f.write(body)
+        fetched = True
+        for u in uris + [i["uri"] for i in g.get("images", [])]:
+            url = urllib.parse.urljoin(base, u)
+            st, _, data = d.request("GET", url)
+            fetched = fetched and st == 200
+            local = os.path.join(root, urllib.parse.unquote(url).lstrip("/"))
+            os.makedirs(os.path.dirname(local), exist_ok=True)
+            with open(local, "wb") as f:
+                f.write(data)
+        check("every buffer and image the scene names is served", fetched)
+        if have_validator:
+            r = subprocess.run(["node", validator, "--root", root, doc_path], capture_output=True,
+                               text=True)
+            check("the Khronos validator finds no error in scene.gltf", r.returncode == 0,
+                  (r.stdout + r.stderr)[-1500:])
+        else:
+            print("skip the glTF validator: node_modules/gltf-validator missing (npm ci)")
+
+        # Invalid documents: which instance, which field.
+        for doc, words in [
+            (b"{nope", "not JSON"),
+            ({"instances": []}, "instances: a list of 1 to"),
+            ({"instances": [{"model": "a" * 26}]}, "instances[0].model: no stored model"),
+            ({"instances": [{"model": vase}, {"model": vase, "scale": 0}]}, "instances[1].scale"),
+            ({"instances": [{"model": vase, "translation": [1, 2]}]}, "instances[0].translation"),
+            ({"instances": [{"model": vase, "rotation": [0, "a", 0]}]}, "instances[0].rotation"),
+            ({"instances": [{"model": vase, "colour": "ff0000"}]}, "instances[0].colour: unknown field"),
+            ({"instances": [{"model": vase}], "lights": {}}, "lights: unknown field"),
+            ({"instances": [{"model": vase, "primitive": {"type": "box"}}]}, "either \"model\""),
+            ({"instances": [{"primitive": {"type": "box", "params": {"w": -1}}}]},
+             "instances[0].primitive: box: w must be above 0"),
+            ({"instances": [{"primitive": {"type": "teapot"}}]}, "no primitive 'teapot'"),
+            ({"instances": [{"model": vase, "visible": "yes"}]}, "instances[0].visible"),
+            ({"instances": [{"model": vase, "overrides": {"lid": {"colour": "ff0000"}}}]},
+             "overrides.lid.colour: unknown field"),
+            ({"instances": [{"model": vase}], "background": "white"}, "background: RRGGBB"),
+        ]:
+            st, h, body = post(d, doc)
+            b = json_body(body) or {}
+            check(f"invalid scene: 400 bad_scene saying '{words}'",
+                  st == 400 and b.get("error") == "bad_scene" and words in b.get("message", ""),
+                  (st, body[:300]))
+
+        # Replace, then delete.
+        st, h, body = d.request("GET", f"/api/scenes/{sid}/scene.gltf")
+        old_etag = h.get("etag")
+        smaller = {"instances": [{"model": vase}]}
+        st, h, body = post(d, smaller, "PUT", f"/api/scenes/{sid}")
+        check("PUT replaces it: 200", st == 200, (st, body[:200]))
+        st, h, body = d.request("GET", f"/api/scenes/{sid}")
+        check("GET gives the new document", json_body(body) == smaller)
+        st, h, body = d.request("GET", f"/api/scenes/{sid}/scene.gltf")
+        check("scene.gltf changes with it (a new ETag, no instancing for one copy)",
+              st == 200 and h.get("etag") != old_etag and
+              "EXT_mesh_gpu_instancing" not in (json_body(body) or {}).get("extensionsUsed", []),
+              h.get("etag"))
+        st, _, _ = post(d, smaller, "PUT", "/api/scenes/" + "b" * 26)
+        check("PUT to a scene that does not exist: 404", st == 404, st)
+        # A model deleted under a scene: the composed glTF says which instance.
+        other = upload(d, sample_files())
+        st, h, body = post(d, {"instances": [{"model": vase}, {"model": other}]})
+        sid2 = (json_body(body) or {}).get("id")
+        d.request("DELETE", f"/api/models/{other}")
+        st, h, body = d.request("GET", f"/api/scenes/{sid2}/scene.gltf")
+        b = json_body(body) or {}
+        check("a scene whose model was deleted: 409 scene_broken naming the instance",
+              st == 409 and b.get("error") == "scene_broken" and "instances[1].model" in
+              b.get("message", ""), (st, body[:300]))
+        st, _, _ = d.request("DELETE", f"/api/scenes/{sid}")
+        st2, _, _ = d.request("GET", f"/api/scenes/{sid}")
+        check("DELETE: 200, then 404", st == 200 and st2 == 404, (st, st2))
+        st, _, _ = d.request("GET", "/api/scenes")
+        check("GET /api/scenes: 405 (a list is not kept)", st == 405, st)
+
+    with Daemon(args=["--quiet", "--token", "s3cret"]) as d:
+        st, _, body = post(d, {"instances": [{"primitive": {"type": "sphere"}}]})
+        check("with a token set: POST without it is 401", st == 401, st)
+        st, _, body = post(d, {"instances": [{"primitive": {"type": "sphere"}}]},
+                           headers={"Authorization": "Bearer s3cret"})
+        check("and with it 201 (a scene of primitives only)", st == 201, (st, body[:200]))
+    return checks.done()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

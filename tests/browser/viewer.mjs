@@ -771,6 +771,35 @@ window.compare = async (url) => {
   }
   return { both, either, agree, total: w * h };
 };
+// A scene.gltf in three.js: what it built (instanced meshes and their counts), and a frame of
+// it, framed on its bounds, with some pixels drawn.
+window.loadScene = async (url) => {
+  const gltf = await new GLTFLoader().loadAsync(url);
+  const found = { instanced: [], meshes: 0 };
+  gltf.scene.traverse((o) => {
+    if (o.isInstancedMesh) found.instanced.push(o.count);
+    else if (o.isMesh) found.meshes++;
+  });
+  const renderer = new THREE.WebGLRenderer({ canvas: document.getElementById('theirs'), antialias: false });
+  renderer.setPixelRatio(1);
+  renderer.setSize(400, 300, false);
+  const scene = new THREE.Scene();
+  scene.background = new THREE.Color(0, 0, 0);
+  scene.add(new THREE.AmbientLight(0xffffff, 2));
+  scene.add(gltf.scene);
+  const box = new THREE.Box3().setFromObject(gltf.scene), c = box.getCenter(new THREE.Vector3());
+  const r = box.getSize(new THREE.Vector3()).length() / 2;
+  const cam = new THREE.PerspectiveCamera(45, 4 / 3, r * 0.05, r * 10);
+  cam.position.set(c.x, c.y + r, c.z + 2.5 * r);
+  cam.lookAt(c);
+  renderer.render(scene, cam);
+  const tgl = renderer.getContext(), b = new Uint8Array(400 * 300 * 4);
+  tgl.readPixels(0, 0, 400, 300, tgl.RGBA, tgl.UNSIGNED_BYTE, b);
+  let drawn = 0;
+  for (let i = 0; i < 400 * 300; i++) drawn += b[i * 4] + b[i * 4 + 1] + b[i * 4 + 2] > 30;
+  found.drawn = drawn / (400 * 300);
+  return found;
+};
 window.compareReady = true;
 </script></body></html>` }));
     await page.goto(daemon.url('/__compare.html'));
@@ -789,6 +818,21 @@ window.compareReady = true;
         `${(100 * r.agree / r.total).toFixed(2)}% of pixels agree; need 95%)`,
       r.either > 1000 && iou >= 0.95 && r.agree / r.total >= 0.95, r);
     }
+    // A scene of three vases (instanced) and a box, composed by the server.
+    const res = await fetch(daemon.url('/api/scenes'), {
+      method: 'POST', headers: { 'Content-Type': 'application/json' },
+      body: JSON.stringify({ instances: [
+        { model: ids.vase, translation: [0, 0, 0] }, { model: ids.vase, translation: [2, 0, 0] },
+        { model: ids.vase, translation: [4, 0, 0], rotation: [0, 90, 0] },
+        { primitive: { type: 'box', params: { w: 6, h: 0.1, d: 2 } }, translation: [2, -0.05, 0] }] }),
+    });
+    const made = await res.json();
+    const found = await page.evaluate((u) => window.loadScene(u), made.urls.gltf);
+    checks.check('three.js loads scene.gltf: EXT_mesh_gpu_instancing as InstancedMeshes of 3 ' +
+      `(${JSON.stringify(found.instanced)}), the box as a mesh, and draws it ` +
+      `(${(found.drawn * 100).toFixed(0)}% of the frame)`,
+    res.status === 201 && found.instanced.length === 3 && found.instanced.every((n) => n === 3) &&
+      found.meshes === 1 && found.drawn > 0.05, JSON.stringify(found));
     watched.allow('response', /^404 .*favicon/);
     watched.allow('console', /status of 404/);
     noProblems(checks, 'three.js comparison', watched);

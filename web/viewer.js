@@ -1,11 +1,16 @@
 // The viewer page: /view/ID (with the side panel) and /embed/ID (the canvas alone, for an
-// iframe). The camera lives in the URL hash, so a view can be shared.
-// For the console (and the browser tests): window.vitrine = {viewer, model, meta}.
+// iframe); /view/scene/ID and /embed/scene/ID open a scene (many models and primitives, each
+// placed, coloured, shown or hidden). The camera lives in the URL hash, so a view can be shared.
+// For the console (and the browser tests): window.vitrine = {viewer, model, meta} (a scene:
+// {viewer, scene, instances: [{model, spec}]}).
+import * as M from '/math.js';
 import { Viewer, VitrineError } from '/vitrine.js';
 
 const $ = (id) => document.getElementById(id);
 const embed = location.pathname.startsWith('/embed/');
-const id = decodeURIComponent(location.pathname.split('/')[2] || '');
+const parts = location.pathname.split('/');
+const isScene = parts[2] === 'scene';
+const id = decodeURIComponent((isScene ? parts[3] : parts[2]) || '');
 window.vitrine = {};
 
 function setState(state) {
@@ -64,21 +69,28 @@ function buildTree(model) {
   }
 }
 
+function fileLinks(links) {
+  const files = $('files');
+  for (const [label, url] of links) {
+    const a = document.createElement('a');
+    a.href = url;
+    a.textContent = label;
+    files.append(a, ' ');
+  }
+}
+
 function wirePanel(viewer, model, meta) {
   $('model-name').textContent = meta.name;
   document.title = `${meta.name} · Vitrine`;
   const c = (meta.stats && meta.stats.counts) || {};
   $('model-stats').textContent = `${(c.triangles || 0).toLocaleString()} triangles · ` +
     `${(c.vertices || 0).toLocaleString()} vertices · ${c.materials || 0} materials`;
-  const files = $('files');
-  for (const [label, url] of [['glTF', meta.urls.gltf], ['GLB', meta.urls.glb],
-                              ['JSON', meta.urls.self]]) {
-    const a = document.createElement('a');
-    a.href = url;
-    a.textContent = label;
-    files.append(a, ' ');
-  }
+  fileLinks([['glTF', meta.urls.gltf], ['GLB', meta.urls.glb], ['JSON', meta.urls.self]]);
   buildTree(model);
+  wireControls(viewer, meta.name);
+}
+
+function wireControls(viewer, name) {
   $('lighting').addEventListener('change', (e) => viewer.setLighting(e.target.checked));
   $('ambient').value = hex(viewer.ambient);
   $('ambient').addEventListener('input', (e) => viewer.setAmbientLight(...rgb(e.target.value)));
@@ -101,14 +113,143 @@ function wirePanel(viewer, model, meta) {
     const blob = await viewer.screenshot();
     const a = document.createElement('a');
     a.href = URL.createObjectURL(blob);
-    a.download = `${meta.name || 'model'}.png`;
+    a.download = `${name || 'model'}.png`;
     a.click();
     setTimeout(() => URL.revokeObjectURL(a.href), 10000);
   });
 }
 
+// The loading indicator: bytes of every buffer on its way, over all models.
+function watchProgress(viewer) {
+  const seen = new Map(); // url -> [loaded, total]
+  viewer.addEventListener('progress', (e) => {
+    const { url, loaded, total } = e.detail;
+    seen.set(url, [loaded, total]);
+    let l = 0, t = 0;
+    for (const [a, b] of seen.values()) { l += a; t += b; }
+    const bar = $('load-progress');
+    bar.max = t || 1;
+    bar.value = Math.min(l, t || 1);
+    const mb = (n) => (n / 1048576).toFixed(1);
+    $('loading-text').textContent = t ? `Loading… ${mb(l)} of ${mb(t)} MB` : 'Loading…';
+  });
+}
+
+// ---- Scenes ----------------------------------------------------------------------------
+
+// An instance's URL: a stored model's manifest, or a primitive's built from its parameters.
+function instanceUrl(spec) {
+  if (spec.model) return `/api/models/${spec.model}/model.gltf`;
+  const q = new URLSearchParams();
+  for (const [k, v] of Object.entries(spec.primitive.params || {})) q.set(k, String(v));
+  return `/api/primitives/${spec.primitive.type}.gltf?${q}`;
+}
+
+// Places a loaded instance as its spec says.
+function placeInstance(model, spec) {
+  const t = spec.translation || [0, 0, 0], r = spec.rotation || [0, 0, 0];
+  const s = spec.scale === undefined ? [1, 1, 1] : Array.isArray(spec.scale) ? spec.scale
+    : [spec.scale, spec.scale, spec.scale];
+  model.setPosition(...t);
+  model.setRotation(...r);
+  model.setScale(...s);
+  if (spec.color) model.setColor(...rgb('#' + spec.color.replace('#', '')));
+  for (const [geometry, o] of Object.entries(spec.overrides || {})) {
+    if (o.color) model.setColor(...rgb('#' + o.color.replace('#', '')), geometry);
+    if (o.texture) model.setTexture(o.texture, geometry).catch(() => {});
+  }
+  if (spec.texture_filter) model.setTextureFilter(spec.texture_filter);
+  model.setVisible(spec.visible !== false);
+}
+
+// The panel's tree for a scene: one line per instance, its box shows or hides it.
+function buildSceneTree(instances) {
+  const tree = $('tree');
+  tree.replaceChildren();
+  instances.forEach(({ model, spec }, i) => {
+    const li = document.createElement('li');
+    li.dataset.instance = i;
+    const label = document.createElement('label');
+    const box = document.createElement('input');
+    box.type = 'checkbox';
+    box.checked = spec.visible !== false;
+    box.addEventListener('change', () => model.setVisible(box.checked));
+    const name = spec.name || (spec.model ? `model ${i + 1}` : spec.primitive.type);
+    label.append(box, name);
+    li.append(label);
+    tree.append(li);
+  });
+}
+
+async function mainScene(viewer) {
+  let scene;
+  try {
+    const res = await fetch(`/api/scenes/${id}`);
+    scene = await res.json();
+    if (!res.ok) throw new VitrineError(res.status === 404 ? 'not_found' : 'http', scene.message);
+  } catch (e) {
+    if (e.code === 'not_found')
+      showMessage('No such scene', `There is no scene ${id} here: it may have been deleted.`);
+    else
+      showMessage('Cannot load the scene', e.message);
+    return;
+  }
+  window.vitrine.scene = scene;
+  if (scene.background) viewer.setBackground(...rgb('#' + scene.background.replace('#', '')));
+  if (scene.ambient) viewer.setAmbientLight(...rgb('#' + scene.ambient.replace('#', '')));
+  if (scene.light) {
+    viewer.setDirectionalLight({ direction: scene.light.direction,
+      color: scene.light.color && rgb('#' + scene.light.color.replace('#', '')) });
+  }
+  let instances;
+  try {
+    // Every instance at once; copies of one model share its buffers (one download).
+    instances = await Promise.all(scene.instances.map(async (spec) => {
+      const model = await viewer.load(instanceUrl(spec));
+      placeInstance(model, spec);
+      return { model, spec };
+    }));
+  } catch (e) {
+    showMessage('Cannot show the scene', e.message);
+    return;
+  }
+  window.vitrine.instances = instances;
+  if (scene.camera) {
+    const yaw = scene.camera.yaw ?? 35, pitch = scene.camera.pitch ?? 25;
+    viewer.initialRotation = M.quatMultiply(M.quatAxisAngle([1, 0, 0], pitch * M.DEG),
+      M.quatAxisAngle([0, 1, 0], -yaw * M.DEG));
+  }
+  viewer.reset();
+  const saved = decodeCamera(location.hash);
+  if (saved) viewer.setCamera(saved);
+  if (!embed) {
+    const name = scene.name || 'Scene';
+    $('model-name').textContent = name;
+    document.title = `${name} · Vitrine`;
+    $('model-stats').textContent = `${instances.length.toLocaleString()} instances`;
+    fileLinks([['glTF', `/api/scenes/${id}/scene.gltf`], ['JSON', `/api/scenes/${id}`]]);
+    buildSceneTree(instances);
+    wireControls(viewer, name);
+  }
+  viewer.addEventListener('render', () => setState('ready'), { once: true });
+  viewer.redraw();
+}
+
 async function main() {
   if (embed) document.body.classList.add('embed');
+  if (isScene) {
+    let viewer;
+    try {
+      viewer = new Viewer($('view'));
+    } catch (e) {
+      showMessage('WebGL2 is not available', e.message);
+      return;
+    }
+    window.vitrine.viewer = viewer;
+    watchProgress(viewer);
+    await mainScene(viewer);
+    return;
+  }
   const canvas = $('view');
   // The metadata is on its way while the WebGL context is made (which blocks this thread).
   const metaResponse = /^[a-z2-7]{26}$/.test(id) ? fetch(`/api/models/${id}`) : null;
@@ -125,14 +266,7 @@ async function main() {
   // request of the page is then on its way at once (vitrined preloads them all).
   const loading = metaResponse ? viewer.load(`/api/models/${id}/model.gltf`) : null;
   if (loading) loading.catch(() => {}); // reported below, after the metadata's own errors
-  viewer.addEventListener('progress', (e) => {
-    const { loaded, total } = e.detail;
-    const bar = $('load-progress');
-    bar.max = total || 1;
-    bar.value = Math.min(loaded, total || 1);
-    const mb = (n) => (n / 1048576).toFixed(1);
-    $('loading-text').textContent = total ? `Loading… ${mb(loaded)} of ${mb(total)} MB` : 'Loading…';
-  });
+  watchProgress(viewer);
   if (!metaResponse) {
     showMessage('No such model', `"${id}" is not a model id. Open a model from the gallery.`);
     return;

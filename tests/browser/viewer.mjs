@@ -693,6 +693,55 @@ window.agree = async (id) => {
     await context.close();
   },
 
+  async 'a scene: instances placed, hidden by the tree, coloured'({ browser, checks }) {
+    const res = await fetch(daemon.url('/api/scenes'), {
+      method: 'POST', headers: { 'Content-Type': 'application/json' },
+      body: JSON.stringify({ name: 'two vases', background: '000000', instances: [
+        { name: 'left', model: ids.vase, translation: [-1.2, 0, 0] },
+        { name: 'right', model: ids.vase, translation: [1.2, 0, 0], color: 'ff0000' },
+        { name: 'hidden', model: ids.vase, translation: [0, 0, -3], visible: false },
+        { name: 'floor', primitive: { type: 'box', params: { w: 4, h: 0.05, d: 2 } },
+          translation: [0, -0.03, 0], color: '2040ff' }] }),
+    });
+    const made = await res.json();
+    const { page, watched, context } = await openPage(browser, null, { viewport: { width: 640, height: 480 } });
+    await page.goto(daemon.url(made.urls.viewer));
+    await page.waitForFunction(() => document.body.dataset.state !== 'loading', null, WAIT);
+    const state = await page.evaluate(() => ({
+      state: document.body.dataset.state, n: window.vitrine.instances?.length,
+      rows: [...document.querySelectorAll('#tree li')].map((li) => [li.textContent,
+        li.querySelector('input').checked]),
+      title: document.getElementById('model-name').textContent,
+    }));
+    checks.check('scene page: ready, four instances in the tree (the hidden one unticked)',
+      state.state === 'ready' && state.n === 4 && state.title === 'two vases' &&
+      JSON.stringify(state.rows) === JSON.stringify([['left', true], ['right', true],
+        ['hidden', false], ['floor', true]]), JSON.stringify(state));
+    // Red pixels (the coloured vase) and all drawn pixels, before and after hiding 'right'.
+    const measure = () => page.evaluate(() => {
+      const v = window.vitrine.viewer, gl = v.gl;
+      v.render();
+      const w = gl.drawingBufferWidth, h = gl.drawingBufferHeight, px = new Uint8Array(w * h * 4);
+      gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
+      let drawn = 0, red = 0;
+      for (let i = 0; i < px.length; i += 4) {
+        if (px[i] + px[i + 1] + px[i + 2] > 30) drawn++;
+        if (px[i] > 80 && px[i] > 3 * px[i + 1] && px[i] > 3 * px[i + 2]) red++;
+      }
+      return { drawn, red };
+    });
+    const before = await measure();
+    await page.locator('#tree li[data-instance="1"] input').uncheck();
+    const after = await measure();
+    checks.check(`the colour override shows: ${before.red} red pixels (the right vase)`,
+      before.red > 2000, JSON.stringify(before));
+    checks.check(`hiding 'right' in the tree removes its pixels (red ${before.red} -> ${after.red}; ` +
+      `drawn ${before.drawn} -> ${after.drawn}, the floor behind it shows)`,
+    after.red < before.red / 20 && after.drawn < before.drawn - 1000, JSON.stringify([before, after]));
+    noProblems(checks, 'scene page', watched);
+    await context.close();
+  },
+
   async 'embed: the canvas without the panel'({ browser, checks }) {
     const { page, watched, context } = await openPage(browser, null, { viewport: { width: 480, height: 360 } });
     const res = await page.goto(daemon.url(`/embed/${ids.vase}`));

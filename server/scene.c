@@ -130,7 +130,7 @@ static struct vt_primitive_mesh *build_primitive(const cJSON *prim, const char *
 static bool check_instance(const cJSON *in, int i, struct vtd_store *store, char *msg, size_t size)
 {
     static const char *const fields[] = {"name", "model", "primitive", "translation", "rotation",
-                                         "scale", "visible", "color", "overrides",
+                                         "quaternion", "scale", "visible", "color", "overrides",
                                          "texture_filter", "layer", "info", NULL};
     char where[48];
     snprintf(where, sizeof where, "instances[%d]", i);
@@ -165,6 +165,13 @@ static bool check_instance(const cJSON *in, int i, struct vtd_store *store, char
         return say(msg, size, "%s.translation: 3 finite numbers [x, y, z]", where);
     if ((v = cJSON_GetObjectItemCaseSensitive(in, "rotation")) && !vec_of(v, 3, -1e6, 1e6, NULL))
         return say(msg, size, "%s.rotation: 3 finite numbers, degrees about X, Y, Z", where);
+    if ((v = cJSON_GetObjectItemCaseSensitive(in, "quaternion"))) {
+        double q[4];
+        if (cJSON_GetObjectItemCaseSensitive(in, "rotation"))
+            return say(msg, size, "%s: give rotation or quaternion, not both", where);
+        if (!vec_of(v, 4, -2, 2, q) || fabs(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3] - 1) > 1e-3)
+            return say(msg, size, "%s.quaternion: 4 numbers [x, y, z, w] of length 1", where);
+    }
     if ((v = cJSON_GetObjectItemCaseSensitive(in, "scale"))) {
         double s[3];
         bool ok = cJSON_IsNumber(v) ? isfinite(v->valuedouble) && v->valuedouble != 0 &&
@@ -503,6 +510,7 @@ static void trs_of(const cJSON *in, double *t, double *q, double *s)
     QMUL(a, qy, qx);
     QMUL(q, qz, a);
 #undef QMUL
+    vec_of(cJSON_GetObjectItemCaseSensitive(in, "quaternion"), 4, -2, 2, q); /* wins if given */
     double l = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
     for (int i = 0; i < 4; i++)
         q[i] /= l;

@@ -6,6 +6,7 @@
  * removed) and the connection resumed with the answer. Files are served from descriptors, with
  * ETags, ranges and precompressed gzip copies. See README.md and docs/api.md. */
 #define _GNU_SOURCE
+#include "board.h"
 #include "catalog.h"
 #include "config.h"
 #include "jobs.h"
@@ -120,6 +121,7 @@ struct request {
 
     /* A scene document being received (POST /api/scenes, PUT /api/scenes/ID). */
     bool scene_body;
+    bool board;                    /* POST /api/boards: the body describes a board */
     char scene_id[VTD_ID_LEN + 1]; /* PUT: the scene replaced */
     char *body;
     size_t body_len, body_cap;
@@ -1404,9 +1406,28 @@ static enum MHD_Result scene_finish(struct server *sv, struct request *rq)
 {
     rq->scene_body = false;
     char msg[600];
+    cJSON *report = NULL;
+    if (rq->board) {
+        /* The board's scene replaces the body: checked and stored like any scene. */
+        cJSON *scene = vtd_board_scene(rq->body ? rq->body : "", rq->body_len, sv->store, &report,
+                                       msg, sizeof msg);
+        if (!scene)
+            return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_board", msg);
+        char *text = cJSON_PrintUnformatted(scene);
+        cJSON_Delete(scene);
+        if (!text) {
+            cJSON_Delete(report);
+            return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "nomem", "out of memory");
+        }
+        free(rq->body);
+        rq->body = text;
+        rq->body_len = strlen(text);
+    }
     cJSON *doc = vtd_scene_check(rq->body ? rq->body : "", rq->body_len, sv->store, msg, sizeof msg);
-    if (!doc)
-        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_scene", msg);
+    if (!doc) {
+        cJSON_Delete(report);
+        return send_error(rq, MHD_HTTP_BAD_REQUEST, rq->board ? "bad_board" : "bad_scene", msg);
+    }
     cJSON_Delete(doc);
     bool created = !rq->scene_id[0];
     char id[VTD_ID_LEN + 1];
@@ -1423,6 +1444,8 @@ static enum MHD_Result scene_finish(struct server *sv, struct request *rq)
     cJSON *b = cJSON_CreateObject();
     cJSON_AddStringToObject(b, "id", id);
     cJSON_AddItemToObject(b, "urls", scene_urls(id));
+    if (report)
+        cJSON_AddItemToObject(b, "counts", report);
     char *text = cJSON_PrintUnformatted(b);
     cJSON_Delete(b);
     char loc[96];
@@ -1868,6 +1891,12 @@ static enum MHD_Result route(struct server *sv, struct request *rq, const char *
     }
     if (!strncmp(url, "/api/scenes/", 12))
         return scene_route(sv, rq, method, url + 12);
+    if (!strcmp(url, "/api/boards") || !strcmp(url, "/api/boards/")) {
+        if (strcmp(method, "POST") != 0)
+            return method_not_allowed(rq, "POST");
+        rq->board = true;
+        return scene_begin(sv, rq, NULL);
+    }
     if (!strncmp(url, "/api/primitives/", 16)) {
         if (!is_get(method))
             return method_not_allowed(rq, "GET, HEAD");

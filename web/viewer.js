@@ -151,7 +151,8 @@ function placeInstance(model, spec) {
   const s = spec.scale === undefined ? [1, 1, 1] : Array.isArray(spec.scale) ? spec.scale
     : [spec.scale, spec.scale, spec.scale];
   model.setPosition(...t);
-  model.setRotation(...r);
+  if (spec.quaternion) model.setQuaternion(spec.quaternion);
+  else model.setRotation(...r);
   model.setScale(...s);
   if (spec.color) model.setColor(...rgb('#' + spec.color.replace('#', '')));
   for (const [geometry, o] of Object.entries(spec.overrides || {})) {

@@ -12,6 +12,7 @@
 //                                            shares its buffers and is drawn in one call
 //                                            (instanced, or a batch for small primitives)
 //   model.setVisible(bool), model.setPosition(x,y,z), model.setRotation(x,y,z) (degrees),
+//   model.setQuaternion([x,y,z,w]),
 //   model.setScale(x[,y,z]), model.setColor(r,g,b[, geometry]), model.setTexture(url, geometry),
 //   model.setTextureFilter('nearest'|'bilinear'|'trilinear'|'anisotropic'),
 //   model.setNodeVisible(geometry, bool); a geometry is a node's name or index
@@ -569,6 +570,12 @@ export class Model {
 
   setRotation(x, y, z) {
     this.rotation = M.quatFromEuler(x, y, z);
+    return this.placed();
+  }
+
+  // The rotation as a unit quaternion [x, y, z, w] (what scenes of circuit boards carry).
+  setQuaternion(q) {
+    this.rotation = M.quatNormalize(q);
     return this.placed();
   }
 

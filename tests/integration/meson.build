@@ -68,3 +68,11 @@ test('scenes', python3,
   suite : 'integration',
   timeout : 300,
   depends : integration_deps)
+
+# POST /api/boards with the example board: counts, bottom parts, placeholders, traces, scene.
+test('boards', python3,
+  args : [files('boards.py')],
+  env : integration_env,
+  suite : 'integration',
+  timeout : 300,
+  depends : integration_deps)

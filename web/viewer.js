@@ -182,6 +182,62 @@ function buildSceneTree(instances) {
   });
 }
 
+// Layers (a board's top, bottom, copper...): one box each, showing or hiding every instance
+// on it.
+function buildLayers(instances) {
+  const names = [...new Set(instances.map(({ spec }) => spec.layer).filter(Boolean))];
+  const list = $('layers');
+  if (!list || !names.length) return;
+  list.replaceChildren();
+  for (const name of names) {
+    const li = document.createElement('li');
+    li.dataset.layer = name;
+    const label = document.createElement('label');
+    const box = document.createElement('input');
+    box.type = 'checkbox';
+    box.checked = true;
+    box.addEventListener('change', () => {
+      instances.forEach(({ model, spec }, i) => {
+        if (spec.layer !== name) return;
+        const shown = box.checked && spec.visible !== false;
+        model.setVisible(shown);
+        const row = document.querySelector(`#tree li[data-instance="${i}"] input`);
+        if (row) row.checked = shown;
+      });
+    });
+    label.append(box, name);
+    li.append(label);
+    list.append(li);
+  }
+  $('layers-section').hidden = false;
+}
+
+// A click (not a drag) on the canvas says what is under it: the instance's name and info.
+function wirePicking(viewer, instances) {
+  const byModel = new Map(instances.map((x) => [x.model, x.spec]));
+  const canvas = viewer.canvas, box = $('pick');
+  let down = null;
+  canvas.addEventListener('pointerdown', (e) => { down = [e.clientX, e.clientY]; });
+  canvas.addEventListener('pointerup', (e) => {
+    if (!down || Math.hypot(e.clientX - down[0], e.clientY - down[1]) > 4) return;
+    const model = viewer.pick(e.clientX, e.clientY);
+    const spec = model && byModel.get(model);
+    window.vitrine.picked = spec || null;
+    if (!box) return;
+    box.replaceChildren();
+    box.hidden = !spec;
+    if (!spec) return;
+    const title = document.createElement('strong');
+    title.textContent = spec.name || (spec.primitive ? spec.primitive.type : 'model');
+    box.append(title);
+    for (const [k, v] of Object.entries(spec.info || {})) {
+      const line = document.createElement('div');
+      line.textContent = `${k}: ${v}`;
+      box.append(line);
+    }
+  });
+}
+
 async function mainScene(viewer) {
   let scene;
   try {
@@ -230,8 +286,10 @@ async function mainScene(viewer) {
     $('model-stats').textContent = `${instances.length.toLocaleString()} instances`;
     fileLinks([['glTF', `/api/scenes/${id}/scene.gltf`], ['JSON', `/api/scenes/${id}`]]);
     buildSceneTree(instances);
+    buildLayers(instances);
     wireControls(viewer, name);
   }
+  wirePicking(viewer, instances);
   viewer.addEventListener('render', () => setState('ready'), { once: true });
   viewer.redraw();
 }

@@ -23,6 +23,7 @@
 //   viewer.setDirectionalLight({direction:[x,y,z] towards the light in view space, color}),
 //   viewer.setBackground(r,g,b), viewer.setTextureFilter(mode) for every model,
 //   viewer.frame() fit the scene in view, viewer.reset(), viewer.getCamera()/setCamera(state),
+//   viewer.pick(clientX, clientY) the visible model under a point (by its placed bounding box),
 //   viewer.screenshot() -> Promise<Blob> (PNG).
 // Absolute calls set, relative ones compose (rotations in view space), as in the original.
 // Options: background, lighting, ambient, light, rotation, antialias, controls (false: no
@@ -1176,6 +1177,49 @@ export class Viewer extends EventTarget {
     else if (p.indexType) gl.drawElementsInstanced(p.mode, p.count, p.indexType, p.indexOffset, item.count);
     else gl.drawArraysInstanced(p.mode, 0, p.count, item.count);
     this.drawCalls++;
+  }
+
+  // The visible model under a point of the canvas (client coordinates), or null: the nearest
+  // one whose bounding box, placed, the ray through that pixel enters.
+  pick(clientX, clientY) {
+    const rect = this.canvas.getBoundingClientRect();
+    if (!rect.width || !rect.height) return null;
+    const nx = ((clientX - rect.left) / rect.width) * 2 - 1;
+    const ny = 1 - ((clientY - rect.top) / rect.height) * 2;
+    const t = Math.tan(FOV / 2), aspect = this.canvas.width / Math.max(this.canvas.height, 1);
+    const c = this.camera, R = M.fromQuat(c.rotation);
+    const toScene = (p) => { // the inverse of viewMatrix()
+      const q = M.sub(p, c.translation);
+      return [0, 1, 2].map((i) => (R[i * 4] * q[0] + R[i * 4 + 1] * q[1] + R[i * 4 + 2] * q[2]) /
+                          c.scale[i] + c.pivot[i]);
+    };
+    const o = toScene([0, 0, 0]), d = M.sub(toScene([nx * t * aspect, ny * t, -1]), o);
+    let best = null, bestT = Infinity;
+    for (const m of this.models) {
+      if (!m.visible) continue;
+      const b = m.bounds, mat = m.matrix(), lo = [Infinity, Infinity, Infinity];
+      const hi = [-Infinity, -Infinity, -Infinity];
+      for (let k = 0; k < 8; k++) {
+        const q = M.transformPoint(mat, [k & 1 ? b.max[0] : b.min[0], k & 2 ? b.max[1] : b.min[1],
+                                         k & 4 ? b.max[2] : b.min[2]]);
+        for (let i = 0; i < 3; i++) { lo[i] = Math.min(lo[i], q[i]); hi[i] = Math.max(hi[i], q[i]); }
+      }
+      let near = -Infinity, far = Infinity;
+      for (let i = 0; i < 3 && near <= far; i++) {
+        if (Math.abs(d[i]) < 1e-12) {
+          if (o[i] < lo[i] || o[i] > hi[i]) near = Infinity;
+          continue;
+        }
+        const a = (lo[i] - o[i]) / d[i], z = (hi[i] - o[i]) / d[i];
+        near = Math.max(near, Math.min(a, z));
+        far = Math.min(far, Math.max(a, z));
+      }
+      if (near <= far && far >= 0 && Math.max(near, 0) < bestT) {
+        bestT = Math.max(near, 0);
+        best = m;
+      }
+    }
+    return best;
   }
 
   // A PNG of what the canvas shows now.

@@ -742,6 +742,66 @@ window.agree = async (id) => {
     await context.close();
   },
 
+  async 'the example board: picking a part names it, layers hide their parts'({ browser, checks }) {
+    const dir = path.join(SOURCE_ROOT, 'tests', 'fixtures', 'board');
+    const rid = await uploadFiles(['resistor.obj', 'resistor.mtl'].map(
+      (n) => [n, readFileSync(path.join(dir, n))]), 'resistor');
+    const res = await fetch(daemon.url('/api/boards'), {
+      method: 'POST', headers: { 'Content-Type': 'application/json' },
+      body: readFileSync(path.join(dir, 'blinky.json'), 'utf8').replaceAll('@RESISTOR@', rid),
+    });
+    const made = await res.json();
+    const { page, watched, context } = await openPage(browser, null, { viewport: { width: 900, height: 600 } });
+    await page.goto(daemon.url(made.urls.viewer));
+    await page.waitForFunction(() => document.body.dataset.state !== 'loading', null, WAIT);
+    // Where a part is on screen: its placed bounding box's centre through the camera.
+    const screenOf = (ref) => page.evaluate(async (r) => {
+      const M = await import('/math.js');
+      const v = window.vitrine.viewer, { model } = window.vitrine.instances.find((x) => x.spec.name === r);
+      const b = model.bounds, c = M.transformPoint(model.matrix(), [0, 1, 2].map((i) => (b.min[i] + b.max[i]) / 2));
+      const view = v.viewMatrix(), dist = Math.hypot(...v.camera.translation), rad = v.radius;
+      const near = Math.max(dist - 2 * rad, dist * 1e-3, 1e-6), far = dist + 2 * rad;
+      const rect = v.canvas.getBoundingClientRect();
+      const p = M.transformPoint(M.multiply(M.perspective(45 * Math.PI / 180, v.canvas.width / v.canvas.height, near, far), view), c);
+      return [rect.left + (p[0] + 1) / 2 * rect.width, rect.top + (1 - p[1]) / 2 * rect.height];
+    }, ref);
+    const picked = {};
+    for (const ref of ['U1', 'R1', 'C2']) {
+      const [x, y] = await screenOf(ref);
+      await page.mouse.click(x, y);
+      picked[ref] = await page.evaluate(() => ({ spec: window.vitrine.picked?.info,
+        shown: !document.getElementById('pick').hidden && document.getElementById('pick').textContent }));
+    }
+    checks.check('clicking U1, R1 and C2 shows each one\'s reference, value and package',
+      picked.U1.spec?.reference === 'U1' && picked.U1.spec?.value === 'NE555' &&
+      /package: SOIC-8/.test(picked.U1.shown) && picked.R1.spec?.reference === 'R1' &&
+      picked.R1.spec?.package === 'R_0603_1608Metric' && picked.C2.spec?.reference === 'C2',
+    JSON.stringify(picked));
+    const layers = await page.$$eval('#layers li', (lis) => lis.map((li) => li.dataset.layer));
+    checks.check('the layers are listed: board, top, bottom, F.Cu, B.Cu',
+      ['board', 'top', 'bottom', 'F.Cu', 'B.Cu'].every((l) => layers.includes(l)), JSON.stringify(layers));
+    const count = () => page.evaluate(() => {
+      const v = window.vitrine.viewer, gl = v.gl;
+      v.render();
+      const w = gl.drawingBufferWidth, h = gl.drawingBufferHeight, px = new Uint8Array(w * h * 4);
+      gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
+      let copper = 0;
+      for (let i = 0; i < px.length; i += 4) if (px[i] > 120 && px[i] > px[i + 2] + 60 && px[i + 1] > 70) copper++;
+      return { copper, hidden: window.vitrine.instances.filter((x) => !x.model.visible).map((x) => x.spec.name) };
+    });
+    const before = await count();
+    await page.locator('#layers li[data-layer="F.Cu"] input').uncheck();
+    await page.locator('#layers li[data-layer="top"] input').uncheck();
+    const after = await count();
+    checks.check(`unticking F.Cu and top hides the top copper (${before.copper} -> ${after.copper} copper ` +
+      `pixels) and every top part`,
+    before.copper > 500 && after.copper < before.copper / 10 && after.hidden.includes('traces F.Cu') &&
+      ['R1', 'U1', 'C1', 'J1'].every((r) => after.hidden.includes(r)) && !after.hidden.includes('R5'),
+    JSON.stringify({ before: before.copper, after }));
+    noProblems(checks, 'board page', watched);
+    await context.close();
+  },
+
   async 'embed: the canvas without the panel'({ browser, checks }) {
     const { page, watched, context } = await openPage(browser, null, { viewport: { width: 480, height: 360 } });
     const res = await page.goto(daemon.url(`/embed/${ids.vase}`));

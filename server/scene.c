@@ -656,15 +656,15 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
                 uint8_t *pbin;
                 size_t pn;
                 struct vt_error err;
-                const char *q = strchr(key, '?');
-                char uri[4300];
-                snprintf(uri, sizeof uri, "%.*s.bin%s", (int)(q - key), key, q);
+                /* Served by the scene itself (a batch of traces is too long for a URL). */
+                char uri[64];
+                snprintf(uri, sizeof uri, "primitive/%d.bin", k);
                 if (vt_primitive_gltf(pm, uri, &json, &pbin, &pn, &err) == VT_OK) {
                     g = cJSON_Parse(json);
                     free(json);
                     free(pbin);
                 }
-                snprintf(base, sizeof base, "../../primitives/");
+                base[0] = 0;
             }
             if (!g)
                 ok = say(msg, size, "instances[%d]: the %s cannot be read", k,
@@ -865,4 +865,19 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
     *bin = b.data;
     *bin_size = b.size;
     return true;
+}
+
+struct vt_primitive_mesh *vtd_scene_primitive(const cJSON *scene, int index, char *msg,
+                                              size_t size)
+{
+    const cJSON *in = cJSON_GetArrayItem(cJSON_GetObjectItemCaseSensitive(scene, "instances"),
+                                         index);
+    const cJSON *prim = cJSON_GetObjectItemCaseSensitive(in, "primitive");
+    if (index < 0 || !prim) {
+        say(msg, size, "instance %d is not a primitive", index);
+        return NULL;
+    }
+    char where[32];
+    snprintf(where, sizeof where, "instances[%d]", index);
+    return build_primitive(prim, where, msg, size);
 }

@@ -32,8 +32,15 @@ cJSON *vtd_scene_check(const char *text, size_t n, struct vtd_store *store, char
 /* Composes a checked scene into glTF: *gltf (JSON, NUL-terminated) and *bin (instances.bin:
  * the EXT_mesh_gpu_instancing transforms), both for the caller to free. URIs are relative to
  * /api/scenes/ID/scene.gltf: the models' buffers and images at ../../models/ID/..., the
- * primitives' at ../../primitives/TYPE.bin?QUERY, the transforms at instances.bin. */
+ * primitives' at primitive/INDEX.bin (the first instance of each), the transforms at
+ * instances.bin. */
 bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf, uint8_t **bin,
                        size_t *bin_size, char *msg, size_t size);
+
+/* Instance index's primitive, built (for GET /api/scenes/ID/primitive/INDEX.gltf|.bin: a
+ * batch of thousands of traces does not fit in a URL's query). NULL with msg when it is not
+ * one. */
+struct vt_primitive_mesh *vtd_scene_primitive(const cJSON *scene, int index, char *msg,
+                                              size_t size);
 
 #endif

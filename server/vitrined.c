@@ -1454,11 +1454,11 @@ static enum MHD_Result scene_finish(struct server *sv, struct request *rq)
 }
 
 /* Sends bytes (taken) with an ETag from the scene file's identity and what they are. */
-static enum MHD_Result send_scene_bytes(struct request *rq, const struct stat *st, char kind,
+static enum MHD_Result send_scene_bytes(struct request *rq, const struct stat *st, const char *kind,
                                         void *data, size_t n, const char *type)
 {
     char etag[96];
-    snprintf(etag, sizeof etag, "\"s%llx-%llx-%llx%c\"", (unsigned long long)st->st_ino,
+    snprintf(etag, sizeof etag, "\"s%llx-%llx-%llx%.24s\"", (unsigned long long)st->st_ino,
              (unsigned long long)st->st_mtim.tv_sec, (unsigned long long)st->st_mtim.tv_nsec, kind);
     const char *inm = header(rq->c, MHD_HTTP_HEADER_IF_NONE_MATCH);
     struct MHD_Response *r;
@@ -1517,7 +1517,37 @@ static enum MHD_Result scene_route(struct server *sv, struct request *rq, const 
     if (vtd_scene_read(sv->store, id, &text, &n, &st, NULL) != VT_OK)
         return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such scene");
     if (!*file)
-        return send_scene_bytes(rq, &st, 'j', text, n, "application/json");
+        return send_scene_bytes(rq, &st, "j", text, n, "application/json");
+    int index;
+    char ext[8], tail;
+    if (sscanf(file, "primitive/%d.%7[a-z]%c", &index, ext, &tail) == 2 && index >= 0 &&
+        (!strcmp(ext, "gltf") || !strcmp(ext, "bin"))) {
+        /* One instance's primitive: its manifest (buffer INDEX.bin beside it) or buffer. */
+        cJSON *doc = cJSON_ParseWithLength(text, n);
+        free(text);
+        char msg[600];
+        struct vt_primitive_mesh *p = vtd_scene_primitive(doc, index, msg, sizeof msg);
+        cJSON_Delete(doc);
+        if (!p)
+            return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", msg);
+        char uri[32], kind[24];
+        snprintf(uri, sizeof uri, "%d.bin", index);
+        snprintf(kind, sizeof kind, "p%d%c", index, ext[0]);
+        char *json = NULL;
+        uint8_t *data = NULL;
+        size_t size = 0;
+        struct vt_error err;
+        enum vt_status vs = vt_primitive_gltf(p, uri, &json, &data, &size, &err);
+        vt_primitive_destroy(p);
+        if (vs != VT_OK)
+            return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "nomem", "out of memory");
+        if (ext[0] == 'g') {
+            free(data);
+            return send_scene_bytes(rq, &st, kind, json, strlen(json), "model/gltf+json");
+        }
+        free(json);
+        return send_scene_bytes(rq, &st, kind, data, size, "application/octet-stream");
+    }
     bool gltf = !strcmp(file, "scene.gltf"), bin = !strcmp(file, "instances.bin");
     if (!gltf && !bin) {
         free(text);
@@ -1538,10 +1568,10 @@ static enum MHD_Result scene_route(struct server *sv, struct request *rq, const 
     cJSON_Delete(doc);
     if (gltf) {
         free(data);
-        return send_scene_bytes(rq, &st, 'g', json, strlen(json), "model/gltf+json");
+        return send_scene_bytes(rq, &st, "g", json, strlen(json), "model/gltf+json");
     }
     free(json);
-    return send_scene_bytes(rq, &st, 'b', data, size, "application/octet-stream");
+    return send_scene_bytes(rq, &st, "b", data, size, "application/octet-stream");
 }
 
 /* ---- Thumbnails ---------------------------------------------------------------------------- */

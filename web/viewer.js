@@ -137,12 +137,14 @@ function watchProgress(viewer) {
 
 // ---- Scenes ----------------------------------------------------------------------------
 
-// An instance's URL: a stored model's manifest, or a primitive's built from its parameters.
-function instanceUrl(spec) {
+// Instance i's URL: a stored model's manifest, or the scene's own for a primitive (a batch of
+// traces does not fit in a URL's query), the first instance's where several are the same
+// primitive (so they share one geometry and draw together).
+function instanceUrl(spec, i, firsts) {
   if (spec.model) return `/api/models/${spec.model}/model.gltf`;
-  const q = new URLSearchParams();
-  for (const [k, v] of Object.entries(spec.primitive.params || {})) q.set(k, String(v));
-  return `/api/primitives/${spec.primitive.type}.gltf?${q}`;
+  const key = JSON.stringify(spec.primitive);
+  if (!firsts.has(key)) firsts.set(key, i);
+  return `/api/scenes/${id}/primitive/${firsts.get(key)}.gltf`;
 }
 
 // Places a loaded instance as its spec says.
@@ -261,8 +263,9 @@ async function mainScene(viewer) {
   let instances;
   try {
     // Every instance at once; copies of one model share its buffers (one download).
-    instances = await Promise.all(scene.instances.map(async (spec) => {
-      const model = await viewer.load(instanceUrl(spec));
+    const firsts = new Map();
+    instances = await Promise.all(scene.instances.map(async (spec, i) => {
+      const model = await viewer.load(instanceUrl(spec, i, firsts));
       placeInstance(model, spec);
       return { model, spec };
     }));

@@ -27,7 +27,8 @@
 //   viewer.screenshot() -> Promise<Blob> (PNG).
 // Absolute calls set, relative ones compose (rotations in view space), as in the original.
 // Options: background, lighting, ambient, light, rotation, antialias, controls (false: no
-// mouse, touch or keys), shaderBase, preserveDrawingBuffer, batching (false: many copies of a
+// mouse, touch or keys), shaderBase, preserveDrawingBuffer, instancing (false: every copy of a
+// model drawn by draw calls of its own, as the 2012 library did), batching (false: many copies of a
 // small primitive are drawn instanced rather than as one batch; see mesh.vert).
 // Events (viewer is an EventTarget): 'progress' {detail: {url, loaded, total}}, 'load'
 // {detail: {url, model}}, 'error' {detail: {url, error}}, 'change' (the camera moved),
@@ -653,6 +654,7 @@ export class Viewer extends EventTarget {
     this.loaded = new Map(); // URL -> Geometry, once loaded
     this.lighting = options.lighting ?? true;
     this.batching = options.batching ?? true;
+    this.instancing = options.instancing ?? true;
     this.ambient = options.ambient || [0.35, 0.35, 0.35];
     this.light = { direction: [0.4, 0.7, 0.6], color: [0.85, 0.85, 0.85] };
     if (options.light) this.setDirectionalLight(options.light);
@@ -994,7 +996,11 @@ export class Viewer extends EventTarget {
             if (!m.hidden.has(node.index)) sides[+(m.mirrored() !== node.mirrored)].push(m);
           }
           sides.forEach((shown, mirrored) => {
-            if (shown.length) blocks.push({ geo, node, prims, models: shown, override, mirrored: !!mirrored, items: [] });
+            if (!shown.length) return;
+            // instancing: false draws every copy by itself (for comparisons).
+            const groupsOf = this.instancing ? [shown] : shown.map((m) => [m]);
+            for (const g of groupsOf)
+              blocks.push({ geo, node, prims, models: g, override, mirrored: !!mirrored, items: [] });
           });
         }
       }

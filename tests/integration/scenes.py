@@ -89,7 +89,7 @@ def main():
         check("buffers are the models' own, by URL (not copied), the primitives', and the "
               "instances' transforms",
               f"../../models/{vase}/model.bin" in uris and f"../../models/{glass}/model.bin" in uris and
-              any(u.startswith("../../primitives/box.bin?") for u in uris) and "instances.bin" in uris,
+              any(u.startswith("primitive/") and u.endswith(".bin") for u in uris) and "instances.bin" in uris,
               uris)
         groups = [n for n in g["nodes"] if n.get("extras", {}).get("vitrine", {}).get("instances")]
         vase_group = [x for x in groups if x["name"] == vase]

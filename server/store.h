@@ -1,6 +1,8 @@
 /* The model store: one directory per model under a data root, published all-or-nothing.
  *
- * Layout: ROOT/models/ID/... (published), ROOT/tmp/... (staging; emptied at open). A model is
+ * Layout: ROOT/models/ID/... (published; ID/thumbs/ a cache of rendered PNGs), ROOT/scenes/
+ * ID.json (scene documents), ROOT/tmp/... (staging; emptied at open), ROOT/cache/mesa (Mesa's
+ * shader cache, vitrined's renderers). A model is
  * written into a stage (ROOT/tmp/ID), every file fsynced, then renamed into ROOT/models and the
  * parent fsynced: a reader sees a whole model or none. Every path is opened relative to the root
  * with openat and O_NOFOLLOW; ids and file names are checked before they are used, and names a

@@ -346,6 +346,8 @@ struct file_map {
 struct loader {
     const char *path; /* the .gltf, for messages */
     int dir;          /* its directory */
+    char dir_path[4096];
+    char fs_root[4096]; /* "": URIs stay under dir; else they may go up ("..") within it */
     cJSON *root;
     const cJSON *buffers_json;
     /* The arrays looked up by index, as pointer arrays: cJSON's lists are walked from the
@@ -435,7 +437,7 @@ static double number_of(const cJSON *o, const char *key, double def)
 
 /* A relative URI naming a file under the glTF's directory: no scheme, no absolute path, no ".."
  * segment, no percent escapes we would have to decode. */
-static bool uri_ok(const char *u)
+static bool uri_ok(const char *u, bool up)
 {
     if (!u || !u[0] || u[0] == '/' || strchr(u, ':') || strchr(u, '%') || strchr(u, '\\') ||
         strlen(u) > 1024)
@@ -443,7 +445,7 @@ static bool uri_ok(const char *u)
     for (const char *s = u; *s;) {
         const char *e = strchr(s, '/');
         size_t n = e ? (size_t)(e - s) : strlen(s);
-        if (n == 0 || (n == 2 && s[0] == '.' && s[1] == '.'))
+        if (n == 0 || (n == 2 && s[0] == '.' && s[1] == '.' && !up))
             return false;
         s += n + (e ? 1 : 0);
     }
@@ -453,10 +455,23 @@ static bool uri_ok(const char *u)
 /* Maps a file under the glTF's directory, read-only. */
 static enum vt_status map_file(struct loader *ld, const char *uri, struct file_map *m)
 {
-    if (!uri_ok(uri))
+    if (!uri_ok(uri, ld->fs_root[0] != 0))
         return bad(ld, "'%s' is not a relative file name (data: and remote URIs are not read)",
                    uri ? uri : "");
-    int fd = openat(ld->dir, uri, O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
+    int fd;
+    if (ld->fs_root[0] && strstr(uri, "..")) {
+        /* Up the tree, but never out of root: resolved first, then checked. */
+        char joined[8400], real[PATH_MAX];
+        snprintf(joined, sizeof joined, "%s/%s", ld->dir_path, uri);
+        size_t rn = strlen(ld->fs_root);
+        if (!realpath(joined, real) || strncmp(real, ld->fs_root, rn) != 0 || real[rn] != '/')
+            return vt_fail(ld->err, VT_ERR_IO, uri, 0, 0,
+                           "cannot open (referenced by %s): not a file under %s", ld->path,
+                           ld->fs_root);
+        fd = open(real, O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
+    } else {
+        fd = openat(ld->dir, uri, O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
+    }
     struct stat st;
     if (fd < 0 || fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
         int e = fd < 0 ? errno : EINVAL;
@@ -866,6 +881,7 @@ struct node_ref {
     long long mesh;
     bool mirrored;
     double matrix[16];
+    float tint[4]; /* a = 1: drawn in rgb (a scene's colour override) */
 };
 
 struct walk {
@@ -875,7 +891,79 @@ struct walk {
     unsigned char *on_path; /* nodes between the root and the one walked: a cycle if seen */
 };
 
-static enum vt_status walk_node(struct walk *w, long long index, const double *parent, int depth)
+/* The colour of a scene's "RRGGBB" override into tint (a = 1); false when there is none. */
+static bool tint_of(const cJSON *o, float *tint)
+{
+    const char *c = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(o, "color"));
+    if (c && c[0] == '#')
+        c++;
+    if (!c || strlen(c) != 6 || strspn(c, "0123456789abcdefABCDEF") != 6)
+        return false;
+    unsigned long v = strtoul(c, NULL, 16);
+    for (int i = 0; i < 3; i++)
+        tint[i] = (float)((v >> (16 - 8 * i)) & 0xff) / 255.0f;
+    tint[3] = 1;
+    return true;
+}
+
+static bool hidden(const cJSON *o)
+{
+    return cJSON_IsFalse(cJSON_GetObjectItemCaseSensitive(o, "visible"));
+}
+
+static enum vt_status add_ref(struct walk *w, long long mesh, const double *m, const float *tint)
+{
+    if (w->count == w->cap) {
+        size_t cap = w->cap ? w->cap * 2 : 64;
+        struct node_ref *r = realloc(w->refs, cap * sizeof *r);
+        if (!r)
+            return vt_fail_nomem(w->ld->err);
+        w->refs = r;
+        w->cap = cap;
+    }
+    struct node_ref *r = &w->refs[w->count++];
+    r->mesh = mesh;
+    r->mirrored = det3(m) < 0;
+    memcpy(r->matrix, m, sizeof r->matrix);
+    memcpy(r->tint, tint, sizeof r->tint);
+    return VT_OK;
+}
+
+/* An EXT_mesh_gpu_instancing attribute: count elements of comps floats, malloc'd. */
+static float *instance_floats(struct loader *ld, const cJSON *attrs, const char *name, int comps,
+                              size_t *count, enum vt_status *st)
+{
+    *st = VT_OK;
+    long long idx = int_of(attrs, name, -2);
+    if (idx == -2)
+        return NULL;
+    struct accessor a;
+    if ((*st = accessor(ld, idx, &a)) != VT_OK)
+        return NULL;
+    if (a.type != GL_FLOAT || a.comps != comps) {
+        *st = bad(ld, "accessor %lld: EXT_mesh_gpu_instancing %s must be float VEC%d", idx, name,
+                  comps);
+        return NULL;
+    }
+    const uint8_t *p;
+    size_t n;
+    if ((*st = view_bytes(ld, a.view, &p, &n, NULL)) != VT_OK)
+        return NULL;
+    float *out = malloc(a.count * (size_t)comps * sizeof *out);
+    if (!out) {
+        *st = vt_fail_nomem(ld->err);
+        return NULL;
+    }
+    for (size_t i = 0; i < a.count; i++)
+        memcpy(out + i * (size_t)comps, p + a.offset + i * a.stride, (size_t)comps * sizeof *out);
+    *count = a.count;
+    return out;
+}
+
+/* Node index and its subtree under parent's matrix. A scene's extras (vitrine: visible,
+ * color, and per-copy instances for instanced nodes) hide or tint what they say. */
+static enum vt_status walk_node(struct walk *w, long long index, const double *parent, int depth,
+                                const cJSON *copies, const float *tint_in)
 {
     const cJSON *n = element(w->ld->nodes, w->ld->nnodes, index);
     if (!cJSON_IsObject(n))
@@ -886,6 +974,16 @@ static enum vt_status walk_node(struct walk *w, long long index, const double *p
      * does; a bound on visits keeps such sharing from exploding. */
     if (++w->visits > MAX_NODES)
         return bad(w->ld, "more than %d node instances", MAX_NODES);
+    const cJSON *vx = cJSON_GetObjectItemCaseSensitive(
+        cJSON_GetObjectItemCaseSensitive(n, "extras"), "vitrine");
+    if (hidden(vx))
+        return VT_OK;
+    float tint[4];
+    memcpy(tint, tint_in, sizeof tint);
+    tint_of(vx, tint);
+    const cJSON *list = cJSON_GetObjectItemCaseSensitive(vx, "instances");
+    if (cJSON_IsArray(list))
+        copies = list;
     double local[16];
     if (!numbers_of(n, "matrix", local, 16)) {
         double t[3] = {0, 0, 0}, q[4] = {0, 0, 0, 1}, sc[3] = {1, 1, 1};
@@ -900,26 +998,60 @@ static enum vt_status walk_node(struct walk *w, long long index, const double *p
     else
         memcpy(m, local, sizeof m);
     long long mesh = int_of(n, "mesh", -2);
+    enum vt_status st = VT_OK;
     if (mesh != -2) {
         if (mesh < 0 || (size_t)mesh >= w->ld->nmeshes)
             return bad(w->ld, "node %lld: mesh %lld does not exist", index, mesh);
-        if (w->count == w->cap) {
-            size_t cap = w->cap ? w->cap * 2 : 64;
-            struct node_ref *r = realloc(w->refs, cap * sizeof *r);
-            if (!r)
-                return vt_fail_nomem(w->ld->err);
-            w->refs = r;
-            w->cap = cap;
+        const cJSON *attrs = cJSON_GetObjectItemCaseSensitive(
+            cJSON_GetObjectItemCaseSensitive(cJSON_GetObjectItemCaseSensitive(n, "extensions"),
+                                             "EXT_mesh_gpu_instancing"),
+            "attributes");
+        if (attrs) {
+            size_t nt = 0, nr = 0, ns = 0;
+            enum vt_status s1, s2, s3;
+            float *t = instance_floats(w->ld, attrs, "TRANSLATION", 3, &nt, &s1);
+            float *r = instance_floats(w->ld, attrs, "ROTATION", 4, &nr, &s2);
+            float *sc = instance_floats(w->ld, attrs, "SCALE", 3, &ns, &s3);
+            size_t count = t ? nt : r ? nr : ns;
+            st = s1 ? s1 : s2 ? s2 : s3;
+            if (!st && ((t && nt != count) || (r && nr != count) || (sc && ns != count)))
+                st = bad(w->ld, "node %lld: its instancing attributes differ in count", index);
+            if (!st && w->count + count > MAX_NODES)
+                st = bad(w->ld, "more than %d instances", MAX_NODES);
+            for (size_t i = 0; !st && i < count; i++) {
+                const cJSON *copy = cJSON_GetArrayItem(copies, (int)i);
+                if (hidden(copy))
+                    continue;
+                float ti[4];
+                memcpy(ti, tint, sizeof ti);
+                tint_of(copy, ti);
+                double tt[3] = {0, 0, 0}, q[4] = {0, 0, 0, 1}, ss[3] = {1, 1, 1}, im[16], mm[16];
+                for (int k = 0; k < 3; k++) {
+                    if (t)
+                        tt[k] = t[i * 3 + k];
+                    if (sc)
+                        ss[k] = sc[i * 3 + k];
+                }
+                if (r)
+                    for (int k = 0; k < 4; k++)
+                        q[k] = r[i * 4 + k];
+                mat_compose(im, tt, q, ss);
+                mat_mul(mm, m, im);
+                st = add_ref(w, mesh, mm, ti);
+            }
+            free(t);
+            free(r);
+            free(sc);
+        } else {
+            st = add_ref(w, mesh, m, tint);
         }
-        struct node_ref *r = &w->refs[w->count++];
-        r->mesh = mesh;
-        r->mirrored = det3(m) < 0;
-        memcpy(r->matrix, m, sizeof m);
+        if (st)
+            return st;
     }
     const cJSON *c;
     w->on_path[index] = 1;
     cJSON_ArrayForEach(c, cJSON_GetObjectItemCaseSensitive(n, "children")) {
-        enum vt_status st = walk_node(w, index_of(c), m, depth + 1);
+        st = walk_node(w, index_of(c), m, depth + 1, copies, tint);
         if (st != VT_OK)
             return st;
     }
@@ -939,6 +1071,7 @@ static int ref_order(const void *a, const void *b)
  * per mesh, so each primitive draws all its copies in one instanced call per handedness. */
 static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t *prim_first)
 {
+    static const float no_tint[4] = {0, 0, 0, 0};
     size_t nn = ld->nnodes;
     if (nn > MAX_NODES)
         return bad(ld, "%zu nodes: at most %d are drawn", nn, MAX_NODES);
@@ -952,7 +1085,7 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
     if (scene) {
         const cJSON *r;
         cJSON_ArrayForEach(r, cJSON_GetObjectItemCaseSensitive(scene, "nodes")) {
-            if ((st = walk_node(&w, index_of(r), NULL, 0)) != VT_OK)
+            if ((st = walk_node(&w, index_of(r), NULL, 0, NULL, no_tint)) != VT_OK)
                 break;
         }
     } else {
@@ -972,7 +1105,7 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
         }
         for (size_t i = 0; i < nn && st == VT_OK; i++)
             if (!child[i])
-                st = walk_node(&w, (long long)i, NULL, 0);
+                st = walk_node(&w, (long long)i, NULL, 0, NULL, no_tint);
         free(child);
     }
     free(w.on_path);
@@ -1000,8 +1133,10 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
         s->max[i] = -INFINITY;
     }
     const cJSON *meshes = cJSON_GetObjectItemCaseSensitive(ld->root, "meshes");
-    for (size_t i = 0; i < w.count; i++)
+    for (size_t i = 0; i < w.count; i++) {
         to_float(tex + i * 20, w.refs[i].matrix, 16);
+        memcpy(tex + i * 20 + 16, w.refs[i].tint, 4 * sizeof *tex);
+    }
     for (size_t i = 0; i < w.count;) {
         size_t j = i;
         while (j < w.count && w.refs[j].mesh == w.refs[i].mesh &&
@@ -1119,7 +1254,7 @@ static enum vt_status load(struct loader *ld, struct vtr_scene *s)
     const cJSON *req;
     cJSON_ArrayForEach(req, cJSON_GetObjectItemCaseSensitive(ld->root, "extensionsRequired")) {
         const char *e = cJSON_GetStringValue(req);
-        if (!e || strcmp(e, "KHR_texture_transform") != 0)
+        if (!e || (strcmp(e, "KHR_texture_transform") != 0 && strcmp(e, "EXT_mesh_gpu_instancing")))
             return bad(ld, "needs extension %s, which is not supported", e ? e : "?");
     }
     ld->accessors = index_array(cJSON_GetObjectItemCaseSensitive(ld->root, "accessors"),
@@ -1209,6 +1344,12 @@ static enum vt_status load(struct loader *ld, struct vtr_scene *s)
 enum vt_status vtr_load(struct vtr_renderer *r, const char *gltf_path, struct vtr_scene **out,
                         struct vt_error *err)
 {
+    return vtr_load_within(r, gltf_path, NULL, out, err);
+}
+
+enum vt_status vtr_load_within(struct vtr_renderer *r, const char *gltf_path, const char *root,
+                               struct vtr_scene **out, struct vt_error *err)
+{
     *out = NULL;
     struct vtr_scene *s = calloc(1, sizeof *s);
     if (!s)
@@ -1223,7 +1364,14 @@ enum vt_status vtr_load(struct vtr_renderer *r, const char *gltf_path, struct vt
         slash[slash == dir ? 1 : 0] = 0;
     struct loader ld = {.path = gltf_path, .err = err};
     ld.dir = open(slash ? dir : ".", O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    snprintf(ld.dir_path, sizeof ld.dir_path, "%s", slash ? dir : ".");
     free(dir);
+    if (root && !realpath(root, ld.fs_root)) {
+        if (ld.dir >= 0)
+            close(ld.dir);
+        free(s);
+        return vt_fail(err, VT_ERR_IO, root, 0, 0, "cannot resolve: %s", strerror(errno));
+    }
     enum vt_status st;
     if (ld.dir < 0)
         st = vt_fail(err, VT_ERR_IO, gltf_path, 0, 0, "cannot open its directory: %s",

@@ -56,6 +56,11 @@ void vtr_close(struct vtr_renderer *r); /* accepts NULL */
  * owns *out (vtr_scene_free). VT_ERR_PARSE names the file and what is wrong. */
 enum vt_status vtr_load(struct vtr_renderer *r, const char *gltf_path, struct vtr_scene **out,
                         struct vt_error *err);
+/* vtr_load, but the file's URIs may go up the tree ("../../models/ID/model.bin", as scene.gltf
+ * has them) as long as what they name is under root. EXT_mesh_gpu_instancing is read, and a
+ * scene's extras (vitrine: visible, color, per-copy instances) hide and tint. */
+enum vt_status vtr_load_within(struct vtr_renderer *r, const char *gltf_path, const char *root,
+                               struct vtr_scene **out, struct vt_error *err);
 /* Bytes of GL memory the scene holds (buffers and textures), for caches. */
 size_t vtr_scene_bytes(const struct vtr_scene *s);
 void vtr_scene_free(struct vtr_renderer *r, struct vtr_scene *s); /* accepts NULL */

@@ -6,6 +6,7 @@
  * on stdin, one line each, and answers each with one line on stdout:
  *
  *     render <TAB> GLTF <TAB> OUT.png <TAB> W <TAB> H <TAB> YAW <TAB> PITCH <TAB> RRGGBB
+ *            [<TAB> ROOT]   (a scene: its URIs may go up the tree, within ROOT)
  *     -> ok <TAB> BYTES <TAB> LOAD_MS <TAB> DRAW_MS <TAB> ENCODE_MS
  *     -> error <TAB> CODE <TAB> MESSAGE          (the model cannot be drawn: CODE is a vt status)
  *
@@ -76,8 +77,8 @@ static void drop(struct vtr_renderer *r, size_t i)
 }
 
 /* The scene of path, from the cache or loaded (and cached). */
-static enum vt_status scene_of(struct vtr_renderer *r, const char *path, struct vtr_scene **out,
-                               double *load_ms, struct vt_error *err)
+static enum vt_status scene_of(struct vtr_renderer *r, const char *path, const char *root,
+                               struct vtr_scene **out, double *load_ms, struct vt_error *err)
 {
     struct stat st;
     *load_ms = 0;
@@ -100,7 +101,7 @@ static enum vt_status scene_of(struct vtr_renderer *r, const char *path, struct 
     }
     double t0 = now_ms();
     struct vtr_scene *s;
-    enum vt_status status = vtr_load(r, path, &s, err);
+    enum vt_status status = vtr_load_within(r, path, root, &s, err);
     *load_ms = now_ms() - t0;
     if (status != VT_OK)
         return status;
@@ -201,10 +202,11 @@ static void answer_error(const struct vt_error *err)
 
 static void job(struct vtr_renderer *r, char *line)
 {
-    char *f[9];
+    char *f[10];
     struct vtr_view v;
     struct vt_error err = {0};
-    if (split(line, f, 9) != 8 || strcmp(f[0], "render") != 0 ||
+    int nf = split(line, f, 10);
+    if ((nf != 8 && nf != 9) || strcmp(f[0], "render") != 0 ||
         !parse_int(f[3], VTR_MIN_SIDE, VTR_MAX_SIDE, &v.width) ||
         !parse_int(f[4], VTR_MIN_SIDE, VTR_MAX_SIDE, &v.height) || !parse_double(f[5], &v.yaw) ||
         !parse_double(f[6], &v.pitch) || !parse_rgb(f[7], v.background)) {
@@ -214,7 +216,7 @@ static void job(struct vtr_renderer *r, char *line)
     }
     struct vtr_scene *s = NULL;
     double load_ms;
-    enum vt_status st = scene_of(r, f[1], &s, &load_ms, &err);
+    enum vt_status st = scene_of(r, f[1], nf == 9 ? f[8] : NULL, &s, &load_ms, &err);
     uint8_t *png = NULL;
     size_t n = 0;
     struct vtr_timing t = {0};

@@ -663,6 +663,8 @@ enum vt_status vtd_scene_write(struct vtd_store *s, const char *id, const char *
         unlinkat(s->scenes, tmp, 0);
         return fail(err, VT_ERR_IO, name, "cannot write: %s", strerror(e));
     }
+    snprintf(tmp, sizeof tmp, "%s.d", id); /* its renderings were of the old document */
+    remove_tree_at(s->scenes, tmp);
     return VT_OK;
 }
 
@@ -698,5 +700,110 @@ enum vt_status vtd_scene_remove(struct vtd_store *s, const char *id, struct vt_e
     if (unlinkat(s->scenes, name, 0) != 0)
         return fail(err, VT_ERR_IO, name, "%s", strerror(errno));
     fsync(s->scenes);
+    snprintf(name, sizeof name, "%s.d", id);
+    remove_tree_at(s->scenes, name);
     return VT_OK;
+}
+
+/* ---- A scene's rendering files: ROOT/scenes/ID.d/ ----------------------------------------- */
+
+static int scene_dir(struct vtd_store *s, const char *id, bool create)
+{
+    char name[VTD_ID_LEN + 4];
+    snprintf(name, sizeof name, "%s.d", id);
+    if (create && mkdirat(s->scenes, name, 0750) != 0 && errno != EEXIST)
+        return -1;
+    return openat(s->scenes, name, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+}
+
+enum vt_status vtd_scene_file_write(struct vtd_store *s, const char *id, const char *rel,
+                                    const void *data, size_t n, struct vt_error *err)
+{
+    if (!vtd_id_valid(id))
+        return fail(err, VT_ERR_INVALID, id, "not a scene id");
+    /* rel: NAME or SUBDIR/NAME, plain names each */
+    char sub[64] = "", name[128];
+    const char *slash = strchr(rel, '/');
+    if (slash) {
+        snprintf(sub, sizeof sub, "%.*s", (int)(slash - rel), rel);
+        snprintf(name, sizeof name, "%s", slash + 1);
+    } else {
+        snprintf(name, sizeof name, "%s", rel);
+    }
+    if ((sub[0] && !vtd_name_valid(sub)) || !vtd_name_valid(name))
+        return fail(err, VT_ERR_INVALID, rel, "not a plain file name");
+    int dir = scene_dir(s, id, true);
+    if (dir >= 0 && sub[0]) {
+        int d2 = open_subdir(dir, sub);
+        close(dir);
+        dir = d2;
+    }
+    if (dir < 0)
+        return fail(err, VT_ERR_IO, rel, "%s", strerror(errno));
+    char tmp[160];
+    snprintf(tmp, sizeof tmp, ".%s.%d.tmp", name, (int)gettid());
+    int fd = openat(dir, tmp, O_WRONLY | O_CREAT | O_TRUNC | O_NOFOLLOW | O_CLOEXEC, 0640);
+    bool ok = fd >= 0 && vtd_write_all(fd, data, n);
+    int e = errno;
+    if (fd >= 0)
+        close(fd);
+    if (ok && renameat(dir, tmp, dir, name) != 0) {
+        ok = false;
+        e = errno;
+    }
+    if (!ok)
+        unlinkat(dir, tmp, 0);
+    close(dir);
+    return ok ? VT_OK : fail(err, VT_ERR_IO, rel, "cannot write: %s", strerror(e));
+}
+
+enum vt_status vtd_scene_thumb_paths(struct vtd_store *s, const char *id, const char *name,
+                                     char *gltf, size_t gltf_size, char *out, size_t out_size,
+                                     struct vt_error *err)
+{
+    if (!vtd_id_valid(id) || !vtd_name_valid(name))
+        return fail(err, VT_ERR_INVALID, id, "not a scene id or file name");
+    int dir = scene_dir(s, id, true);
+    int t = dir >= 0 ? open_subdir(dir, "thumbs") : -1;
+    int e = errno;
+    if (dir >= 0)
+        close(dir);
+    if (t < 0)
+        return fail(err, VT_ERR_IO, id, "cannot make the scene's thumbs/: %s", strerror(e));
+    close(t);
+    if ((size_t)snprintf(gltf, gltf_size, "%s/scenes/%s.d/scene.gltf", s->root_path, id) >=
+            gltf_size ||
+        (size_t)snprintf(out, out_size, "%s/scenes/%s.d/thumbs/%s", s->root_path, id, name) >=
+            out_size)
+        return fail(err, VT_ERR_INVALID, id, "the data directory's path is too long");
+    return VT_OK;
+}
+
+enum vt_status vtd_scene_open_thumb(struct vtd_store *s, const char *id, const char *name, int *fd,
+                                    struct stat *st, struct vt_error *err)
+{
+    *fd = -1;
+    if (!vtd_id_valid(id) || !vtd_name_valid(name))
+        return fail(err, VT_ERR_INVALID, id, "not a scene id or file name");
+    int dir = scene_dir(s, id, false);
+    int t = dir >= 0 ? openat(dir, "thumbs", O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC) : -1;
+    if (dir >= 0)
+        close(dir);
+    int f = t >= 0 ? openat(t, name, O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC) : -1;
+    int e = errno;
+    if (t >= 0)
+        close(t);
+    if (f < 0)
+        return fail(err, VT_ERR_IO, name, "%s", strerror(e));
+    if (fstat(f, st) != 0 || !S_ISREG(st->st_mode)) {
+        close(f);
+        return fail(err, VT_ERR_IO, name, "%s", strerror(ENOENT));
+    }
+    *fd = f;
+    return VT_OK;
+}
+
+const char *vtd_store_root(const struct vtd_store *s)
+{
+    return s->root_path;
 }

@@ -95,6 +95,19 @@ enum vt_status vtd_scene_read(struct vtd_store *store, const char *id, char **te
                               struct stat *st, struct vt_error *err);
 enum vt_status vtd_scene_remove(struct vtd_store *store, const char *id, struct vt_error *err);
 
+/* A scene's rendering files, ROOT/scenes/ID.d/ (removed with the scene and when it is
+ * replaced): rel is NAME or SUBDIR/NAME, written under a temporary name and renamed. */
+enum vt_status vtd_scene_file_write(struct vtd_store *store, const char *id, const char *rel,
+                                    const void *data, size_t n, struct vt_error *err);
+/* Paths of ID.d/scene.gltf and ID.d/thumbs/name (made if needed), for the renderer. */
+enum vt_status vtd_scene_thumb_paths(struct vtd_store *store, const char *id, const char *name,
+                                     char *gltf, size_t gltf_size, char *out, size_t out_size,
+                                     struct vt_error *err);
+enum vt_status vtd_scene_open_thumb(struct vtd_store *store, const char *id, const char *name,
+                                    int *fd, struct stat *st, struct vt_error *err);
+/* The data directory as given. */
+const char *vtd_store_root(const struct vtd_store *store);
+
 /* Writes all n bytes to fd (a pipe or file), retrying short writes and EINTR. */
 bool vtd_write_all(int fd, const void *data, size_t n);
 /* Unpublishes a model at once (rename out of models/), then removes its files. */

@@ -220,11 +220,12 @@ static void run(struct renderer *r, struct vtd_thumb_job *job)
 {
     struct vtd_thumbs *t = r->t;
     double t0 = now_s();
-    char line[1400];
-    int n = snprintf(line, sizeof line, "render\t%s\t%s\t%d\t%d\t%.2f\t%.2f\t%s\n", job->gltf,
-                     job->out, job->width, job->height, job->yaw, job->pitch, job->background);
+    char line[13000];
+    int n = snprintf(line, sizeof line, "render\t%s\t%s\t%d\t%d\t%.2f\t%.2f\t%s%s%s\n", job->gltf,
+                     job->out, job->width, job->height, job->yaw, job->pitch, job->background,
+                     job->root[0] ? "\t" : "", job->root);
     if (n <= 0 || (size_t)n >= sizeof line || strpbrk(job->gltf, "\t\n") ||
-        strpbrk(job->out, "\t\n")) {
+        strpbrk(job->out, "\t\n") || strpbrk(job->root, "\t\n")) {
         job->outcome = VTD_THUMB_FAILED;
         snprintf(job->message, sizeof job->message, "the model's path cannot be sent");
         return;

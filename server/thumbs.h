@@ -20,6 +20,7 @@ enum vtd_thumb_outcome {
 
 struct vtd_thumb_job {
     char gltf[4096], out[4096]; /* paths for the renderer */
+    char root[4096];            /* "", or a scene's: its URIs may go up the tree within it */
     int width, height;
     double yaw, pitch;
     char background[7]; /* RRGGBB */

@@ -134,7 +134,8 @@ struct thumb {
     struct vtd_thumb_job job;
     struct server *sv;
     struct request *rq; /* NULL: a default thumbnail nobody waits for */
-    char id[VTD_ID_LEN + 1], name[64];
+    char id[VTD_ID_LEN + 1], name[112];
+    bool scene; /* a scene's thumbnail (scenes/ID.d/thumbs/), not a model's */
     atomic_bool done;
 };
 
@@ -1480,6 +1481,9 @@ static enum MHD_Result send_scene_bytes(struct request *rq, const struct stat *s
     return queue(rq, status, r, n);
 }
 
+static enum MHD_Result scene_thumbnail(struct server *sv, struct request *rq, const char *id,
+                                       char *text, size_t n, const struct stat *st);
+
 static enum MHD_Result scene_route(struct server *sv, struct request *rq, const char *method,
                                    const char *rest)
 {
@@ -1518,6 +1522,8 @@ static enum MHD_Result scene_route(struct server *sv, struct request *rq, const 
         return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such scene");
     if (!*file)
         return send_scene_bytes(rq, &st, "j", text, n, "application/json");
+    if (!strcmp(file, "thumbnail.png"))
+        return scene_thumbnail(sv, rq, id, text, n, &st);
     int index;
     char ext[8], tail;
     if (sscanf(file, "primitive/%d.%7[a-z]%c", &index, ext, &tail) == 2 && index >= 0 &&
@@ -1698,12 +1704,13 @@ static bool thumb_file_name(struct server *sv, const struct thumb_view *v, char 
 }
 
 static enum MHD_Result serve_thumb(struct server *sv, struct request *rq, const char *id,
-                                   const char *name)
+                                   const char *name, bool scene)
 {
     int fd;
     struct stat st;
     struct vt_error err;
-    if (vtd_store_open_thumb(sv->store, id, name, &fd, &st, &err) != VT_OK)
+    if ((scene ? vtd_scene_open_thumb : vtd_store_open_thumb)(sv->store, id, name, &fd, &st,
+                                                              &err) != VT_OK)
         return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "io",
                           "the thumbnail was rendered but cannot be read");
     /* A day: the same URL may be drawn anew by a newer renderer (a new ETag then). */
@@ -1714,14 +1721,15 @@ static enum MHD_Result serve_thumb(struct server *sv, struct request *rq, const 
 static void thumb_done(struct vtd_thumb_job *job)
 {
     struct thumb *t = job->user;
-    if (job->outcome == VTD_THUMB_DONE) {
+    if (job->outcome == VTD_THUMB_DONE && !t->scene) {
+        /* (a scene's thumbnails go with the scene, replaced or deleted) */
         char def[64];
         bool have_def = thumb_file_name(t->sv, &thumb_default, def, sizeof def);
         vtd_store_trim_thumbs(t->sv->store, t->id, t->sv->cfg.thumbnail_cache,
                               have_def ? def : NULL, t->name);
-    } else if (job->outcome != VTD_THUMB_STOPPED) {
-        fprintf(stderr, "vitrined: model=%s thumbnail %s failed: %s\n", t->id, t->name,
-                job->message);
+    } else if (job->outcome != VTD_THUMB_DONE && job->outcome != VTD_THUMB_STOPPED) {
+        fprintf(stderr, "vitrined: %s=%s thumbnail %s failed: %s\n", t->scene ? "scene" : "model",
+                t->id, t->name, job->message);
     }
     if (!t->rq) {
         free(t);
@@ -1840,7 +1848,7 @@ static enum MHD_Result thumbnail_answer(struct server *sv, struct request *rq)
     else
         snprintf(rq->note, sizeof rq->note, "thumb=failed job_ms=%.0f", j->ms);
     switch (j->outcome) {
-    case VTD_THUMB_DONE: r = serve_thumb(sv, rq, t->id, t->name); break;
+    case VTD_THUMB_DONE: r = serve_thumb(sv, rq, t->id, t->name, t->scene); break;
     case VTD_THUMB_FAILED:
         r = send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "render_failed", j->message);
         break;
@@ -1864,6 +1872,127 @@ static enum MHD_Result thumbnail_answer(struct server *sv, struct request *rq)
     }
     free(t);
     return r;
+}
+
+/* GET /api/scenes/ID/thumbnail.png: the scene composed into scenes/ID.d/ (scene.gltf, its
+ * instances and primitives), rendered like a model (its URIs go up to the models, within the
+ * data directory), cached in ID.d/thumbs/ until the scene changes. The scene's background is
+ * the default background. */
+static enum MHD_Result scene_thumbnail(struct server *sv, struct request *rq, const char *id,
+                                       char *text, size_t n, const struct stat *sst)
+{
+    struct thumb_view v;
+    char msg[600];
+    if (!parse_thumb_view(rq->c, &v, msg, sizeof msg)) {
+        free(text);
+        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_parameter", msg);
+    }
+    cJSON *doc = vtd_scene_check(text, n, sv->store, msg, sizeof msg);
+    free(text);
+    if (!doc)
+        return send_error(rq, MHD_HTTP_CONFLICT, "scene_broken", msg);
+    const char *bg = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(doc, "background"));
+    if (bg && !MHD_lookup_connection_value(rq->c, MHD_GET_ARGUMENT_KIND, "bg")) {
+        if (bg[0] == '#')
+            bg++;
+        for (int i = 0; i < 6; i++)
+            v.bg[i] = (char)tolower((unsigned char)bg[i]);
+        v.bg[6] = 0;
+    }
+    if (!sv->thumbs) {
+        cJSON_Delete(doc);
+        return send_error(rq, MHD_HTTP_NOT_IMPLEMENTED, "not_implemented",
+                          "this server was built without thumbnails");
+    }
+    char base[64], name[112], why[512];
+    if (!thumb_file_name(sv, &v, base, sizeof base)) {
+        cJSON_Delete(doc);
+        if (!vtd_thumbs_unavailable(sv->thumbs, why, sizeof why))
+            snprintf(why, sizeof why, "the thumbnail renderer has not started yet");
+        rq->retry_after = 10;
+        return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "renderer_unavailable", why);
+    }
+    /* The name also carries the scene document's identity: a changed scene, a new image. */
+    snprintf(name, sizeof name, "%llx-%llx-%.63s", (unsigned long long)sst->st_ino,
+             (unsigned long long)sst->st_mtim.tv_nsec ^ (unsigned long long)sst->st_mtim.tv_sec,
+             base);
+    int fd;
+    struct stat st;
+    if (vtd_scene_open_thumb(sv->store, id, name, &fd, &st, NULL) == VT_OK) {
+        cJSON_Delete(doc);
+        snprintf(rq->note, sizeof rq->note, "thumb=cached");
+        struct file_opts o = {"image/png", "no-cache", NULL, -1, {0}, NULL};
+        return serve_fd(rq, fd, &st, &o);
+    }
+    char *json = NULL;
+    uint8_t *data = NULL;
+    size_t size = 0;
+    bool ok = vtd_scene_compose(sv->store, doc, &json, &data, &size, msg, sizeof msg);
+    struct vt_error err;
+    if (ok && size)
+        ok = vtd_scene_file_write(sv->store, id, "instances.bin", data, size, &err) == VT_OK;
+    /* The primitives' buffers the document names (primitive/INDEX.bin). */
+    cJSON *g = ok ? cJSON_Parse(json) : NULL;
+    const cJSON *b;
+    const cJSON *buffers = g ? cJSON_GetObjectItemCaseSensitive(g, "buffers") : (const cJSON *)NULL;
+    cJSON_ArrayForEach(b, buffers) {
+        const char *uri = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(b, "uri"));
+        int index;
+        char tail;
+        if (!ok || !uri || sscanf(uri, "primitive/%d.bi%c", &index, &tail) != 2)
+            continue;
+        struct vt_primitive_mesh *p = vtd_scene_primitive(doc, index, msg, sizeof msg);
+        char *pj = NULL, rel[48], puri[32];
+        uint8_t *pb = NULL;
+        size_t pn = 0;
+        snprintf(puri, sizeof puri, "%d.bin", index);
+        ok = p && vt_primitive_gltf(p, puri, &pj, &pb, &pn, &err) == VT_OK;
+        snprintf(rel, sizeof rel, "primitive/%d.bin", index);
+        if (ok)
+            ok = vtd_scene_file_write(sv->store, id, rel, pb, pn, &err) == VT_OK;
+        free(pj);
+        free(pb);
+        vt_primitive_destroy(p);
+    }
+    cJSON_Delete(g);
+    if (ok)
+        ok = vtd_scene_file_write(sv->store, id, "scene.gltf", json, strlen(json), &err) == VT_OK;
+    free(json);
+    free(data);
+    cJSON_Delete(doc);
+    if (!ok)
+        return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "io",
+                          "cannot write the scene's files for the renderer");
+    struct thumb *t = calloc(1, sizeof *t);
+    if (!t || vtd_scene_thumb_paths(sv->store, id, name, t->job.gltf, sizeof t->job.gltf,
+                                    t->job.out, sizeof t->job.out, &err) != VT_OK) {
+        free(t);
+        return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "io", "cannot prepare the render");
+    }
+    snprintf(t->job.root, sizeof t->job.root, "%s", vtd_store_root(sv->store));
+    t->sv = sv;
+    t->rq = rq;
+    t->scene = true;
+    snprintf(t->id, sizeof t->id, "%s", id);
+    snprintf(t->name, sizeof t->name, "%s", name);
+    t->job.width = v.w;
+    t->job.height = v.h;
+    t->job.yaw = v.yaw;
+    t->job.pitch = v.pitch;
+    memcpy(t->job.background, v.bg, sizeof t->job.background);
+    t->job.done = thumb_done;
+    t->job.user = t;
+    rq->thumb = t;
+    MHD_suspend_connection(rq->c);
+    if (!vtd_thumbs_submit(sv->thumbs, &t->job)) {
+        MHD_resume_connection(rq->c);
+        rq->thumb = NULL;
+        free(t);
+        rq->retry_after = 5;
+        return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "busy",
+                          "every thumbnail renderer is busy and the queue is full");
+    }
+    return MHD_YES;
 }
 
 static enum MHD_Result route(struct server *sv, struct request *rq, const char *method,

@@ -3,6 +3,7 @@ integration_env = test_env
 integration_env.set('VITRINED', vitrined_exe.full_path())
 integration_env.set('VITRINED_WORKER_BIN', vitrined_worker_exe.full_path())
 integration_env.set('VITRINED_NOTHUMBS', vitrined_nothumbs_exe.full_path())
+integration_env.set('VITRINED_HAS_THUMBNAILS', have_thumbnails ? '1' : '0')
 integration_deps = [vitrined_exe, vitrined_worker_exe, vitrine_exe, vitrined_nothumbs_exe]
 if have_thumbnails
   integration_deps += [vitrined_render_exe]

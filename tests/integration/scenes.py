@@ -13,6 +13,9 @@ import urllib.parse
 from vtd import (SOURCE_ROOT, Checks, Daemon, json_body, multipart, sample_files,
                  upload_multipart)
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tools"))
+import png  # noqa: E402
+
 checks = Checks()
 check = checks.check
 
@@ -130,6 +133,42 @@ def main():
                   (r.stdout + r.stderr)[-1500:])
         else:
             print("skip the glTF validator: node_modules/gltf-validator missing (npm ci)")
+
+        # Thumbnails of scenes: rendered by the same renderer, cached, hiding and tinting.
+        if os.environ.get("VITRINED_HAS_THUMBNAILS", "1") == "1":
+            st, h, body = d.request("GET", f"/api/scenes/{sid}/thumbnail.png?w=200")
+            ok = st == 200 and h.get("content-type") == "image/png"
+            img = png.decode(body) if ok else None
+            check("GET /api/scenes/ID/thumbnail.png: a 200x200 PNG on the scene's background",
+                  ok and (img.width, img.height) == (200, 200) and img.pixel(0, 0) == (255, 255, 255),
+                  (st, body[:200]))
+            st2, h2, body2 = d.request("GET", f"/api/scenes/{sid}/thumbnail.png?w=200")
+            check("asked again: the same file (cached)", st2 == 200 and body2 == body and
+                  h2.get("etag") == h.get("etag"), st2)
+
+            def shot(instances):
+                st, _, b = post(d, {"background": "000000", "instances": instances})
+                i = (json_body(b) or {}).get("id")
+                st, _, b = d.request("GET", f"/api/scenes/{i}/thumbnail.png?w=160")
+                if st != 200:
+                    return None
+                im = png.decode(b)
+                drawn = red = 0
+                for y in range(im.height):
+                    for x in range(im.width):
+                        p = im.pixel(x, y)
+                        drawn += sum(p) > 30
+                        red += p[0] > 80 and p[0] > 3 * p[1] and p[0] > 3 * p[2]
+                return drawn, red
+            two = [{"model": vase, "translation": [-1, 0, 0]},
+                   {"model": vase, "translation": [1, 0, 0], "color": "ff0000"}]
+            plain = shot([two[0], dict(two[1], color="cccccc")])
+            red = shot(two)
+            hidden = shot([two[0], dict(two[1], visible=False)])
+            check(f"a colour override tints its instance in the thumbnail (red pixels {plain} -> "
+                  f"{red})", plain and red and red[1] > plain[1] + 300, (plain, red))
+            check(f"a hidden instance is not drawn in it (red pixels {red} -> {hidden})",
+                  hidden and red and hidden[1] < red[1] / 20, (red, hidden))
 
         # Invalid documents: which instance, which field.
         for doc, words in [

@@ -9,6 +9,8 @@
 #define _GNU_SOURCE
 #include "board.h"
 
+#include "scene.h" /* vtd_json_known_fields */
+
 #include <ctype.h>
 #include <math.h>
 #include <stdarg.h>
@@ -283,20 +285,6 @@ static bool lines_add(struct layer_lines *l, double x1, double y1, double x2, do
     return true;
 }
 
-static bool known(const cJSON *o, const char *const *names, const char *where, char *msg,
-                  size_t size)
-{
-    const cJSON *f;
-    cJSON_ArrayForEach(f, o) {
-        bool ok = false;
-        for (const char *const *n = names; *n && !ok; n++)
-            ok = !strcmp(f->string, *n);
-        if (!ok)
-            return say(msg, size, "%s%s%.60s: unknown field", where, *where ? "." : "", f->string);
-    }
-    return true;
-}
-
 cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSON **report,
                        char *msg, size_t size)
 {
@@ -314,7 +302,7 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
     if (!cJSON_IsObject(in))
         ok = say(msg, size, "a board is a JSON object with board, positions, packages, traces");
     else
-        ok = known(in, top_fields, "", msg, size);
+        ok = vtd_json_known_fields(in, top_fields, "", msg, size);
     /* The board: width x height from an origin, thickness. */
     const cJSON *b = cJSON_GetObjectItemCaseSensitive(in, "board");
     double w = 0, h = 0, t = 1.6, origin[2] = {0, 0};
@@ -324,7 +312,7 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
         const cJSON *v;
         if (!cJSON_IsObject(b))
             ok = say(msg, size, "board: an object {\"width\", \"height\", \"thickness\"}");
-        else if (!(ok = known(b, bf, "board", msg, size)))
+        else if (!(ok = vtd_json_known_fields(b, bf, "board", msg, size)))
             ;
         else if (!cJSON_IsNumber(v = cJSON_GetObjectItemCaseSensitive(b, "width")) ||
                  !((w = v->valuedouble) > 0) || w > 1e5 ||
@@ -356,7 +344,7 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
             double tmp[3];
             const cJSON *m = cJSON_GetObjectItemCaseSensitive(p, "model");
             const cJSON *v;
-            if (!cJSON_IsObject(p) || !(ok = known(p, pf, where, msg, size))) {
+            if (!cJSON_IsObject(p) || !(ok = vtd_json_known_fields(p, pf, where, msg, size))) {
                 if (ok)
                     ok = say(msg, size, "%s: an object {\"model\": id, \"offset\", \"rotation\", "
                                         "\"scale\"}", where);
@@ -476,7 +464,7 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
         static const char *const tf[] = {"x1", "y1", "x2", "y2", "points", "width", "layer", NULL};
         char where[48];
         snprintf(where, sizeof where, "traces[%d]", ti++);
-        if (!cJSON_IsObject(tr) || !(ok = known(tr, tf, where, msg, size))) {
+        if (!cJSON_IsObject(tr) || !(ok = vtd_json_known_fields(tr, tf, where, msg, size))) {
             if (ok)
                 ok = say(msg, size, "%s: an object", where);
             break;

@@ -49,9 +49,8 @@ static bool vec_of(const cJSON *v, int n, double lo, double hi, double *out)
     return true;
 }
 
-/* Only the names in allowed (NULL-terminated); msg names the first other one. */
-static bool known_fields(const cJSON *o, const char *const *allowed, const char *where, char *msg,
-                         size_t size)
+bool vtd_json_known_fields(const cJSON *o, const char *const *allowed, const char *where,
+                           char *msg, size_t size)
 {
     const cJSON *f;
     cJSON_ArrayForEach(f, o) {
@@ -93,7 +92,7 @@ static struct vt_primitive_mesh *build_primitive(const cJSON *prim, const char *
         say(msg, size, "%s: an object {\"type\": ..., \"params\": {...}}", at);
         return NULL;
     }
-    if (!known_fields(prim, fields, at, msg, size))
+    if (!vtd_json_known_fields(prim, fields, at, msg, size))
         return NULL;
     const char *type = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(prim, "type"));
     const cJSON *params = cJSON_GetObjectItemCaseSensitive(prim, "params");
@@ -136,7 +135,7 @@ static bool check_instance(const cJSON *in, int i, struct vtd_store *store, char
     snprintf(where, sizeof where, "instances[%d]", i);
     if (!cJSON_IsObject(in))
         return say(msg, size, "%s: an object", where);
-    if (!known_fields(in, fields, where, msg, size))
+    if (!vtd_json_known_fields(in, fields, where, msg, size))
         return false;
     const cJSON *model = cJSON_GetObjectItemCaseSensitive(in, "model");
     const cJSON *prim = cJSON_GetObjectItemCaseSensitive(in, "primitive");
@@ -212,7 +211,7 @@ static bool check_instance(const cJSON *in, int i, struct vtd_store *store, char
             snprintf(at, sizeof at, "%s.overrides.%.40s", where, g->string);
             if (!cJSON_IsObject(g))
                 return say(msg, size, "%s: an object {\"color\": RRGGBB} or {\"texture\": URL}", at);
-            if (!known_fields(g, ofields, at, msg, size))
+            if (!vtd_json_known_fields(g, ofields, at, msg, size))
                 return false;
             const cJSON *c = cJSON_GetObjectItemCaseSensitive(g, "color");
             const cJSON *t = cJSON_GetObjectItemCaseSensitive(g, "texture");
@@ -245,7 +244,7 @@ cJSON *vtd_scene_check(const char *text, size_t n, struct vtd_store *store, char
     bool ok = true;
     if (!cJSON_IsObject(doc))
         ok = say(msg, size, "a scene is a JSON object");
-    else if (!known_fields(doc, fields, "", msg, size))
+    else if (!vtd_json_known_fields(doc, fields, "", msg, size))
         ok = false;
     else if ((v = cJSON_GetObjectItemCaseSensitive(doc, "name")) &&
              (!cJSON_IsString(v) || strlen(v->valuestring) > 200))
@@ -261,7 +260,7 @@ cJSON *vtd_scene_check(const char *text, size_t n, struct vtd_store *store, char
         double dir[3] = {0, 0, 0};
         if (!cJSON_IsObject(v))
             ok = say(msg, size, "light: an object {\"direction\": [x, y, z], \"color\": RRGGBB}");
-        else if (!known_fields(v, lf, "light", msg, size))
+        else if (!vtd_json_known_fields(v, lf, "light", msg, size))
             ok = false;
         else if (d && (!vec_of(d, 3, -1e9, 1e9, dir) || !(dir[0] || dir[1] || dir[2])))
             ok = say(msg, size, "light.direction: 3 numbers, not all 0");
@@ -274,7 +273,7 @@ cJSON *vtd_scene_check(const char *text, size_t n, struct vtd_store *store, char
         const cJSON *p = cJSON_GetObjectItemCaseSensitive(v, "pitch");
         if (!cJSON_IsObject(v))
             ok = say(msg, size, "camera: an object {\"yaw\": degrees, \"pitch\": degrees}");
-        else if (!known_fields(v, cf, "camera", msg, size))
+        else if (!vtd_json_known_fields(v, cf, "camera", msg, size))
             ok = false;
         else if ((y && (!cJSON_IsNumber(y) || !isfinite(y->valuedouble))) ||
                  (p && (!cJSON_IsNumber(p) || !isfinite(p->valuedouble))))

@@ -23,6 +23,11 @@
 
 #define VTD_SCENE_MAX_INSTANCES 100000
 
+/* True when object o has no member but those in allowed (NULL-terminated); else msg says
+ * "WHERE.NAME: unknown field" for the first other one. */
+bool vtd_json_known_fields(const cJSON *o, const char *const *allowed, const char *where,
+                           char *msg, size_t size);
+
 /* Parses and checks a scene document: every field known, every value of its type and range,
  * every model stored, every primitive buildable. Returns the document (the caller's, with
  * nothing added), or NULL with msg saying where and what ("instances[3].scale: ..."). */

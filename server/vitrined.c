@@ -1786,6 +1786,24 @@ static void queue_default_thumb(struct server *sv, const char *id)
         free(t); /* the queue is full: the first request renders it */
 }
 
+/* Queues a request's render and suspends its connection until it is done (thumb_done
+ * resumes it); a full queue is 503. */
+static enum MHD_Result submit_thumb(struct server *sv, struct request *rq, struct thumb *t)
+{
+    rq->thumb = t;
+    MHD_suspend_connection(rq->c);
+    if (!vtd_thumbs_submit(sv->thumbs, &t->job)) {
+        MHD_resume_connection(rq->c);
+        rq->thumb = NULL;
+        free(t);
+        rq->retry_after = 5;
+        return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "busy",
+                          "every thumbnail renderer is busy and the queue is full; try again "
+                          "shortly");
+    }
+    return MHD_YES;
+}
+
 static enum MHD_Result get_thumbnail(struct server *sv, struct request *rq, const char *id)
 {
     struct thumb_view v;
@@ -1818,18 +1836,7 @@ static enum MHD_Result get_thumbnail(struct server *sv, struct request *rq, cons
     struct thumb *t = thumb_job(sv, id, name, &v, rq);
     if (!t)
         return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
-    rq->thumb = t;
-    MHD_suspend_connection(rq->c);
-    if (!vtd_thumbs_submit(sv->thumbs, &t->job)) {
-        MHD_resume_connection(rq->c);
-        rq->thumb = NULL;
-        free(t);
-        rq->retry_after = 5;
-        return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "busy",
-                          "every thumbnail renderer is busy and the queue is full; try again "
-                          "shortly");
-    }
-    return MHD_YES;
+    return submit_thumb(sv, rq, t);
 }
 
 /* The handler's call after the render: the file, or why there is none. */
@@ -1982,17 +1989,7 @@ static enum MHD_Result scene_thumbnail(struct server *sv, struct request *rq, co
     memcpy(t->job.background, v.bg, sizeof t->job.background);
     t->job.done = thumb_done;
     t->job.user = t;
-    rq->thumb = t;
-    MHD_suspend_connection(rq->c);
-    if (!vtd_thumbs_submit(sv->thumbs, &t->job)) {
-        MHD_resume_connection(rq->c);
-        rq->thumb = NULL;
-        free(t);
-        rq->retry_after = 5;
-        return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "busy",
-                          "every thumbnail renderer is busy and the queue is full");
-    }
-    return MHD_YES;
+    return submit_thumb(sv, rq, t);
 }
 
 static enum MHD_Result route(struct server *sv, struct request *rq, const char *method,

@@ -285,6 +285,29 @@ static bool lines_add(struct layer_lines *l, double x1, double y1, double x2, do
     return true;
 }
 
+/* board.outline as the slab primitive's points ("x,y;x,y;..."). */
+static bool outline_points(const cJSON *outline, char **out, char *msg, size_t size)
+{
+    size_t cap = (size_t)cJSON_GetArraySize(outline) * 40 + 1, len = 0;
+    char *text = malloc(cap);
+    if (!text)
+        return say(msg, size, "out of memory");
+    text[0] = 0;
+    int i = 0;
+    const cJSON *p;
+    cJSON_ArrayForEach(p, outline) {
+        double q[2];
+        if (!vec_of(p, 2, q)) {
+            free(text);
+            return say(msg, size, "board.outline[%d]: [x, y]", i);
+        }
+        len += (size_t)snprintf(text + len, cap - len, "%s%.6g,%.6g", i ? ";" : "", q[0], q[1]);
+        i++;
+    }
+    *out = text;
+    return true;
+}
+
 cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSON **report,
                        char *msg, size_t size)
 {
@@ -306,25 +329,33 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
     /* The board: width x height from an origin, thickness. */
     const cJSON *b = cJSON_GetObjectItemCaseSensitive(in, "board");
     double w = 0, h = 0, t = 1.6, origin[2] = {0, 0};
+    const cJSON *outline = NULL;
+    char *outline_text = NULL;
     const char *board_color = "1f5f3a";
     if (ok) {
-        static const char *const bf[] = {"width", "height", "thickness", "origin", "color", NULL};
+        static const char *const bf[] = {"width", "height", "thickness", "origin", "color",
+                                         "outline", NULL};
         const cJSON *v;
+        outline = cJSON_GetObjectItemCaseSensitive(b, "outline");
         if (!cJSON_IsObject(b))
             ok = say(msg, size, "board: an object {\"width\", \"height\", \"thickness\"}");
         else if (!(ok = vtd_json_known_fields(b, bf, "board", msg, size)))
             ;
+        else if (outline && (!cJSON_IsArray(outline) || cJSON_GetArraySize(outline) < 3))
+            ok = say(msg, size, "board.outline: 3 or more [x, y] corners");
+        else if (outline)
+            ok = outline_points(outline, &outline_text, msg, size);
         else if (!cJSON_IsNumber(v = cJSON_GetObjectItemCaseSensitive(b, "width")) ||
                  !((w = v->valuedouble) > 0) || w > 1e5 ||
                  !cJSON_IsNumber(v = cJSON_GetObjectItemCaseSensitive(b, "height")) ||
                  !((h = v->valuedouble) > 0) || h > 1e5)
             ok = say(msg, size, "board.width and board.height: millimetres above 0");
-        else if ((v = cJSON_GetObjectItemCaseSensitive(b, "thickness")) &&
+        if (ok && (v = cJSON_GetObjectItemCaseSensitive(b, "thickness")) &&
                  (!cJSON_IsNumber(v) || !((t = v->valuedouble) > 0) || t > 100))
             ok = say(msg, size, "board.thickness: millimetres above 0 (1.6 by default)");
-        else if ((v = cJSON_GetObjectItemCaseSensitive(b, "origin")) && !vec_of(v, 2, origin))
+        else if (ok && (v = cJSON_GetObjectItemCaseSensitive(b, "origin")) && !vec_of(v, 2, origin))
             ok = say(msg, size, "board.origin: [x, y], the board's lower left corner");
-        else if ((v = cJSON_GetObjectItemCaseSensitive(b, "color")))
+        else if (ok && (v = cJSON_GetObjectItemCaseSensitive(b, "color")))
             board_color = cJSON_GetStringValue(v) ? v->valuestring : "";
     }
     const char *pos = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(in, "positions"));
@@ -373,18 +404,27 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
         cJSON_AddStringToObject(scene, "name", name ? name : "board");
         cJSON_AddStringToObject(scene, "background", "20242a");
         instances = cJSON_AddArrayToObject(scene, "instances");
-        /* The board: a box with its top face at y = 0. */
+        /* The board: a box (or its outline extruded) with its top face at y = 0. */
         cJSON *bi = cJSON_CreateObject();
         cJSON_AddStringToObject(bi, "name", "board");
         cJSON *prim = cJSON_AddObjectToObject(bi, "primitive");
-        cJSON_AddStringToObject(prim, "type", "box");
+        cJSON_AddStringToObject(prim, "type", outline_text ? "slab" : "box");
         cJSON *pp = cJSON_AddObjectToObject(prim, "params");
-        cJSON_AddNumberToObject(pp, "w", w);
-        cJSON_AddNumberToObject(pp, "h", t);
-        cJSON_AddNumberToObject(pp, "d", h);
+        if (outline_text) {
+            /* Drawn in the board's plane from z = -t to 0, laid onto the scene by Rx(-90). */
+            cJSON_AddStringToObject(pp, "points", outline_text);
+            cJSON_AddNumberToObject(pp, "h", t);
+            double c[3] = {0, -t, 0}, rx[3] = {-90, 0, 0};
+            cJSON_AddItemToObject(bi, "translation", vec(c, 3));
+            cJSON_AddItemToObject(bi, "rotation", vec(rx, 3));
+        } else {
+            cJSON_AddNumberToObject(pp, "w", w);
+            cJSON_AddNumberToObject(pp, "h", t);
+            cJSON_AddNumberToObject(pp, "d", h);
+            double c[3] = {origin[0] + w / 2, -t / 2, -(origin[1] + h / 2)};
+            cJSON_AddItemToObject(bi, "translation", vec(c, 3));
+        }
         cJSON_AddStringToObject(pp, "color", board_color);
-        double c[3] = {origin[0] + w / 2, -t / 2, -(origin[1] + h / 2)};
-        cJSON_AddItemToObject(bi, "translation", vec(c, 3));
         cJSON_AddStringToObject(bi, "layer", "board");
         cJSON_AddItemToArray(instances, bi);
     }
@@ -559,6 +599,7 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
     }
     for (size_t li = 0; li < nlayers; li++)
         free(layers[li].lines);
+    free(outline_text);
     free(parts);
     cJSON_Delete(in);
     if (!ok) {

@@ -39,10 +39,13 @@ static const char *const P_LINE[] = {"a", "b", "width", "z", "segments", "side",
 static const char *const P_POLY[] = {"lines", "points", "width", "z", "segments", "side", "color",
                                      NULL};
 
+static const char *const P_SLAB[] = {"points", "h", "color", NULL};
+
 static const struct {
     const char *type;
     const char *const *params;
 } TYPES[] = {
+    {"slab", P_SLAB},
     {"box", P_BOX},       {"rectangle", P_RECT}, {"quad", P_QUAD},
     {"triangle", P_TRI},  {"circle", P_CIRCLE},  {"cylinder", P_CYL},
     {"sphere", P_SPHERE}, {"line", P_LINE},      {"polyline", P_POLY},
@@ -588,6 +591,119 @@ static enum vt_status build_polyline(struct args *a)
     return st;
 }
 
+/* A simple polygon (points x,y;... in XY, either winding) extruded from z = 0 to z = h: a
+ * circuit board's outline. Top and bottom ear-clipped, sides flat. */
+static enum vt_status build_slab(struct args *a)
+{
+    double h;
+    enum vt_status st = number(a, "h", 1.6, 0, 1e9, true, &h);
+    if (st)
+        return st;
+    const char *list = a->get(a->user, "points");
+    if (!list)
+        return bad(a, "points is required: x,y;x,y;... (3 or more corners)");
+    size_t cap = strlen(list) / 2 + 2;
+    if (cap > MAX_LINES)
+        cap = MAX_LINES;
+    double *v = malloc(cap * 2 * sizeof *v);
+    int *counts = malloc(cap * sizeof *counts);
+    if (!v || !counts) {
+        free(v);
+        free(counts);
+        return vt_fail_nomem(a->err);
+    }
+    long n = parse_list(list, 2, false, v, (long)cap, counts);
+    free(counts);
+    if (n < 3) {
+        free(v);
+        return n == -2 ? too_big(a) : bad(a, "points must be 3 or more x,y corners separated by ';'");
+    }
+    double area = 0;
+    for (long i = 0; i < n; i++) {
+        long j = (i + 1) % n;
+        area += v[i * 2] * v[j * 2 + 1] - v[j * 2] * v[i * 2 + 1];
+    }
+    if (!(fabs(area) > 1e-12)) {
+        free(v);
+        return bad(a, "the corners enclose no area");
+    }
+    if (area < 0) /* clockwise: turned round, so that the top's winding faces +Z */
+        for (long i = 0, j = n - 1; i < j; i++, j--)
+            for (int k = 0; k < 2; k++) {
+                double t = v[i * 2 + k];
+                v[i * 2 + k] = v[j * 2 + k];
+                v[j * 2 + k] = t;
+            }
+    if (!query_add(a->p, "points", list)) {
+        free(v);
+        return vt_fail_nomem(a->err);
+    }
+    double mn[2] = {INFINITY, INFINITY}, mx[2] = {-INFINITY, -INFINITY};
+    for (long i = 0; i < n; i++)
+        for (int k = 0; k < 2; k++) {
+            mn[k] = fmin(mn[k], v[i * 2 + k]);
+            mx[k] = fmax(mx[k], v[i * 2 + k]);
+        }
+    float *pos = malloc((size_t)n * 3 * sizeof *pos);
+    uint32_t *idx = malloc((size_t)n * sizeof *idx), *tris = malloc((size_t)n * 3 * sizeof *tris);
+    struct vt_tri_scratch scratch = {0};
+    uint32_t nt = 0;
+    if (pos && idx && tris) {
+        for (long i = 0; i < n; i++) {
+            pos[i * 3] = (float)v[i * 2];
+            pos[i * 3 + 1] = (float)v[i * 2 + 1];
+            pos[i * 3 + 2] = 0;
+            idx[i] = (uint32_t)i;
+        }
+        nt = vt_triangulate(pos, idx, (uint32_t)n, tris, &scratch);
+    }
+    vt_tri_scratch_free(&scratch);
+    st = !pos || !idx || !tris ? vt_fail_nomem(a->err)
+         : !nt                 ? bad(a, "the outline cannot be triangulated")
+         : !reserve(a->p, (size_t)n * 6, nt * 2 + (size_t)n * 2) ? too_big(a)
+                                                                  : VT_OK;
+    if (!st) {
+        double sx = mx[0] - mn[0] > 0 ? mx[0] - mn[0] : 1, sy = mx[1] - mn[1] > 0 ? mx[1] - mn[1] : 1;
+        for (int side = 0; side < 2; side++) { /* top (+Z at z = h), then bottom (-Z at 0) */
+            uint32_t first = (uint32_t)a->p->nv;
+            double z = side ? 0 : h, nz = side ? -1 : 1;
+            for (long i = 0; i < n; i++)
+                vertex(a->p, v[i * 2], v[i * 2 + 1], z, 0, 0, nz, (v[i * 2] - mn[0]) / sx,
+                       1 - (v[i * 2 + 1] - mn[1]) / sy);
+            for (uint32_t t = 0; t < nt; t++) {
+                uint32_t p0 = first + tris[t * 3], p1 = first + tris[t * 3 + 1],
+                         p2 = first + tris[t * 3 + 2];
+                if (side)
+                    tri(a->p, p0, p2, p1);
+                else
+                    tri(a->p, p0, p1, p2);
+            }
+        }
+        /* Sides: each edge a flat quad facing out (the outline runs counter-clockwise). */
+        double along = 0;
+        for (long i = 0; i < n; i++) {
+            long j = (i + 1) % n;
+            double dx = v[j * 2] - v[i * 2], dy = v[j * 2 + 1] - v[i * 2 + 1], l = hypot(dx, dy);
+            if (!(l > 1e-12))
+                continue;
+            double nx = dy / l, ny = -dx / l;
+            uint32_t q = (uint32_t)a->p->nv;
+            vertex(a->p, v[i * 2], v[i * 2 + 1], 0, nx, ny, 0, along, 1);
+            vertex(a->p, v[j * 2], v[j * 2 + 1], 0, nx, ny, 0, along + l, 1);
+            vertex(a->p, v[j * 2], v[j * 2 + 1], h, nx, ny, 0, along + l, 0);
+            vertex(a->p, v[i * 2], v[i * 2 + 1], h, nx, ny, 0, along, 0);
+            tri(a->p, q, q + 1, q + 2);
+            tri(a->p, q, q + 2, q + 3);
+            along += l;
+        }
+    }
+    free(pos);
+    free(idx);
+    free(tris);
+    free(v);
+    return st;
+}
+
 enum vt_status vt_primitive_create(struct vt_primitive_mesh **out, const char *type, vt_param_fn get,
                                    void *user, struct vt_error *err)
 {
@@ -595,7 +711,7 @@ enum vt_status vt_primitive_create(struct vt_primitive_mesh **out, const char *t
     if (!vt_primitive_params(type))
         return vt_fail(err, VT_ERR_INVALID, NULL, 0, 0,
                        "no primitive '%.40s': box, rectangle, quad, triangle, circle, cylinder, "
-                       "sphere, line or polyline",
+                       "sphere, line, polyline or slab",
                        type ? type : "");
     struct vt_primitive_mesh *p = calloc(1, sizeof *p);
     if (!p)
@@ -603,7 +719,8 @@ enum vt_status vt_primitive_create(struct vt_primitive_mesh **out, const char *t
     snprintf(p->type, sizeof p->type, "%s", type);
     struct args a = {p, get, user, err};
     enum vt_status st;
-    p->flat = strcmp(type, "box") && strcmp(type, "cylinder") && strcmp(type, "sphere");
+    p->flat = strcmp(type, "box") && strcmp(type, "cylinder") && strcmp(type, "sphere") &&
+              strcmp(type, "slab");
     if (!strcmp(type, "box"))
         st = build_box(&a);
     else if (!strcmp(type, "rectangle"))
@@ -620,6 +737,8 @@ enum vt_status vt_primitive_create(struct vt_primitive_mesh **out, const char *t
         st = build_sphere(&a);
     else if (!strcmp(type, "line"))
         st = build_line(&a);
+    else if (!strcmp(type, "slab"))
+        st = build_slab(&a);
     else
         st = build_polyline(&a);
     if (!st)

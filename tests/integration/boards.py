@@ -103,9 +103,25 @@ def main():
             check("the board's scene.gltf passes the Khronos validator", r.returncode == 0,
                   (r.stdout + r.stderr)[-1200:])
 
+        # A board given by its outline: an extruded polygon, its top at y = 0.
+        shaped = json.loads(text.replace("@RESISTOR@", rid))
+        shaped["board"] = {"outline": [[0, 0], [45, 0], [45, 30], [20, 30], [20, 20], [0, 20]],
+                           "thickness": 1.2}
+        st, _, body = d.request("POST", "/api/boards", body=json.dumps(shaped).encode(),
+                                headers={"Content-Type": "application/json"})
+        sid2 = (json_body(body) or {}).get("id")
+        st2, _, body2 = d.request("GET", f"/api/scenes/{sid2}")
+        bd = {i.get("name"): i for i in (json_body(body2) or {}).get("instances", [])}.get("board", {})
+        st3, _, _ = d.request("GET", f"/api/scenes/{sid2}/scene.gltf")
+        check("a board outline (an L of six corners) becomes a slab 1.2 mm thick under y = 0",
+              st == 201 and bd.get("primitive", {}).get("type") == "slab" and
+              bd["primitive"]["params"]["h"] == 1.2 and bd.get("translation") == [0, -1.2, 0] and
+              st3 == 200, (st, body[:300], bd))
+
         good = json.loads(text.replace("@RESISTOR@", rid))
         for change, words in [
             (lambda b: b["board"].pop("width"), "board.width"),
+            (lambda b: b["board"].update(outline=[[0, 0], [1, 1]]), "board.outline: 3 or more"),
             (lambda b: b.update(colour="red"), "colour: unknown field"),
             (lambda b: b.update(positions=pos.replace("R3        10k       R_0603_1608Metric          14.0000",
                                                       "R3        10k       R_0603_1608Metric          abc")),

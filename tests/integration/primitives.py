@@ -22,6 +22,7 @@ CASES = [
     ("sphere", "segments=64"), ("line", "a=0,0&b=10,5&width=0.4&side=bottom"),
     ("polyline", "lines=0,0,1,0;1,0,1,1,0.2;5,5,6,7&width=0.1&z=0.02"),
     ("polyline", "points=0,0;1,0;1,1;0,1;0,0"),
+    ("slab", "points=0,0;4,0;4,1;1,1;1,3;0,3&h=0.3"),
 ]
 
 

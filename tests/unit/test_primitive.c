@@ -330,6 +330,36 @@ static void primitive_polyline_batches(void **state)
     vt_primitive_destroy(p);
 }
 
+static void primitive_slab_extrudes_a_concave_outline(void **state)
+{
+    (void)state;
+    /* An L, given clockwise: turned round, ear-clipped, closed, every face wound outward. */
+    struct vt_primitive_mesh *p =
+        make("slab", (struct kv){{{"points", "0,0;0,2;1,2;1,1;2,1;2,0"}, {"h", "0.5"}}});
+    struct mesh m = mesh_of(p);
+    assert_int_equal(m.nv, 6 * 2 + 6 * 4);
+    assert_int_equal(m.nt, 4 * 2 + 6 * 2);
+    expect_normals_agree(&m);
+    expect_closed(&m);
+    double mn[3], mx[3];
+    bounds(&m, mn, mx);
+    assert_true(mn[0] == 0 && mx[0] == 2 && mn[1] == 0 && mx[1] == 2 && mn[2] == 0 && mx[2] == 0.5f);
+    /* The top's triangles cover the L's area (3), none the missing corner. */
+    double area = 0;
+    for (size_t t = 0; t < m.nt; t++) {
+        double f[3];
+        face_normal(&m, t, f);
+        if (f[2] > 0)
+            area += f[2] / 2;
+    }
+    assert_true(fabs(area - 3) < 1e-6);
+    mesh_free(&m);
+    vt_primitive_destroy(p);
+    expect_error("slab", (struct kv){{{"points", "0,0;1,1"}}}, "3 or more");
+    expect_error("slab", (struct kv){{{"points", "0,0;1,1;2,2"}}}, "no area");
+    expect_error("slab", (struct kv){{{NULL, NULL}}}, "points is required");
+}
+
 static void primitive_errors_name_the_parameter(void **state)
 {
     (void)state;
@@ -380,6 +410,7 @@ int main(void)
         cmocka_unit_test(primitive_sphere),
         cmocka_unit_test(primitive_line_and_bottom_side),
         cmocka_unit_test(primitive_polyline_batches),
+        cmocka_unit_test(primitive_slab_extrudes_a_concave_outline),
         cmocka_unit_test(primitive_errors_name_the_parameter),
         cmocka_unit_test(primitive_canonical_query),
     };

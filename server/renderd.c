@@ -202,7 +202,7 @@ static void answer_error(const struct vt_error *err)
 
 static void job(struct vtr_renderer *r, char *line)
 {
-    char *f[10];
+    char *f[10] = {0};
     struct vtr_view v;
     struct vt_error err = {0};
     int nf = split(line, f, 10);

@@ -9,7 +9,7 @@
 #define _GNU_SOURCE
 #include "board.h"
 
-#include "scene.h" /* vtd_json_known_fields */
+#include "scene.h" /* vtd_json_known_fields, vtd_say */
 
 #include <ctype.h>
 #include <math.h>
@@ -23,16 +23,6 @@
 #define MAX_COMPONENTS 100000
 #define MAX_TRACES 1000000
 #define COPPER_LIFT 0.02 /* mm above (below) the board: traces never z-fight its faces */
-
-static bool say(char *msg, size_t size, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
-static bool say(char *msg, size_t size, const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(msg, size, fmt, ap);
-    va_end(ap);
-    return false;
-}
 
 struct part {
     char ref[64], value[128], package[128];
@@ -96,7 +86,7 @@ static struct part *parse_positions(const char *text, size_t *count, char *msg, 
     if (!copy || !parts) {
         free(copy);
         free(parts);
-        say(msg, size, "out of memory");
+        vtd_say(msg, size, "out of memory");
         return NULL;
     }
     double unit = 1; /* mm */
@@ -127,21 +117,21 @@ static struct part *parse_positions(const char *text, size_t *count, char *msg, 
         int nf = fields_of(line, csv, f, 16);
         double x, y, rot;
         if (nf < 7) {
-            ok = say(msg, size, "positions line %d: %d fields, a part has 7 (Ref Val Package PosX "
+            ok = vtd_say(msg, size, "positions line %d: %d fields, a part has 7 (Ref Val Package PosX "
                                 "PosY Rot Side)", lineno, nf);
         } else if (!number(f[3], &x) || !number(f[4], &y) || !number(f[5], &rot)) {
-            ok = say(msg, size, "positions line %d: PosX, PosY and Rot must be numbers", lineno);
+            ok = vtd_say(msg, size, "positions line %d: PosX, PosY and Rot must be numbers", lineno);
         } else if (strcasecmp(f[6], "top") && strcasecmp(f[6], "bottom")) {
-            ok = say(msg, size, "positions line %d: Side is top or bottom, not '%.20s'", lineno,
+            ok = vtd_say(msg, size, "positions line %d: Side is top or bottom, not '%.20s'", lineno,
                      f[6]);
         } else if (n == MAX_COMPONENTS) {
-            ok = say(msg, size, "more than %d parts", MAX_COMPONENTS);
+            ok = vtd_say(msg, size, "more than %d parts", MAX_COMPONENTS);
         } else {
             if (n == cap) {
                 cap *= 2;
                 struct part *g = realloc(parts, cap * sizeof *parts);
                 if (!g) {
-                    ok = say(msg, size, "out of memory");
+                    ok = vtd_say(msg, size, "out of memory");
                     break;
                 }
                 parts = g;
@@ -291,7 +281,7 @@ static bool outline_points(const cJSON *outline, char **out, char *msg, size_t s
     size_t cap = (size_t)cJSON_GetArraySize(outline) * 40 + 1, len = 0;
     char *text = malloc(cap);
     if (!text)
-        return say(msg, size, "out of memory");
+        return vtd_say(msg, size, "out of memory");
     text[0] = 0;
     int i = 0;
     const cJSON *p;
@@ -299,7 +289,7 @@ static bool outline_points(const cJSON *outline, char **out, char *msg, size_t s
         double q[2];
         if (!vec_of(p, 2, q)) {
             free(text);
-            return say(msg, size, "board.outline[%d]: [x, y]", i);
+            return vtd_say(msg, size, "board.outline[%d]: [x, y]", i);
         }
         len += (size_t)snprintf(text + len, cap - len, "%s%.6g,%.6g", i ? ";" : "", q[0], q[1]);
         i++;
@@ -323,7 +313,7 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
     memset(layers, 0, sizeof layers);
     bool ok = true;
     if (!cJSON_IsObject(in))
-        ok = say(msg, size, "a board is a JSON object with board, positions, packages, traces");
+        ok = vtd_say(msg, size, "a board is a JSON object with board, positions, packages, traces");
     else
         ok = vtd_json_known_fields(in, top_fields, "", msg, size);
     /* The board: width x height from an origin, thickness. */
@@ -338,34 +328,34 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
         const cJSON *v;
         outline = cJSON_GetObjectItemCaseSensitive(b, "outline");
         if (!cJSON_IsObject(b))
-            ok = say(msg, size, "board: an object {\"width\", \"height\", \"thickness\"}");
+            ok = vtd_say(msg, size, "board: an object {\"width\", \"height\", \"thickness\"}");
         else if (!(ok = vtd_json_known_fields(b, bf, "board", msg, size)))
             ;
         else if (outline && (!cJSON_IsArray(outline) || cJSON_GetArraySize(outline) < 3))
-            ok = say(msg, size, "board.outline: 3 or more [x, y] corners");
+            ok = vtd_say(msg, size, "board.outline: 3 or more [x, y] corners");
         else if (outline)
             ok = outline_points(outline, &outline_text, msg, size);
         else if (!cJSON_IsNumber(v = cJSON_GetObjectItemCaseSensitive(b, "width")) ||
                  !((w = v->valuedouble) > 0) || w > 1e5 ||
                  !cJSON_IsNumber(v = cJSON_GetObjectItemCaseSensitive(b, "height")) ||
                  !((h = v->valuedouble) > 0) || h > 1e5)
-            ok = say(msg, size, "board.width and board.height: millimetres above 0");
+            ok = vtd_say(msg, size, "board.width and board.height: millimetres above 0");
         if (ok && (v = cJSON_GetObjectItemCaseSensitive(b, "thickness")) &&
                  (!cJSON_IsNumber(v) || !((t = v->valuedouble) > 0) || t > 100))
-            ok = say(msg, size, "board.thickness: millimetres above 0 (1.6 by default)");
+            ok = vtd_say(msg, size, "board.thickness: millimetres above 0 (1.6 by default)");
         else if (ok && (v = cJSON_GetObjectItemCaseSensitive(b, "origin")) && !vec_of(v, 2, origin))
-            ok = say(msg, size, "board.origin: [x, y], the board's lower left corner");
+            ok = vtd_say(msg, size, "board.origin: [x, y], the board's lower left corner");
         else if (ok && (v = cJSON_GetObjectItemCaseSensitive(b, "color")))
             board_color = cJSON_GetStringValue(v) ? v->valuestring : "";
     }
     const char *pos = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(in, "positions"));
     if (ok && cJSON_GetObjectItemCaseSensitive(in, "positions") && !pos)
-        ok = say(msg, size, "positions: the text of a KiCad .pos file (ASCII or CSV)");
+        ok = vtd_say(msg, size, "positions: the text of a KiCad .pos file (ASCII or CSV)");
     if (ok && pos && !(parts = parse_positions(pos, &nparts, msg, size)))
         ok = false;
     const cJSON *packages = cJSON_GetObjectItemCaseSensitive(in, "packages");
     if (ok && packages && !cJSON_IsObject(packages))
-        ok = say(msg, size, "packages: an object {package name: {\"model\": id, ...}}");
+        ok = vtd_say(msg, size, "packages: an object {package name: {\"model\": id, ...}}");
     if (ok) {
         const cJSON *p;
         cJSON_ArrayForEach(p, packages) {
@@ -377,22 +367,22 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
             const cJSON *v;
             if (!cJSON_IsObject(p) || !(ok = vtd_json_known_fields(p, pf, where, msg, size))) {
                 if (ok)
-                    ok = say(msg, size, "%s: an object {\"model\": id, \"offset\", \"rotation\", "
+                    ok = vtd_say(msg, size, "%s: an object {\"model\": id, \"offset\", \"rotation\", "
                                         "\"scale\"}", where);
                 break;
             }
             if (!cJSON_IsString(m) || !vtd_id_valid(m->valuestring)) {
-                ok = say(msg, size, "%s.model: a stored model's id", where);
+                ok = vtd_say(msg, size, "%s.model: a stored model's id", where);
                 break;
             }
             if (((v = cJSON_GetObjectItemCaseSensitive(p, "offset")) && !vec_of(v, 3, tmp)) ||
                 ((v = cJSON_GetObjectItemCaseSensitive(p, "rotation")) && !vec_of(v, 3, tmp))) {
-                ok = say(msg, size, "%s: offset and rotation are 3 numbers", where);
+                ok = vtd_say(msg, size, "%s: offset and rotation are 3 numbers", where);
                 break;
             }
             if ((v = cJSON_GetObjectItemCaseSensitive(p, "scale")) &&
                 (!cJSON_IsNumber(v) || !(v->valuedouble > 0))) {
-                ok = say(msg, size, "%s.scale: a number above 0", where);
+                ok = vtd_say(msg, size, "%s.scale: a number above 0", where);
                 break;
             }
         }
@@ -495,7 +485,7 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
     /* Traces: segments {x1, y1, x2, y2, width, layer} or polylines {points, width, layer}. */
     const cJSON *traces = cJSON_GetObjectItemCaseSensitive(in, "traces");
     if (ok && traces && !cJSON_IsArray(traces))
-        ok = say(msg, size, "traces: a list of segments or polylines");
+        ok = vtd_say(msg, size, "traces: a list of segments or polylines");
     int ti = 0;
     size_t segments = 0;
     const cJSON *tr;
@@ -506,13 +496,13 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
         snprintf(where, sizeof where, "traces[%d]", ti++);
         if (!cJSON_IsObject(tr) || !(ok = vtd_json_known_fields(tr, tf, where, msg, size))) {
             if (ok)
-                ok = say(msg, size, "%s: an object", where);
+                ok = vtd_say(msg, size, "%s: an object", where);
             break;
         }
         const cJSON *wv = cJSON_GetObjectItemCaseSensitive(tr, "width");
         double tw = cJSON_IsNumber(wv) ? wv->valuedouble : 0.25;
         if (!(tw > 0) || tw > 100) {
-            ok = say(msg, size, "%s.width: millimetres above 0", where);
+            ok = vtd_say(msg, size, "%s.width: millimetres above 0", where);
             break;
         }
         const char *layer = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(tr, "layer"));
@@ -523,7 +513,7 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
             li++;
         if (li == nlayers) {
             if (nlayers == 16 || strlen(layer) >= sizeof layers[0].name) {
-                ok = say(msg, size, "%s.layer: at most 16 layers, names under 32 bytes", where);
+                ok = vtd_say(msg, size, "%s.layer: at most 16 layers, names under 32 bytes", where);
                 break;
             }
             snprintf(layers[nlayers].name, sizeof layers[nlayers].name, "%s", layer);
@@ -537,17 +527,17 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
             int k = 0;
             const cJSON *pt;
             if (!cJSON_IsArray(pts) || cJSON_GetArraySize(pts) < 2) {
-                ok = say(msg, size, "%s.points: at least two [x, y] points", where);
+                ok = vtd_say(msg, size, "%s.points: at least two [x, y] points", where);
                 break;
             }
             cJSON_ArrayForEach(pt, pts) {
                 double q[2];
                 if (!vec_of(pt, 2, q)) {
-                    ok = say(msg, size, "%s.points[%d]: [x, y]", where, k);
+                    ok = vtd_say(msg, size, "%s.points[%d]: [x, y]", where, k);
                     break;
                 }
                 if (k++ && !lines_add(&layers[li], prev[0], prev[1], q[0], q[1], tw))
-                    ok = say(msg, size, "out of memory");
+                    ok = vtd_say(msg, size, "out of memory");
                 prev[0] = q[0], prev[1] = q[1];
                 segments += k > 1;
             }
@@ -555,16 +545,16 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
             for (int k = 0; k < 4 && ok; k++) {
                 const cJSON *v = cJSON_GetObjectItemCaseSensitive(tr, keys[k]);
                 if (!cJSON_IsNumber(v) || !isfinite(v->valuedouble) || fabs(v->valuedouble) > 1e7)
-                    ok = say(msg, size, "%s.%s: a number (or give points)", where, keys[k]);
+                    ok = vtd_say(msg, size, "%s.%s: a number (or give points)", where, keys[k]);
                 else
                     s[k] = v->valuedouble;
             }
             if (ok && !lines_add(&layers[li], s[0], s[1], s[2], s[3], tw))
-                ok = say(msg, size, "out of memory");
+                ok = vtd_say(msg, size, "out of memory");
             segments++;
         }
         if (ok && segments > MAX_TRACES)
-            ok = say(msg, size, "more than %d trace segments", MAX_TRACES);
+            ok = vtd_say(msg, size, "more than %d trace segments", MAX_TRACES);
         if (!ok)
             break;
     }

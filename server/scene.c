@@ -14,8 +14,7 @@
 #define MAX_SCENE_BYTES (16u << 20)
 #define INSTANCING_MIN 2 /* copies of one model drawn through EXT_mesh_gpu_instancing */
 
-static bool say(char *msg, size_t size, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
-static bool say(char *msg, size_t size, const char *fmt, ...)
+bool vtd_say(char *msg, size_t size, const char *fmt, ...)
 {
     va_list ap;
     va_start(ap, fmt);
@@ -58,7 +57,7 @@ bool vtd_json_known_fields(const cJSON *o, const char *const *allowed, const cha
         for (const char *const *a = allowed; *a && !ok; a++)
             ok = !strcmp(f->string, *a);
         if (!ok)
-            return say(msg, size, "%s%s%.60s: unknown field", where, *where ? "." : "", f->string);
+            return vtd_say(msg, size, "%s%s%.60s: unknown field", where, *where ? "." : "", f->string);
     }
     return true;
 }
@@ -89,7 +88,7 @@ static struct vt_primitive_mesh *build_primitive(const cJSON *prim, const char *
     char at[64];
     snprintf(at, sizeof at, "%s.primitive", where);
     if (!cJSON_IsObject(prim)) {
-        say(msg, size, "%s: an object {\"type\": ..., \"params\": {...}}", at);
+        vtd_say(msg, size, "%s: an object {\"type\": ..., \"params\": {...}}", at);
         return NULL;
     }
     if (!vtd_json_known_fields(prim, fields, at, msg, size))
@@ -98,11 +97,11 @@ static struct vt_primitive_mesh *build_primitive(const cJSON *prim, const char *
     const cJSON *params = cJSON_GetObjectItemCaseSensitive(prim, "params");
     const char *const *names = vt_primitive_params(type);
     if (!names) {
-        say(msg, size, "%s.type: no primitive '%.40s'", at, type ? type : "");
+        vtd_say(msg, size, "%s.type: no primitive '%.40s'", at, type ? type : "");
         return NULL;
     }
     if (params && !cJSON_IsObject(params)) {
-        say(msg, size, "%s.params: an object of parameters", at);
+        vtd_say(msg, size, "%s.params: an object of parameters", at);
         return NULL;
     }
     const cJSON *p;
@@ -111,7 +110,7 @@ static struct vt_primitive_mesh *build_primitive(const cJSON *prim, const char *
         for (const char *const *n = names; *n && !ok; n++)
             ok = !strcmp(p->string, *n);
         if (!ok || (!cJSON_IsString(p) && !cJSON_IsNumber(p))) {
-            say(msg, size, "%s.params.%.40s: %s", at, p->string,
+            vtd_say(msg, size, "%s.params.%.40s: %s", at, p->string,
                 ok ? "a string or a number" : "not a parameter of this primitive");
             return NULL;
         }
@@ -120,7 +119,7 @@ static struct vt_primitive_mesh *build_primitive(const cJSON *prim, const char *
     struct vt_primitive_mesh *m;
     struct vt_error err = {0};
     if (vt_primitive_create(&m, type, prim_param, &a, &err) != VT_OK) {
-        say(msg, size, "%s: %s", at, err.message);
+        vtd_say(msg, size, "%s: %s", at, err.message);
         return NULL;
     }
     return m;
@@ -134,13 +133,13 @@ static bool check_instance(const cJSON *in, int i, struct vtd_store *store, char
     char where[48];
     snprintf(where, sizeof where, "instances[%d]", i);
     if (!cJSON_IsObject(in))
-        return say(msg, size, "%s: an object", where);
+        return vtd_say(msg, size, "%s: an object", where);
     if (!vtd_json_known_fields(in, fields, where, msg, size))
         return false;
     const cJSON *model = cJSON_GetObjectItemCaseSensitive(in, "model");
     const cJSON *prim = cJSON_GetObjectItemCaseSensitive(in, "primitive");
     if (!model == !prim)
-        return say(msg, size, "%s: give either \"model\" (a stored model's id) or \"primitive\"",
+        return vtd_say(msg, size, "%s: give either \"model\" (a stored model's id) or \"primitive\"",
                    where);
     if (model) {
         const char *id = cJSON_GetStringValue(model);
@@ -148,7 +147,7 @@ static bool check_instance(const cJSON *in, int i, struct vtd_store *store, char
         struct stat st;
         if (!id || !vtd_id_valid(id) ||
             vtd_store_open_file(store, id, "model.gltf", &fd, &st, NULL) != VT_OK)
-            return say(msg, size, "%s.model: no stored model '%.40s'", where, id ? id : "?");
+            return vtd_say(msg, size, "%s.model: no stored model '%.40s'", where, id ? id : "?");
         close(fd);
     } else {
         struct vt_primitive_mesh *m = build_primitive(prim, where, msg, size);
@@ -159,17 +158,17 @@ static bool check_instance(const cJSON *in, int i, struct vtd_store *store, char
     const cJSON *v;
     if ((v = cJSON_GetObjectItemCaseSensitive(in, "name")) &&
         (!cJSON_IsString(v) || strlen(v->valuestring) > 200))
-        return say(msg, size, "%s.name: a string of at most 200 bytes", where);
+        return vtd_say(msg, size, "%s.name: a string of at most 200 bytes", where);
     if ((v = cJSON_GetObjectItemCaseSensitive(in, "translation")) && !vec_of(v, 3, -1e9, 1e9, NULL))
-        return say(msg, size, "%s.translation: 3 finite numbers [x, y, z]", where);
+        return vtd_say(msg, size, "%s.translation: 3 finite numbers [x, y, z]", where);
     if ((v = cJSON_GetObjectItemCaseSensitive(in, "rotation")) && !vec_of(v, 3, -1e6, 1e6, NULL))
-        return say(msg, size, "%s.rotation: 3 finite numbers, degrees about X, Y, Z", where);
+        return vtd_say(msg, size, "%s.rotation: 3 finite numbers, degrees about X, Y, Z", where);
     if ((v = cJSON_GetObjectItemCaseSensitive(in, "quaternion"))) {
         double q[4];
         if (cJSON_GetObjectItemCaseSensitive(in, "rotation"))
-            return say(msg, size, "%s: give rotation or quaternion, not both", where);
+            return vtd_say(msg, size, "%s: give rotation or quaternion, not both", where);
         if (!vec_of(v, 4, -2, 2, q) || fabs(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3] - 1) > 1e-3)
-            return say(msg, size, "%s.quaternion: 4 numbers [x, y, z, w] of length 1", where);
+            return vtd_say(msg, size, "%s.quaternion: 4 numbers [x, y, z, w] of length 1", where);
     }
     if ((v = cJSON_GetObjectItemCaseSensitive(in, "scale"))) {
         double s[3];
@@ -177,49 +176,49 @@ static bool check_instance(const cJSON *in, int i, struct vtd_store *store, char
                                           fabs(v->valuedouble) < 1e9
                                     : vec_of(v, 3, -1e9, 1e9, s) && s[0] && s[1] && s[2];
         if (!ok)
-            return say(msg, size, "%s.scale: a number or 3 numbers, none of them 0", where);
+            return vtd_say(msg, size, "%s.scale: a number or 3 numbers, none of them 0", where);
     }
     if ((v = cJSON_GetObjectItemCaseSensitive(in, "visible")) && !cJSON_IsBool(v))
-        return say(msg, size, "%s.visible: true or false", where);
+        return vtd_say(msg, size, "%s.visible: true or false", where);
     if ((v = cJSON_GetObjectItemCaseSensitive(in, "color")) && !is_hex6(v))
-        return say(msg, size, "%s.color: RRGGBB", where);
+        return vtd_say(msg, size, "%s.color: RRGGBB", where);
     if ((v = cJSON_GetObjectItemCaseSensitive(in, "texture_filter"))) {
         const char *f = cJSON_GetStringValue(v);
         if (!f || (strcmp(f, "nearest") && strcmp(f, "bilinear") && strcmp(f, "trilinear") &&
                    strcmp(f, "anisotropic")))
-            return say(msg, size, "%s.texture_filter: nearest, bilinear, trilinear or anisotropic",
+            return vtd_say(msg, size, "%s.texture_filter: nearest, bilinear, trilinear or anisotropic",
                        where);
     }
     if ((v = cJSON_GetObjectItemCaseSensitive(in, "layer")) &&
         (!cJSON_IsString(v) || strlen(v->valuestring) > 100))
-        return say(msg, size, "%s.layer: a string of at most 100 bytes", where);
+        return vtd_say(msg, size, "%s.layer: a string of at most 100 bytes", where);
     if ((v = cJSON_GetObjectItemCaseSensitive(in, "info"))) {
         if (!cJSON_IsObject(v))
-            return say(msg, size, "%s.info: an object of strings", where);
+            return vtd_say(msg, size, "%s.info: an object of strings", where);
         const cJSON *x;
         cJSON_ArrayForEach(x, v) if (!cJSON_IsString(x) || strlen(x->valuestring) > 500)
-            return say(msg, size, "%s.info.%.40s: a string of at most 500 bytes", where, x->string);
+            return vtd_say(msg, size, "%s.info.%.40s: a string of at most 500 bytes", where, x->string);
     }
     if ((v = cJSON_GetObjectItemCaseSensitive(in, "overrides"))) {
         static const char *const ofields[] = {"color", "texture", NULL};
         if (!cJSON_IsObject(v))
-            return say(msg, size, "%s.overrides: an object {geometry name: {color or texture}}",
+            return vtd_say(msg, size, "%s.overrides: an object {geometry name: {color or texture}}",
                        where);
         const cJSON *g;
         cJSON_ArrayForEach(g, v) {
             char at[120];
             snprintf(at, sizeof at, "%s.overrides.%.40s", where, g->string);
             if (!cJSON_IsObject(g))
-                return say(msg, size, "%s: an object {\"color\": RRGGBB} or {\"texture\": URL}", at);
+                return vtd_say(msg, size, "%s: an object {\"color\": RRGGBB} or {\"texture\": URL}", at);
             if (!vtd_json_known_fields(g, ofields, at, msg, size))
                 return false;
             const cJSON *c = cJSON_GetObjectItemCaseSensitive(g, "color");
             const cJSON *t = cJSON_GetObjectItemCaseSensitive(g, "texture");
             if (c && !is_hex6(c))
-                return say(msg, size, "%s.color: RRGGBB", at);
+                return vtd_say(msg, size, "%s.color: RRGGBB", at);
             if (t && (!cJSON_IsString(t) || strlen(t->valuestring) > 1000 ||
                       strncmp(t->valuestring, "/", 1) != 0))
-                return say(msg, size, "%s.texture: a URL path on this server (/api/...)", at);
+                return vtd_say(msg, size, "%s.texture: a URL path on this server (/api/...)", at);
         }
     }
     return true;
@@ -231,58 +230,58 @@ cJSON *vtd_scene_check(const char *text, size_t n, struct vtd_store *store, char
     static const char *const fields[] = {"name", "background", "ambient", "light", "camera",
                                          "instances", NULL};
     if (n > MAX_SCENE_BYTES) {
-        say(msg, size, "the scene is larger than %u MiB", MAX_SCENE_BYTES >> 20);
+        vtd_say(msg, size, "the scene is larger than %u MiB", MAX_SCENE_BYTES >> 20);
         return NULL;
     }
     const char *end = NULL;
     cJSON *doc = cJSON_ParseWithLengthOpts(text, n, &end, false);
     if (!doc) {
-        say(msg, size, "not JSON (at byte %zu)", end ? (size_t)(end - text) : (size_t)0);
+        vtd_say(msg, size, "not JSON (at byte %zu)", end ? (size_t)(end - text) : (size_t)0);
         return NULL;
     }
     const cJSON *v;
     bool ok = true;
     if (!cJSON_IsObject(doc))
-        ok = say(msg, size, "a scene is a JSON object");
+        ok = vtd_say(msg, size, "a scene is a JSON object");
     else if (!vtd_json_known_fields(doc, fields, "", msg, size))
         ok = false;
     else if ((v = cJSON_GetObjectItemCaseSensitive(doc, "name")) &&
              (!cJSON_IsString(v) || strlen(v->valuestring) > 200))
-        ok = say(msg, size, "name: a string of at most 200 bytes");
+        ok = vtd_say(msg, size, "name: a string of at most 200 bytes");
     else if ((v = cJSON_GetObjectItemCaseSensitive(doc, "background")) && !is_hex6(v))
-        ok = say(msg, size, "background: RRGGBB");
+        ok = vtd_say(msg, size, "background: RRGGBB");
     else if ((v = cJSON_GetObjectItemCaseSensitive(doc, "ambient")) && !is_hex6(v))
-        ok = say(msg, size, "ambient: RRGGBB");
+        ok = vtd_say(msg, size, "ambient: RRGGBB");
     if (ok && (v = cJSON_GetObjectItemCaseSensitive(doc, "light"))) {
         static const char *const lf[] = {"direction", "color", NULL};
         const cJSON *d = cJSON_GetObjectItemCaseSensitive(v, "direction");
         const cJSON *c = cJSON_GetObjectItemCaseSensitive(v, "color");
         double dir[3] = {0, 0, 0};
         if (!cJSON_IsObject(v))
-            ok = say(msg, size, "light: an object {\"direction\": [x, y, z], \"color\": RRGGBB}");
+            ok = vtd_say(msg, size, "light: an object {\"direction\": [x, y, z], \"color\": RRGGBB}");
         else if (!vtd_json_known_fields(v, lf, "light", msg, size))
             ok = false;
         else if (d && (!vec_of(d, 3, -1e9, 1e9, dir) || !(dir[0] || dir[1] || dir[2])))
-            ok = say(msg, size, "light.direction: 3 numbers, not all 0");
+            ok = vtd_say(msg, size, "light.direction: 3 numbers, not all 0");
         else if (c && !is_hex6(c))
-            ok = say(msg, size, "light.color: RRGGBB");
+            ok = vtd_say(msg, size, "light.color: RRGGBB");
     }
     if (ok && (v = cJSON_GetObjectItemCaseSensitive(doc, "camera"))) {
         static const char *const cf[] = {"yaw", "pitch", NULL};
         const cJSON *y = cJSON_GetObjectItemCaseSensitive(v, "yaw");
         const cJSON *p = cJSON_GetObjectItemCaseSensitive(v, "pitch");
         if (!cJSON_IsObject(v))
-            ok = say(msg, size, "camera: an object {\"yaw\": degrees, \"pitch\": degrees}");
+            ok = vtd_say(msg, size, "camera: an object {\"yaw\": degrees, \"pitch\": degrees}");
         else if (!vtd_json_known_fields(v, cf, "camera", msg, size))
             ok = false;
         else if ((y && (!cJSON_IsNumber(y) || !isfinite(y->valuedouble))) ||
                  (p && (!cJSON_IsNumber(p) || !isfinite(p->valuedouble))))
-            ok = say(msg, size, "camera: yaw and pitch are numbers of degrees");
+            ok = vtd_say(msg, size, "camera: yaw and pitch are numbers of degrees");
     }
     const cJSON *list = cJSON_GetObjectItemCaseSensitive(doc, "instances");
     if (ok && (!cJSON_IsArray(list) || cJSON_GetArraySize(list) < 1 ||
                cJSON_GetArraySize(list) > VTD_SCENE_MAX_INSTANCES))
-        ok = say(msg, size, "instances: a list of 1 to %d instances", VTD_SCENE_MAX_INSTANCES);
+        ok = vtd_say(msg, size, "instances: a list of 1 to %d instances", VTD_SCENE_MAX_INSTANCES);
     int i = 0;
     const cJSON *in;
     if (ok)
@@ -418,7 +417,7 @@ static bool merge(struct out *o, cJSON *g, const char *base, struct source *src,
     cJSON_ArrayForEach(e, req) {
         const char *x = cJSON_GetStringValue(e);
         if (!x || strcmp(x, "KHR_texture_transform"))
-            return say(msg, size, "%s needs the extension %s, which scenes do not carry", src->key,
+            return vtd_say(msg, size, "%s needs the extension %s, which scenes do not carry", src->key,
                        x ? x : "?");
     }
     cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(g, "extensionsUsed"))
@@ -666,8 +665,8 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
                 base[0] = 0;
             }
             if (!g)
-                ok = say(msg, size, "instances[%d]: the %s cannot be read", k,
-                         id ? "model's manifest" : "primitive");
+                ok = id ? vtd_say(msg, size, "instances[%d].model: no stored model '%.40s'", k, id)
+                        : vtd_say(msg, size, "instances[%d]: the primitive cannot be written", k);
             else
                 ok = merge(&o, g, base, src, msg, size);
         }
@@ -678,7 +677,7 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
                 size_t cap = src->cap ? src->cap * 2 : 4;
                 int *g2 = realloc(src->instances, cap * sizeof *g2);
                 if (!g2) {
-                    ok = say(msg, size, "out of memory");
+                    ok = vtd_say(msg, size, "out of memory");
                     break;
                 }
                 src->instances = g2;
@@ -709,7 +708,7 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
                 free(t);
                 free(r);
                 free(sc);
-                ok = say(msg, size, "out of memory");
+                ok = vtd_say(msg, size, "out of memory");
                 break;
             }
             cJSON *extras = cJSON_CreateArray();
@@ -732,7 +731,7 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
             free(r);
             free(sc);
             if (at < 0 || ar < 0 || as < 0) {
-                ok = say(msg, size, "out of memory");
+                ok = vtd_say(msg, size, "out of memory");
                 break;
             }
             /* The group: a node without a mesh holding one instanced node per mesh node. */
@@ -845,7 +844,7 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
         *gltf = cJSON_PrintUnformatted(o.doc);
         ok = *gltf != NULL;
         if (!ok)
-            say(msg, size, "out of memory");
+            vtd_say(msg, size, "out of memory");
     }
     cJSON_Delete(roots);
     for (size_t s = 0; s < nsrc; s++) {
@@ -873,7 +872,7 @@ struct vt_primitive_mesh *vtd_scene_primitive(const cJSON *scene, int index, cha
                                          index);
     const cJSON *prim = cJSON_GetObjectItemCaseSensitive(in, "primitive");
     if (index < 0 || !prim) {
-        say(msg, size, "instance %d is not a primitive", index);
+        vtd_say(msg, size, "instance %d is not a primitive", index);
         return NULL;
     }
     char where[32];

@@ -23,6 +23,9 @@
 
 #define VTD_SCENE_MAX_INSTANCES 100000
 
+/* Writes a message into msg (for the checks' "where: what") and returns false. */
+bool vtd_say(char *msg, size_t size, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
+
 /* True when object o has no member but those in allowed (NULL-terminated); else msg says
  * "WHERE.NAME: unknown field" for the first other one. */
 bool vtd_json_known_fields(const cJSON *o, const char *const *allowed, const char *where,
@@ -34,7 +37,8 @@ bool vtd_json_known_fields(const cJSON *o, const char *const *allowed, const cha
 cJSON *vtd_scene_check(const char *text, size_t n, struct vtd_store *store, char *msg,
                        size_t size);
 
-/* Composes a checked scene into glTF: *gltf (JSON, NUL-terminated) and *bin (instances.bin:
+/* Composes a checked scene into glTF (a stored document need not be checked again: a model
+ * deleted since is reported here, "instances[N].model: no stored model ..."): *gltf (JSON, NUL-terminated) and *bin (instances.bin:
  * the EXT_mesh_gpu_instancing transforms), both for the caller to free. URIs are relative to
  * /api/scenes/ID/scene.gltf: the models' buffers and images at ../../models/ID/..., the
  * primitives' at primitive/INDEX.bin (the first instance of each), the transforms at

@@ -1560,14 +1560,14 @@ static enum MHD_Result scene_route(struct server *sv, struct request *rq, const 
         return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found",
                           "a scene has scene.gltf and instances.bin");
     }
-    char msg[600];
-    cJSON *doc = vtd_scene_check(text, n, sv->store, msg, sizeof msg);
+    char msg[600] = "the stored scene is not JSON";
+    /* Checked when it was stored; compose says which model was deleted since, if one was. */
+    cJSON *doc = cJSON_ParseWithLength(text, n);
     free(text);
     char *json = NULL;
     uint8_t *data = NULL;
     size_t size = 0;
     if (!doc || !vtd_scene_compose(sv->store, doc, &json, &data, &size, msg, sizeof msg)) {
-        /* A model it places was deleted since: say which. */
         cJSON_Delete(doc);
         return send_error(rq, MHD_HTTP_CONFLICT, "scene_broken", msg);
     }
@@ -1713,8 +1713,10 @@ static enum MHD_Result serve_thumb(struct server *sv, struct request *rq, const 
                                                               &err) != VT_OK)
         return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "io",
                           "the thumbnail was rendered but cannot be read");
-    /* A day: the same URL may be drawn anew by a newer renderer (a new ETag then). */
-    struct file_opts o = {"image/png", "public, max-age=86400", NULL, -1, {0}, NULL};
+    /* A day: the same URL may be drawn anew by a newer renderer (a new ETag then). A scene's
+     * can change with the scene (PUT): revalidated every time, as on a cached hit. */
+    struct file_opts o = {"image/png", scene ? "no-cache" : "public, max-age=86400", NULL, -1,
+                          {0}, NULL};
     return serve_fd(rq, fd, &st, &o);
 }
 
@@ -1742,20 +1744,24 @@ static void thumb_done(struct vtd_thumb_job *job)
 
 /* A job for model id's view v into thumbs/name. NULL with errno set when it cannot be made. */
 static struct thumb *thumb_job(struct server *sv, const char *id, const char *name,
-                               const struct thumb_view *v, struct request *rq)
+                               const struct thumb_view *v, struct request *rq, bool scene)
 {
     struct thumb *t = calloc(1, sizeof *t);
     if (!t)
         return NULL;
     struct vt_error err;
-    if (vtd_store_thumb_paths(sv->store, id, name, t->job.gltf, sizeof t->job.gltf, t->job.out,
-                              sizeof t->job.out, &err) != VT_OK) {
+    if ((scene ? vtd_scene_thumb_paths : vtd_store_thumb_paths)(
+            sv->store, id, name, t->job.gltf, sizeof t->job.gltf, t->job.out, sizeof t->job.out,
+            &err) != VT_OK) {
         free(t);
         errno = ENOENT;
         return NULL;
     }
+    if (scene) /* its URIs go up to the models: within the data directory */
+        snprintf(t->job.root, sizeof t->job.root, "%s", vtd_store_root(sv->store));
     t->sv = sv;
     t->rq = rq;
+    t->scene = scene;
     snprintf(t->id, sizeof t->id, "%s", id);
     snprintf(t->name, sizeof t->name, "%s", name);
     t->job.width = v->w;
@@ -1781,7 +1787,7 @@ static void queue_default_thumb(struct server *sv, const char *id)
         close(fd);
         return;
     }
-    struct thumb *t = thumb_job(sv, id, name, &thumb_default, NULL);
+    struct thumb *t = thumb_job(sv, id, name, &thumb_default, NULL, false);
     if (t && !vtd_thumbs_submit(sv->thumbs, &t->job))
         free(t); /* the queue is full: the first request renders it */
 }
@@ -1833,7 +1839,7 @@ static enum MHD_Result get_thumbnail(struct server *sv, struct request *rq, cons
         rq->retry_after = 10;
         return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "renderer_unavailable", why);
     }
-    struct thumb *t = thumb_job(sv, id, name, &v, rq);
+    struct thumb *t = thumb_job(sv, id, name, &v, rq, false);
     if (!t)
         return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
     return submit_thumb(sv, rq, t);
@@ -1894,10 +1900,10 @@ static enum MHD_Result scene_thumbnail(struct server *sv, struct request *rq, co
         free(text);
         return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_parameter", msg);
     }
-    cJSON *doc = vtd_scene_check(text, n, sv->store, msg, sizeof msg);
+    cJSON *doc = cJSON_ParseWithLength(text, n); /* checked when stored; compose reports */
     free(text);
     if (!doc)
-        return send_error(rq, MHD_HTTP_CONFLICT, "scene_broken", msg);
+        return send_error(rq, MHD_HTTP_CONFLICT, "scene_broken", "the stored scene is not JSON");
     const char *bg = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(doc, "background"));
     if (bg && !MHD_lookup_connection_value(rq->c, MHD_GET_ARGUMENT_KIND, "bg")) {
         if (bg[0] == '#')
@@ -1934,7 +1940,11 @@ static enum MHD_Result scene_thumbnail(struct server *sv, struct request *rq, co
     char *json = NULL;
     uint8_t *data = NULL;
     size_t size = 0;
-    bool ok = vtd_scene_compose(sv->store, doc, &json, &data, &size, msg, sizeof msg);
+    if (!vtd_scene_compose(sv->store, doc, &json, &data, &size, msg, sizeof msg)) {
+        cJSON_Delete(doc);
+        return send_error(rq, MHD_HTTP_CONFLICT, "scene_broken", msg);
+    }
+    bool ok = true;
     struct vt_error err;
     if (ok && size)
         ok = vtd_scene_file_write(sv->store, id, "instances.bin", data, size, &err) == VT_OK;
@@ -1970,25 +1980,9 @@ static enum MHD_Result scene_thumbnail(struct server *sv, struct request *rq, co
     if (!ok)
         return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "io",
                           "cannot write the scene's files for the renderer");
-    struct thumb *t = calloc(1, sizeof *t);
-    if (!t || vtd_scene_thumb_paths(sv->store, id, name, t->job.gltf, sizeof t->job.gltf,
-                                    t->job.out, sizeof t->job.out, &err) != VT_OK) {
-        free(t);
+    struct thumb *t = thumb_job(sv, id, name, &v, rq, true);
+    if (!t)
         return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "io", "cannot prepare the render");
-    }
-    snprintf(t->job.root, sizeof t->job.root, "%s", vtd_store_root(sv->store));
-    t->sv = sv;
-    t->rq = rq;
-    t->scene = true;
-    snprintf(t->id, sizeof t->id, "%s", id);
-    snprintf(t->name, sizeof t->name, "%s", name);
-    t->job.width = v.w;
-    t->job.height = v.h;
-    t->job.yaw = v.yaw;
-    t->job.pitch = v.pitch;
-    memcpy(t->job.background, v.bg, sizeof t->job.background);
-    t->job.done = thumb_done;
-    t->job.user = t;
     return submit_thumb(sv, rq, t);
 }
 

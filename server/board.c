@@ -23,6 +23,9 @@
 #define MAX_COMPONENTS 100000
 #define MAX_TRACES 1000000
 #define COPPER_LIFT 0.02 /* mm above (below) the board: traces never z-fight its faces */
+/* A trace's round caps are polygons whose edges stray at most this far (mm) inside the circle:
+ * 4 segments a half circle for a 0.25 mm trace, 8 for 1 mm (each costs triangles per trace). */
+#define CAP_TOLERANCE 0.01
 
 struct part {
     char ref[64], value[128], package[128];
@@ -254,7 +257,19 @@ struct layer_lines {
     char *lines;
     size_t len, cap, count;
     double width; /* the first trace's: the batch's default */
+    double widest;
 };
+
+/* Segments per half circle for caps of this width (see CAP_TOLERANCE): the sagitta of each is
+ * r (1 - cos(pi / 2n)). */
+static int cap_segments(double width)
+{
+    double r = width / 2;
+    if (r <= CAP_TOLERANCE)
+        return 2;
+    double n = ceil(M_PI / (2 * acos(1 - CAP_TOLERANCE / r)));
+    return n < 2 ? 2 : n > 16 ? 16 : (int)n;
+}
 
 static bool lines_add(struct layer_lines *l, double x1, double y1, double x2, double y2, double w)
 {
@@ -271,6 +286,8 @@ static bool lines_add(struct layer_lines *l, double x1, double y1, double x2, do
     }
     memcpy(l->lines + l->len, buf, (size_t)n + 1);
     l->len += (size_t)n;
+    if (w > l->widest)
+        l->widest = w;
     l->count++;
     return true;
 }
@@ -572,6 +589,7 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
         cJSON_AddStringToObject(pp, "lines", layers[li].lines);
         cJSON_AddNumberToObject(pp, "z", back ? -(t + COPPER_LIFT) : COPPER_LIFT);
         cJSON_AddStringToObject(pp, "side", back ? "bottom" : "top");
+        cJSON_AddNumberToObject(pp, "segments", cap_segments(layers[li].widest));
         cJSON_AddStringToObject(pp, "color", layer_color(layers[li].name));
         double rx[3] = {-90, 0, 0};
         cJSON_AddItemToObject(x, "rotation", vec(rx, 3));

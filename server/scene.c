@@ -300,7 +300,7 @@ cJSON *vtd_scene_check(const char *text, size_t n, struct vtd_store *store, char
 
 /* One distinct source (a stored model, or a primitive with its parameters), merged once. */
 struct source {
-    char key[4200];      /* the model id, or TYPE?QUERY */
+    char *key;           /* the model id, or TYPE?QUERY (a batch of traces: 100s of KB) */
     cJSON *roots;        /* its root node indices in the output (array of numbers) */
     bool identity;       /* no node carries a transform: instanceable */
     int *instances;      /* indices into the scene's instance list */
@@ -614,11 +614,11 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
     cJSON_ArrayForEach(in, list) {
         if (!ok)
             break;
-        char key[4200];
+        char *key = NULL;
         const char *id = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(in, "model"));
         struct vt_primitive_mesh *pm = NULL;
         if (id) {
-            snprintf(key, sizeof key, "%s", id);
+            key = strdup(id);
         } else {
             pm = build_primitive(cJSON_GetObjectItemCaseSensitive(in, "primitive"), "instance",
                                  msg, size);
@@ -626,17 +626,26 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
                 ok = false;
                 break;
             }
-            snprintf(key, sizeof key, "%s?%s",
-                     cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(
-                         cJSON_GetObjectItemCaseSensitive(in, "primitive"), "type")),
-                     vt_primitive_query(pm));
+            const char *type = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(
+                cJSON_GetObjectItemCaseSensitive(in, "primitive"), "type"));
+            const char *q = vt_primitive_query(pm);
+            size_t n = strlen(type) + strlen(q) + 2;
+            if ((key = malloc(n)))
+                snprintf(key, n, "%s?%s", type, q);
+        }
+        if (!key) {
+            vt_primitive_destroy(pm);
+            ok = vtd_say(msg, size, "out of memory");
+            break;
         }
         size_t s = 0;
         while (s < nsrc && strcmp(srcs[s].key, key) != 0)
             s++;
+        if (s < nsrc)
+            free(key);
         if (s == nsrc) {
             struct source *src = &srcs[nsrc++];
-            snprintf(src->key, sizeof src->key, "%s", key);
+            src->key = key;
             cJSON *g = NULL;
             char base[4300];
             if (id) {
@@ -848,6 +857,7 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
     }
     cJSON_Delete(roots);
     for (size_t s = 0; s < nsrc; s++) {
+        free(srcs[s].key);
         cJSON_Delete(srcs[s].roots);
         free(srcs[s].instances);
     }

@@ -29,7 +29,8 @@
 // Options: background, lighting, ambient, light, rotation, antialias, controls (false: no
 // mouse, touch or keys), shaderBase, preserveDrawingBuffer, instancing (false: every copy of a
 // model drawn by draw calls of its own, as the 2012 library did), batching (false: many copies of a
-// small primitive are drawn instanced rather than as one batch; see mesh.vert).
+// small primitive are drawn instanced rather than as one batch; see mesh.vert), merging (false:
+// a file's small primitives of one material and transform are not drawn as one; see buildMerges).
 // Events (viewer is an EventTarget): 'progress' {detail: {url, loaded, total}}, 'load'
 // {detail: {url, model}}, 'error' {detail: {url, error}}, 'change' (the camera moved),
 // 'render' after each frame drawn.
@@ -53,6 +54,10 @@ const BATCH_MIN_COPIES = 4;
 const BATCH_MAX_VERTICES = 256;
 const BATCH_MAX_TOTAL = 1 << 20;
 const BATCH_MODES = new Set([0, 1, 4]); // POINTS, LINES, TRIANGLES: copies can follow each other
+// Primitives of one file merged into one draw (Geometry.buildMerges): each at most, and all
+// of a merge at most, MERGE_MAX_VERTICES vertices (bigger ones cost more in vertices than in
+// draw calls).
+const MERGE_MAX_VERTICES = 65536;
 
 // One instance's floats: the model's matrix times the node's, then its tint for the node
 // (alpha 0: none).
@@ -367,6 +372,7 @@ class Geometry {
       if (node.mesh === undefined) continue;
       this.primitives.set(node.index, g.meshes[node.mesh].primitives.map((p) => this.makePrimitive(p)));
     }
+    this.merges = this.viewer.merging ? this.buildMerges() : [];
   }
 
   makePrimitive(p) {
@@ -374,6 +380,7 @@ class Geometry {
     const vao = gl.createVertexArray();
     gl.bindVertexArray(vao);
     let count = 0, center = null;
+    const attrs = []; // where each attribute's bytes are (for reading back: batchOf, merges)
     for (const [name, loc] of Object.entries(ATTRIBUTES)) {
       const ai = p.attributes[name];
       if (ai === undefined) {
@@ -381,28 +388,34 @@ class Geometry {
         continue;
       }
       const a = g.accessors[ai], bv = g.bufferViews[a.bufferView];
+      const size = COMPONENTS[a.type] * COMPONENT_BYTES[a.componentType];
       gl.bindBuffer(gl.ARRAY_BUFFER, this.glBuffers[a.bufferView]);
       gl.enableVertexAttribArray(loc);
       gl.vertexAttribPointer(loc, COMPONENTS[a.type], a.componentType, !!a.normalized,
                              bv.byteStride || 0, a.byteOffset || 0);
+      attrs.push({ loc, buf: this.glBuffers[a.bufferView], offset: a.byteOffset || 0,
+                   stride: bv.byteStride || size, size, components: COMPONENTS[a.type],
+                   componentType: a.componentType, normalized: !!a.normalized });
       if (name === 'POSITION') {
         count = a.count;
         if (a.min && a.max) center = [0, 1, 2].map((i) => (a.min[i] + a.max[i]) / 2);
       }
     }
     const vertices = count;
-    let indexType = 0, indexOffset = 0;
+    let indexType = 0, indexOffset = 0, index = null;
     if (p.indices !== undefined) {
       const a = g.accessors[p.indices];
       gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, this.glBuffers[a.bufferView]);
       indexType = a.componentType;
       indexOffset = a.byteOffset || 0;
       count = a.count;
+      index = { buf: this.glBuffers[a.bufferView], offset: indexOffset, type: indexType, count };
     }
     gl.bindVertexArray(null);
     const mode = p.mode ?? GL_TRIANGLES;
     return {
-      vao, count, indexType, indexOffset, center, mode, source: p, vertices, batch: null,
+      vao, count, indexType, indexOffset, center, mode, vertices, batch: null, attrs, index,
+      materialIndex: p.material ?? -1,
       batchable: BATCH_MODES.has(mode) && vertices > 0 && vertices <= BATCH_MAX_VERTICES,
       hasNormals: p.attributes.NORMAL !== undefined,
       hasColors: p.attributes.COLOR_0 !== undefined,
@@ -411,82 +424,68 @@ class Geometry {
     };
   }
 
-  // The batch that draws `copies` copies of the small primitive prim in one call (mesh.vert):
-  // its vertices and indices read back from the GL buffers once, copy k's vertices packed at
-  // [k V, (k + 1) V) and its indices offset by k V. Reused while the copies fit; null when the
-  // primitive's indices point past its vertices (it is drawn instanced then).
-  batchOf(prim, copies) {
-    if (prim.batch && prim.batch.copies >= copies) return prim.batch;
-    const gl = this.viewer.gl, g = this.gltf, p = prim.source, V = prim.vertices;
-    if (prim.batch) {
-      gl.deleteVertexArray(prim.batch.vao);
-      prim.batch.buffers.forEach((b) => gl.deleteBuffer(b));
-      prim.batch = null;
-    }
-    // Room to grow: a scene gains its copies a few at a time.
-    copies = Math.max(copies, Math.min(copies * 2, Math.floor(BATCH_MAX_TOTAL / V)));
-    const attrs = [];
-    let vertexSize = 0;
-    const reads = new Map(); // bufferView -> [from, to): the bytes this primitive uses
-    const want = (view, from, to) => {
-      const r = reads.get(view);
-      reads.set(view, r ? [Math.min(r[0], from), Math.max(r[1], to)] : [from, to]);
+  // A primitive's vertices read back from its GL buffers, each attribute packed tight
+  // ({...attr, data}), and its indices; null when an index points past the vertices (such a
+  // primitive is never copied or merged).
+  readPrimitive(prim) {
+    const gl = this.viewer.gl, V = prim.vertices;
+    const reads = new Map(); // GL buffer -> [from, to): the bytes this primitive uses
+    const want = (buf, from, to) => {
+      const r = reads.get(buf);
+      reads.set(buf, r ? [Math.min(r[0], from), Math.max(r[1], to)] : [from, to]);
     };
-    for (const [name, loc] of Object.entries(ATTRIBUTES)) {
-      const ai = p.attributes[name];
-      if (ai === undefined) continue;
-      const a = g.accessors[ai], bv = g.bufferViews[a.bufferView];
-      const size = COMPONENTS[a.type] * COMPONENT_BYTES[a.componentType];
-      const stride = bv.byteStride || size, from = a.byteOffset || 0;
-      attrs.push({ loc, a, size, stride, from, at: vertexSize });
-      want(a.bufferView, from, from + (V - 1) * stride + size);
-      vertexSize += (size + 3) & ~3;
-    }
-    const ia = p.indices !== undefined ? g.accessors[p.indices] : null;
-    if (ia) want(ia.bufferView, ia.byteOffset || 0, (ia.byteOffset || 0) + ia.count * COMPONENT_BYTES[ia.componentType]);
+    for (const x of prim.attrs) want(x.buf, x.offset, x.offset + (V - 1) * x.stride + x.size);
+    const ix = prim.index;
+    if (ix) want(ix.buf, ix.offset, ix.offset + ix.count * COMPONENT_BYTES[ix.type]);
     gl.bindVertexArray(null);
     const bytes = new Map();
-    for (const [view, [from, to]] of reads) {
+    for (const [buf, [from, to]] of reads) {
       const out = new Uint8Array(to - from);
-      gl.bindBuffer(gl.COPY_READ_BUFFER, this.glBuffers[view]);
+      gl.bindBuffer(gl.COPY_READ_BUFFER, buf);
       gl.getBufferSubData(gl.COPY_READ_BUFFER, from, out);
-      bytes.set(view, { out, from });
+      bytes.set(buf, { out, from });
     }
     gl.bindBuffer(gl.COPY_READ_BUFFER, null);
     let indices = null;
-    if (ia) {
-      const { out, from } = bytes.get(ia.bufferView);
-      const at = out.byteOffset + (ia.byteOffset || 0) - from;
-      const Type = { 5121: Uint8Array, 5123: Uint16Array, 5125: Uint32Array }[ia.componentType];
-      const src = new Type(out.buffer.slice(at, at + ia.count * Type.BYTES_PER_ELEMENT));
-      if (src.some((i) => i >= V)) {
-        prim.batchable = false;
-        return null;
-      }
-      // 16-bit when every index fits below 65,535, which WebGL 2 takes as a primitive restart.
-      indices = new (copies * V <= 65535 ? Uint16Array : Uint32Array)(copies * ia.count);
-      for (let k = 0, o = 0; k < copies; k++) {
-        const base = k * V;
-        for (let j = 0; j < src.length; j++) indices[o++] = src[j] + base;
-      }
+    if (ix) {
+      const { out, from } = bytes.get(ix.buf);
+      const Type = { 5121: Uint8Array, 5123: Uint16Array, 5125: Uint32Array }[ix.type];
+      const at = ix.offset - from;
+      indices = new Type(out.buffer.slice(at, at + ix.count * Type.BYTES_PER_ELEMENT));
+      if (indices.some((i) => i >= V)) return null;
     }
+    const attrs = prim.attrs.map((x) => {
+      const { out, from } = bytes.get(x.buf), data = new Uint8Array(V * x.size);
+      for (let i = 0, o = x.offset - from; i < V; i++, o += x.stride)
+        data.set(out.subarray(o, o + x.size), i * x.size);
+      return { ...x, data };
+    });
+    return { attrs, indices };
+  }
+
+  // GL objects for packed vertices: `copies` copies of V vertices (attrs from readPrimitive)
+  // interleaved, and indices (or null). {vao, buffers, indexType, attrs: the new layout}.
+  uploadPacked(attrs, V, copies, indices) {
+    const gl = this.viewer.gl;
+    let vertexSize = 0;
+    const at = attrs.map((x) => { const a = vertexSize; vertexSize += (x.size + 3) & ~3; return a; });
     // Copy 0's vertices, then doubled until all copies are there.
     const verts = new Uint8Array(copies * V * vertexSize);
-    for (const x of attrs) {
-      const { out, from } = bytes.get(x.a.bufferView);
-      for (let i = 0, o = x.from - from; i < V; i++, o += x.stride)
-        verts.set(out.subarray(o, o + x.size), i * vertexSize + x.at);
-    }
+    attrs.forEach((x, k) => {
+      for (let i = 0; i < V; i++) verts.set(x.data.subarray(i * x.size, (i + 1) * x.size), i * vertexSize + at[k]);
+    });
     for (let n = V * vertexSize; n < verts.length; n *= 2) verts.copyWithin(n, 0, Math.min(n, verts.length - n));
     const vao = gl.createVertexArray(), buffers = [gl.createBuffer()];
     gl.bindVertexArray(vao);
     gl.bindBuffer(gl.ARRAY_BUFFER, buffers[0]);
     gl.bufferData(gl.ARRAY_BUFFER, verts, gl.STATIC_DRAW);
     for (const loc of Object.values(ATTRIBUTES)) gl.disableVertexAttribArray(loc);
-    for (const x of attrs) {
+    const layout = attrs.map((x, k) => {
       gl.enableVertexAttribArray(x.loc);
-      gl.vertexAttribPointer(x.loc, COMPONENTS[x.a.type], x.a.componentType, !!x.a.normalized, vertexSize, x.at);
-    }
+      gl.vertexAttribPointer(x.loc, x.components, x.componentType, x.normalized, vertexSize, at[k]);
+      return { loc: x.loc, buf: buffers[0], offset: at[k], stride: vertexSize, size: x.size,
+               components: x.components, componentType: x.componentType, normalized: x.normalized };
+    });
     if (indices) {
       buffers.push(gl.createBuffer());
       gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, buffers[1]);
@@ -494,8 +493,110 @@ class Geometry {
     }
     gl.bindVertexArray(null);
     gl.bindBuffer(gl.ARRAY_BUFFER, null);
-    prim.batch = { copies, vao, buffers, indexType: indices ? (indices.BYTES_PER_ELEMENT === 2 ? gl.UNSIGNED_SHORT : gl.UNSIGNED_INT) : 0 };
+    const indexType = indices ? (indices.BYTES_PER_ELEMENT === 2 ? gl.UNSIGNED_SHORT : gl.UNSIGNED_INT) : 0;
+    return { vao, buffers, indexType, layout };
+  }
+
+  // The batch that draws `copies` copies of the small primitive prim in one call (mesh.vert):
+  // copy k's vertices packed at [k V, (k + 1) V) and its indices offset by k V. Reused while the
+  // copies fit; null when the primitive's indices point past its vertices (it is drawn
+  // instanced then).
+  batchOf(prim, copies) {
+    if (prim.batch && prim.batch.copies >= copies) return prim.batch;
+    const gl = this.viewer.gl, V = prim.vertices;
+    if (prim.batch) {
+      gl.deleteVertexArray(prim.batch.vao);
+      prim.batch.buffers.forEach((b) => gl.deleteBuffer(b));
+      prim.batch = null;
+    }
+    // Room to grow: a scene gains its copies a few at a time.
+    copies = Math.max(copies, Math.min(copies * 2, Math.floor(BATCH_MAX_TOTAL / V)));
+    const read = this.readPrimitive(prim);
+    if (!read) {
+      prim.batchable = false;
+      return null;
+    }
+    let indices = null;
+    if (read.indices) {
+      const src = read.indices;
+      // 16-bit when every index fits below 65,535, which WebGL 2 takes as a primitive restart.
+      indices = new (copies * V <= 65535 ? Uint16Array : Uint32Array)(copies * src.length);
+      for (let k = 0, o = 0; k < copies; k++) {
+        const base = k * V;
+        for (let j = 0; j < src.length; j++) indices[o++] = src[j] + base;
+      }
+    }
+    const { vao, buffers, indexType } = this.uploadPacked(read.attrs, V, copies, indices);
+    prim.batch = { copies, vao, buffers, indexType };
     return prim.batch;
+  }
+
+  // Merges: the small primitives of this file that can be drawn as one (the same material,
+  // mode and vertex layout, in nodes with the same transform), each group packed into one
+  // primitive of its own. A part made of a body and two leads in one material is one draw
+  // then, however many times it is placed; the draw list uses a merge for a placement that
+  // shows all of its nodes in one colour (see buildDrawList). [{nodes: Set, prims: Set, prim}]
+  buildMerges() {
+    const groups = new Map();
+    for (const node of this.nodes) {
+      for (const p of this.primitives.get(node.index) || []) {
+        if (!BATCH_MODES.has(p.mode) || !(p.vertices > 0) || p.vertices > MERGE_MAX_VERTICES) continue;
+        const key = [node.matrix.join(), p.materialIndex, p.mode, !!p.index,
+                     ...p.attrs.map((x) => [x.loc, x.components, x.componentType, x.normalized])].join('|');
+        if (!groups.has(key)) groups.set(key, []);
+        groups.get(key).push({ node, p });
+      }
+    }
+    const merges = [];
+    for (const members of groups.values()) {
+      // Cut into runs of at most MERGE_MAX_VERTICES vertices.
+      for (let i = 0; i < members.length;) {
+        let j = i, V = 0;
+        while (j < members.length && V + members[j].p.vertices <= MERGE_MAX_VERTICES) V += members[j++].p.vertices;
+        if (j - i >= 2) {
+          const m = this.merge(members.slice(i, j));
+          if (m) merges.push(m);
+        }
+        i = j;
+      }
+    }
+    return merges;
+  }
+
+  merge(members) {
+    const reads = members.map(({ p }) => this.readPrimitive(p));
+    if (reads.some((r) => !r)) return null;
+    const first = members[0].p, V = members.reduce((n, { p }) => n + p.vertices, 0);
+    const attrs = first.attrs.map((x, k) => {
+      const data = new Uint8Array(V * x.size);
+      let at = 0;
+      for (const r of reads) {
+        data.set(r.attrs[k].data, at);
+        at += r.attrs[k].data.length;
+      }
+      return { ...x, data };
+    });
+    let indices = null, count = V;
+    if (first.index) {
+      count = reads.reduce((n, r) => n + r.indices.length, 0);
+      indices = new (V <= 65535 ? Uint16Array : Uint32Array)(count);
+      let o = 0, base = 0;
+      reads.forEach((r, k) => {
+        for (let j = 0; j < r.indices.length; j++) indices[o++] = r.indices[j] + base;
+        base += members[k].p.vertices;
+      });
+    }
+    const { vao, buffers, indexType, layout } = this.uploadPacked(attrs, V, 1, indices);
+    // Its bounds' centre: the members' centres' (for sorting blended draws).
+    const centers = members.map(({ p }) => p.center).filter(Boolean);
+    const center = centers.length ? [0, 1, 2].map((i) => centers.reduce((s, c) => s + c[i], 0) / centers.length) : null;
+    const prim = {
+      ...first, vao, buffers, count, vertices: V, indexType, indexOffset: 0, center, batch: null,
+      attrs: layout, index: indices ? { buf: buffers[1], offset: 0, type: indexType, count } : null,
+      batchable: BATCH_MODES.has(first.mode) && V <= BATCH_MAX_VERTICES,
+    };
+    return { nodes: new Set(members.map(({ node }) => node)), prims: new Set(members.map(({ p }) => p)),
+             node: members[0].node, prim };
   }
 
   nodeIndex(geometry) {
@@ -591,7 +692,8 @@ export class Model {
     if (geometry !== undefined && i < 0)
       throw new VitrineError('argument', `no geometry ${geometry} in ${this.url}`);
     this.tints.set(i, [r, g, b]);
-    return this.placed();
+    // One geometry's colour can split a merged draw (buildDrawList): the list is rebuilt.
+    return geometry === undefined ? this.placed() : this.changed();
   }
 
   clearColor(geometry) {
@@ -599,7 +701,7 @@ export class Model {
     if (geometry !== undefined && i < 0) // -1 would clear the whole model's colour
       throw new VitrineError('argument', `no geometry ${geometry} in ${this.url}`);
     this.tints.delete(i);
-    return this.placed();
+    return geometry === undefined ? this.placed() : this.changed();
   }
 
   async setTexture(url, geometry) {
@@ -655,6 +757,7 @@ export class Viewer extends EventTarget {
     this.lighting = options.lighting ?? true;
     this.batching = options.batching ?? true;
     this.instancing = options.instancing ?? true;
+    this.merging = options.merging ?? true;
     this.ambient = options.ambient || [0.35, 0.35, 0.35];
     this.light = { direction: [0.4, 0.7, 0.6], color: [0.85, 0.85, 0.85] };
     if (options.light) this.setDirectionalLight(options.light);
@@ -976,6 +1079,19 @@ export class Viewer extends EventTarget {
     // Blocks: the models that show a node of a file (with the same texture overrides), one
     // instance each, drawn by one item per primitive of the node.
     const blocks = [];
+    const addBlocks = (geo, node, prims, models, override) => {
+      // Mirrored placements (a negative determinant) wind their faces the other way, so
+      // they are drawn with the other front face, in a block of their own.
+      const sides = [[], []]; // plain, mirrored
+      for (const m of models) sides[+(m.mirrored() !== node.mirrored)].push(m);
+      sides.forEach((shown, mirrored) => {
+        if (!shown.length) return;
+        // instancing: false draws every copy by itself (for comparisons).
+        const groupsOf = this.instancing ? [shown] : shown.map((m) => [m]);
+        for (const g of groupsOf)
+          blocks.push({ geo, node, prims, models: g, override, mirrored: !!mirrored, items: [] });
+      });
+    };
     for (const geo of this.loaded.values()) {
       const groups = new Map();
       for (const m of geo.models) {
@@ -985,23 +1101,31 @@ export class Viewer extends EventTarget {
         groups.get(key).push(m);
       }
       for (const [key, models] of groups) {
-        for (const node of geo.nodes) {
-          const prims = geo.primitives.get(node.index);
-          if (!prims) continue;
-          const override = key === 'shared' ? null : key.textureOverrides.get(node.index);
-          // Mirrored placements (a negative determinant) wind their faces the other way, so
-          // they are drawn with the other front face, in a block of their own.
-          const sides = [[], []]; // plain, mirrored
-          for (const m of models) {
-            if (!m.hidden.has(node.index)) sides[+(m.mirrored() !== node.mirrored)].push(m);
+        // A merge is drawn for the placements that show all of its nodes in one colour
+        // (texture overrides have groups of their own); the others draw its primitives by node.
+        const merged = new Map(); // primitive -> the placements that draw it in a merge
+        if (key === 'shared') {
+          for (const mg of geo.merges) {
+            const tint = (m, n) => JSON.stringify(m.tintOf(n.index));
+            const whole = models.filter((m) => [...mg.nodes].every((n) => !m.hidden.has(n.index) &&
+                                                                   tint(m, n) === tint(m, mg.node)));
+            if (!whole.length) continue;
+            addBlocks(geo, mg.node, [mg.prim], whole, null);
+            const set = new Set(whole);
+            mg.prims.forEach((p) => merged.set(p, set));
           }
-          sides.forEach((shown, mirrored) => {
-            if (!shown.length) return;
-            // instancing: false draws every copy by itself (for comparisons).
-            const groupsOf = this.instancing ? [shown] : shown.map((m) => [m]);
-            for (const g of groupsOf)
-              blocks.push({ geo, node, prims, models: g, override, mirrored: !!mirrored, items: [] });
-          });
+        }
+        for (const node of geo.nodes) {
+          const shown = models.filter((m) => !m.hidden.has(node.index));
+          const override = key === 'shared' ? null : key.textureOverrides.get(node.index);
+          const rest = new Map(); // placements drawn merged (or null) -> primitives
+          for (const p of geo.primitives.get(node.index) || []) {
+            const k = merged.get(p) || null;
+            if (!rest.has(k)) rest.set(k, []);
+            rest.get(k).push(p);
+          }
+          for (const [set, prims] of rest)
+            addBlocks(geo, node, prims, set ? shown.filter((m) => !set.has(m)) : shown, override);
         }
       }
     }

@@ -62,12 +62,12 @@ function url(id, spec, i, firsts) {
   return '/api/scenes/' + id + '/primitive/' + firsts.get(key) + '.gltf';
 }
 // Loads a stored scene into a new viewer and times frames.
-window.run = async (id, { instancing = true, frames = 20 } = {}) => {
+window.run = async (id, { instancing = true, merging = true, frames = 20 } = {}) => {
   const scene = await (await fetch('/api/scenes/' + id)).json();
   const firsts = new Map();
   const old = document.getElementById('c'), canvas = old.cloneNode();
   old.replaceWith(canvas);
-  const v = new Viewer(canvas, { controls: false, instancing });
+  const v = new Viewer(canvas, { controls: false, instancing, merging });
   await Promise.all(scene.instances.map(async (s, i) => {
     const m = await v.load(url(id, s, i, firsts));
     const t = s.translation || [0, 0, 0];
@@ -124,7 +124,9 @@ async function main() {
     const scene = await (await fetch(daemon.url(made.urls.scene))).json();
     // The baseline: every trace its own placed copy of one unit line (one draw each), and the
     // viewer's instancing off (one draw per geometry per part).
-    const line = { type: 'line', params: { a: '0,0', b: '1,0', width: 0.25 } };
+    // (its round caps as finely cut as the board's batches).
+    const segments = scene.instances.find((s) => s.name.startsWith('traces ')).primitive.params.segments;
+    const line = { type: 'line', params: { a: '0,0', b: '1,0', width: 0.25, segments } };
     const baseline = { instances: scene.instances.filter((s) => !s.name.startsWith('traces ')) };
     for (const t of traces) {
       const dx = t.x2 - t.x1, dy = t.y2 - t.y1, len = Math.hypot(dx, dy);
@@ -147,7 +149,7 @@ async function main() {
     log('board: ours');
     const ours = await page.evaluate(([s, f]) => window.run(s, { frames: f }), [made.id, FRAMES]);
     log('board: one call per geometry per instance');
-    const base = await page.evaluate(([s, f]) => window.run(s, { instancing: false, frames: f }), [baseId, FRAMES]);
+    const base = await page.evaluate(([s, f]) => window.run(s, { instancing: false, merging: false, frames: f }), [baseId, FRAMES]);
     console.log('\n## Board: 1,000 parts from 20 models, 5,000 trace segments (800x600)\n');
     console.log('| drawing | draw calls per frame | frame (median of ' + FRAMES + ') |');
     console.log('|---|---|---|');
@@ -168,7 +170,7 @@ async function main() {
         const sid = await store({ instances: inst });
         return page.evaluate(([s, f]) => window.run(s, { frames: f }), [sid, Math.min(FRAMES, 10)]);
       };
-      let lo = 0, loR = null, hi = 0, n = 100;
+      let lo = 0, loR = null, hi = 0, n = 1;
       for (;;) { // double until over
         const r = await at(n);
         log(`${label}: ${n} -> ${r.ms.toFixed(1)} ms`);

@@ -468,6 +468,74 @@ const tests = {
     await context.close();
   },
 
+  async 'a part of three objects in one material: one draw for all its copies, split where one object differs'({ browser, checks }) {
+    // A body and two leads (three OBJ objects, one material, each a closed box): the viewer
+    // merges the three into one primitive, so 20 placed copies take one draw, not three.
+    const boxes = [[-1, 0.1, -0.6, 1, 0.8, 0.6], [-1.4, 0, -0.5, -1, 0.6, 0.5], [1, 0, -0.5, 1.4, 0.6, 0.5]];
+    const lines = ['mtllib part.mtl', 'usemtl grey'];
+    boxes.forEach(([x0, y0, z0, x1, y1, z1], b) => {
+      lines.push(`o part${b}`);
+      for (const [x, y, z] of [[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0], [x0, y0, z1],
+        [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]]) lines.push(`v ${x} ${y} ${z}`);
+      for (const f of [[1, 4, 3, 2], [5, 6, 7, 8], [1, 2, 6, 5], [2, 3, 7, 6], [3, 4, 8, 7], [4, 1, 5, 8]])
+        lines.push('f ' + f.map((i) => i + b * 8).join(' '));
+    });
+    const id = await uploadFiles([['part.obj', lines.join('\n') + '\n'],
+      ['part.mtl', 'newmtl grey\nKd 0.6 0.6 0.6\nKs 0.2 0.2 0.2\nNs 20\n']], 'three-box part');
+    const { page, watched, context } = await openViewer({ browser }, id);
+    const r = await page.evaluate(async () => {
+      const v = window.vitrine.viewer, url = window.vitrine.meta.urls.gltf;
+      const models = [window.vitrine.model];
+      for (let i = 1; i < 20; i++) models.push(await v.load(url));
+      models.forEach((m, i) => m.setPosition((i % 5) * 3.5 - 7, 0, Math.floor(i / 5) * 2 - 3)
+        .setRotation(0, i * 17, 0));
+      v.frame();
+      const shot = window.renderAndRead;
+      const count = (a, f) => { let n = 0; for (let i = 0; i < a.length; i += 4) if (f(a[i], a[i + 1], a[i + 2])) n++; return n; };
+      const red = (x, y, z) => x > 150 && y < 80 && z < 80;
+      const diff = (a, b) => count(a.map((x, i) => Math.abs(x - b[i])), (x, y, z) => x > 2 || y > 2 || z > 2);
+      const out = { nodes: window.vitrine.model.nodes.filter((n) => n.hasMesh).length };
+      const merged = shot();
+      out.merged = v.drawCalls;
+      out.merges = models[0].geometry.merges.length;
+      // The same scene without merges: three draws, the same picture.
+      const g = models[0].geometry, kept = g.merges;
+      g.merges = [];
+      v.drawList = null;
+      const separate = shot();
+      out.separate = v.drawCalls;
+      out.vsSeparate = diff(merged, separate);
+      g.merges = kept;
+      v.drawList = null;
+      shot();
+      // One copy's body red: that copy's objects are drawn apart (3 draws), the rest merged (1).
+      models[7].setColor(0.95, 0.05, 0.05, 'part0');
+      const tinted = shot();
+      out.tintedCalls = v.drawCalls;
+      out.red = count(tinted, red);
+      out.redBefore = count(merged, red);
+      models[7].clearColor('part0');
+      out.cleared = diff(merged, shot());
+      out.clearedCalls = v.drawCalls;
+      // The body of one copy hidden: its pixels go; its leads 2 draws, the rest merged still.
+      models[12].setNodeVisible('part0', false);
+      const hidden = shot();
+      out.hiddenCalls = v.drawCalls;
+      out.hiddenDiff = diff(merged, hidden);
+      return out;
+    });
+    checks.check('20 copies of a three-object part: one merged draw (three without merging), the same picture',
+      r.nodes === 3 && r.merges === 1 && r.merged === 1 && r.separate === 3 && r.vsSeparate <= 10, JSON.stringify(r));
+    checks.check(`one copy's body coloured: its red shows (${r.red} pixels), the other copies stay merged`,
+      r.redBefore === 0 && r.red > 100 && r.tintedCalls === 4, JSON.stringify(r));
+    checks.check('the colour cleared: merged again, the first picture', r.clearedCalls === 1 && r.cleared === 0,
+      JSON.stringify(r));
+    checks.check('one copy\'s body hidden: its pixels go, the others are still one draw',
+      r.hiddenDiff > 100 && r.hiddenCalls === 3, JSON.stringify(r));
+    noProblems(checks, 'merges', watched);
+    await context.close();
+  },
+
   async 'many copies of a small model: one batch, the picture of instanced drawing, mirrored copies right side out'({ browser, checks }) {
     // A closed, outward-wound box (so the converter makes it single-sided and back faces are
     // culled), 24 vertices: 64 copies are drawn as one batch (see shaders/mesh.vert).

@@ -16,6 +16,7 @@ libvitrine_sources = files(
   'src/mtl.c',
   'src/numparse.c',
   'src/obj.c',
+  'src/font.c',
   'src/primitive.c',
   'src/triangulate.c',
   'src/util.c',

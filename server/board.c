@@ -26,6 +26,7 @@
 /* A trace's round caps are polygons whose edges stray at most this far (mm) inside the circle:
  * 4 segments a half circle for a 0.25 mm trace, 8 for 1 mm (each costs triangles per trace). */
 #define CAP_TOLERANCE 0.01
+#define LABEL_LIFT 0.01 /* mm off a placeholder's face */
 
 struct part {
     char ref[64], value[128], package[128];
@@ -271,11 +272,15 @@ static int cap_segments(double width)
     return n < 2 ? 2 : n > 16 ? 16 : (int)n;
 }
 
-static bool lines_add(struct layer_lines *l, double x1, double y1, double x2, double y2, double w)
+/* One line of a batch; z (its height: labels) only where not NAN. */
+static bool lines_add_z(struct layer_lines *l, double x1, double y1, double x2, double y2, double w,
+                        double z)
 {
-    char buf[160];
+    char buf[200];
     int n = snprintf(buf, sizeof buf, "%s%.6g,%.6g,%.6g,%.6g,%.6g", l->len ? ";" : "", x1, y1, x2,
                      y2, w);
+    if (!isnan(z))
+        n += snprintf(buf + n, sizeof buf - (size_t)n, ",%.6g", z);
     if (l->len + (size_t)n + 1 > l->cap) {
         size_t cap = (l->len + (size_t)n + 1) * 2;
         char *g = realloc(l->lines, cap);
@@ -290,6 +295,68 @@ static bool lines_add(struct layer_lines *l, double x1, double y1, double x2, do
         l->widest = w;
     l->count++;
     return true;
+}
+
+static bool lines_add(struct layer_lines *l, double x1, double y1, double x2, double y2, double w)
+{
+    return lines_add_z(l, x1, y1, x2, y2, w, NAN);
+}
+
+/* v turned by the unit quaternion q. */
+static void qrot(double *o, const double *q, const double *v)
+{
+    double p[4] = {v[0], v[1], v[2], 0}, conj[4] = {-q[0], -q[1], -q[2], q[3]}, t[4], r[4];
+    qmul(t, q, p);
+    qmul(r, t, conj);
+    o[0] = r[0], o[1] = r[1], o[2] = r[2];
+}
+
+/* A placeholder's label: its reference in the stroke font on the box's face away from the
+ * board, along its longer side, as large as fits, reading left to right or bottom to top as
+ * seen from its side. Underneath it is mirrored to read from below with the board turned over
+ * about its X axis, as the viewer turns it (a vertical drag) and as a thumbnail from a negative
+ * pitch shows it (KiCad's flipped view turns about Y instead: there it reads upside down). q
+ * turns the box (w along x, d along z) into the scene; (x, y) is its centre on the board, z the
+ * face's height in the batch's plane. */
+static bool label_add(struct layer_lines *l, const char *ref, const double *q, double x, double y,
+                      double w, double d, double z, bool bottom)
+{
+    static const double ax[3] = {1, 0, 0}, az[3] = {0, 0, 1};
+    double sa[3], sz[3];
+    qrot(sa, q, ax);
+    qrot(sz, q, az);
+    /* Scene to board plane: (x, -z). */
+    double dir[2] = {sa[0], -sa[2]}, along = w, across = d;
+    if (d > w)
+        dir[0] = sz[0], dir[1] = -sz[2], along = d, across = w;
+    double len = hypot(dir[0], dir[1]);
+    if (!(len > 1e-9))
+        return true; /* standing on end: no face to write on */
+    /* Laid out as seen from its side: from below, y runs the other way (m = -1). */
+    double m = bottom ? -1 : 1, u[2] = {dir[0] / len, m * dir[1] / len};
+    if (u[0] < -1e-9 || (fabs(u[0]) <= 1e-9 && u[1] < 0))
+        u[0] = -u[0], u[1] = -u[1];
+    double up[2] = {-u[1], u[0]}, tw;
+    size_t n = vt_text_strokes(ref, NULL, 0, &tw);
+    if (!n || !(tw > 0))
+        return true;
+    double size = fmin(across * 0.5, along * 0.8 / (tw + 0.15)), stroke = size * 0.15;
+    double(*seg)[4] = malloc(n * sizeof *seg);
+    if (!seg)
+        return false;
+    vt_text_strokes(ref, seg, n, &tw);
+    bool ok = true;
+    for (size_t i = 0; ok && i < n; i++) {
+        double p[2][2];
+        for (int e = 0; e < 2; e++) {
+            double tx = (seg[i][e * 2] - tw / 2) * size, ty = (seg[i][e * 2 + 1] - 0.5) * size;
+            p[e][0] = x + tx * u[0] + ty * up[0];
+            p[e][1] = y + m * (tx * u[1] + ty * up[1]);
+        }
+        ok = lines_add_z(l, p[0][0], p[0][1], p[1][0], p[1][1], stroke, z);
+    }
+    free(seg);
+    return ok;
 }
 
 /* board.outline as the slab primitive's points ("x,y;x,y;..."). */
@@ -325,9 +392,10 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
     cJSON *scene = NULL, *instances = NULL;
     struct part *parts = NULL;
     size_t nparts = 0;
-    struct layer_lines layers[16];
+    struct layer_lines layers[16], labels[2]; /* labels: top, bottom */
     size_t nlayers = 0;
     memset(layers, 0, sizeof layers);
+    memset(labels, 0, sizeof labels);
     bool ok = true;
     if (!cJSON_IsObject(in))
         ok = vtd_say(msg, size, "a board is a JSON object with board, positions, packages, traces");
@@ -485,6 +553,10 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
         double tr[3] = {p->x + qo[0], (p->bottom ? -t : 0) + qo[1], -p->y + qo[2]};
         cJSON_AddItemToObject(x, "translation", vec(tr, 3));
         cJSON_AddItemToObject(x, "quaternion", vec(q, 4));
+        if (!map &&
+            !label_add(&labels[p->bottom], p->ref, q, p->x, p->y, pw, pd,
+                       p->bottom ? -(t + ph + LABEL_LIFT) : ph + LABEL_LIFT, p->bottom))
+            ok = vtd_say(msg, size, "out of memory");
         if (scale != 1)
             cJSON_AddNumberToObject(x, "scale", scale);
         cJSON_AddStringToObject(x, "layer", p->bottom ? "bottom" : "top");
@@ -596,6 +668,28 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
         cJSON_AddStringToObject(x, "layer", layers[li].name);
         cJSON_AddItemToArray(instances, x);
     }
+    /* Labels: one batch a side, on its silkscreen layer; clicks go through them to the part. */
+    for (int side = 0; ok && side < 2; side++) {
+        if (!labels[side].count)
+            continue;
+        const char *layer = side ? "B.Silkscreen" : "F.Silkscreen";
+        cJSON *x = cJSON_CreateObject();
+        char name[64];
+        snprintf(name, sizeof name, "labels %s", layer);
+        cJSON_AddStringToObject(x, "name", name);
+        cJSON *prim = cJSON_AddObjectToObject(x, "primitive");
+        cJSON_AddStringToObject(prim, "type", "polyline");
+        cJSON *pp = cJSON_AddObjectToObject(prim, "params");
+        cJSON_AddStringToObject(pp, "lines", labels[side].lines);
+        cJSON_AddStringToObject(pp, "side", side ? "bottom" : "top");
+        cJSON_AddNumberToObject(pp, "segments", 2);
+        cJSON_AddStringToObject(pp, "color", "f2f2f2");
+        double rx[3] = {-90, 0, 0};
+        cJSON_AddItemToObject(x, "rotation", vec(rx, 3));
+        cJSON_AddStringToObject(x, "layer", layer);
+        cJSON_AddFalseToObject(x, "pickable");
+        cJSON_AddItemToArray(instances, x);
+    }
     if (ok) {
         *report = cJSON_CreateObject();
         cJSON_AddNumberToObject(*report, "components", (double)nparts);
@@ -604,9 +698,13 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
         cJSON_AddNumberToObject(*report, "bottom", (double)bottom);
         cJSON_AddNumberToObject(*report, "trace_segments", (double)segments);
         cJSON_AddNumberToObject(*report, "trace_layers", (double)nlayers);
+        cJSON_AddNumberToObject(*report, "label_strokes",
+                                (double)(labels[0].count + labels[1].count));
     }
     for (size_t li = 0; li < nlayers; li++)
         free(layers[li].lines);
+    free(labels[0].lines);
+    free(labels[1].lines);
     free(outline_text);
     free(parts);
     cJSON_Delete(in);

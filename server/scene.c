@@ -129,7 +129,7 @@ static bool check_instance(const cJSON *in, int i, struct vtd_store *store, char
 {
     static const char *const fields[] = {"name", "model", "primitive", "translation", "rotation",
                                          "quaternion", "scale", "visible", "color", "overrides",
-                                         "texture_filter", "layer", "info", NULL};
+                                         "texture_filter", "layer", "info", "pickable", NULL};
     char where[48];
     snprintf(where, sizeof where, "instances[%d]", i);
     if (!cJSON_IsObject(in))
@@ -180,6 +180,8 @@ static bool check_instance(const cJSON *in, int i, struct vtd_store *store, char
     }
     if ((v = cJSON_GetObjectItemCaseSensitive(in, "visible")) && !cJSON_IsBool(v))
         return vtd_say(msg, size, "%s.visible: true or false", where);
+    if ((v = cJSON_GetObjectItemCaseSensitive(in, "pickable")) && !cJSON_IsBool(v))
+        return vtd_say(msg, size, "%s.pickable: true or false", where);
     if ((v = cJSON_GetObjectItemCaseSensitive(in, "color")) && !is_hex6(v))
         return vtd_say(msg, size, "%s.color: RRGGBB", where);
     if ((v = cJSON_GetObjectItemCaseSensitive(in, "texture_filter"))) {
@@ -520,7 +522,7 @@ static cJSON *instance_extras(const cJSON *in, int index)
     cJSON *x = cJSON_CreateObject();
     cJSON_AddNumberToObject(x, "instance", index);
     static const char *const keep[] = {"name", "visible", "color", "overrides", "texture_filter",
-                                       "layer", "info", NULL};
+                                       "layer", "info", "pickable", NULL};
     for (const char *const *k = keep; *k; k++) {
         const cJSON *v = cJSON_GetObjectItemCaseSensitive(in, *k);
         if (v)

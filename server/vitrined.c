@@ -1279,7 +1279,7 @@ static enum MHD_Result get_primitive(struct server *sv, struct request *rq, cons
     if (!allowed)
         return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found",
                           "no such primitive: box, rectangle, quad, triangle, circle, cylinder, "
-                          "sphere, line or polyline");
+                          "sphere, line, polyline, slab or text");
     struct arg_names a = {allowed, NULL};
     MHD_get_connection_values(rq->c, MHD_GET_ARGUMENT_KIND, check_arg_name, &a);
     if (a.bad) {

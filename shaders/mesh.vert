@@ -34,6 +34,7 @@ out vec3 v_view_position;
 out vec2 v_uv;
 out vec4 v_color;
 out vec4 v_tint;
+flat out int v_instance; // for pick.frag
 
 void main()
 {
@@ -42,6 +43,7 @@ void main()
     mat4 model = mat4(texelFetch(u_instances, at, 0), texelFetch(u_instances, at + ivec2(1, 0), 0),
                       texelFetch(u_instances, at + ivec2(2, 0), 0), texelFetch(u_instances, at + ivec2(3, 0), 0));
     v_tint = texelFetch(u_instances, at + ivec2(4, 0), 0);
+    v_instance = id;
     vec4 p = u_view * (model * vec4(a_position, 1.0));
     v_view_position = p.xyz;
     // Normals go by the inverse transpose (per-axis scales): the model's as its cofactor

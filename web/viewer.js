@@ -162,6 +162,7 @@ function placeInstance(model, spec) {
     if (o.texture) model.setTexture(o.texture, geometry).catch(() => {});
   }
   if (spec.texture_filter) model.setTextureFilter(spec.texture_filter);
+  model.setPickable(spec.pickable !== false);
   model.setVisible(spec.visible !== false);
 }
 

@@ -23,7 +23,8 @@
 //   viewer.setDirectionalLight({direction:[x,y,z] towards the light in view space, color}),
 //   viewer.setBackground(r,g,b), viewer.setTextureFilter(mode) for every model,
 //   viewer.frame() fit the scene in view, viewer.reset(), viewer.getCamera()/setCamera(state),
-//   viewer.pick(clientX, clientY) the visible model under a point (by its placed bounding box),
+//   viewer.pick(clientX, clientY) the visible model whose triangles are under a point,
+//   model.setPickable(bool) (false: pick goes through it),
 //   viewer.screenshot() -> Promise<Blob> (PNG).
 // Absolute calls set, relative ones compose (rotations in view space), as in the original.
 // Options: background, lighting, ambient, light, rotation, antialias, controls (false: no
@@ -613,6 +614,7 @@ export class Model {
     this.geometry = geometry;
     this.url = geometry.url;
     this.visible = true;
+    this.pickable = true;
     this.position = [0, 0, 0];
     this.rotation = [0, 0, 0, 1];
     this.scale = [1, 1, 1];
@@ -650,6 +652,12 @@ export class Model {
 
   setVisible(visible) {
     this.visible = !!visible;
+    return this.changed();
+  }
+
+  // Whether viewer.pick finds it (false: clicks go through it, as through a board's labels).
+  setPickable(pickable) {
+    this.pickable = !!pickable;
     return this.changed();
   }
 
@@ -787,14 +795,17 @@ export class Viewer extends EventTarget {
   async initGL() {
     if (!this.sources) {
       const get = async (name) => (await fetchChecked(this.shaderBase + name, 'shader')).text();
-      this.sources = await Promise.all([get('mesh.vert'), get('mesh.frag')]);
+      this.sources = await Promise.all([get('mesh.vert'), get('mesh.frag'), get('pick.frag')]);
     }
     const gl = this.gl;
-    const prog = gl.createProgram();
-    const shaders = [[compile(gl, gl.VERTEX_SHADER, this.sources[0]), 'mesh.vert'],
-                     [compile(gl, gl.FRAGMENT_SHADER, this.sources[1]), 'mesh.frag']];
+    const prog = gl.createProgram(), pickProg = gl.createProgram();
+    const vert = compile(gl, gl.VERTEX_SHADER, this.sources[0]);
+    const shaders = [[vert, 'mesh.vert'], [compile(gl, gl.FRAGMENT_SHADER, this.sources[1]), 'mesh.frag']];
+    const pickShaders = [[vert, 'mesh.vert'], [compile(gl, gl.FRAGMENT_SHADER, this.sources[2]), 'pick.frag']];
     for (const [sh] of shaders) gl.attachShader(prog, sh);
+    for (const [sh] of pickShaders) gl.attachShader(pickProg, sh);
     gl.linkProgram(prog);
+    gl.linkProgram(pickProg);
     // With KHR_parallel_shader_compile the driver links in the background: wait for it without
     // blocking the page (downloads go on meanwhile) instead of stalling in LINK_STATUS.
     const parallel = gl.getExtension('KHR_parallel_shader_compile');
@@ -804,13 +815,21 @@ export class Viewer extends EventTarget {
     }
     if (!gl.getProgramParameter(prog, gl.LINK_STATUS) && !gl.isContextLost())
       throw shaderError(gl, shaders, prog);
+    if (!gl.getProgramParameter(pickProg, gl.LINK_STATUS) && !gl.isContextLost())
+      throw shaderError(gl, pickShaders, pickProg);
+    const locations = (p) => {
+      const u = {}, n = gl.getProgramParameter(p, gl.ACTIVE_UNIFORMS);
+      for (let i = 0; i < n; i++) {
+        const info = gl.getActiveUniform(p, i);
+        u[info.name] = gl.getUniformLocation(p, info.name);
+      }
+      return u;
+    };
     this.program = prog;
-    this.uniforms = {};
-    const n = gl.getProgramParameter(prog, gl.ACTIVE_UNIFORMS);
-    for (let i = 0; i < n; i++) {
-      const info = gl.getActiveUniform(prog, i);
-      this.uniforms[info.name] = gl.getUniformLocation(prog, info.name);
-    }
+    this.uniforms = locations(prog);
+    this.pickProgram = pickProg;
+    this.pickUniforms = locations(pickProg);
+    this.pickTarget = null; // made at the first pick (and after a lost context)
     // Rows of the instance texture: 819,200 placements where only WebGL 2's minimum is offered.
     this.maxInstances = gl.getParameter(gl.MAX_TEXTURE_SIZE) * INSTANCES_PER_ROW;
     this.instanceTexture = gl.createTexture();
@@ -1079,7 +1098,7 @@ export class Viewer extends EventTarget {
     // Blocks: the models that show a node of a file (with the same texture overrides), one
     // instance each, drawn by one item per primitive of the node.
     const blocks = [];
-    const addBlocks = (geo, node, prims, models, override) => {
+    const addBlocks = (geo, node, prims, models, override, pickable) => {
       // Mirrored placements (a negative determinant) wind their faces the other way, so
       // they are drawn with the other front face, in a block of their own.
       const sides = [[], []]; // plain, mirrored
@@ -1089,14 +1108,14 @@ export class Viewer extends EventTarget {
         // instancing: false draws every copy by itself (for comparisons).
         const groupsOf = this.instancing ? [shown] : shown.map((m) => [m]);
         for (const g of groupsOf)
-          blocks.push({ geo, node, prims, models: g, override, mirrored: !!mirrored, items: [] });
+          blocks.push({ geo, node, prims, models: g, override, pickable, mirrored: !!mirrored, items: [] });
       });
     };
     for (const geo of this.loaded.values()) {
       const groups = new Map();
       for (const m of geo.models) {
         if (!m.visible) continue;
-        const key = m.textureOverrides.size ? m : 'shared';
+        const key = m.textureOverrides.size ? m : m.pickable ? 'shared' : 'unpickable';
         if (!groups.has(key)) groups.set(key, []);
         groups.get(key).push(m);
       }
@@ -1104,20 +1123,21 @@ export class Viewer extends EventTarget {
         // A merge is drawn for the placements that show all of its nodes in one colour
         // (texture overrides have groups of their own); the others draw its primitives by node.
         const merged = new Map(); // primitive -> the placements that draw it in a merge
-        if (key === 'shared') {
+        if (typeof key === 'string') {
           for (const mg of geo.merges) {
             const tint = (m, n) => JSON.stringify(m.tintOf(n.index));
             const whole = models.filter((m) => [...mg.nodes].every((n) => !m.hidden.has(n.index) &&
                                                                    tint(m, n) === tint(m, mg.node)));
             if (!whole.length) continue;
-            addBlocks(geo, mg.node, [mg.prim], whole, null);
+            addBlocks(geo, mg.node, [mg.prim], whole, null, key !== 'unpickable');
             const set = new Set(whole);
             mg.prims.forEach((p) => merged.set(p, set));
           }
         }
         for (const node of geo.nodes) {
           const shown = models.filter((m) => !m.hidden.has(node.index));
-          const override = key === 'shared' ? null : key.textureOverrides.get(node.index);
+          const override = typeof key === 'string' ? null : key.textureOverrides.get(node.index);
+          const pickable = typeof key === 'string' ? key !== 'unpickable' : key.pickable;
           const rest = new Map(); // placements drawn merged (or null) -> primitives
           for (const p of geo.primitives.get(node.index) || []) {
             const k = merged.get(p) || null;
@@ -1125,7 +1145,7 @@ export class Viewer extends EventTarget {
             rest.get(k).push(p);
           }
           for (const [set, prims] of rest)
-            addBlocks(geo, node, prims, set ? shown.filter((m) => !set.has(m)) : shown, override);
+            addBlocks(geo, node, prims, set ? shown.filter((m) => !set.has(m)) : shown, override, pickable);
         }
       }
     }
@@ -1144,6 +1164,7 @@ export class Viewer extends EventTarget {
     const rows = Math.max(1, Math.ceil(instances / INSTANCES_PER_ROW));
     const all = new Float32Array(rows * ROW_FLOATS);
     const slots = new Map(); // model -> [{block, at (float index)}]
+    const owners = []; // instance -> model (for pick)
     const items = [];
     // A batch is made once for the most copies any block draws of its primitive (the plain and
     // the mirrored copies of a node share it), so no item holds one made anew after it.
@@ -1160,13 +1181,14 @@ export class Viewer extends EventTarget {
     for (const block of blocks) {
       const { geo, node, models, override } = block;
       models.forEach((m, i) => {
+        owners[at / INSTANCE_FLOATS + i] = m;
         writeInstance(all, at + i * INSTANCE_FLOATS, m, node);
         if (!slots.has(m)) slots.set(m, []);
         slots.get(m).push({ block, at: at + i * INSTANCE_FLOATS, first: i === 0 });
       });
       for (const p of block.prims) {
         const item = { geo, node, prim: p, material: p.material, models, count: models.length,
-                       mirrored: block.mirrored, base: at / INSTANCE_FLOATS,
+                       mirrored: block.mirrored, base: at / INSTANCE_FLOATS, pickable: block.pickable,
                        batch: batchable(p, models.length) ? geo.batchOf(p, copies.get(p)) : null,
                        texture: override ||
                          (p.material.texture >= 0 ? geo.textures[p.material.texture] : null) };
@@ -1183,7 +1205,7 @@ export class Viewer extends EventTarget {
     gl.activeTexture(gl.TEXTURE0);
     const opaque = items.filter((i) => !i.material.blend), blend = items.filter((i) => i.material.blend);
     opaque.sort((a, b) => a.material.id - b.material.id);
-    this.drawList = { opaque, blend, all, slots, dirtyFrom: Infinity, dirtyTo: -Infinity };
+    this.drawList = { opaque, blend, all, slots, owners, dirtyFrom: Infinity, dirtyTo: -Infinity };
   }
 
   // A model's matrix or tint changed (see Model.placed): its slots in the instance data are
@@ -1232,15 +1254,7 @@ export class Viewer extends EventTarget {
     gl.enable(gl.DEPTH_TEST);
     gl.useProgram(this.program);
     const u = this.uniforms;
-    const view = this.viewMatrix();
-    const dist = Math.max(M.length(this.camera.translation), 1e-6);
-    const r = this.radius * Math.max(...this.camera.scale.map(Math.abs));
-    const near = Math.max(dist - 2 * r, dist * 1e-3, 1e-6), far = dist + 2 * r;
-    gl.uniformMatrix4fv(u.u_projection, false,
-                        M.perspective(FOV, this.canvas.width / this.canvas.height, near, far));
-    gl.uniformMatrix4fv(u.u_view, false, view);
-    gl.uniformMatrix3fv(u.u_view_normal, false, M.normalMatrix(view));
-    gl.uniform1i(u.u_instances, 1);
+    const view = this.cameraUniforms(u);
     gl.uniform1i(u.u_lighting, this.lighting ? 1 : 0);
     gl.uniform3fv(u.u_ambient_light, this.ambient);
     gl.uniform3fv(u.u_light_color, this.light.color);
@@ -1278,6 +1292,20 @@ export class Viewer extends EventTarget {
     this.dispatchEvent(new Event('render'));
   }
 
+  // The camera's uniforms of a program (its locations u); returns the view matrix.
+  cameraUniforms(u) {
+    const gl = this.gl, view = this.viewMatrix();
+    const dist = Math.max(M.length(this.camera.translation), 1e-6);
+    const r = this.radius * Math.max(...this.camera.scale.map(Math.abs));
+    const near = Math.max(dist - 2 * r, dist * 1e-3, 1e-6), far = dist + 2 * r;
+    gl.uniformMatrix4fv(u.u_projection, false,
+                        M.perspective(FOV, this.canvas.width / this.canvas.height, near, far));
+    gl.uniformMatrix4fv(u.u_view, false, view);
+    gl.uniformMatrix3fv(u.u_view_normal, false, M.normalMatrix(view));
+    gl.uniform1i(u.u_instances, 1);
+    return view;
+  }
+
   setMaterial(item) {
     const gl = this.gl, u = this.uniforms, m = item.material;
     gl.uniform4fv(u.u_diffuse, m.diffuse);
@@ -1294,9 +1322,8 @@ export class Viewer extends EventTarget {
     else gl.enable(gl.CULL_FACE);
   }
 
-  drawItem(item) {
-    const gl = this.gl, p = item.prim;
-    const u = this.uniforms, b = item.batch;
+  drawItem(item, u = this.uniforms) {
+    const gl = this.gl, p = item.prim, b = item.batch;
     gl.bindVertexArray(b ? b.vao : p.vao);
     if (!p.hasColors) gl.vertexAttrib4f(3, 1, 1, 1, 1);
     gl.uniform1i(u.u_has_normals, p.hasNormals ? 1 : 0);
@@ -1309,47 +1336,71 @@ export class Viewer extends EventTarget {
     this.drawCalls++;
   }
 
-  // The visible model under a point of the canvas (client coordinates), or null: the nearest
-  // one whose bounding box, placed, the ray through that pixel enters.
+  // The model whose triangles are nearest under a point of the canvas (client coordinates), or
+  // null: the scene drawn again into an offscreen target for that one pixel, each instance in a
+  // colour of its own (shaders/pick.frag), and the pixel read back. Hidden models and ones set
+  // unpickable (setPickable(false): a board's labels) are left out, so a click goes through
+  // them to what is behind.
   pick(clientX, clientY) {
-    const rect = this.canvas.getBoundingClientRect();
-    if (!rect.width || !rect.height) return null;
-    const nx = ((clientX - rect.left) / rect.width) * 2 - 1;
-    const ny = 1 - ((clientY - rect.top) / rect.height) * 2;
-    const t = Math.tan(FOV / 2), aspect = this.canvas.width / Math.max(this.canvas.height, 1);
-    const c = this.camera, R = M.fromQuat(c.rotation);
-    const toScene = (p) => { // the inverse of viewMatrix()
-      const q = M.sub(p, c.translation);
-      return [0, 1, 2].map((i) => (R[i * 4] * q[0] + R[i * 4 + 1] * q[1] + R[i * 4 + 2] * q[2]) /
-                          c.scale[i] + c.pivot[i]);
-    };
-    const o = toScene([0, 0, 0]), d = M.sub(toScene([nx * t * aspect, ny * t, -1]), o);
-    let best = null, bestT = Infinity;
-    for (const m of this.models) {
-      if (!m.visible) continue;
-      const b = m.bounds, mat = m.matrix(), lo = [Infinity, Infinity, Infinity];
-      const hi = [-Infinity, -Infinity, -Infinity];
-      for (let k = 0; k < 8; k++) {
-        const q = M.transformPoint(mat, [k & 1 ? b.max[0] : b.min[0], k & 2 ? b.max[1] : b.min[1],
-                                         k & 4 ? b.max[2] : b.min[2]]);
-        for (let i = 0; i < 3; i++) { lo[i] = Math.min(lo[i], q[i]); hi[i] = Math.max(hi[i], q[i]); }
+    const gl = this.gl, rect = this.canvas.getBoundingClientRect();
+    if (!rect.width || !rect.height || this.lost || !this.pickProgram || gl.isContextLost()) return null;
+    this.resize();
+    const W = this.canvas.width, H = this.canvas.height;
+    const x = Math.floor(((clientX - rect.left) / rect.width) * W);
+    const y = H - 1 - Math.floor(((clientY - rect.top) / rect.height) * H);
+    if (x < 0 || y < 0 || x >= W || y >= H) return null;
+    if (!this.drawList) this.buildDrawList();
+    const list = this.drawList;
+    let t = this.pickTarget;
+    if (!t || t.w !== W || t.h !== H) {
+      if (t) {
+        gl.deleteFramebuffer(t.fb);
+        t.rb.forEach((r) => gl.deleteRenderbuffer(r));
       }
-      let near = -Infinity, far = Infinity;
-      for (let i = 0; i < 3 && near <= far; i++) {
-        if (Math.abs(d[i]) < 1e-12) {
-          if (o[i] < lo[i] || o[i] > hi[i]) near = Infinity;
-          continue;
-        }
-        const a = (lo[i] - o[i]) / d[i], z = (hi[i] - o[i]) / d[i];
-        near = Math.max(near, Math.min(a, z));
-        far = Math.min(far, Math.max(a, z));
-      }
-      if (near <= far && far >= 0 && Math.max(near, 0) < bestT) {
-        bestT = Math.max(near, 0);
-        best = m;
-      }
+      t = { w: W, h: H, fb: gl.createFramebuffer(), rb: [gl.createRenderbuffer(), gl.createRenderbuffer()] };
+      gl.bindFramebuffer(gl.FRAMEBUFFER, t.fb);
+      [[gl.RGBA8, gl.COLOR_ATTACHMENT0], [gl.DEPTH_COMPONENT24, gl.DEPTH_ATTACHMENT]].forEach(([f, at], i) => {
+        gl.bindRenderbuffer(gl.RENDERBUFFER, t.rb[i]);
+        gl.renderbufferStorage(gl.RENDERBUFFER, f, W, H);
+        gl.framebufferRenderbuffer(gl.FRAMEBUFFER, at, gl.RENDERBUFFER, t.rb[i]);
+      });
+      gl.bindRenderbuffer(gl.RENDERBUFFER, null);
+      this.pickTarget = t;
     }
-    return best;
+    gl.bindFramebuffer(gl.FRAMEBUFFER, t.fb);
+    gl.viewport(0, 0, W, H);
+    gl.enable(gl.SCISSOR_TEST);
+    gl.scissor(x, y, 1, 1);
+    gl.clearColor(0, 0, 0, 0);
+    gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
+    gl.enable(gl.DEPTH_TEST);
+    gl.disable(gl.BLEND);
+    gl.depthMask(true);
+    gl.useProgram(this.pickProgram);
+    const u = this.pickUniforms;
+    const view = this.cameraUniforms(u);
+    gl.uniform1f(u.u_point_size, Math.max(2, window.devicePixelRatio || 1) * 2);
+    gl.activeTexture(gl.TEXTURE1);
+    gl.bindTexture(gl.TEXTURE_2D, this.instanceTexture);
+    gl.bindSampler(1, null);
+    gl.activeTexture(gl.TEXTURE0);
+    const viewMirrored = M.determinant3(view) < 0, calls = this.drawCalls;
+    for (const item of [...list.opaque, ...list.blend]) {
+      if (!item.pickable) continue;
+      if (item.material.doubleSided) gl.disable(gl.CULL_FACE);
+      else gl.enable(gl.CULL_FACE);
+      gl.frontFace(item.mirrored !== viewMirrored ? gl.CW : gl.CCW);
+      this.drawItem(item, u);
+    }
+    this.drawCalls = calls; // a pick is not a frame
+    const px = new Uint8Array(4);
+    gl.readPixels(x, y, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
+    gl.bindVertexArray(null);
+    gl.disable(gl.SCISSOR_TEST);
+    gl.frontFace(gl.CCW);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    const id = px[0] + px[1] * 256 + px[2] * 65536;
+    return id ? list.owners[id - 1] || null : null;
   }
 
   // A PNG of what the canvas shows now.

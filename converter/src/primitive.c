@@ -16,6 +16,7 @@
 #define MAX_VERTICES (4u << 20)
 #define MAX_SEGMENTS 4096
 #define MAX_LINES 1000000
+#define MAX_TEXT 200
 
 struct vt_primitive_mesh {
     char type[16];
@@ -40,12 +41,14 @@ static const char *const P_POLY[] = {"lines", "points", "width", "z", "segments"
                                      NULL};
 
 static const char *const P_SLAB[] = {"points", "h", "color", NULL};
+static const char *const P_TEXT[] = {"text", "size", "width", "z", "segments", "side", "color",
+                                     NULL};
 
 static const struct {
     const char *type;
     const char *const *params;
 } TYPES[] = {
-    {"slab", P_SLAB},
+    {"slab", P_SLAB},     {"text", P_TEXT},
     {"box", P_BOX},       {"rectangle", P_RECT}, {"quad", P_QUAD},
     {"triangle", P_TRI},  {"circle", P_CIRCLE},  {"cylinder", P_CYL},
     {"sphere", P_SPHERE}, {"line", P_LINE},      {"polyline", P_POLY},
@@ -79,9 +82,11 @@ static enum vt_status bad(struct args *a, const char *fmt, ...)
     return vt_fail(a->err, VT_ERR_INVALID, NULL, 0, 0, "%s: %s", a->p->type, msg);
 }
 
+/* Appends name=value, the value percent-encoded where a URL query needs it (text: spaces,
+ * & and =; a number's + exponent), so that the canonical query is also a usable URL query. */
 static bool query_add(struct vt_primitive_mesh *p, const char *name, const char *value)
 {
-    size_t need = p->query_len + strlen(name) + strlen(value) + 3;
+    size_t need = p->query_len + strlen(name) + strlen(value) * 3 + 3;
     if (need > p->query_cap) {
         size_t cap = need * 2 + 64;
         char *q = realloc(p->query, cap);
@@ -90,8 +95,17 @@ static bool query_add(struct vt_primitive_mesh *p, const char *name, const char 
         p->query = q;
         p->query_cap = cap;
     }
-    p->query_len += (size_t)snprintf(p->query + p->query_len, p->query_cap - p->query_len, "%s%s=%s",
-                                     p->query_len ? "&" : "", name, value);
+    char *o = p->query + p->query_len;
+    o += snprintf(o, p->query_cap - p->query_len, "%s%s=", p->query_len ? "&" : "", name);
+    for (const unsigned char *c = (const unsigned char *)value; *c; c++) {
+        if ((*c >= 'a' && *c <= 'z') || (*c >= 'A' && *c <= 'Z') || (*c >= '0' && *c <= '9') ||
+            strchr("-._~,;:!*()'/", *c))
+            *o++ = (char)*c;
+        else
+            o += snprintf(o, 4, "%%%02X", *c);
+    }
+    *o = 0;
+    p->query_len = (size_t)(o - p->query);
     return true;
 }
 
@@ -501,10 +515,10 @@ static enum vt_status build_line(struct args *a)
     return stadium(a->p, pa[0], pa[1], pb[0], pb[1], width, z, k, bottom) ? VT_OK : too_big(a);
 }
 
-/* "x,y;x,y;..." or "x1,y1,x2,y2[,w];..." into a list of numbers, each item `per` (or, with
- * optional_last, per - 1) numbers long. Returns the count of items; -1 on a malformed list. */
-static long parse_list(const char *s, int per, bool optional_last, double *out, long max,
-                       int *counts)
+/* "x,y;x,y;..." or "x1,y1,x2,y2[,w[,z]];..." into a list of numbers, each item from least to
+ * per numbers long (its count in counts). Returns the count of items; -1 on a malformed list,
+ * -2 past max. */
+static long parse_list(const char *s, int per, int least, double *out, long max, int *counts)
 {
     long items = 0;
     const char *p = s;
@@ -526,7 +540,7 @@ static long parse_list(const char *s, int per, bool optional_last, double *out, 
             }
             break;
         }
-        if (got != per && !(optional_last && got == per - 1))
+        if (got < least)
             return -1;
         counts[items] = got;
         items++;
@@ -545,12 +559,12 @@ static enum vt_status build_polyline(struct args *a)
     bool bottom;
     const char *lines = a->get(a->user, "lines"), *points = a->get(a->user, "points");
     if (!lines == !points)
-        return bad(a, "give either lines (x1,y1,x2,y2[,width];...) or points (x,y;x,y;...)");
+        return bad(a, "give either lines (x1,y1,x2,y2[,width[,z]];...) or points (x,y;x,y;...)");
     const char *list = lines ? lines : points;
     size_t n = strlen(list) / 2 + 2; /* items are at least "x,y": an upper bound */
     if (n > MAX_LINES)
         n = MAX_LINES;
-    int per = lines ? 5 : 2;
+    int per = lines ? 6 : 2;
     double *v = malloc(n * (size_t)per * sizeof *v);
     int *counts = malloc(n * sizeof *counts);
     if (!v || !counts) {
@@ -558,12 +572,12 @@ static enum vt_status build_polyline(struct args *a)
         free(counts);
         return vt_fail_nomem(a->err);
     }
-    long items = parse_list(list, per, lines != NULL, v, (long)n, counts);
+    long items = parse_list(list, per, lines ? 4 : 2, v, (long)n, counts);
     enum vt_status st = VT_OK;
     if (items == -2)
         st = vt_fail(a->err, VT_ERR_LIMIT, NULL, 0, 0, "polyline: more than %u lines", MAX_LINES);
     else if (items < (lines ? 1 : 2))
-        st = bad(a, lines ? "lines must be x1,y1,x2,y2[,width] groups separated by ';'"
+        st = bad(a, lines ? "lines must be x1,y1,x2,y2[,width[,z]] groups separated by ';'"
                           : "points must be at least two x,y pairs separated by ';'");
     if (!st)
         st = line_common(a, &width, &z, &k, &bottom);
@@ -572,13 +586,13 @@ static enum vt_status build_polyline(struct args *a)
     for (long i = 0; !st && i < (lines ? items : items - 1); i++) {
         bool ok;
         if (lines) {
-            const double *q = v + i * 5;
-            double w = counts[i] == 5 ? q[4] : width;
+            const double *q = v + i * 6;
+            double w = counts[i] >= 5 ? q[4] : width, lz = counts[i] == 6 ? q[5] : z;
             if (!(w > 0)) {
                 st = bad(a, "line %ld has a width of %g: it must be above 0", i + 1, w);
                 break;
             }
-            ok = stadium(a->p, q[0], q[1], q[2], q[3], w, z, k, bottom);
+            ok = stadium(a->p, q[0], q[1], q[2], q[3], w, lz, k, bottom);
         } else {
             ok = stadium(a->p, v[i * 2], v[i * 2 + 1], v[i * 2 + 2], v[i * 2 + 3], width, z, k,
                          bottom);
@@ -612,7 +626,7 @@ static enum vt_status build_slab(struct args *a)
         free(counts);
         return vt_fail_nomem(a->err);
     }
-    long n = parse_list(list, 2, false, v, (long)cap, counts);
+    long n = parse_list(list, 2, 2, v, (long)cap, counts);
     free(counts);
     if (n < 3) {
         free(v);
@@ -704,6 +718,51 @@ static enum vt_status build_slab(struct args *a)
     return st;
 }
 
+/* A label: vt_text_strokes' segments as thick lines, centred on the origin. */
+static enum vt_status build_text(struct args *a)
+{
+    const char *text = a->get(a->user, "text");
+    if (!text || !text[0])
+        return bad(a, "text is required: what the label says");
+    if (strlen(text) > MAX_TEXT)
+        return bad(a, "text is longer than %d bytes", MAX_TEXT);
+    for (const unsigned char *c = (const unsigned char *)text; *c; c++)
+        if (*c < 0x20 || *c == 0x7f)
+            return bad(a, "text has a control character (byte %u)", *c);
+    double size, width, z;
+    long k;
+    enum vt_status st;
+    if ((st = number(a, "size", 1, 0, 1e9, true, &size)))
+        return st;
+    if ((st = number(a, "width", size * 0.15, 0, 1e9, true, &width)) ||
+        (st = number(a, "z", 0, -1e9, 1e9, false, &z)) ||
+        (st = integer(a, "segments", 4, 1, 256, &k)))
+        return st;
+    const char *side = a->get(a->user, "side");
+    if (side && strcmp(side, "top") && strcmp(side, "bottom"))
+        return bad(a, "side must be top or bottom, not '%.20s'", side);
+    bool bottom = side && !strcmp(side, "bottom");
+    if (!query_add(a->p, "side", bottom ? "bottom" : "top") || !query_add(a->p, "text", text))
+        return vt_fail_nomem(a->err);
+    double w;
+    size_t n = vt_text_strokes(text, NULL, 0, &w);
+    double(*seg)[4] = malloc((n ? n : 1) * sizeof *seg);
+    if (!seg)
+        return vt_fail_nomem(a->err);
+    vt_text_strokes(text, seg, n, &w);
+    /* Centred; mirrored in x for the bottom side, so that it reads from below. */
+    double m = bottom ? -1 : 1;
+    st = VT_OK;
+    for (size_t i = 0; !st && i < n; i++) {
+        double x1 = (seg[i][0] - w / 2) * size * m, y1 = (seg[i][1] - 0.5) * size;
+        double x2 = (seg[i][2] - w / 2) * size * m, y2 = (seg[i][3] - 0.5) * size;
+        if (!stadium(a->p, x1, y1, x2, y2, width, z, k, bottom))
+            st = too_big(a);
+    }
+    free(seg);
+    return st;
+}
+
 enum vt_status vt_primitive_create(struct vt_primitive_mesh **out, const char *type, vt_param_fn get,
                                    void *user, struct vt_error *err)
 {
@@ -711,7 +770,7 @@ enum vt_status vt_primitive_create(struct vt_primitive_mesh **out, const char *t
     if (!vt_primitive_params(type))
         return vt_fail(err, VT_ERR_INVALID, NULL, 0, 0,
                        "no primitive '%.40s': box, rectangle, quad, triangle, circle, cylinder, "
-                       "sphere, line, polyline or slab",
+                       "sphere, line, polyline, slab or text",
                        type ? type : "");
     struct vt_primitive_mesh *p = calloc(1, sizeof *p);
     if (!p)
@@ -739,6 +798,8 @@ enum vt_status vt_primitive_create(struct vt_primitive_mesh **out, const char *t
         st = build_line(&a);
     else if (!strcmp(type, "slab"))
         st = build_slab(&a);
+    else if (!strcmp(type, "text"))
+        st = build_text(&a);
     else
         st = build_polyline(&a);
     if (!st)

@@ -522,6 +522,55 @@ const tests = {
       const hidden = shot();
       out.hiddenCalls = v.drawCalls;
       out.hiddenDiff = diff(merged, hidden);
+      models[12].setNodeVisible('part0', true);
+      // Picking by triangles: each copy alone is drawn to find its pixels; pick() there names
+      // it, and inside its placed bounding box on screen but off its triangles it does not.
+      const M = await import('/math.js');
+      const gl = v.gl, W = gl.drawingBufferWidth, H = gl.drawingBufferHeight;
+      const rect = v.canvas.getBoundingClientRect();
+      const client = (i) => { const x = i % W, y = Math.floor(i / W);
+        return [rect.left + (x + 0.5) / W * rect.width, rect.top + (H - 1 - y + 0.5) / H * rect.height]; };
+      const bg = shot().slice(0, 4); // a corner: the background
+      const isBg = (a, i) => Math.abs(a[i * 4] - bg[0]) + Math.abs(a[i * 4 + 1] - bg[1]) + Math.abs(a[i * 4 + 2] - bg[2]) < 6;
+      out.pickOn = 0; out.pickOnWrong = 0; out.offBox = 0; out.offBoxWrong = 0;
+      const ownPixels = [];
+      const all = shot();
+      for (const k of [0, 7, 13]) {
+        models.forEach((m, i) => m.setVisible(i === k));
+        const alone = shot();
+        models.forEach((m) => m.setVisible(true));
+        shot();
+        // Its bounding box's corners through the camera: the screen rectangle bounding-box
+        // picking would take.
+        const b = models[k].bounds, view = v.viewMatrix(), d = Math.hypot(...v.camera.translation);
+        const near = Math.max(d - 2 * v.radius, d * 1e-3, 1e-6), far = d + 2 * v.radius;
+        const P = M.multiply(M.perspective(45 * Math.PI / 180, W / H, near, far), view);
+        let x0 = W, x1 = 0, y0 = H, y1 = 0;
+        for (let c = 0; c < 8; c++) {
+          const q = M.transformPoint(P, M.transformPoint(models[k].matrix(),
+            [c & 1 ? b.max[0] : b.min[0], c & 2 ? b.max[1] : b.min[1], c & 4 ? b.max[2] : b.min[2]]));
+          const sx = (q[0] + 1) / 2 * W, sy = (q[1] + 1) / 2 * H;
+          x0 = Math.min(x0, sx); x1 = Math.max(x1, sx); y0 = Math.min(y0, sy); y1 = Math.max(y1, sy);
+        }
+        let on = 0, off = 0;
+        for (let i = 0; i < W * H && (on < 5 || off < 5); i += 7) {
+          const x = i % W, y = Math.floor(i / W);
+          // Inside its silhouette (not an antialiased edge): it and its 4 neighbours its own.
+          const own = (j) => !isBg(alone, j) && diff(alone.slice(j * 4, j * 4 + 4), all.slice(j * 4, j * 4 + 4)) === 0;
+          if (on < 5 && x > 0 && x < W - 1 && [i, i - 1, i + 1, i - W, i + W].every(own)) {
+            on++; out.pickOn++;
+            if (k === 7) ownPixels.push(i);
+            if (v.pick(...client(i)) !== models[k]) out.pickOnWrong++;
+          } else if (isBg(all, i) && x > x0 + 1 && x < x1 - 1 && y > y0 + 1 && y < y1 - 1 && off < 5) {
+            off++; out.offBox++;
+            if (v.pick(...client(i)) !== null) out.offBoxWrong++;
+          }
+        }
+      }
+      out.corner = v.pick(rect.left + 1, rect.top + 1);
+      models[7].setPickable(false);
+      out.unpickable = ownPixels.filter((i) => v.pick(...client(i)) === models[7]).length;
+      out.unpickablePixels = ownPixels.length;
       return out;
     });
     checks.check('20 copies of a three-object part: one merged draw (three without merging), the same picture',
@@ -532,6 +581,12 @@ const tests = {
       JSON.stringify(r));
     checks.check('one copy\'s body hidden: its pixels go, the others are still one draw',
       r.hiddenDiff > 100 && r.hiddenCalls === 3, JSON.stringify(r));
+    checks.check(`pick() by triangles: ${r.pickOn} pixels of three copies name them, ${r.offBox} inside their ` +
+      'bounding boxes but on the background name none, a corner none',
+    r.pickOn === 15 && r.pickOnWrong === 0 && r.offBox >= 10 && r.offBoxWrong === 0 && r.corner === null,
+    JSON.stringify(r));
+    checks.check('setPickable(false): pick() on its pixels no longer names it',
+      r.unpickablePixels === 5 && r.unpickable === 0, JSON.stringify(r));
     noProblems(checks, 'merges', watched);
     await context.close();
   },
@@ -845,9 +900,46 @@ window.agree = async (id) => {
       /package: SOIC-8/.test(picked.U1.shown) && picked.R1.spec?.reference === 'R1' &&
       picked.R1.spec?.package === 'R_0603_1608Metric' && picked.C2.spec?.reference === 'C2',
     JSON.stringify(picked));
+    // U1 has no model: a placeholder box with its reference written on top (the labels batch).
+    // The label's pixels are where the frame changes when it is hidden; a click on one goes
+    // through the (unpickable) label to U1.
+    const [ux, uy] = await screenOf('U1');
+    const label = await page.evaluate(([cx, cy]) => {
+      const v = window.vitrine.viewer, gl = v.gl, W = gl.drawingBufferWidth, H = gl.drawingBufferHeight;
+      const labels = window.vitrine.instances.find((x) => x.spec.name === 'labels F.Silkscreen');
+      const read = () => { v.render(); const px = new Uint8Array(W * H * 4); gl.readPixels(0, 0, W, H, gl.RGBA, gl.UNSIGNED_BYTE, px); return px; };
+      const shown = read();
+      labels.model.setVisible(false);
+      const hidden = read();
+      labels.model.setVisible(true);
+      read();
+      const rect = v.canvas.getBoundingClientRect();
+      const bx = Math.round((cx - rect.left) / rect.width * W), by = Math.round(H - (cy - rect.top) / rect.height * H);
+      const differs = (i) => Math.abs(shown[i * 4] - hidden[i * 4]) + Math.abs(shown[i * 4 + 1] - hidden[i * 4 + 1]) > 60;
+      let total = 0, at = null;
+      for (let y = by - 40; y <= by + 40; y++) {
+        for (let x = bx - 40; x <= bx + 40; x++) {
+          const i = y * W + x;
+          if (!differs(i)) continue;
+          total++;
+          if (!at && [i - 1, i + 1, i - W, i + W].every(differs))
+            at = [rect.left + (x + 0.5) / W * rect.width, rect.top + (H - 1 - y + 0.5) / H * rect.height];
+        }
+      }
+      return { total, at, pickable: labels.model.pickable, strokes: labels.spec.primitive.params.lines.split(';').length };
+    }, [ux, uy]);
+    let throughLabel = null;
+    if (label.at) {
+      await page.mouse.click(...label.at);
+      throughLabel = await page.evaluate(() => window.vitrine.picked?.info?.reference);
+    }
+    checks.check(`U1's placeholder is labelled (${label.total} label pixels on it, ${label.strokes} strokes on ` +
+      'the top side), and a click on its label picks U1',
+    label.total > 20 && label.pickable === false && throughLabel === 'U1', JSON.stringify({ label, throughLabel }));
     const layers = await page.$$eval('#layers li', (lis) => lis.map((li) => li.dataset.layer));
-    checks.check('the layers are listed: board, top, bottom, F.Cu, B.Cu',
-      ['board', 'top', 'bottom', 'F.Cu', 'B.Cu'].every((l) => layers.includes(l)), JSON.stringify(layers));
+    checks.check('the layers are listed: board, top, bottom, F.Cu, B.Cu, F.Silkscreen, B.Silkscreen',
+      ['board', 'top', 'bottom', 'F.Cu', 'B.Cu', 'F.Silkscreen', 'B.Silkscreen'].every((l) => layers.includes(l)),
+      JSON.stringify(layers));
     const count = () => page.evaluate(() => {
       const v = window.vitrine.viewer, gl = v.gl;
       v.render();

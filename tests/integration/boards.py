@@ -40,8 +40,9 @@ def main():
         c = made.get("counts", {})
         check("POST /api/boards: 201, a scene, and its counts: 12 parts, 5 resistors with the "
               "model, 7 placeholders, 2 on the bottom, 13 trace segments on 2 layers",
-              st == 201 and c == {"components": 12, "with_models": 5, "placeholders": 7,
-                                  "bottom": 2, "trace_segments": 13, "trace_layers": 2},
+              st == 201 and {k: v for k, v in c.items() if k != "label_strokes"} ==
+              {"components": 12, "with_models": 5, "placeholders": 7, "bottom": 2,
+               "trace_segments": 13, "trace_layers": 2} and c.get("label_strokes", 0) > 20,
               (st, body[:400]))
         sid = made.get("id")
         st, _, body = d.request("GET", f"/api/scenes/{sid}")
@@ -76,6 +77,42 @@ def main():
               tf["primitive"]["params"]["lines"].count(";") == 10 and
               tf["primitive"]["params"]["side"] == "top" and tb["primitive"]["params"]["side"] == "bottom" and
               tb["primitive"]["params"]["z"] < -1.6 and tf["rotation"] == [-90, 0, 0], (tf, tb))
+
+        # Labels: every placeholder's reference on its face away from the board, one batch a
+        # side, not pickable; each stroke inside its part's footprint at the face's height.
+        lf, lb = inst.get("labels F.Silkscreen"), inst.get("labels B.Silkscreen")
+        def strokes(batch):
+            return [[float(v) for v in line.split(",")]
+                    for line in batch["primitive"]["params"]["lines"].split(";")]
+        holders = {n: i for n, i in inst.items() if "placeholder" in i.get("info", {})}
+        def owner(line):
+            """The placeholder whose footprint (board plane) holds both ends, and the face's
+            height there, or None."""
+            for name, i in holders.items():
+                p = i["primitive"]["params"]
+                bottom = i["layer"] == "bottom"
+                x, z = i["translation"][0], i["translation"][2]
+                ax = rotate(i["quaternion"], [1, 0, 0])
+                az = rotate(i["quaternion"], [0, 0, 1])
+                def inside(px, py):
+                    dx, dz = px - x, -py - z
+                    return (abs(dx * ax[0] + dz * ax[2]) <= p["w"] / 2 + 1e-6 and
+                            abs(dx * az[0] + dz * az[2]) <= p["d"] / 2 + 1e-6)
+                if inside(line[0], line[1]) and inside(line[2], line[3]):
+                    face = -(1.6 + p["h"] + 0.01) if bottom else p["h"] + 0.01
+                    return name, abs(line[5] - face) < 1e-4
+            return None
+        own_f = [owner(l) for l in strokes(lf)] if lf else []
+        own_b = [owner(l) for l in strokes(lb)] if lb else []
+        check("labels: one batch a side (F.Silkscreen, B.Silkscreen), not pickable, every stroke on "
+              "a placeholder's outer face; all 6 top placeholders and C3 underneath labelled",
+              lf and lb and lf.get("pickable") is False and lb.get("pickable") is False and
+              lf["layer"] == "F.Silkscreen" and lb["primitive"]["params"]["side"] == "bottom" and
+              all(o and o[1] for o in own_f + own_b) and
+              {o[0] for o in own_f} == {"C1", "C2", "D1", "U1", "Q1", "J1"} and
+              {o[0] for o in own_b} == {"C3"} and
+              len(own_f) + len(own_b) == c.get("label_strokes"),
+              (own_f, own_b))
 
         st, h, body = d.request("GET", f"/api/scenes/{sid}/scene.gltf")
         g = json_body(body) or {}

@@ -23,6 +23,9 @@ CASES = [
     ("polyline", "lines=0,0,1,0;1,0,1,1,0.2;5,5,6,7&width=0.1&z=0.02"),
     ("polyline", "points=0,0;1,0;1,1;0,1;0,0"),
     ("slab", "points=0,0;4,0;4,1;1,1;1,3;0,3&h=0.3"),
+    ("polyline", "lines=0,0,1,0,0.2,1.5;0,1,1,1"),
+    ("text", "text=R12%20C3&size=1.5"),
+    ("text", "text=U1&side=bottom&color=ffffff"),
 ]
 
 
@@ -83,6 +86,8 @@ def main():
             ("/api/primitives/quad.gltf?p=1,2,3", 400, "bad_parameter", "p must be 12 numbers"),
             ("/api/primitives/polyline.gltf", 400, "bad_parameter", "either lines"),
             ("/api/primitives/line.bin?side=left", 400, "bad_parameter", "side must be"),
+            ("/api/primitives/text.gltf", 400, "bad_parameter", "text is required"),
+            ("/api/primitives/text.gltf?text=a%0Ab", 400, "bad_parameter", "control character"),
         ]:
             st, h, body = d.request("GET", path)
             b = json_body(body) or {}

@@ -400,6 +400,105 @@ static void primitive_canonical_query(void **state)
     vt_primitive_destroy(b);
 }
 
+static void primitive_polyline_lines_have_their_own_height(void **state)
+{
+    (void)state;
+    struct vt_primitive_mesh *p =
+        make("polyline", (struct kv){{{"lines", "0,0,1,0,0.2,2.5;0,1,1,1"}, {"z", "0.5"}}});
+    struct mesh m = mesh_of(p);
+    assert_int_equal(m.nv, 2 * 19);
+    for (uint32_t v = 0; v < m.nv; v++)
+        assert_true(fabs(pos(&m, v)[2] - (v < 19 ? 2.5 : 0.5)) < 1e-6);
+    mesh_free(&m);
+    vt_primitive_destroy(p);
+    expect_error("polyline", (struct kv){{{"lines", "0,0,1,0,0.2,1,7"}}}, "x1,y1,x2,y2[,width[,z]]");
+}
+
+static void font_strokes(void **state)
+{
+    (void)state;
+    double w, seg[64][4];
+    assert_int_equal(vt_text_strokes("", seg, 64, &w), 0);
+    assert_true(w == 0);
+    /* I: three strokes (the bar and two serifs), 4/6 wide. */
+    assert_int_equal(vt_text_strokes("I", seg, 64, &w), 3);
+    assert_true(fabs(w - 4.0 / 6) < 1e-12);
+    /* R1: R's bowl (6 segments) and leg, 1's flag and stem and foot; 2 letters of 6 units less
+     * the last gap. */
+    size_t n = vt_text_strokes("R1", seg, 64, &w);
+    assert_int_equal(n, 10);
+    assert_true(fabs(w - 10.0 / 6) < 1e-12);
+    for (size_t i = 0; i < n; i++)
+        for (int e = 0; e < 2; e++) {
+            assert_true(seg[i][e * 2] >= 0 && seg[i][e * 2] <= w + 1e-12);
+            assert_true(seg[i][e * 2 + 1] >= 0 && seg[i][e * 2 + 1] <= 1 + 1e-12);
+        }
+    /* Counting without a buffer, writing no more than max. */
+    assert_int_equal(vt_text_strokes("R1", NULL, 0, NULL), 10);
+    assert_int_equal(vt_text_strokes("R1", seg, 2, NULL), 10);
+    /* Lower case is drawn in capitals; unknown characters (a UTF-8 sequence is one) as ?. */
+    double a[64][4], b[64][4], wa, wb;
+    size_t na = vt_text_strokes("ab", a, 64, &wa), nb = vt_text_strokes("AB", b, 64, &wb);
+    assert_int_equal(na, nb);
+    assert_memory_equal(a, b, na * sizeof a[0]);
+    na = vt_text_strokes("\xc2\xb5", a, 64, &wa); /* U+00B5, micro */
+    nb = vt_text_strokes("?", b, 64, &wb);
+    assert_int_equal(na, nb);
+    assert_true(wa == wb);
+    assert_memory_equal(a, b, na * sizeof a[0]);
+    /* Every character the font names has strokes of its own: none is drawn as ?. */
+    const char *all = "ABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_.,+/()*:#=";
+    double q[64][4];
+    size_t nq = vt_text_strokes("?", q, 64, NULL);
+    for (const char *c = all; *c; c++) {
+        char one[2] = {*c, 0};
+        size_t k = vt_text_strokes(one, a, 64, NULL);
+        assert_true(k > 0);
+        assert_false(k == nq && !memcmp(a, q, k * sizeof a[0]));
+    }
+}
+
+static void primitive_text(void **state)
+{
+    (void)state;
+    struct vt_primitive_mesh *p =
+        make("text", (struct kv){{{"text", "R1"}, {"size", "2"}, {"width", "0.2"}}});
+    struct mesh m = mesh_of(p);
+    double mn[3], mx[3], w;
+    bounds(&m, mn, mx);
+    vt_text_strokes("R1", NULL, 0, &w);
+    /* Centred: within the text's box (2 w by 2) and half a stroke; R's stem reaches the left. */
+    assert_true(fabs(mn[0] + w + 0.1) < 0.011 && mx[0] <= w + 0.1 + 1e-6);
+    assert_true(fabs(mn[1] + 1.1) < 0.011 && fabs(mx[1] - 1.1) < 0.011);
+    assert_true(mn[2] == 0 && mx[2] == 0);
+    expect_normals_agree(&m);
+    /* 10 strokes of 2 (4 segments a half circle) + 1 + 1 vertices. */
+    assert_int_equal(m.nv, 10 * 11);
+    mesh_free(&m);
+    vt_primitive_destroy(p);
+    /* Underneath: mirrored in x (reads from -Z), facing -Z. */
+    struct vt_primitive_mesh *t = make("text", (struct kv){{{"text", "F"}}});
+    struct vt_primitive_mesh *b = make("text", (struct kv){{{"text", "F"}, {"side", "bottom"}}});
+    struct mesh mt = mesh_of(t), mb = mesh_of(b);
+    assert_int_equal(mt.nv, mb.nv);
+    for (uint32_t v = 0; v < mb.nv; v++) { /* each vertex underneath is one on top mirrored */
+        bool found = false;
+        for (uint32_t u = 0; u < mt.nv && !found; u++)
+            found = fabs(pos(&mt, u)[0] + pos(&mb, v)[0]) < 1e-6 &&
+                    fabs(pos(&mt, u)[1] - pos(&mb, v)[1]) < 1e-6;
+        assert_true(found);
+        assert_true(nrm(&mb, v)[2] == -1);
+    }
+    expect_normals_agree(&mb);
+    mesh_free(&mt);
+    mesh_free(&mb);
+    vt_primitive_destroy(t);
+    vt_primitive_destroy(b);
+    expect_error("text", (struct kv){{{"size", "1"}}}, "text is required");
+    expect_error("text", (struct kv){{{"text", "a\tb"}}}, "control character");
+    expect_error("text", (struct kv){{{"text", "R1"}, {"size", "0"}}}, "size must be above 0");
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -410,6 +509,9 @@ int main(void)
         cmocka_unit_test(primitive_sphere),
         cmocka_unit_test(primitive_line_and_bottom_side),
         cmocka_unit_test(primitive_polyline_batches),
+        cmocka_unit_test(primitive_polyline_lines_have_their_own_height),
+        cmocka_unit_test(font_strokes),
+        cmocka_unit_test(primitive_text),
         cmocka_unit_test(primitive_slab_extrudes_a_concave_outline),
         cmocka_unit_test(primitive_errors_name_the_parameter),
         cmocka_unit_test(primitive_canonical_query),

@@ -220,8 +220,13 @@ char *vt_model_summary(const struct vt_model *model, struct vt_error *err);
  *   sphere     r segments            UV sphere, segments round, segments/2 from pole to pole
  *   line       a = x,y  b = x,y  width  z  segments  side     a thick line in XY with round
  *              caps (segments per half circle); side "top" faces +Z, "bottom" -Z
- *   polyline   lines = x1,y1,x2,y2[,width];...  or  points = x,y;x,y;...  width z segments side
- *              many thick lines in one mesh (a batch: one draw call)
+ *   polyline   lines = x1,y1,x2,y2[,width[,z]];...  or  points = x,y;x,y;...  width z segments
+ *              side: many thick lines in one mesh (a batch: one draw call); a line's own width
+ *              and height z where given
+ *   slab       points = x,y;...  h   a simple polygon (either winding) extruded from z 0 to h
+ *   text       text size width z segments side    a label in Vitrine's stroke font (see
+ *              vt_text_strokes), cap height size, strokes width thick, centred on the origin in
+ *              XY, reading along +X; side "bottom" mirrors it to read from below
  *
  * Every type also takes color = RRGGBB. Parameters come through a lookup (a query string,
  * command-line options): get(user, name) returns the text or NULL when absent. */
@@ -236,7 +241,8 @@ const char *const *vt_primitive_params(const char *type);
 enum vt_status vt_primitive_create(struct vt_primitive_mesh **out, const char *type, vt_param_fn get,
                                    void *user, struct vt_error *err);
 /* The parameters as a canonical query string ("w=1&h=2&d=3&color=cccccc"): every parameter,
- * defaults filled in, numbers in shortest round-trip form. Equal strings mean equal output. */
+ * defaults filled in, numbers in shortest round-trip form, values percent-encoded where a URL
+ * needs it (a text's spaces). Equal strings mean equal output. */
 const char *vt_primitive_query(const struct vt_primitive_mesh *p);
 size_t vt_primitive_vertex_count(const struct vt_primitive_mesh *p);
 size_t vt_primitive_triangle_count(const struct vt_primitive_mesh *p);
@@ -245,6 +251,13 @@ size_t vt_primitive_triangle_count(const struct vt_primitive_mesh *p);
 enum vt_status vt_primitive_gltf(const struct vt_primitive_mesh *p, const char *bin_uri, char **json,
                                  uint8_t **bin, size_t *bin_size, struct vt_error *err);
 void vt_primitive_destroy(struct vt_primitive_mesh *p); /* accepts NULL */
+
+/* Text in Vitrine's stroke font: capitals, digits and - _ . , + / ( ) * : # = ? (lower case is
+ * drawn in capitals, any other character, a UTF-8 sequence counting as one, as ?). Its strokes
+ * as line segments {x1, y1, x2, y2} for a cap height of 1: left to right along +X from x = 0,
+ * the baseline on y = 0; a dot is a segment of no length. Writes up to max of them to seg (NULL
+ * to count), the text's width to *width (may be NULL); returns how many there are. */
+size_t vt_text_strokes(const char *text, double (*seg)[4], size_t max, double *width);
 
 #ifdef __cplusplus
 }

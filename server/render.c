@@ -98,6 +98,8 @@ struct vtr_scene {
     GLuint instances;
     double min[3], max[3];
     size_t bytes;
+    /* The lights: the viewer's defaults, or a scene's (extras.vitrine ambient and light). */
+    float ambient[3], light_color[3], light_direction[3];
 };
 
 static struct material default_material(void);
@@ -891,17 +893,25 @@ struct walk {
     unsigned char *on_path; /* nodes between the root and the one walked: a cycle if seen */
 };
 
-/* The colour of a scene's "RRGGBB" override into tint (a = 1); false when there is none. */
-static bool tint_of(const cJSON *o, float *tint)
+/* "RRGGBB" (or "#RRGGBB", the string under key in o) into rgb; false when there is none. */
+static bool rgb_of(const cJSON *o, const char *key, float *rgb)
 {
-    const char *c = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(o, "color"));
+    const char *c = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(o, key));
     if (c && c[0] == '#')
         c++;
     if (!c || strlen(c) != 6 || strspn(c, "0123456789abcdefABCDEF") != 6)
         return false;
     unsigned long v = strtoul(c, NULL, 16);
     for (int i = 0; i < 3; i++)
-        tint[i] = (float)((v >> (16 - 8 * i)) & 0xff) / 255.0f;
+        rgb[i] = (float)((v >> (16 - 8 * i)) & 0xff) / 255.0f;
+    return true;
+}
+
+/* The colour of a scene's override into tint (a = 1); false when there is none. */
+static bool tint_of(const cJSON *o, float *tint)
+{
+    if (!rgb_of(o, "color", tint))
+        return false;
     tint[3] = 1;
     return true;
 }
@@ -960,10 +970,20 @@ static float *instance_floats(struct loader *ld, const cJSON *attrs, const char 
     return out;
 }
 
+/* The tint of the node named name under overrides ({name: {color}}), else tint. */
+static void override_tint(const cJSON *overrides, const cJSON *node, const float *tint, float *out)
+{
+    memcpy(out, tint, 4 * sizeof *out);
+    const char *name = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(node, "name"));
+    if (name && cJSON_IsObject(overrides))
+        tint_of(cJSON_GetObjectItemCaseSensitive(overrides, name), out);
+}
+
 /* Node index and its subtree under parent's matrix. A scene's extras (vitrine: visible,
- * color, and per-copy instances for instanced nodes) hide or tint what they say. */
+ * color, overrides per geometry and per-copy instances for instanced nodes) hide or tint what
+ * they say: a geometry's own colour before its instance's, as in the viewer. */
 static enum vt_status walk_node(struct walk *w, long long index, const double *parent, int depth,
-                                const cJSON *copies, const float *tint_in)
+                                const cJSON *copies, const float *tint_in, const cJSON *overrides)
 {
     const cJSON *n = element(w->ld->nodes, w->ld->nnodes, index);
     if (!cJSON_IsObject(n))
@@ -984,6 +1004,9 @@ static enum vt_status walk_node(struct walk *w, long long index, const double *p
     const cJSON *list = cJSON_GetObjectItemCaseSensitive(vx, "instances");
     if (cJSON_IsArray(list))
         copies = list;
+    const cJSON *own = cJSON_GetObjectItemCaseSensitive(vx, "overrides");
+    if (cJSON_IsObject(own))
+        overrides = own;
     double local[16];
     if (!numbers_of(n, "matrix", local, 16)) {
         double t[3] = {0, 0, 0}, q[4] = {0, 0, 0, 1}, sc[3] = {1, 1, 1};
@@ -1022,9 +1045,10 @@ static enum vt_status walk_node(struct walk *w, long long index, const double *p
                 const cJSON *copy = cJSON_GetArrayItem(copies, (int)i);
                 if (hidden(copy))
                     continue;
-                float ti[4];
-                memcpy(ti, tint, sizeof ti);
-                tint_of(copy, ti);
+                float ti[4], tc[4];
+                memcpy(tc, tint, sizeof tc);
+                tint_of(copy, tc);
+                override_tint(cJSON_GetObjectItemCaseSensitive(copy, "overrides"), n, tc, ti);
                 double tt[3] = {0, 0, 0}, q[4] = {0, 0, 0, 1}, ss[3] = {1, 1, 1}, im[16], mm[16];
                 for (int k = 0; k < 3; k++) {
                     if (t)
@@ -1043,7 +1067,9 @@ static enum vt_status walk_node(struct walk *w, long long index, const double *p
             free(r);
             free(sc);
         } else {
-            st = add_ref(w, mesh, m, tint);
+            float tn[4];
+            override_tint(overrides, n, tint, tn);
+            st = add_ref(w, mesh, m, tn);
         }
         if (st)
             return st;
@@ -1051,7 +1077,7 @@ static enum vt_status walk_node(struct walk *w, long long index, const double *p
     const cJSON *c;
     w->on_path[index] = 1;
     cJSON_ArrayForEach(c, cJSON_GetObjectItemCaseSensitive(n, "children")) {
-        st = walk_node(w, index_of(c), m, depth + 1, copies, tint);
+        st = walk_node(w, index_of(c), m, depth + 1, copies, tint, overrides);
         if (st != VT_OK)
             return st;
     }
@@ -1065,6 +1091,28 @@ static int ref_order(const void *a, const void *b)
     if (x->mesh != y->mesh)
         return x->mesh < y->mesh ? -1 : 1;
     return (int)x->mirrored - (int)y->mirrored;
+}
+
+/* The viewer's lights (vitrine.js: ambient 0.35, a light of 0.85 from (0.4, 0.7, 0.6) in view
+ * space), or those a scene's extras.vitrine give (ambient RRGGBB, light {direction, color}). */
+static void scene_lights(struct vtr_scene *s, const cJSON *scene)
+{
+    static const double dir[3] = {0.4, 0.7, 0.6};
+    double d[3];
+    memcpy(d, dir, sizeof d);
+    for (int i = 0; i < 3; i++)
+        s->ambient[i] = 0.35f, s->light_color[i] = 0.85f;
+    const cJSON *vx = cJSON_GetObjectItemCaseSensitive(
+        cJSON_GetObjectItemCaseSensitive(scene, "extras"), "vitrine");
+    const cJSON *light = cJSON_GetObjectItemCaseSensitive(vx, "light");
+    rgb_of(vx, "ambient", s->ambient);
+    rgb_of(light, "color", s->light_color);
+    double q[3];
+    if (numbers_of(light, "direction", q, 3) && (q[0] || q[1] || q[2]))
+        memcpy(d, q, sizeof d);
+    double l = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    for (int i = 0; i < 3; i++)
+        s->light_direction[i] = (float)(d[i] / l);
 }
 
 /* Nodes with meshes, sorted by mesh (then mirrored last), are the instances: consecutive ids
@@ -1082,10 +1130,11 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
     const cJSON *scenes = cJSON_GetObjectItemCaseSensitive(ld->root, "scenes");
     long long si = int_of(ld->root, "scene", 0);
     const cJSON *scene = si >= 0 && si < INT32_MAX ? cJSON_GetArrayItem(scenes, (int)si) : NULL;
+    scene_lights(s, scene);
     if (scene) {
         const cJSON *r;
         cJSON_ArrayForEach(r, cJSON_GetObjectItemCaseSensitive(scene, "nodes")) {
-            if ((st = walk_node(&w, index_of(r), NULL, 0, NULL, no_tint)) != VT_OK)
+            if ((st = walk_node(&w, index_of(r), NULL, 0, NULL, no_tint, NULL)) != VT_OK)
                 break;
         }
     } else {
@@ -1105,7 +1154,7 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
         }
         for (size_t i = 0; i < nn && st == VT_OK; i++)
             if (!child[i])
-                st = walk_node(&w, (long long)i, NULL, 0, NULL, no_tint);
+                st = walk_node(&w, (long long)i, NULL, 0, NULL, no_tint, NULL);
         free(child);
     }
     free(w.on_path);
@@ -1593,10 +1642,9 @@ enum vt_status vtr_render(struct vtr_renderer *r, const struct vtr_scene *s,
     glUniform1i(r->u.instances, 1);
     glUniform1i(r->u.batch_vertices, 0);
     glUniform1i(r->u.lighting, 1);
-    glUniform3f(r->u.ambient_light, 0.35f, 0.35f, 0.35f);
-    glUniform3f(r->u.light_color, 0.85f, 0.85f, 0.85f);
-    double l[3] = {0.4, 0.7, 0.6}, ll = sqrt(l[0] * l[0] + l[1] * l[1] + l[2] * l[2]);
-    glUniform3f(r->u.light_direction, (float)(l[0] / ll), (float)(l[1] / ll), (float)(l[2] / ll));
+    glUniform3fv(r->u.ambient_light, 1, s->ambient);
+    glUniform3fv(r->u.light_color, 1, s->light_color);
+    glUniform3fv(r->u.light_direction, 1, s->light_direction);
     glUniform1f(r->u.point_size, 4); /* the viewer's at devicePixelRatio 1 */
     glUniform1i(r->u.texture, 0);
     glActiveTexture(GL_TEXTURE1);

@@ -146,20 +146,21 @@ def main():
             check("asked again: the same file (cached)", st2 == 200 and body2 == body and
                   h2.get("etag") == h.get("etag"), st2)
 
-            def shot(instances):
-                st, _, b = post(d, {"background": "000000", "instances": instances})
+            def shot(instances, **scene):
+                st, _, b = post(d, dict({"background": "000000", "instances": instances}, **scene))
                 i = (json_body(b) or {}).get("id")
                 st, _, b = d.request("GET", f"/api/scenes/{i}/thumbnail.png?w=160")
                 if st != 200:
                     return None
                 im = png.decode(b)
-                drawn = red = 0
+                drawn = red = green = 0
                 for y in range(im.height):
                     for x in range(im.width):
                         p = im.pixel(x, y)
                         drawn += sum(p) > 30
                         red += p[0] > 80 and p[0] > 3 * p[1] and p[0] > 3 * p[2]
-                return drawn, red
+                        green += p[1] > 80 and p[1] > 3 * p[0] and p[1] > 3 * p[2]
+                return drawn, red, green
             two = [{"model": vase, "translation": [-1, 0, 0]},
                    {"model": vase, "translation": [1, 0, 0], "color": "ff0000"}]
             plain = shot([two[0], dict(two[1], color="cccccc")])
@@ -169,6 +170,25 @@ def main():
                   f"{red})", plain and red and red[1] > plain[1] + 300, (plain, red))
             check(f"a hidden instance is not drawn in it (red pixels {red} -> {hidden})",
                   hidden and red and hidden[1] < red[1] / 20, (red, hidden))
+            # One geometry's colour: the right vase's lid green, the rest of it (and the other
+            # vase) as they were; an instance colour with it keeps the lid green.
+            lid = shot([two[0], dict(two[1], color="cccccc", overrides={"lid": {"color": "00ff00"}})])
+            both = shot([two[0], dict(two[1], overrides={"lid": {"color": "00ff00"}})])
+            check(f"a per-geometry colour override tints that geometry only (green {plain[2]} -> "
+                  f"{lid[2]}; with the instance red, red {both[1]} and green {both[2]})",
+                  lid and both and lid[2] > plain[2] + 50 and lid[1] <= plain[1] + 10 and
+                  both[2] > 50 and abs(both[2] - lid[2]) < 20 and 300 < both[1] < red[1],
+                  (plain, lid, both))
+            # The scene's lights: no ambient and a black light leave the models black.
+            dark = shot(two, ambient="000000", light={"color": "000000"})
+            dim = shot(two, ambient="101010", light={"color": "303030"})
+            check(f"the scene's ambient and light colours are the thumbnail's (lit pixels "
+                  f"{plain[0]} -> {dim[0]} dim -> {dark[0]} unlit)",
+                  dark and dim and dark[0] < plain[0] / 20 and dark[0] < dim[0] < plain[0],
+                  (plain, dim, dark))
+            side = shot(two, light={"direction": [-1, 0, 0.2]})
+            check("the scene's light direction is the thumbnail's (a light from the left: another "
+                  "picture)", side and side != red, (red, side))
 
         # Invalid documents: which instance, which field.
         for doc, words in [

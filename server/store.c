@@ -705,6 +705,85 @@ enum vt_status vtd_scene_remove(struct vtd_store *s, const char *id, struct vt_e
     return VT_OK;
 }
 
+struct scene_entry {
+    char id[VTD_ID_LEN + 1];
+    struct timespec mtime;
+};
+
+static int newest_first(const void *a, const void *b)
+{
+    const struct scene_entry *x = a, *y = b;
+    if (x->mtime.tv_sec != y->mtime.tv_sec)
+        return x->mtime.tv_sec < y->mtime.tv_sec ? 1 : -1;
+    if (x->mtime.tv_nsec != y->mtime.tv_nsec)
+        return x->mtime.tv_nsec < y->mtime.tv_nsec ? 1 : -1;
+    return strcmp(x->id, y->id);
+}
+
+enum vt_status vtd_scene_list(struct vtd_store *s, char (**ids)[VTD_ID_LEN + 1], time_t **mtimes,
+                              size_t *count, struct vt_error *err)
+{
+    *ids = NULL;
+    *mtimes = NULL;
+    *count = 0;
+    int fd = openat(s->scenes, ".", O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    DIR *d = fd >= 0 ? fdopendir(fd) : NULL;
+    if (!d) {
+        if (fd >= 0)
+            close(fd);
+        return fail(err, VT_ERR_IO, "scenes", "%s", strerror(errno));
+    }
+    struct scene_entry *e = NULL;
+    size_t n = 0, cap = 0;
+    enum vt_status st = VT_OK;
+    struct dirent *de;
+    while ((de = readdir(d))) {
+        size_t len = strlen(de->d_name);
+        if (len != VTD_ID_LEN + 5 || strcmp(de->d_name + VTD_ID_LEN, ".json") != 0)
+            continue;
+        char id[VTD_ID_LEN + 1];
+        memcpy(id, de->d_name, VTD_ID_LEN);
+        id[VTD_ID_LEN] = 0;
+        struct stat sb;
+        if (!vtd_id_valid(id) || fstatat(s->scenes, de->d_name, &sb, AT_SYMLINK_NOFOLLOW) != 0 ||
+            !S_ISREG(sb.st_mode))
+            continue; /* removed meanwhile, or not ours */
+        if (n == cap) {
+            cap = cap ? cap * 2 : 64;
+            struct scene_entry *g = realloc(e, cap * sizeof *e);
+            if (!g) {
+                st = fail(err, VT_ERR_NOMEM, "scenes", "out of memory");
+                break;
+            }
+            e = g;
+        }
+        memcpy(e[n].id, id, sizeof id);
+        e[n].mtime = sb.st_mtim;
+        n++;
+    }
+    closedir(d);
+    if (st == VT_OK && n) {
+        qsort(e, n, sizeof *e, newest_first);
+        *ids = malloc(n * sizeof **ids);
+        *mtimes = malloc(n * sizeof **mtimes);
+        if (!*ids || !*mtimes) {
+            free(*ids);
+            free(*mtimes);
+            *ids = NULL;
+            *mtimes = NULL;
+            st = fail(err, VT_ERR_NOMEM, "scenes", "out of memory");
+        } else {
+            for (size_t i = 0; i < n; i++) {
+                memcpy((*ids)[i], e[i].id, sizeof e[i].id);
+                (*mtimes)[i] = e[i].mtime.tv_sec;
+            }
+            *count = n;
+        }
+    }
+    free(e);
+    return st;
+}
+
 /* ---- A scene's rendering files: ROOT/scenes/ID.d/ ----------------------------------------- */
 
 static int scene_dir(struct vtd_store *s, const char *id, bool create)

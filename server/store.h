@@ -16,6 +16,7 @@
 #include <stddef.h>
 #include <stdint.h>
 #include <sys/stat.h>
+#include <time.h>
 
 #define VTD_ID_LEN 26 /* base32 of 128 random bits */
 
@@ -94,6 +95,10 @@ enum vt_status vtd_scene_write(struct vtd_store *store, const char *id, const ch
 enum vt_status vtd_scene_read(struct vtd_store *store, const char *id, char **text, size_t *n,
                               struct stat *st, struct vt_error *err);
 enum vt_status vtd_scene_remove(struct vtd_store *store, const char *id, struct vt_error *err);
+/* The stored scenes, newest first: ids and modification times (seconds), malloc'd arrays of
+ * *count (the caller frees both). */
+enum vt_status vtd_scene_list(struct vtd_store *store, char (**ids)[VTD_ID_LEN + 1],
+                              time_t **mtimes, size_t *count, struct vt_error *err);
 
 /* A scene's rendering files, ROOT/scenes/ID.d/ (removed with the scene and when it is
  * replaced): rel is NAME or SUBDIR/NAME, written under a temporary name and renamed. */

@@ -1359,6 +1359,70 @@ static cJSON *scene_urls(const char *id)
     return urls;
 }
 
+/* GET /api/scenes: the stored scenes, newest first, paged as the models are: each its id,
+ * name, instance count, modification time and urls. */
+static enum MHD_Result list_scenes(struct server *sv, struct request *rq)
+{
+    size_t offset = 0, limit = sv->cfg.page_size < 50 ? sv->cfg.page_size : 50;
+    if (!parse_uint_arg(rq->c, "offset", &offset, SIZE_MAX / 2) ||
+        !parse_uint_arg(rq->c, "limit", &limit, SIZE_MAX / 2) || limit == 0)
+        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_request",
+                          "offset takes a number, limit a number from 1");
+    if (limit > sv->cfg.page_size)
+        limit = sv->cfg.page_size;
+    char(*ids)[VTD_ID_LEN + 1];
+    time_t *mtimes;
+    size_t total;
+    struct vt_error err = {0};
+    if (vtd_scene_list(sv->store, &ids, &mtimes, &total, &err) != VT_OK)
+        return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "store", err.message);
+    cJSON *b = cJSON_CreateObject();
+    cJSON *arr = cJSON_AddArrayToObject(b, "scenes");
+    for (size_t i = offset; i < total && i < offset + limit; i++) {
+        char *text;
+        size_t n;
+        struct stat st;
+        if (vtd_scene_read(sv->store, ids[i], &text, &n, &st, NULL) != VT_OK)
+            continue; /* deleted since the listing */
+        cJSON *doc = cJSON_ParseWithLength(text, n);
+        free(text);
+        cJSON *e = cJSON_CreateObject();
+        cJSON_AddStringToObject(e, "id", ids[i]);
+        const char *name = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(doc, "name"));
+        if (name)
+            cJSON_AddStringToObject(e, "name", name);
+        else
+            cJSON_AddNullToObject(e, "name");
+        cJSON_AddNumberToObject(e, "instances",
+                                cJSON_GetArraySize(cJSON_GetObjectItemCaseSensitive(doc, "instances")));
+        char when[32];
+        struct tm tm;
+        gmtime_r(&mtimes[i], &tm);
+        strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%SZ", &tm);
+        cJSON_AddStringToObject(e, "modified", when);
+        cJSON *urls = scene_urls(ids[i]);
+        char u[128];
+        snprintf(u, sizeof u, "/api/scenes/%s/thumbnail.png", ids[i]);
+        cJSON_AddStringToObject(urls, "thumbnail", u);
+        cJSON_AddItemToObject(e, "urls", urls);
+        cJSON_AddItemToArray(arr, e);
+        cJSON_Delete(doc);
+    }
+    free(ids);
+    free(mtimes);
+    cJSON_AddNumberToObject(b, "total", (double)total);
+    cJSON_AddNumberToObject(b, "offset", (double)offset);
+    cJSON_AddNumberToObject(b, "limit", (double)limit);
+    if (offset + limit < total) {
+        char next[96];
+        snprintf(next, sizeof next, "/api/scenes?offset=%zu&limit=%zu", offset + limit, limit);
+        cJSON_AddStringToObject(b, "next", next);
+    } else {
+        cJSON_AddNullToObject(b, "next");
+    }
+    return send_json(rq, MHD_HTTP_OK, b);
+}
+
 /* POST /api/scenes or PUT /api/scenes/ID: the body is collected, then checked. */
 static enum MHD_Result scene_begin(struct server *sv, struct request *rq, const char *id)
 {
@@ -2037,7 +2101,9 @@ static enum MHD_Result route(struct server *sv, struct request *rq, const char *
     if (!strcmp(url, "/api/scenes") || !strcmp(url, "/api/scenes/")) {
         if (!strcmp(method, "POST"))
             return scene_begin(sv, rq, NULL);
-        return method_not_allowed(rq, "POST");
+        if (is_get(method))
+            return list_scenes(sv, rq);
+        return method_not_allowed(rq, "GET, HEAD, POST");
     }
     if (!strncmp(url, "/api/scenes/", 12))
         return scene_route(sv, rq, method, url + 12);

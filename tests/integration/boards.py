@@ -12,6 +12,9 @@ import urllib.parse
 
 from vtd import SOURCE_ROOT, Checks, Daemon, json_body, upload_multipart
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tools"))
+import png  # noqa: E402
+
 checks = Checks()
 check = checks.check
 BOARD = os.path.join(SOURCE_ROOT, "tests", "fixtures", "board")
@@ -113,6 +116,36 @@ def main():
               {o[0] for o in own_b} == {"C3"} and
               len(own_f) + len(own_b) == c.get("label_strokes"),
               (own_f, own_b))
+
+        # Render checks: the board's thumbnail from straight above and from straight below.
+        if os.environ.get("VITRINED_HAS_THUMBNAILS", "1") == "1":
+            def look(pitch):
+                st, _, b = d.request("GET", f"/api/scenes/{sid}/thumbnail.png?w=720&h=480&yaw=0&pitch={pitch}")
+                if st != 200:
+                    return None
+                im = png.decode(b)
+                n = {"board": 0, "copper": 0, "label": 0, "resistor": 0}
+                for y in range(im.height):
+                    for x in range(im.width):
+                        r, g_, bl = im.pixel(x, y)
+                        if g_ > r + 25 and g_ > bl + 10:
+                            n["board"] += 1
+                        elif r > bl + 70 and g_ > bl + 30 and r > 90:
+                            n["copper"] += 1
+                        elif min(r, g_, bl) > 190:
+                            n["label"] += 1
+                        elif max(r, g_, bl) < 45 and im.pixel(0, 0) != (r, g_, bl):
+                            n["resistor"] += 1  # the resistor bodies: near black
+                return n
+            top, under = look(89), look(-89)
+            check(f"the board rendered from above: green board, the F.Cu copper, white labels, the "
+                  f"resistors' black bodies ({top})",
+                  top and top["board"] > 20000 and top["copper"] > 600 and top["label"] > 40 and
+                  top["resistor"] > 15, top)
+            check(f"from below: the underside, B.Cu's copper (less of it), C3's label and R5 "
+                  f"({under})",
+                  under and under["board"] > 20000 and 50 < under["copper"] < top["copper"] / 2 and
+                  0 < under["label"] < top["label"] and under["resistor"] > 2, under)
 
         st, h, body = d.request("GET", f"/api/scenes/{sid}/scene.gltf")
         g = json_body(body) or {}

@@ -240,11 +240,33 @@ def main():
         check("a scene whose model was deleted: 409 scene_broken naming the instance",
               st == 409 and b.get("error") == "scene_broken" and "instances[1].model" in
               b.get("message", ""), (st, body[:300]))
+        # The list: every stored scene, newest first, paged.
+        st, _, body = d.request("GET", "/api/scenes")
+        lst = json_body(body) or {}
+        listed = [e.get("id") for e in lst.get("scenes", [])]
+        stored = [e for e in lst.get("scenes", []) if e.get("id") == sid]
+        check(f"GET /api/scenes: the {lst.get('total')} stored scenes, newest first, each with its "
+              "name, instance count, time and urls",
+              st == 200 and lst.get("total") == len(listed) and sid in listed and sid2 in listed and
+              listed.index(sid2) < listed.index(sid) and stored and
+              stored[0].get("instances") == len(smaller["instances"]) and
+              stored[0].get("urls", {}).get("viewer") == f"/view/scene/{sid}" and
+              stored[0].get("urls", {}).get("thumbnail") == f"/api/scenes/{sid}/thumbnail.png" and
+              str(stored[0].get("modified", "")).endswith("Z") and lst.get("next") is None,
+              (st, body[:600]))
+        st, _, body = d.request("GET", "/api/scenes?limit=2&offset=1")
+        page = json_body(body) or {}
+        check("paged: limit 2 from offset 1 gives the next two and a next link",
+              st == 200 and [e["id"] for e in page.get("scenes", [])] == listed[1:3] and
+              page.get("next") == "/api/scenes?offset=3&limit=2", (st, body[:300]))
+        st, _, _ = d.request("GET", "/api/scenes?limit=0")
+        st2, _, _ = d.request("PATCH", "/api/scenes")
+        check("limit=0 is 400, PATCH 405", st == 400 and st2 == 405, (st, st2))
         st, _, _ = d.request("DELETE", f"/api/scenes/{sid}")
         st2, _, _ = d.request("GET", f"/api/scenes/{sid}")
-        check("DELETE: 200, then 404", st == 200 and st2 == 404, (st, st2))
-        st, _, _ = d.request("GET", "/api/scenes")
-        check("GET /api/scenes: 405 (a list is not kept)", st == 405, st)
+        st3, _, body = d.request("GET", "/api/scenes")
+        check("DELETE: 200, then 404, and gone from the list", st == 200 and st2 == 404 and
+              sid not in [e.get("id") for e in (json_body(body) or {}).get("scenes", [])], (st, st2))
 
     with Daemon(args=["--quiet", "--token", "s3cret"]) as d:
         st, _, body = post(d, {"instances": [{"primitive": {"type": "sphere"}}]})

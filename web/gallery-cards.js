@@ -1,5 +1,5 @@
-// The gallery's cards: one per model of GET /api/models (newest first), paged by the list's
-// own `next` link. The page never asks for a `limit`: the server answers 400 to one above its
+// The gallery's cards: one per model of GET /api/models (newest first), and one per scene of
+// GET /api/scenes, each list paged by its own `next` link. The page never asks for a `limit`: the server answers 400 to one above its
 // page size, which the page cannot know, so the server's default page is the safe one.
 
 const NUMBER = new Intl.NumberFormat();
@@ -83,20 +83,25 @@ function thumbnail(model) {
   return box;
 }
 
+// A <time> for an ISO 8601 moment (empty when there is none).
+function timeOf(iso) {
+  const when = document.createElement('time');
+  const t = new Date(iso);
+  if (!Number.isNaN(t.getTime())) {
+    when.dateTime = iso;
+    when.textContent = DAY.format(t);
+    when.title = MOMENT.format(t);
+  }
+  return when;
+}
+
 function meta(model, counts) {
   const p = document.createElement('p');
   p.className = 'card-meta';
   const size = document.createElement('span');
   size.className = 'card-triangles';
   size.textContent = sizeText(counts);
-  const when = document.createElement('time');
-  const created = new Date(model.created);
-  if (!Number.isNaN(created.getTime())) {
-    when.dateTime = model.created;
-    when.textContent = DAY.format(created);
-    when.title = MOMENT.format(created);
-  }
-  p.append(size, ' · ', when);
+  p.append(size, ' · ', timeOf(model.created));
   if (model.warnings_total > 0) {
     const w = document.createElement('span');
     w.className = 'card-warnings';
@@ -123,6 +128,28 @@ export function card(model) {
   return li;
 }
 
+// A scene's card (GET /api/scenes): its thumbnail, name, how many instances, when changed.
+export function sceneCard(scene) {
+  const li = document.createElement('li');
+  li.className = 'card';
+  li.dataset.id = scene.id;
+  const a = document.createElement('a');
+  a.className = 'card-link';
+  a.href = scene.urls?.viewer ?? `/view/scene/${encodeURIComponent(scene.id)}`;
+  const name = document.createElement('h3');
+  name.className = 'card-name';
+  name.textContent = scene.name || 'Untitled scene';
+  const p = document.createElement('p');
+  p.className = 'card-meta';
+  const size = document.createElement('span');
+  size.className = 'card-instances';
+  size.textContent = plural(scene.instances ?? 0, 'instance');
+  p.append(size, ' · ', timeOf(scene.modified));
+  a.append(thumbnail({ id: scene.id, name: name.textContent, urls: scene.urls }), name, p);
+  li.append(a);
+  return li;
+}
+
 async function errorText(res) {
   try {
     const body = await res.json();
@@ -131,14 +158,17 @@ async function errorText(res) {
   return `${res.status} ${res.statusText}`;
 }
 
-// The list and its "More" button. `ids` holds every model shown: the list pages by offset, so
-// a model uploaded here (added at the top) pushes one already shown onto the next page.
+// The list and its "More" button. `ids` holds every entry shown: the list pages by offset, so
+// a model uploaded here (added at the top) pushes one already shown onto the next page. The
+// models' by default; for scenes: url '/api/scenes', key 'scenes', card sceneCard, and a
+// `section` hidden while there are none.
 export class Gallery {
-  constructor({ list, more, total, empty, error }) {
-    Object.assign(this, { list, more, total, empty, error });
+  constructor({ list, more, total, empty, error, section = null, url = '/api/models', key = 'models',
+                card: make = card }) {
+    Object.assign(this, { list, more, total, empty, error, section, key, make });
     this.ids = new Set();
     this.count = 0;
-    this.next = '/api/models';
+    this.next = url;
     more.addEventListener('click', () => this.loadNext());
   }
 
@@ -156,8 +186,9 @@ export class Gallery {
       this.list.dataset.state = 'ready';
       this.more.textContent = 'More';
     } catch (e) {
-      this.error.textContent = `The models could not be listed (${e.message}).`;
+      this.error.textContent = `The ${this.key} could not be listed (${e.message}).`;
       this.error.hidden = false;
+      if (this.section) this.section.hidden = false; // say so, even with nothing listed yet
       this.list.dataset.state = 'error';
       this.more.textContent = 'Try again';
     } finally {
@@ -169,10 +200,10 @@ export class Gallery {
   }
 
   showPage(page) {
-    for (const model of page.models ?? []) {
-      if (this.ids.has(model.id)) continue;
-      this.ids.add(model.id);
-      this.list.append(card(model));
+    for (const entry of page[this.key] ?? []) {
+      if (this.ids.has(entry.id)) continue;
+      this.ids.add(entry.id);
+      this.list.append(this.make(entry));
     }
     this.next = page.next ?? null;
     this.setTotal(page.total ?? this.ids.size);
@@ -182,13 +213,14 @@ export class Gallery {
   prepend(model) {
     if (this.ids.has(model.id)) return;
     this.ids.add(model.id);
-    this.list.prepend(card(model));
+    this.list.prepend(this.make(model));
     this.setTotal(this.count + 1);
   }
 
   setTotal(n) {
     this.count = n;
     this.total.textContent = `(${NUMBER.format(n)})`;
-    this.empty.hidden = n > 0;
+    if (this.empty) this.empty.hidden = n > 0;
+    if (this.section) this.section.hidden = n === 0;
   }
 }

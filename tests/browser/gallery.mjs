@@ -389,6 +389,51 @@ const tests = {
     await context.close();
   },
 
+  async scenes_are_listed_once_there_is_one({ browser, checks }) {
+    const name = 'scenes';
+    let { page, watched, context } = await openPage(browser, daemon.url('/'));
+    await galleryReady(page);
+    await page.waitForFunction(() => document.getElementById('scenes').dataset.state !== 'loading', null, WAIT);
+    const before = await page.evaluate(() => document.getElementById('scenes-section').hidden);
+    await context.close();
+    const model = await daemon.uploadObj('scene part', TRIANGLE);
+    const res = await fetch(daemon.url('/api/scenes'), {
+      method: 'POST', headers: { 'Content-Type': 'application/json' },
+      body: JSON.stringify({ name: 'a shelf', instances: [{ model: model.id }, { model: model.id, translation: [2, 0, 0] },
+        { primitive: { type: 'box', params: { w: 3, h: 0.1, d: 1 } } }] }),
+    });
+    const made = await res.json();
+    ({ page, watched, context } = await openPage(browser, daemon.url('/')));
+    await galleryReady(page);
+    const card = page.locator('#scenes li.card').first();
+    await card.locator('.thumb[data-thumb="image"]').waitFor(WAIT);
+    const shown = await page.evaluate(() => ({
+      hidden: document.getElementById('scenes-section').hidden,
+      total: document.getElementById('scenes-total').textContent,
+      cards: [...document.querySelectorAll('#scenes li.card')].map((li) => ({
+        id: li.dataset.id, name: li.querySelector('.card-name').textContent,
+        meta: li.querySelector('.card-meta').textContent,
+        href: li.querySelector('a.card-link').getAttribute('href'),
+        img: li.querySelector('.thumb img')?.naturalWidth })),
+      inModels: [...document.querySelectorAll('#models li.card')].some((li) => li.querySelector('.card-name').textContent === 'a shelf'),
+    }));
+    checks.check(`${name}: hidden while there are none`, before === true, String(before));
+    checks.check(`${name}: then a section with the scene's card (name, 3 instances, its thumbnail, a link ` +
+      'to the scene viewer), not among the models',
+    res.status === 201 && !shown.hidden && shown.total === '(1)' && shown.cards.length === 1 &&
+      shown.cards[0].id === made.id && shown.cards[0].name === 'a shelf' &&
+      /^3 instances · \S/.test(shown.cards[0].meta) && shown.cards[0].href === `/view/scene/${made.id}` &&
+      shown.cards[0].img === 512 && !shown.inModels, JSON.stringify(shown));
+    await page.locator('#scenes li.card a').first().click();
+    await page.waitForFunction(() => document.body.dataset.state && document.body.dataset.state !== 'loading', null, WAIT);
+    const opened = await page.evaluate(() => ({ path: location.pathname, state: document.body.dataset.state,
+      tree: document.querySelectorAll('#tree li').length }));
+    checks.check(`${name}: the card opens the scene in the viewer, its 3 instances in the tree`,
+      opened.path === `/view/scene/${made.id}` && opened.state === 'ready' && opened.tree === 3, JSON.stringify(opened));
+    noProblems(checks, name, watched);
+    await context.close();
+  },
+
   async gallery_page_has_no_console_errors_or_csp_violations({ browser, checks }) {
     const name = 'clean page';
     const { page, watched, context } = await openPage(browser, daemon.url('/'));

@@ -1111,6 +1111,10 @@ static void scene_lights(struct vtr_scene *s, const cJSON *scene)
     if (numbers_of(light, "direction", q, 3) && (q[0] || q[1] || q[2]))
         memcpy(d, q, sizeof d);
     double l = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    if (!(l > 1e-150) || !isfinite(l)) { /* too short to have a direction (1e-200, 0, 0) */
+        memcpy(d, dir, sizeof d);
+        l = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    }
     for (int i = 0; i < 3; i++)
         s->light_direction[i] = (float)(d[i] / l);
 }

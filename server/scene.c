@@ -300,6 +300,7 @@ cJSON *vtd_scene_check(const char *text, size_t n, struct vtd_store *store, char
 
 /* ---- Composition ---------------------------------------------------------------------------- */
 
+
 /* One distinct source (a stored model, or a primitive with its parameters), merged once. */
 struct source {
     char *key;           /* the model id, or TYPE?QUERY (a batch of traces: 100s of KB) */
@@ -308,6 +309,17 @@ struct source {
     int *instances;      /* indices into the scene's instance list */
     size_t count, cap;
 };
+
+/* A node's name for a source: the model id, or the primitive's type and the start of its
+ * parameters (a batch of traces has hundreds of KB of them). */
+static const char *source_name(const struct source *src, char *buf, size_t size)
+{
+    size_t n = strlen(src->key);
+    if (n < 80)
+        return src->key;
+    snprintf(buf, size, "%.60s...", src->key);
+    return buf;
+}
 
 struct out {
     cJSON *doc, *nodes, *meshes, *accessors, *views, *buffers, *materials, *textures, *images,
@@ -701,6 +713,7 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
     }
     /* The nodes of the scene: per source, its copies. */
     cJSON *roots = cJSON_CreateArray();
+    char name_buf[80];
     int instance_buffer = -1;
     for (size_t s = 0; ok && s < nsrc; s++) {
         struct source *src = &srcs[s];
@@ -747,7 +760,7 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
             }
             /* The group: a node without a mesh holding one instanced node per mesh node. */
             cJSON *group = cJSON_CreateObject();
-            cJSON_AddStringToObject(group, "name", src->key);
+            cJSON_AddStringToObject(group, "name", source_name(src, name_buf, sizeof name_buf));
             cJSON *kids = cJSON_AddArrayToObject(group, "children");
             cJSON *gx = cJSON_AddObjectToObject(group, "extras");
             cJSON_AddItemToObject(cJSON_AddObjectToObject(gx, "vitrine"), "instances", extras);
@@ -789,7 +802,8 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
                 trs_of(x, tt, q, ss);
                 cJSON *node = cJSON_CreateObject();
                 const char *nm = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(x, "name"));
-                cJSON_AddStringToObject(node, "name", nm ? nm : src->key);
+                cJSON_AddStringToObject(node, "name",
+                                        nm ? nm : source_name(src, name_buf, sizeof name_buf));
                 cJSON_AddItemToObject(node, "translation", numbers_json(tt, 3));
                 cJSON_AddItemToObject(node, "rotation", numbers_json(q, 4));
                 cJSON_AddItemToObject(node, "scale", numbers_json(ss, 3));

@@ -588,7 +588,7 @@ class Geometry {
       });
     }
     const { vao, buffers, indexType, layout } = this.uploadPacked(attrs, V, 1, indices);
-    // Its bounds' centre: the members' centres' (for sorting blended draws).
+    // The mean of the members' centres (for sorting blended draws, as a primitive's centre).
     const centers = members.map(({ p }) => p.center).filter(Boolean);
     const center = centers.length ? [0, 1, 2].map((i) => centers.reduce((s, c) => s + c[i], 0) / centers.length) : null;
     const prim = {
@@ -699,17 +699,18 @@ export class Model {
     const i = geometry === undefined ? -1 : this.geometry.nodeIndex(geometry);
     if (geometry !== undefined && i < 0)
       throw new VitrineError('argument', `no geometry ${geometry} in ${this.url}`);
+    const had = this.nodeTinted();
     this.tints.set(i, [r, g, b]);
-    // One geometry's colour can split a merged draw (buildDrawList): the list is rebuilt.
-    return geometry === undefined ? this.placed() : this.changed();
+    return this.recoloured(had);
   }
 
   clearColor(geometry) {
     const i = geometry === undefined ? -1 : this.geometry.nodeIndex(geometry);
     if (geometry !== undefined && i < 0) // -1 would clear the whole model's colour
       throw new VitrineError('argument', `no geometry ${geometry} in ${this.url}`);
+    const had = this.nodeTinted();
     this.tints.delete(i);
-    return geometry === undefined ? this.placed() : this.changed();
+    return this.recoloured(had);
   }
 
   async setTexture(url, geometry) {
@@ -733,6 +734,17 @@ export class Model {
     this.geometry.textures.forEach(apply);
     this.textureOverrides.forEach(apply);
     return this.changed();
+  }
+
+  // Whether a geometry has a colour of its own.
+  nodeTinted() {
+    return [...this.tints.keys()].some((k) => k !== -1);
+  }
+
+  // A colour changed. Where a geometry has (or had) a colour of its own, whether a merged draw
+  // (buildDrawList) still holds depends on the colours: the list is rebuilt; else only the slots.
+  recoloured(hadNodeTints) {
+    return hadNodeTints || this.nodeTinted() ? this.changed() : this.placed();
   }
 
   matrix() {
@@ -810,8 +822,10 @@ export class Viewer extends EventTarget {
     // blocking the page (downloads go on meanwhile) instead of stalling in LINK_STATUS.
     const parallel = gl.getExtension('KHR_parallel_shader_compile');
     if (parallel) {
-      while (!gl.getProgramParameter(prog, parallel.COMPLETION_STATUS_KHR) && !gl.isContextLost())
-        await new Promise((resolve) => setTimeout(resolve, 5));
+      for (const p of [prog, pickProg]) {
+        while (!gl.getProgramParameter(p, parallel.COMPLETION_STATUS_KHR) && !gl.isContextLost())
+          await new Promise((resolve) => setTimeout(resolve, 5));
+      }
     }
     if (!gl.getProgramParameter(prog, gl.LINK_STATUS) && !gl.isContextLost())
       throw shaderError(gl, shaders, prog);
@@ -1236,17 +1250,7 @@ export class Viewer extends EventTarget {
     this.resize();
     if (!this.drawList) this.buildDrawList();
     const list = this.drawList;
-    gl.activeTexture(gl.TEXTURE1);
-    gl.bindTexture(gl.TEXTURE_2D, this.instanceTexture);
-    gl.bindSampler(1, null);
-    if (list.dirtyFrom < list.dirtyTo) { // the rows that hold the changed slots
-      const r0 = Math.floor(list.dirtyFrom / ROW_FLOATS), r1 = Math.ceil(list.dirtyTo / ROW_FLOATS);
-      gl.texSubImage2D(gl.TEXTURE_2D, 0, 0, r0, INSTANCES_PER_ROW * 5, r1 - r0, gl.RGBA, gl.FLOAT,
-                       list.all, r0 * ROW_FLOATS);
-      list.dirtyFrom = Infinity;
-      list.dirtyTo = -Infinity;
-    }
-    gl.activeTexture(gl.TEXTURE0);
+    this.bindInstances();
     gl.viewport(0, 0, this.canvas.width, this.canvas.height);
     const bg = this.background;
     gl.clearColor(bg[0], bg[1], bg[2], 1);
@@ -1292,14 +1296,37 @@ export class Viewer extends EventTarget {
     this.dispatchEvent(new Event('render'));
   }
 
-  // The camera's uniforms of a program (its locations u); returns the view matrix.
-  cameraUniforms(u) {
+  // The instance texture bound to unit 1, the slots changed since the last frame sent first.
+  bindInstances() {
+    const gl = this.gl, list = this.drawList;
+    gl.activeTexture(gl.TEXTURE1);
+    gl.bindTexture(gl.TEXTURE_2D, this.instanceTexture);
+    gl.bindSampler(1, null);
+    if (list.dirtyFrom < list.dirtyTo) { // the rows that hold the changed slots
+      const r0 = Math.floor(list.dirtyFrom / ROW_FLOATS), r1 = Math.ceil(list.dirtyTo / ROW_FLOATS);
+      gl.texSubImage2D(gl.TEXTURE_2D, 0, 0, r0, INSTANCES_PER_ROW * 5, r1 - r0, gl.RGBA, gl.FLOAT,
+                       list.all, r0 * ROW_FLOATS);
+      list.dirtyFrom = Infinity;
+      list.dirtyTo = -Infinity;
+    }
+    gl.activeTexture(gl.TEXTURE0);
+  }
+
+  // The camera's uniforms of a program (its locations u); returns the view matrix. With a pixel
+  // [x, y] (of W x H), the projection is narrowed to that one pixel, drawn into a 1 x 1 target.
+  cameraUniforms(u, pixel = null) {
     const gl = this.gl, view = this.viewMatrix();
     const dist = Math.max(M.length(this.camera.translation), 1e-6);
     const r = this.radius * Math.max(...this.camera.scale.map(Math.abs));
     const near = Math.max(dist - 2 * r, dist * 1e-3, 1e-6), far = dist + 2 * r;
-    gl.uniformMatrix4fv(u.u_projection, false,
-                        M.perspective(FOV, this.canvas.width / this.canvas.height, near, far));
+    const W = this.canvas.width, H = this.canvas.height;
+    let proj = M.perspective(FOV, W / H, near, far);
+    if (pixel) { // clip x' = W (x - cx w), y' likewise: the pixel's square fills the target
+      const cx = (2 * (pixel[0] + 0.5)) / W - 1, cy = (2 * (pixel[1] + 0.5)) / H - 1;
+      const narrow = [W, 0, 0, 0, 0, H, 0, 0, 0, 0, 1, 0, -cx * W, -cy * H, 0, 1];
+      proj = M.multiply(narrow, proj);
+    }
+    gl.uniformMatrix4fv(u.u_projection, false, proj);
     gl.uniformMatrix4fv(u.u_view, false, view);
     gl.uniformMatrix3fv(u.u_view_normal, false, M.normalMatrix(view));
     gl.uniform1i(u.u_instances, 1);
@@ -1343,7 +1370,8 @@ export class Viewer extends EventTarget {
   // them to what is behind.
   pick(clientX, clientY) {
     const gl = this.gl, rect = this.canvas.getBoundingClientRect();
-    if (!rect.width || !rect.height || this.lost || !this.pickProgram || gl.isContextLost()) return null;
+    if (!rect.width || !rect.height || this.lost || this.restoring || !this.pickProgram ||
+        gl.isContextLost()) return null;
     this.resize();
     const W = this.canvas.width, H = this.canvas.height;
     const x = Math.floor(((clientX - rect.left) / rect.width) * W);
@@ -1351,26 +1379,21 @@ export class Viewer extends EventTarget {
     if (x < 0 || y < 0 || x >= W || y >= H) return null;
     if (!this.drawList) this.buildDrawList();
     const list = this.drawList;
+    // A 1 x 1 target: the projection is narrowed to the pixel (cameraUniforms).
     let t = this.pickTarget;
-    if (!t || t.w !== W || t.h !== H) {
-      if (t) {
-        gl.deleteFramebuffer(t.fb);
-        t.rb.forEach((r) => gl.deleteRenderbuffer(r));
-      }
-      t = { w: W, h: H, fb: gl.createFramebuffer(), rb: [gl.createRenderbuffer(), gl.createRenderbuffer()] };
+    if (!t) {
+      t = { fb: gl.createFramebuffer(), rb: [gl.createRenderbuffer(), gl.createRenderbuffer()] };
       gl.bindFramebuffer(gl.FRAMEBUFFER, t.fb);
       [[gl.RGBA8, gl.COLOR_ATTACHMENT0], [gl.DEPTH_COMPONENT24, gl.DEPTH_ATTACHMENT]].forEach(([f, at], i) => {
         gl.bindRenderbuffer(gl.RENDERBUFFER, t.rb[i]);
-        gl.renderbufferStorage(gl.RENDERBUFFER, f, W, H);
+        gl.renderbufferStorage(gl.RENDERBUFFER, f, 1, 1);
         gl.framebufferRenderbuffer(gl.FRAMEBUFFER, at, gl.RENDERBUFFER, t.rb[i]);
       });
       gl.bindRenderbuffer(gl.RENDERBUFFER, null);
       this.pickTarget = t;
     }
     gl.bindFramebuffer(gl.FRAMEBUFFER, t.fb);
-    gl.viewport(0, 0, W, H);
-    gl.enable(gl.SCISSOR_TEST);
-    gl.scissor(x, y, 1, 1);
+    gl.viewport(0, 0, 1, 1);
     gl.clearColor(0, 0, 0, 0);
     gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
     gl.enable(gl.DEPTH_TEST);
@@ -1378,27 +1401,34 @@ export class Viewer extends EventTarget {
     gl.depthMask(true);
     gl.useProgram(this.pickProgram);
     const u = this.pickUniforms;
-    const view = this.cameraUniforms(u);
+    const view = this.cameraUniforms(u, [x, y]);
     gl.uniform1f(u.u_point_size, Math.max(2, window.devicePixelRatio || 1) * 2);
-    gl.activeTexture(gl.TEXTURE1);
-    gl.bindTexture(gl.TEXTURE_2D, this.instanceTexture);
-    gl.bindSampler(1, null);
-    gl.activeTexture(gl.TEXTURE0);
+    gl.uniform1i(u.u_texture, 0);
+    this.bindInstances(); // moved since the last frame: where they are now
     const viewMirrored = M.determinant3(view) < 0, calls = this.drawCalls;
     for (const item of [...list.opaque, ...list.blend]) {
       if (!item.pickable) continue;
-      if (item.material.doubleSided) gl.disable(gl.CULL_FACE);
+      const m = item.material, tex = m.cutoff >= 0 && item.prim.hasUV ? item.texture : null;
+      gl.uniform4fv(u.u_diffuse, m.diffuse);
+      gl.uniform1f(u.u_alpha_cutoff, m.cutoff);
+      gl.uniformMatrix3fv(u.u_uv_transform, false, m.uv);
+      gl.uniform1i(u.u_has_texture, tex ? 1 : 0);
+      gl.bindTexture(gl.TEXTURE_2D, tex ? tex.tex : null);
+      gl.bindSampler(0, tex ? tex.sampler : null);
+      if (m.doubleSided) gl.disable(gl.CULL_FACE);
       else gl.enable(gl.CULL_FACE);
       gl.frontFace(item.mirrored !== viewMirrored ? gl.CW : gl.CCW);
       this.drawItem(item, u);
     }
     this.drawCalls = calls; // a pick is not a frame
     const px = new Uint8Array(4);
-    gl.readPixels(x, y, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
+    gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
     gl.bindVertexArray(null);
-    gl.disable(gl.SCISSOR_TEST);
+    gl.bindTexture(gl.TEXTURE_2D, null);
+    gl.bindSampler(0, null);
     gl.frontFace(gl.CCW);
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    gl.viewport(0, 0, W, H);
     const id = px[0] + px[1] * 256 + px[2] * 65536;
     return id ? list.owners[id - 1] || null : null;
   }

@@ -746,7 +746,9 @@ static enum vt_status build_text(struct args *a)
         return vt_fail_nomem(a->err);
     double w;
     size_t n = vt_text_strokes(text, NULL, 0, &w);
-    double(*seg)[4] = malloc((n ? n : 1) * sizeof *seg);
+    if (!n)
+        return bad(a, "text has nothing to draw (only spaces)");
+    double(*seg)[4] = malloc(n * sizeof *seg);
     if (!seg)
         return vt_fail_nomem(a->err);
     vt_text_strokes(text, seg, n, &w);

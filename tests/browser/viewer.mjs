@@ -523,6 +523,17 @@ const tests = {
       out.hiddenCalls = v.drawCalls;
       out.hiddenDiff = diff(merged, hidden);
       models[12].setNodeVisible('part0', true);
+      // A geometry's own colour equal to its model's (merged: one tint), then the model's changed:
+      // the body keeps its red, the leads take the blue.
+      models[3].setColor(0.95, 0.05, 0.05, 'part0').setColor(0.95, 0.05, 0.05);
+      shot();
+      out.sameTintCalls = v.drawCalls;
+      models[3].setColor(0.05, 0.05, 0.95);
+      const recol = shot();
+      out.recolRed = count(recol, red);
+      out.recolBlue = count(recol, (x, y, z) => z > 150 && x < 80 && y < 80);
+      models[3].clearColor('part0').clearColor();
+      out.recolCleared = diff(merged, shot());
       // Picking by triangles: each copy alone is drawn to find its pixels; pick() there names
       // it, and inside its placed bounding box on screen but off its triangles it does not.
       const M = await import('/math.js');
@@ -581,6 +592,9 @@ const tests = {
       JSON.stringify(r));
     checks.check('one copy\'s body hidden: its pixels go, the others are still one draw',
       r.hiddenDiff > 100 && r.hiddenCalls === 3, JSON.stringify(r));
+    checks.check(`a geometry's colour kept when its model's changes under a merge (red ${r.recolRed}, ` +
+      `blue ${r.recolBlue} pixels)`, r.sameTintCalls === 1 && r.recolRed > 100 && r.recolBlue > 10 &&
+      r.recolCleared === 0, JSON.stringify(r));
     checks.check(`pick() by triangles: ${r.pickOn} pixels of three copies name them, ${r.offBox} inside their ` +
       'bounding boxes but on the background name none, a corner none',
     r.pickOn === 15 && r.pickOnWrong === 0 && r.offBox >= 10 && r.offBoxWrong === 0 && r.corner === null,

@@ -496,6 +496,7 @@ static void primitive_text(void **state)
     vt_primitive_destroy(b);
     expect_error("text", (struct kv){{{"size", "1"}}}, "text is required");
     expect_error("text", (struct kv){{{"text", "a\tb"}}}, "control character");
+    expect_error("text", (struct kv){{{"text", "   "}}}, "nothing to draw");
     expect_error("text", (struct kv){{{"text", "R1"}, {"size", "0"}}}, "size must be above 0");
 }
 

@@ -538,29 +538,45 @@ static bool parse_uint_arg(struct MHD_Connection *c, const char *key, size_t *ou
     return true;
 }
 
-static enum MHD_Result list_models(struct server *sv, struct request *rq)
+/* A list's offset and limit (50 by default; more than page-size is served as page-size, which
+ * the answer's "limit" says). false: a 400 is due. */
+static bool page_args(struct server *sv, struct request *rq, size_t *offset, size_t *limit)
 {
-    /* limit: 50 by default; more than page-size is served as page-size (say so in "limit"). */
-    size_t offset = 0, limit = sv->cfg.page_size < 50 ? sv->cfg.page_size : 50;
-    if (!parse_uint_arg(rq->c, "offset", &offset, SIZE_MAX / 2) ||
-        !parse_uint_arg(rq->c, "limit", &limit, SIZE_MAX / 2) || limit == 0)
-        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_request",
-                          "offset takes a number, limit a number from 1");
-    if (limit > sv->cfg.page_size)
-        limit = sv->cfg.page_size;
-    cJSON *b = cJSON_CreateObject();
-    cJSON *arr = cJSON_AddArrayToObject(b, "models");
-    size_t total = vtd_catalog_page(sv->catalog, offset, limit, arr);
+    *offset = 0;
+    *limit = sv->cfg.page_size < 50 ? sv->cfg.page_size : 50;
+    if (!parse_uint_arg(rq->c, "offset", offset, SIZE_MAX / 2) ||
+        !parse_uint_arg(rq->c, "limit", limit, SIZE_MAX / 2) || *limit == 0)
+        return false;
+    if (*limit > sv->cfg.page_size)
+        *limit = sv->cfg.page_size;
+    return true;
+}
+
+/* A page's total, offset, limit and next link (null on the last page). */
+static void page_links(cJSON *b, const char *path, size_t total, size_t offset, size_t limit)
+{
     cJSON_AddNumberToObject(b, "total", (double)total);
     cJSON_AddNumberToObject(b, "offset", (double)offset);
     cJSON_AddNumberToObject(b, "limit", (double)limit);
     if (offset + limit < total) {
         char next[96];
-        snprintf(next, sizeof next, "/api/models?offset=%zu&limit=%zu", offset + limit, limit);
+        snprintf(next, sizeof next, "%s?offset=%zu&limit=%zu", path, offset + limit, limit);
         cJSON_AddStringToObject(b, "next", next);
     } else {
         cJSON_AddNullToObject(b, "next");
     }
+}
+
+static enum MHD_Result list_models(struct server *sv, struct request *rq)
+{
+    size_t offset, limit;
+    if (!page_args(sv, rq, &offset, &limit))
+        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_request",
+                          "offset takes a number, limit a number from 1");
+    cJSON *b = cJSON_CreateObject();
+    cJSON *arr = cJSON_AddArrayToObject(b, "models");
+    size_t total = vtd_catalog_page(sv->catalog, offset, limit, arr);
+    page_links(b, "/api/models", total, offset, limit);
     return send_json(rq, MHD_HTTP_OK, b);
 }
 
@@ -1363,13 +1379,10 @@ static cJSON *scene_urls(const char *id)
  * name, instance count, modification time and urls. */
 static enum MHD_Result list_scenes(struct server *sv, struct request *rq)
 {
-    size_t offset = 0, limit = sv->cfg.page_size < 50 ? sv->cfg.page_size : 50;
-    if (!parse_uint_arg(rq->c, "offset", &offset, SIZE_MAX / 2) ||
-        !parse_uint_arg(rq->c, "limit", &limit, SIZE_MAX / 2) || limit == 0)
+    size_t offset, limit;
+    if (!page_args(sv, rq, &offset, &limit))
         return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_request",
                           "offset takes a number, limit a number from 1");
-    if (limit > sv->cfg.page_size)
-        limit = sv->cfg.page_size;
     char(*ids)[VTD_ID_LEN + 1];
     time_t *mtimes;
     size_t total;
@@ -1410,16 +1423,7 @@ static enum MHD_Result list_scenes(struct server *sv, struct request *rq)
     }
     free(ids);
     free(mtimes);
-    cJSON_AddNumberToObject(b, "total", (double)total);
-    cJSON_AddNumberToObject(b, "offset", (double)offset);
-    cJSON_AddNumberToObject(b, "limit", (double)limit);
-    if (offset + limit < total) {
-        char next[96];
-        snprintf(next, sizeof next, "/api/scenes?offset=%zu&limit=%zu", offset + limit, limit);
-        cJSON_AddStringToObject(b, "next", next);
-    } else {
-        cJSON_AddNullToObject(b, "next");
-    }
+    page_links(b, "/api/scenes", total, offset, limit);
     return send_json(rq, MHD_HTTP_OK, b);
 }
 

@@ -166,7 +166,49 @@ function placeInstance(model, spec) {
   model.setVisible(spec.visible !== false);
 }
 
-// The panel's tree for a scene: one line per instance, its box shows or hides it.
+const nameOf = (spec, i) => spec.name || (spec.model ? `model ${i + 1}` : spec.primitive.type);
+const HIGHLIGHT = [1, 0.62, 0.11]; // the selected instance's colour while it is selected
+
+// The selected instance (by its index, or -1): its row marked, its info in the pick box, and it
+// drawn in the highlight colour (its own colour back when another is chosen). Picking on the
+// canvas and the tree's names both select.
+function selectInstance(instances, i) {
+  const sel = window.vitrine.selected ?? -1;
+  if (sel >= 0) {
+    const { model, spec } = instances[sel];
+    if (spec.color) model.setColor(...rgb('#' + spec.color.replace('#', '')));
+    else model.clearColor();
+    const row = document.querySelector(`#tree li[data-instance="${sel}"]`);
+    if (row) row.removeAttribute('aria-current');
+  }
+  window.vitrine.selected = i;
+  const spec = i >= 0 ? instances[i].spec : null;
+  window.vitrine.picked = spec;
+  if (spec) {
+    instances[i].model.setColor(...HIGHLIGHT);
+    const row = document.querySelector(`#tree li[data-instance="${i}"]`);
+    if (row) {
+      row.setAttribute('aria-current', 'true');
+      row.scrollIntoView({ block: 'nearest' });
+    }
+  }
+  const box = $('pick');
+  if (!box) return;
+  box.replaceChildren();
+  box.hidden = !spec;
+  if (!spec) return;
+  const title = document.createElement('strong');
+  title.textContent = nameOf(spec, i);
+  box.append(title);
+  for (const [k, v] of Object.entries(spec.info || {})) {
+    const line = document.createElement('div');
+    line.textContent = `${k}: ${v}`;
+    box.append(line);
+  }
+}
+
+// The panel's tree for a scene: one line per instance, its box shows or hides it, its name
+// selects it (again: no selection).
 function buildSceneTree(instances) {
   const tree = $('tree');
   tree.replaceChildren();
@@ -177,10 +219,16 @@ function buildSceneTree(instances) {
     const box = document.createElement('input');
     box.type = 'checkbox';
     box.checked = spec.visible !== false;
+    box.setAttribute('aria-label', `show ${nameOf(spec, i)}`);
     box.addEventListener('change', () => model.setVisible(box.checked));
-    const name = spec.name || (spec.model ? `model ${i + 1}` : spec.primitive.type);
-    label.append(box, name);
-    li.append(label);
+    label.append(box);
+    const name = document.createElement('button');
+    name.type = 'button';
+    name.className = 'select';
+    name.textContent = nameOf(spec, i);
+    name.addEventListener('click', () =>
+      selectInstance(instances, window.vitrine.selected === i ? -1 : i));
+    li.append(label, name);
     tree.append(li);
   });
 }
@@ -215,29 +263,16 @@ function buildLayers(instances) {
   $('layers-section').hidden = false;
 }
 
-// A click (not a drag) on the canvas says what is under it: the instance's name and info.
+// A click (not a drag) on the canvas selects what is under it (nothing: no selection).
 function wirePicking(viewer, instances) {
-  const byModel = new Map(instances.map((x) => [x.model, x.spec]));
-  const canvas = viewer.canvas, box = $('pick');
+  const indexOf = new Map(instances.map((x, i) => [x.model, i]));
+  const canvas = viewer.canvas;
   let down = null;
   canvas.addEventListener('pointerdown', (e) => { down = [e.clientX, e.clientY]; });
   canvas.addEventListener('pointerup', (e) => {
     if (!down || Math.hypot(e.clientX - down[0], e.clientY - down[1]) > 4) return;
     const model = viewer.pick(e.clientX, e.clientY);
-    const spec = model && byModel.get(model);
-    window.vitrine.picked = spec || null;
-    if (!box) return;
-    box.replaceChildren();
-    box.hidden = !spec;
-    if (!spec) return;
-    const title = document.createElement('strong');
-    title.textContent = spec.name || (spec.primitive ? spec.primitive.type : 'model');
-    box.append(title);
-    for (const [k, v] of Object.entries(spec.info || {})) {
-      const line = document.createElement('div');
-      line.textContent = `${k}: ${v}`;
-      box.append(line);
-    }
+    selectInstance(instances, model && indexOf.has(model) ? indexOf.get(model) : -1);
   });
 }
 

@@ -875,6 +875,30 @@ window.agree = async (id) => {
     checks.check(`hiding 'right' in the tree removes its pixels (red ${before.red} -> ${after.red}; ` +
       `drawn ${before.drawn} -> ${after.drawn}, the floor behind it shows)`,
     after.red < before.red / 20 && after.drawn < before.drawn - 1000, JSON.stringify([before, after]));
+    // Selecting from the tree: 'left' drawn in the highlight colour, its row marked, its name in
+    // the pick box; a second click on it lets go (its own colour back).
+    const orange = () => page.evaluate(() => {
+      const v = window.vitrine.viewer, gl = v.gl;
+      v.render();
+      const w = gl.drawingBufferWidth, h = gl.drawingBufferHeight, px = new Uint8Array(w * h * 4);
+      gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
+      let n = 0;
+      for (let i = 0; i < px.length; i += 4) {
+        if (px[i] > 120 && px[i + 1] > 0.4 * px[i] && px[i + 1] < 0.8 * px[i] && px[i + 2] < 0.3 * px[i]) n++;
+      }
+      return { n, current: [...document.querySelectorAll('#tree li[aria-current]')].map((li) => li.dataset.instance),
+               pick: document.getElementById('pick').hidden ? null : document.getElementById('pick').textContent };
+    });
+    const plain = await orange();
+    await page.locator('#tree li[data-instance="0"] button.select').click();
+    const chosen = await orange();
+    await page.locator('#tree li[data-instance="0"] button.select').click();
+    const released = await orange();
+    checks.check(`selecting 'left' in the tree highlights it (${plain.n} -> ${chosen.n} highlighted pixels), ` +
+      'marks its row and names it; a second click lets go',
+    chosen.n > plain.n + 1000 && JSON.stringify(chosen.current) === '["0"]' && chosen.pick === 'left' &&
+      released.n <= plain.n + 10 && released.current.length === 0 && released.pick === null,
+    JSON.stringify({ plain, chosen, released }));
     noProblems(checks, 'scene page', watched);
     await context.close();
   },
@@ -909,6 +933,11 @@ window.agree = async (id) => {
       picked[ref] = await page.evaluate(() => ({ spec: window.vitrine.picked?.info,
         shown: !document.getElementById('pick').hidden && document.getElementById('pick').textContent }));
     }
+    const row = await page.evaluate(() => {
+      const li = document.querySelector('#tree li[aria-current]');
+      return li && window.vitrine.instances[li.dataset.instance].spec.name;
+    });
+    checks.check('the last part clicked (C2) is the selected row of the tree', row === 'C2', String(row));
     checks.check('clicking U1, R1 and C2 shows each one\'s reference, value and package',
       picked.U1.spec?.reference === 'U1' && picked.U1.spec?.value === 'NE555' &&
       /package: SOIC-8/.test(picked.U1.shown) && picked.R1.spec?.reference === 'R1' &&

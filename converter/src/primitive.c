@@ -929,7 +929,10 @@ enum vt_status vt_primitive_gltf(const struct vt_primitive_mesh *p, const char *
     cJSON *extras = cJSON_AddObjectToObject(cJSON_GetObjectItem(root, "asset"), "extras");
     cJSON *vx = cJSON_AddObjectToObject(extras, "vitrine");
     cJSON_AddStringToObject(vx, "primitive", p->type);
-    cJSON_AddStringToObject(vx, "params", vt_primitive_query(p));
+    /* The parameters, unless they are a batch's hundreds of KB (they made the buffer, which is
+     * all a reader needs). */
+    if (strlen(vt_primitive_query(p)) <= 4096)
+        cJSON_AddStringToObject(vx, "params", vt_primitive_query(p));
     cJSON_AddNumberToObject(vx, "vertices", (double)p->nv);
     cJSON_AddNumberToObject(vx, "triangles", (double)p->nt);
     char *text = root ? cJSON_PrintUnformatted(root) : NULL;

@@ -37,6 +37,7 @@
 #define MAX_GLTF_BYTES (64u << 20)
 #define MAX_TEXTURE_SIDE 8192
 #define MAX_NODES 1000000
+#define MAX_OVERRIDE_TEXTURES 64 /* distinct texture overrides a scene's thumbnail draws */
 #define MAX_DEPTH 64
 
 struct material {
@@ -76,6 +77,7 @@ struct prim {
 struct item { /* one draw: a primitive for a run of instances */
     const struct prim *prim;
     int base, count;
+    int texture; /* a scene's texture override (vtr_scene.overrides), or -1 */
     bool mirrored;
     double center[3]; /* scene space, first instance */
 };
@@ -100,6 +102,8 @@ struct vtr_scene {
     size_t bytes;
     /* The lights: the viewer's defaults, or a scene's (extras.vitrine ambient and light). */
     float ambient[3], light_color[3], light_direction[3];
+    struct texture *overrides; /* a scene's texture overrides (tex 0 where unreadable) */
+    size_t noverrides;
 };
 
 static struct material default_material(void);
@@ -818,6 +822,56 @@ static bool wrap_ok(long long w)
     return w == GL_REPEAT || w == GL_CLAMP_TO_EDGE || w == GL_MIRRORED_REPEAT;
 }
 
+/* An image (bytes: NULL when it could not be read) decoded into tx->tex with mipmaps; false (and
+ * *warning) when it is not drawn. */
+static bool upload_image(struct vtr_scene *s, struct texture *tx, const uint8_t *bytes, size_t n,
+                         const char **warning)
+{
+    int w = 0, h = 0, comp;
+    uint8_t *px = NULL;
+    if (!bytes) {
+        *warning = "an image could not be read";
+    } else if (!vt_image_info(bytes, n, &w, &h, &comp) || w > MAX_TEXTURE_SIDE ||
+               h > MAX_TEXTURE_SIDE) {
+        *warning = "an image is not a PNG, JPEG, BMP or TGA of at most 8192x8192";
+    } else if (!(px = vt_image_decode_rgba(bytes, n, &w, &h))) {
+        *warning = "an image could not be decoded";
+    }
+    if (!px)
+        return false;
+    glGenTextures(1, &tx->tex);
+    glBindTexture(GL_TEXTURE_2D, tx->tex);
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, w, h, 0, GL_RGBA, GL_UNSIGNED_BYTE, px);
+    glGenerateMipmap(GL_TEXTURE_2D);
+    free(px);
+    s->bytes += (size_t)w * (size_t)h * 4 * 4 / 3;
+    return true;
+}
+
+/* A scene's texture override: the file at uri (relative to the document, within its root),
+ * with the sampler the viewer gives one (trilinear, repeating). Unreadable: none (the
+ * geometry keeps its own texture, as in the viewer when the override fails to load). */
+static void load_override(struct loader *ld, struct vtr_scene *s, struct texture *tx,
+                          const char *uri, const char **warning)
+{
+    struct file_map m = {0};
+    struct vt_error quiet = {0};
+    struct vt_error *keep = ld->err;
+    ld->err = &quiet;
+    bool mapped = map_file(ld, uri, &m) == VT_OK;
+    ld->err = keep;
+    bool ok = upload_image(s, tx, mapped ? m.data : NULL, m.size, warning);
+    if (m.data)
+        munmap(m.data, m.mapped);
+    if (!ok)
+        return;
+    glGenSamplers(1, &tx->sampler);
+    glSamplerParameteri(tx->sampler, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    glSamplerParameteri(tx->sampler, GL_TEXTURE_MIN_FILTER, GL_LINEAR_MIPMAP_LINEAR);
+    glSamplerParameteri(tx->sampler, GL_TEXTURE_WRAP_S, GL_REPEAT);
+    glSamplerParameteri(tx->sampler, GL_TEXTURE_WRAP_T, GL_REPEAT);
+}
+
 /* Texture i: its image decoded and uploaded with mipmaps, its sampler. An image that cannot be
  * read leaves the texture empty (drawn without it, as the viewer does), not the model unread. */
 static void load_texture(struct loader *ld, struct vtr_scene *s, size_t i, const cJSON *t,
@@ -844,27 +898,12 @@ static void load_texture(struct loader *ld, struct vtr_scene *s, size_t i, const
         view_bytes(ld, view, &bytes, &n, NULL);
     }
     ld->err = keep;
-    int w = 0, h = 0, comp;
-    uint8_t *px = NULL;
-    if (!bytes) {
-        *warning = "an image could not be read";
-    } else if (!vt_image_info(bytes, n, &w, &h, &comp) || w > MAX_TEXTURE_SIDE ||
-               h > MAX_TEXTURE_SIDE) {
-        *warning = "an image is not a PNG, JPEG, BMP or TGA of at most 8192x8192";
-    } else if (!(px = vt_image_decode_rgba(bytes, n, &w, &h))) {
-        *warning = "an image could not be decoded";
-    }
+    struct texture *tx = &s->textures[i];
+    bool ok = upload_image(s, tx, bytes, n, warning);
     if (m.data)
         munmap(m.data, m.mapped);
-    if (!px)
+    if (!ok)
         return;
-    struct texture *tx = &s->textures[i];
-    glGenTextures(1, &tx->tex);
-    glBindTexture(GL_TEXTURE_2D, tx->tex);
-    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, w, h, 0, GL_RGBA, GL_UNSIGNED_BYTE, px);
-    glGenerateMipmap(GL_TEXTURE_2D);
-    free(px);
-    s->bytes += (size_t)w * (size_t)h * 4 * 4 / 3;
     const cJSON *samplers = cJSON_GetObjectItemCaseSensitive(ld->root, "samplers");
     long long si = int_of(t, "sampler", -1);
     const cJSON *sm = si >= 0 && si < INT32_MAX ? cJSON_GetArrayItem(samplers, (int)si) : NULL;
@@ -884,6 +923,7 @@ struct node_ref {
     bool mirrored;
     double matrix[16];
     float tint[4]; /* a = 1: drawn in rgb (a scene's colour override) */
+    int texture;   /* a scene's texture override (index into walk.uris), or -1 */
 };
 
 struct walk {
@@ -891,6 +931,8 @@ struct walk {
     struct node_ref *refs;
     size_t count, cap, visits;
     unsigned char *on_path; /* nodes between the root and the one walked: a cycle if seen */
+    const char *uris[MAX_OVERRIDE_TEXTURES]; /* texture overrides' files (in ld->root) */
+    size_t nuris;
 };
 
 /* "RRGGBB" (or "#RRGGBB", the string under key in o) into rgb; false when there is none. */
@@ -921,7 +963,8 @@ static bool hidden(const cJSON *o)
     return cJSON_IsFalse(cJSON_GetObjectItemCaseSensitive(o, "visible"));
 }
 
-static enum vt_status add_ref(struct walk *w, long long mesh, const double *m, const float *tint)
+static enum vt_status add_ref(struct walk *w, long long mesh, const double *m, const float *tint,
+                              int texture)
 {
     if (w->count == w->cap) {
         size_t cap = w->cap ? w->cap * 2 : 64;
@@ -936,6 +979,7 @@ static enum vt_status add_ref(struct walk *w, long long mesh, const double *m, c
     r->mirrored = det3(m) < 0;
     memcpy(r->matrix, m, sizeof r->matrix);
     memcpy(r->tint, tint, sizeof r->tint);
+    r->texture = texture;
     return VT_OK;
 }
 
@@ -968,6 +1012,26 @@ static float *instance_floats(struct loader *ld, const cJSON *attrs, const char 
         memcpy(out + i * (size_t)comps, p + a.offset + i * a.stride, (size_t)comps * sizeof *out);
     *count = a.count;
     return out;
+}
+
+/* The texture override of node under overrides ({name: {texture, uri}}: the uri, relative to the
+ * document, scene.c adds for a stored model's file) as an index into w->uris, or -1. */
+static int override_texture(struct walk *w, const cJSON *overrides, const cJSON *node)
+{
+    const char *name = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(node, "name"));
+    if (!name || !cJSON_IsObject(overrides))
+        return -1;
+    const char *uri = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(
+        cJSON_GetObjectItemCaseSensitive(overrides, name), "uri"));
+    if (!uri)
+        return -1;
+    for (size_t i = 0; i < w->nuris; i++)
+        if (!strcmp(w->uris[i], uri))
+            return (int)i;
+    if (w->nuris == MAX_OVERRIDE_TEXTURES)
+        return -1; /* drawn with its own texture */
+    w->uris[w->nuris] = uri;
+    return (int)w->nuris++;
 }
 
 /* The tint of the node named name under overrides ({name: {color}}), else tint. */
@@ -1048,7 +1112,8 @@ static enum vt_status walk_node(struct walk *w, long long index, const double *p
                 float ti[4], tc[4];
                 memcpy(tc, tint, sizeof tc);
                 tint_of(copy, tc);
-                override_tint(cJSON_GetObjectItemCaseSensitive(copy, "overrides"), n, tc, ti);
+                const cJSON *co = cJSON_GetObjectItemCaseSensitive(copy, "overrides");
+                override_tint(co, n, tc, ti);
                 double tt[3] = {0, 0, 0}, q[4] = {0, 0, 0, 1}, ss[3] = {1, 1, 1}, im[16], mm[16];
                 for (int k = 0; k < 3; k++) {
                     if (t)
@@ -1061,7 +1126,7 @@ static enum vt_status walk_node(struct walk *w, long long index, const double *p
                         q[k] = r[i * 4 + k];
                 mat_compose(im, tt, q, ss);
                 mat_mul(mm, m, im);
-                st = add_ref(w, mesh, mm, ti);
+                st = add_ref(w, mesh, mm, ti, override_texture(w, co, n));
             }
             free(t);
             free(r);
@@ -1069,7 +1134,7 @@ static enum vt_status walk_node(struct walk *w, long long index, const double *p
         } else {
             float tn[4];
             override_tint(overrides, n, tint, tn);
-            st = add_ref(w, mesh, m, tn);
+            st = add_ref(w, mesh, m, tn, override_texture(w, overrides, n));
         }
         if (st)
             return st;
@@ -1090,7 +1155,9 @@ static int ref_order(const void *a, const void *b)
     const struct node_ref *x = a, *y = b;
     if (x->mesh != y->mesh)
         return x->mesh < y->mesh ? -1 : 1;
-    return (int)x->mirrored - (int)y->mirrored;
+    if (x->mirrored != y->mirrored)
+        return (int)x->mirrored - (int)y->mirrored;
+    return x->texture - y->texture;
 }
 
 /* The viewer's lights (vitrine.js: ambient 0.35, a light of 0.85 from (0.4, 0.7, 0.6) in view
@@ -1127,7 +1194,7 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
     size_t nn = ld->nnodes;
     if (nn > MAX_NODES)
         return bad(ld, "%zu nodes: at most %d are drawn", nn, MAX_NODES);
-    struct walk w = {ld, NULL, 0, 0, 0, calloc(nn + 1, 1)};
+    struct walk w = {ld, NULL, 0, 0, 0, calloc(nn + 1, 1), {0}, 0};
     if (!w.on_path)
         return vt_fail_nomem(ld->err);
     enum vt_status st = VT_OK;
@@ -1168,6 +1235,17 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
     }
     if (w.count)
         qsort(w.refs, w.count, sizeof *w.refs, ref_order);
+    if (w.nuris) {
+        s->overrides = calloc(w.nuris, sizeof *s->overrides);
+        if (!s->overrides) {
+            free(w.refs);
+            return vt_fail_nomem(ld->err);
+        }
+        s->noverrides = w.nuris;
+        const char *warning = NULL;
+        for (size_t i = 0; i < w.nuris; i++)
+            load_override(ld, s, &s->overrides[i], w.uris[i], &warning);
+    }
     /* The instance texture: the node's matrix, then no tint. */
     size_t rows = (w.count + INSTANCES_PER_ROW - 1) / INSTANCES_PER_ROW;
     if (!rows)
@@ -1193,7 +1271,7 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
     for (size_t i = 0; i < w.count;) {
         size_t j = i;
         while (j < w.count && w.refs[j].mesh == w.refs[i].mesh &&
-               w.refs[j].mirrored == w.refs[i].mirrored)
+               w.refs[j].mirrored == w.refs[i].mirrored && w.refs[j].texture == w.refs[i].texture)
             j++;
         size_t first = prim_first[w.refs[i].mesh], last = prim_first[w.refs[i].mesh + 1];
         for (size_t k = first; k < last; k++) {
@@ -1212,6 +1290,7 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
             it->prim = &s->prims[k];
             it->base = (int)i;
             it->count = (int)(j - i);
+            it->texture = w.refs[i].texture;
             it->mirrored = w.refs[i].mirrored;
             double c[3] = {0, 0, 0};
             if (it->prim->has_center)
@@ -1473,6 +1552,13 @@ void vtr_scene_free(struct vtr_renderer *r, struct vtr_scene *s)
         if (s->textures[i].sampler)
             glDeleteSamplers(1, &s->textures[i].sampler);
     }
+    for (size_t i = 0; i < s->noverrides; i++) {
+        if (s->overrides[i].tex)
+            glDeleteTextures(1, &s->overrides[i].tex);
+        if (s->overrides[i].sampler)
+            glDeleteSamplers(1, &s->overrides[i].sampler);
+    }
+    free(s->overrides);
     if (s->instances)
         glDeleteTextures(1, &s->instances);
     free(s->buffers);
@@ -1554,9 +1640,13 @@ static void set_material(struct vtr_renderer *r, const struct vtr_scene *s, cons
     glUniform3fv(r->u.emissive, 1, m->emissive);
     glUniform1f(r->u.alpha_cutoff, m->cutoff);
     glUniformMatrix3fv(r->u.uv_transform, 1, GL_FALSE, m->uv);
-    const struct texture *t = it->prim->has_uv && m->texture >= 0 && s->textures[m->texture].tex
-                                  ? &s->textures[m->texture]
-                                  : NULL;
+    const struct texture *t = NULL;
+    if (it->texture >= 0 && s->overrides[it->texture].tex)
+        t = &s->overrides[it->texture]; /* a scene's, as the viewer draws it */
+    else if (m->texture >= 0 && s->textures[m->texture].tex)
+        t = &s->textures[m->texture];
+    if (!it->prim->has_uv)
+        t = NULL;
     glUniform1i(r->u.has_texture, t ? 1 : 0);
     glBindTexture(GL_TEXTURE_2D, t ? t->tex : r->white);
     glBindSampler(0, t ? t->sampler : 0);

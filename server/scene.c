@@ -540,6 +540,26 @@ static cJSON *instance_extras(const cJSON *in, int index)
         if (v)
             cJSON_AddItemToObject(x, *k, cJSON_Duplicate(v, true));
     }
+    /* A texture override that is a stored model's file gets its "uri" relative to the scene's
+     * document (../../models/ID/NAME: right beside /api/scenes/ID/ and in the store's
+     * scenes/ID.d/ alike), for renderers that read files. */
+    cJSON *g;
+    cJSON_ArrayForEach(g, cJSON_GetObjectItemCaseSensitive(x, "overrides")) {
+        const char *t = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(g, "texture"));
+        if (!t || strncmp(t, "/api/models/", 12) != 0 || strlen(t) < 12 + VTD_ID_LEN + 2 ||
+            t[12 + VTD_ID_LEN] != '/')
+            continue;
+        char id[VTD_ID_LEN + 1], uri[400];
+        memcpy(id, t + 12, VTD_ID_LEN);
+        id[VTD_ID_LEN] = 0;
+        const char *name = t + 12 + VTD_ID_LEN + 1;
+        if (!strncmp(name, "textures/", 9))
+            name += 9; /* served from beside model.gltf, as the server does */
+        if (vtd_id_valid(id) && vtd_name_valid(name) && strlen(name) < 300) {
+            snprintf(uri, sizeof uri, "../../models/%s/%s", id, name);
+            cJSON_AddStringToObject(g, "uri", uri);
+        }
+    }
     return x;
 }
 

@@ -5,10 +5,12 @@ visibility and overrides in extras, and passes the Khronos validator (its resour
 from the server as a client would, into a mirror of the URL tree)."""
 import json
 import os
+import struct
 import subprocess
 import sys
 import tempfile
 import urllib.parse
+import zlib
 
 from vtd import (SOURCE_ROOT, Checks, Daemon, json_body, multipart, sample_files,
                  upload_multipart)
@@ -186,6 +188,25 @@ def main():
                   f"{plain[0]} -> {dim[0]} dim -> {dark[0]} unlit)",
                   dark and dim and dark[0] < plain[0] / 20 and dark[0] < dim[0] < plain[0],
                   (plain, dim, dark))
+            # A texture override: the plinth (the textured geometry) takes a red image stored
+            # with another model, drawn by the thumbnail as the viewer draws it.
+            def red_png(n=8):
+                raw = b"".join(b"\x00" + b"\xe0\x10\x10" * n for _ in range(n))
+                chunk = lambda t, d: (struct.pack(">I", len(d)) + t + d +
+                                      struct.pack(">I", zlib.crc32(t + d) & 0xffffffff))
+                return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", n, n, 8, 2, 0, 0, 0)) +
+                        chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+            quad = upload(d, [("quad.obj", b"mtllib quad.mtl\nusemtl red\nv 0 0 0\nv 1 0 0\nv 1 1 0\n"
+                                            b"v 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3 4/4\n"),
+                              ("quad.mtl", b"newmtl red\nKd 1 1 1\nmap_Kd red.png\n"), ("red.png", red_png())])
+            tex = shot([two[0], {"model": vase, "translation": [1, 0, 0],
+                                 "overrides": {"plinth": {"texture": f"/api/models/{quad}/textures/red.png"}}}])
+            bare = shot([two[0], {"model": vase, "translation": [1, 0, 0]}])
+            gone = shot([two[0], {"model": vase, "translation": [1, 0, 0],
+                                  "overrides": {"plinth": {"texture": "/api/models/" + "a" * 26 + "/red.png"}}}])
+            check(f"a texture override is drawn in the thumbnail (red {bare[1]} -> {tex[1]}); one that "
+                  f"cannot be read leaves the geometry's own ({gone[1]})",
+                  tex and bare and gone and tex[1] > bare[1] + 200 and gone == bare, (bare, tex, gone))
             side = shot(two, light={"direction": [-1, 0, 0.2]})
             check("the scene's light direction is the thumbnail's (a light from the left: another "
                   "picture)", side and side != red, (red, side))

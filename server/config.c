@@ -26,6 +26,9 @@ static const struct setting settings[] = {
     {"listen", K_STR, AT(listen), 0, 0, "HOST:PORT to serve on; port 0 picks a free one"},
     {"data", K_STR, AT(data), 0, 0, "the model store's directory"},
     {"token", K_STR, AT(token), 0, 0, "bearer token required for uploads and deletes"},
+    {"cors-origins", K_STR, AT(cors_origins), 0, 0,
+     "origins (scheme://host[:port], comma-separated, or *) whose pages may read models, scenes "
+     "and thumbnails; none by default"},
     {"web", K_STR, AT(web), 0, 0, "directory of the viewer's static files"},
     {"worker", K_STR, AT(worker), 0, 0, "the conversion program (vitrined-worker)"},
     {"seed", K_STR, AT(seed), 0, 0, "an OBJ file published when the store is empty"},
@@ -250,6 +253,41 @@ static void usage(FILE *to)
     }
 }
 
+/* cors-origins: "*" or origins as browsers send them (scheme://host[:port], no path), each
+ * checked, so that a typo is said at start rather than never matching. */
+static bool cors_ok(const char *list)
+{
+    const char *p = list;
+    while (*p) {
+        size_t n = strcspn(p, ",");
+        char one[256];
+        size_t a = 0, b = n;
+        while (a < b && isspace((unsigned char)p[a]))
+            a++;
+        while (b > a && isspace((unsigned char)p[b - 1]))
+            b--;
+        if (b - a >= sizeof one) {
+            fprintf(stderr, "vitrined: cors-origins: an origin longer than %zu bytes\n", sizeof one);
+            return false;
+        }
+        memcpy(one, p + a, b - a);
+        one[b - a] = 0;
+        const char *host = !strncmp(one, "https://", 8) ? one + 8 : !strncmp(one, "http://", 7) ? one + 7 : NULL;
+        if (strcmp(one, "*") != 0 &&
+            (!host || !*host || strspn(host, "abcdefghijklmnopqrstuvwxyz0123456789.-:[]") != strlen(host))) {
+            fprintf(stderr,
+                    "vitrined: cors-origins: '%s' is not an origin (http://host[:port] or "
+                    "https://host[:port], lower case, no path) nor *\n",
+                    one);
+            return false;
+        }
+        p += n;
+        if (*p == ',')
+            p++;
+    }
+    return true;
+}
+
 static void print_config(const struct vtd_config *cfg)
 {
     for (size_t i = 0; i < NSETTINGS; i++) {
@@ -371,6 +409,8 @@ int vtd_config_load(struct vtd_config *cfg, int argc, char **argv)
         free(cfg->token);
         cfg->token = NULL;
     }
+    if (cfg->cors_origins && !cors_ok(cfg->cors_origins))
+        return 2;
     if (print) {
         print_config(cfg);
         return 1;

@@ -13,6 +13,7 @@ struct vtd_config {
     char *listen;             /* HOST:PORT, IPv4 [127.0.0.1:8080] */
     char *data;               /* the store's directory [./data] */
     char *token;              /* bearer token for uploads and deletes [none] */
+    char *cors_origins;       /* origins whose pages may read the API, comma-separated, or * [none] */
     char *web;                /* the viewer's static files [beside the binary, or the install's] */
     char *worker;             /* the conversion program [vitrined-worker beside vitrined] */
     char *seed;               /* an OBJ published when the store is empty [none] */

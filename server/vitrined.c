@@ -155,9 +155,43 @@ static void common_headers(struct MHD_Response *r, const char *type)
     MHD_add_response_header(r, "X-Content-Type-Options", "nosniff");
 }
 
+/* The Access-Control-Allow-Origin a read of the API may carry: the request's Origin when
+ * cors-origins lists it, "*" when that lists *, else NULL (no CORS headers: SECURITY.md). Only
+ * reads (GET, HEAD): writes need the token, which a browser sends cross-origin only after a
+ * preflight this server does not answer. */
+static const char *cors_origin(struct request *rq)
+{
+    const char *list = rq->sv ? rq->sv->cfg.cors_origins : NULL;
+    if (!list || (strcmp(rq->method, "GET") && strcmp(rq->method, "HEAD")) ||
+        strncmp(rq->uri, "/api/", 5) != 0)
+        return NULL;
+    const char *origin = MHD_lookup_connection_value(rq->c, MHD_HEADER_KIND, "Origin");
+    for (const char *p = list; *p;) {
+        while (*p == ' ' || *p == ',')
+            p++;
+        size_t n = strcspn(p, ",");
+        size_t m = n;
+        while (m && p[m - 1] == ' ')
+            m--;
+        if (m == 1 && *p == '*')
+            return "*";
+        if (origin && m && strlen(origin) == m && !strncmp(origin, p, m))
+            return origin;
+        p += n;
+    }
+    return NULL;
+}
+
 static enum MHD_Result queue(struct request *rq, unsigned status, struct MHD_Response *r,
                              uint64_t bytes)
 {
+    const char *allow = cors_origin(rq);
+    if (allow) {
+        MHD_add_response_header(r, "Access-Control-Allow-Origin", allow);
+        MHD_add_response_header(r, "Access-Control-Expose-Headers", "ETag, Content-Range");
+        if (strcmp(allow, "*") != 0)
+            MHD_add_response_header(r, MHD_HTTP_HEADER_VARY, "Origin");
+    }
     rq->status = status;
     rq->bytes = bytes;
     rq->responded = true;

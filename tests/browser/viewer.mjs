@@ -4,6 +4,7 @@
 // texture filters reach the samplers, errors are explained, and three.js's GLTFLoader reads
 // our files with the same silhouette.
 import { createRequire } from 'node:module';
+import http from 'node:http';
 import { existsSync, readFileSync } from 'node:fs';
 import path from 'node:path';
 import { Daemon, SAMPLE_DIR, SOURCE_ROOT, noProblems, openPage, runSuite } from './harness.mjs';
@@ -1017,6 +1018,72 @@ window.agree = async (id) => {
     { panel, csp: res.headers()['content-security-policy'] });
     noProblems(checks, 'embed', watched);
     await context.close();
+  },
+
+  async 'another site\'s three.js page loads our glTF and its texture when cors-origins lets it'({ browser, checks }) {
+    // A page of another origin (a small HTTP server of the test's own on 127.0.0.1, another
+    // port: a real loopback server, so that Chromium's private-network rules stay out of it)
+    // loads the vase from vitrined with three.js's GLTFLoader: refused by the browser against a
+    // daemon without cors-origins, loaded (manifest, buffer, texture) against one that lists the
+    // page's origin (cors.py checks the list itself).
+    const require = createRequire(path.join(SOURCE_ROOT, 'package.json'));
+    let threeDir;
+    try {
+      threeDir = path.dirname(path.dirname(require.resolve('three')));
+    } catch {
+      console.log('skip cross-origin three.js: node_modules/three missing (npm ci)');
+      return;
+    }
+    const PAGE = `<!doctype html><html><body>
+<script type="importmap">{"imports": {"three": "/three/build/three.module.js",
+  "three/addons/": "/three/examples/jsm/"}}</script>
+<script type="module">
+import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
+window.tryLoad = async (url) => {
+  try {
+    const gltf = await new GLTFLoader().loadAsync(url);
+    let meshes = 0, textured = 0;
+    gltf.scene.traverse((o) => { if (o.isMesh) { meshes++; if (o.material.map && o.material.map.image) textured++; } });
+    return { ok: true, meshes, textured };
+  } catch (e) { return { ok: false, error: String(e.message || e) }; }
+};
+window.ready = true;
+</script></body></html>`;
+    const site = http.createServer((req, res) => {
+      const u = new URL(req.url, 'http://x');
+      if (u.pathname === '/page.html') {
+        res.writeHead(200, { 'Content-Type': 'text/html' });
+        return res.end(PAGE);
+      }
+      const file = path.join(threeDir, u.pathname.replace('/three/', ''));
+      if (!u.pathname.startsWith('/three/') || !file.startsWith(threeDir) || !existsSync(file)) {
+        res.writeHead(404);
+        return res.end();
+      }
+      res.writeHead(200, { 'Content-Type': 'text/javascript' });
+      return res.end(readFileSync(file));
+    });
+    await new Promise((resolve) => site.listen(0, '127.0.0.1', resolve));
+    const origin = `http://127.0.0.1:${site.address().port}`;
+    const open = new Daemon(['--quiet', '--cors-origins', origin]);
+    await open.start();
+    try {
+      const form = new FormData();
+      for (const n of ['vase.obj', 'vase.mtl', 'checker.png'])
+        form.append('file', new Blob([readFileSync(path.join(SAMPLE_DIR, n))]), n);
+      const up = await (await fetch(open.url('/api/models'), { method: 'POST', body: form })).json();
+      const { page, context } = await openPage(browser, `${origin}/page.html`, { viewport: { width: 320, height: 240 } });
+      await page.waitForFunction(() => window.ready, null, WAIT);
+      const allowed = await page.evaluate((u) => window.tryLoad(u), open.url(`/api/models/${up.id}/model.gltf`));
+      const refused = await page.evaluate((u) => window.tryLoad(u), daemon.url(`/api/models/${ids.vase}/model.gltf`));
+      checks.check('cross-origin: loaded with its texture where cors-origins lists the page\'s origin, ' +
+        'refused by the browser where it does not',
+      allowed.ok && allowed.meshes === 3 && allowed.textured >= 1 && !refused.ok, JSON.stringify({ allowed, refused }));
+      await context.close(); // (the refused fetch's console error is the point: not watched)
+    } finally {
+      await open.stop();
+      site.close();
+    }
   },
 
   async 'three.js reads our glTF and draws the same silhouette'({ browser, checks }) {

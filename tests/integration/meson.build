@@ -77,3 +77,11 @@ test('boards', python3,
   suite : 'integration',
   timeout : 300,
   depends : integration_deps)
+
+# CORS: none by default; cors-origins lets listed origins read the API, nothing else.
+test('cors', python3,
+  args : [files('cors.py')],
+  env : integration_env,
+  suite : 'integration',
+  timeout : 300,
+  depends : integration_deps)

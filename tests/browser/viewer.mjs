@@ -24,12 +24,27 @@ async function uploadFiles(files, name) {
   return body.id;
 }
 
+// node_modules/three's folder, or null (said: the test is skipped) before npm ci.
+function threeRoot(what) {
+  try {
+    return path.dirname(path.dirname(createRequire(path.join(SOURCE_ROOT, 'package.json')).resolve('three')));
+  } catch {
+    console.log(`skip ${what}: node_modules/three missing (npm ci)`);
+    return null;
+  }
+}
+
 async function openViewer(ctx, id, { viewport = { width: 640, height: 480 }, hash = '' } = {}) {
   const { page, watched, context } = await openPage(ctx.browser, null, { viewport });
   await page.goto(daemon.url(`/view/${id}${hash}`));
   await page.waitForFunction(() => document.body.dataset.state !== 'loading', null, WAIT);
-  // In the page: window.renderAndRead() draws a frame now and returns its RGBA pixels.
-  await page.evaluate(() => {
+  await installRenderAndRead(page);
+  return { page, watched, context };
+}
+
+// In the page: window.renderAndRead() draws a frame now and returns its RGBA pixels.
+function installRenderAndRead(page) {
+  return page.evaluate(() => {
     window.renderAndRead = () => {
       const v = window.vitrine.viewer;
       v.render();
@@ -39,7 +54,6 @@ async function openViewer(ctx, id, { viewport = { width: 640, height: 480 }, has
       return px;
     };
   });
-  return { page, watched, context };
 }
 
 // Renders now and reads the canvas back: {w, h, px (RGBA bytes, bottom row first)}.
@@ -878,11 +892,9 @@ window.agree = async (id) => {
     after.red < before.red / 20 && after.drawn < before.drawn - 1000, JSON.stringify([before, after]));
     // Selecting from the tree: 'left' drawn in the highlight colour, its row marked, its name in
     // the pick box; a second click on it lets go (its own colour back).
+    await installRenderAndRead(page);
     const orange = () => page.evaluate(() => {
-      const v = window.vitrine.viewer, gl = v.gl;
-      v.render();
-      const w = gl.drawingBufferWidth, h = gl.drawingBufferHeight, px = new Uint8Array(w * h * 4);
-      gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
+      const px = window.renderAndRead();
       let n = 0;
       for (let i = 0; i < px.length; i += 4) {
         if (px[i] > 120 && px[i + 1] > 0.4 * px[i] && px[i + 1] < 0.8 * px[i] && px[i + 2] < 0.3 * px[i]) n++;
@@ -984,11 +996,9 @@ window.agree = async (id) => {
     checks.check('the layers are listed: board, top, bottom, F.Cu, B.Cu, F.Silkscreen, B.Silkscreen',
       ['board', 'top', 'bottom', 'F.Cu', 'B.Cu', 'F.Silkscreen', 'B.Silkscreen'].every((l) => layers.includes(l)),
       JSON.stringify(layers));
+    await installRenderAndRead(page);
     const count = () => page.evaluate(() => {
-      const v = window.vitrine.viewer, gl = v.gl;
-      v.render();
-      const w = gl.drawingBufferWidth, h = gl.drawingBufferHeight, px = new Uint8Array(w * h * 4);
-      gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
+      const px = window.renderAndRead();
       let copper = 0;
       for (let i = 0; i < px.length; i += 4) if (px[i] > 120 && px[i] > px[i + 2] + 60 && px[i + 1] > 70) copper++;
       return { copper, hidden: window.vitrine.instances.filter((x) => !x.model.visible).map((x) => x.spec.name) };
@@ -1026,14 +1036,8 @@ window.agree = async (id) => {
     // loads the vase from vitrined with three.js's GLTFLoader: refused by the browser against a
     // daemon without cors-origins, loaded (manifest, buffer, texture) against one that lists the
     // page's origin (cors.py checks the list itself).
-    const require = createRequire(path.join(SOURCE_ROOT, 'package.json'));
-    let threeDir;
-    try {
-      threeDir = path.dirname(path.dirname(require.resolve('three')));
-    } catch {
-      console.log('skip cross-origin three.js: node_modules/three missing (npm ci)');
-      return;
-    }
+    const threeDir = threeRoot('cross-origin three.js');
+    if (!threeDir) return;
     const PAGE = `<!doctype html><html><body>
 <script type="importmap">{"imports": {"three": "/three/build/three.module.js",
   "three/addons/": "/three/examples/jsm/"}}</script>
@@ -1090,14 +1094,8 @@ window.ready = true;
     // A page outside our CSP (served by the test through playwright) that draws the model
     // with our viewer and with three.js's GLTFLoader, from the same camera, both unlit white on
     // black; the silhouettes are compared.
-    const require = createRequire(path.join(SOURCE_ROOT, 'package.json'));
-    let threeDir;
-    try {
-      threeDir = path.dirname(path.dirname(require.resolve('three')));
-    } catch {
-      console.log('skip three.js: node_modules/three missing (npm ci)');
-      return;
-    }
+    const threeDir = threeRoot('three.js');
+    if (!threeDir) return;
     const { page, watched, context } = await openPage(browser, null, { viewport: { width: 400, height: 300 } });
     await page.route('**/__three/**', (route) => {
       const rel = new URL(route.request().url()).pathname.replace('/__three/', '');

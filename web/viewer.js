@@ -17,6 +17,18 @@ function setState(state) {
   document.body.dataset.state = state;
 }
 
+// While the model loads: its thumbnail, which shows the viewer's first view (the same camera,
+// framing and background), so that the page shows the model at once; the canvas takes over at
+// its first frame (viewer.css hides it). Not where the URL carries a camera of its own, nor
+// where there is no thumbnail (a server without them answers 501).
+function showPreview(url, background) {
+  const img = $('preview');
+  if (!img || decodeCamera(location.hash)) return;
+  if (background) img.style.background = background;
+  img.addEventListener('load', () => { img.hidden = false; }, { once: true });
+  img.src = url;
+}
+
 function showMessage(title, text) {
   $('message-title').textContent = title;
   $('message-text').textContent = text;
@@ -290,6 +302,9 @@ async function mainScene(viewer) {
     return;
   }
   window.vitrine.scene = scene;
+  const yaw = scene.camera?.yaw ?? 35, pitch = scene.camera?.pitch ?? 25;
+  showPreview(`/api/scenes/${id}/thumbnail.png?yaw=${yaw}&pitch=${pitch}`,
+              scene.background ? '#' + scene.background.replace('#', '') : null);
   if (scene.background) viewer.setBackground(...rgb('#' + scene.background.replace('#', '')));
   if (scene.ambient) viewer.setAmbientLight(...rgb('#' + scene.ambient.replace('#', '')));
   if (scene.light) {
@@ -352,6 +367,7 @@ async function main() {
   // The metadata is on its way while the WebGL context is made (which blocks this thread).
   const metaResponse = /^[a-z2-7]{26}$/.test(id) ? fetch(`/api/models/${id}`) : null;
   if (metaResponse) metaResponse.catch(() => {}); // reported below, where it is awaited
+  if (metaResponse) showPreview(`/api/models/${id}/thumbnail.png`);
   let viewer;
   try {
     viewer = new Viewer(canvas);

@@ -1016,6 +1016,34 @@ window.agree = async (id) => {
     await context.close();
   },
 
+  async 'while the model loads, its thumbnail stands where it will be drawn'({ browser, checks }) {
+    // The buffer held back for 3 s: meanwhile the page shows the model's thumbnail (the same
+    // first view), under the progress bar; at the first frame the canvas takes over.
+    const { page, watched, context } = await openPage(browser, null, { viewport: { width: 640, height: 480 } });
+    let release;
+    const held = new Promise((resolve) => { release = resolve; });
+    await page.route('**/model.bin', async (route) => { await held; await route.continue(); });
+    await page.goto(daemon.url(`/view/${ids.vase}`));
+    await page.waitForFunction(() => !document.getElementById('preview').hidden &&
+      document.getElementById('preview').naturalWidth > 0, null, WAIT);
+    const during = await page.evaluate(() => {
+      const img = document.getElementById('preview'), box = img.getBoundingClientRect();
+      const view = document.getElementById('view').getBoundingClientRect();
+      return { state: document.body.dataset.state, w: img.naturalWidth, shown: getComputedStyle(img).display !== 'none',
+               covers: Math.abs(box.width - view.width) < 2 && Math.abs(box.height - view.height) < 2,
+               src: img.getAttribute('src') };
+    });
+    setTimeout(release, 0);
+    await page.waitForFunction(() => document.body.dataset.state === 'ready', null, WAIT);
+    const after = await page.evaluate(() => getComputedStyle(document.getElementById('preview')).display);
+    checks.check('loading: the thumbnail is shown over the canvas\'s place; ready: it is gone',
+      during.state === 'loading' && during.w === 512 && during.shown && during.covers &&
+      during.src === `/api/models/${ids.vase}/thumbnail.png` && after === 'none',
+      JSON.stringify({ during, after }));
+    noProblems(checks, 'preview', watched);
+    await context.close();
+  },
+
   async 'embed: the canvas without the panel'({ browser, checks }) {
     const { page, watched, context } = await openPage(browser, null, { viewport: { width: 480, height: 360 } });
     const res = await page.goto(daemon.url(`/embed/${ids.vase}`));

@@ -273,6 +273,16 @@ static bool cors_ok(const char *list)
         memcpy(one, p + a, b - a);
         one[b - a] = 0;
         const char *host = !strncmp(one, "https://", 8) ? one + 8 : !strncmp(one, "http://", 7) ? one + 7 : NULL;
+        size_t hl = host ? strlen(host) : 0;
+        bool default_port = host && ((one[4] == 's' && hl > 4 && !strcmp(host + hl - 4, ":443")) ||
+                                     (one[4] == ':' && hl > 3 && !strcmp(host + hl - 3, ":80")));
+        if (default_port) {
+            fprintf(stderr,
+                    "vitrined: cors-origins: '%s' names its scheme's default port, which "
+                    "browsers leave out of Origin: write it without\n",
+                    one);
+            return false;
+        }
         if (strcmp(one, "*") != 0 &&
             (!host || !*host || strspn(host, "abcdefghijklmnopqrstuvwxyz0123456789.-:[]") != strlen(host))) {
             fprintf(stderr,

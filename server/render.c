@@ -38,6 +38,7 @@
 #define MAX_TEXTURE_SIDE 8192
 #define MAX_NODES 1000000
 #define MAX_OVERRIDE_TEXTURES 64 /* distinct texture overrides a scene's thumbnail draws */
+#define MAX_OVERRIDE_PIXELS (64u << 20) /* and their pixels, all together (256 MB decoded) */
 #define MAX_DEPTH 64
 
 struct material {
@@ -825,7 +826,7 @@ static bool wrap_ok(long long w)
 /* An image (bytes: NULL when it could not be read) decoded into tx->tex with mipmaps; false (and
  * *warning) when it is not drawn. */
 static bool upload_image(struct vtr_scene *s, struct texture *tx, const uint8_t *bytes, size_t n,
-                         const char **warning)
+                         size_t *budget, const char **warning)
 {
     int w = 0, h = 0, comp;
     uint8_t *px = NULL;
@@ -834,6 +835,8 @@ static bool upload_image(struct vtr_scene *s, struct texture *tx, const uint8_t 
     } else if (!vt_image_info(bytes, n, &w, &h, &comp) || w > MAX_TEXTURE_SIDE ||
                h > MAX_TEXTURE_SIDE) {
         *warning = "an image is not a PNG, JPEG, BMP or TGA of at most 8192x8192";
+    } else if (budget && (size_t)w * (size_t)h > *budget) {
+        *warning = "the scene's texture overrides are more pixels than a thumbnail draws";
     } else if (!(px = vt_image_decode_rgba(bytes, n, &w, &h))) {
         *warning = "an image could not be decoded";
     }
@@ -845,6 +848,8 @@ static bool upload_image(struct vtr_scene *s, struct texture *tx, const uint8_t 
     glGenerateMipmap(GL_TEXTURE_2D);
     free(px);
     s->bytes += (size_t)w * (size_t)h * 4 * 4 / 3;
+    if (budget)
+        *budget -= (size_t)w * (size_t)h;
     return true;
 }
 
@@ -852,7 +857,7 @@ static bool upload_image(struct vtr_scene *s, struct texture *tx, const uint8_t 
  * with the sampler the viewer gives one (trilinear, repeating). Unreadable: none (the
  * geometry keeps its own texture, as in the viewer when the override fails to load). */
 static void load_override(struct loader *ld, struct vtr_scene *s, struct texture *tx,
-                          const char *uri, const char **warning)
+                          const char *uri, size_t *budget, const char **warning)
 {
     struct file_map m = {0};
     struct vt_error quiet = {0};
@@ -860,7 +865,7 @@ static void load_override(struct loader *ld, struct vtr_scene *s, struct texture
     ld->err = &quiet;
     bool mapped = map_file(ld, uri, &m) == VT_OK;
     ld->err = keep;
-    bool ok = upload_image(s, tx, mapped ? m.data : NULL, m.size, warning);
+    bool ok = upload_image(s, tx, mapped ? m.data : NULL, m.size, budget, warning);
     if (m.data)
         munmap(m.data, m.mapped);
     if (!ok)
@@ -899,7 +904,7 @@ static void load_texture(struct loader *ld, struct vtr_scene *s, size_t i, const
     }
     ld->err = keep;
     struct texture *tx = &s->textures[i];
-    bool ok = upload_image(s, tx, bytes, n, warning);
+    bool ok = upload_image(s, tx, bytes, n, NULL, warning);
     if (m.data)
         munmap(m.data, m.mapped);
     if (!ok)
@@ -1243,8 +1248,9 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
         }
         s->noverrides = w.nuris;
         const char *warning = NULL;
+        size_t budget = MAX_OVERRIDE_PIXELS;
         for (size_t i = 0; i < w.nuris; i++)
-            load_override(ld, s, &s->overrides[i], w.uris[i], &warning);
+            load_override(ld, s, &s->overrides[i], w.uris[i], &budget, &warning);
     }
     /* The instance texture: the node's matrix, then no tint. */
     size_t rows = (w.count + INSTANCES_PER_ROW - 1) / INSTANCES_PER_ROW;

@@ -2,6 +2,7 @@
 #define _GNU_SOURCE
 #include "scene.h"
 
+#include <ctype.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdbool.h>
@@ -549,13 +550,33 @@ static cJSON *instance_extras(const cJSON *in, int index)
         if (!t || strncmp(t, "/api/models/", 12) != 0 || strlen(t) < 12 + VTD_ID_LEN + 2 ||
             t[12 + VTD_ID_LEN] != '/')
             continue;
-        char id[VTD_ID_LEN + 1], uri[400];
+        char id[VTD_ID_LEN + 1], name[300], uri[400];
         memcpy(id, t + 12, VTD_ID_LEN);
         id[VTD_ID_LEN] = 0;
-        const char *name = t + 12 + VTD_ID_LEN + 1;
-        if (!strncmp(name, "textures/", 9))
-            name += 9; /* served from beside model.gltf, as the server does */
-        if (vtd_id_valid(id) && vtd_name_valid(name) && strlen(name) < 300) {
+        const char *rest = t + 12 + VTD_ID_LEN + 1;
+        if (!strncmp(rest, "textures/", 9))
+            rest += 9; /* served from beside model.gltf, as the server does */
+        /* The file name as the server reads the URL: up to ? or #, percent-decoded. Only names
+         * a URI can carry as they are (the converter's own) get a uri. */
+        size_t n = 0;
+        bool ok = true;
+        for (const char *c = rest; *c && *c != '?' && *c != '#' && ok; c++) {
+            int ch = (unsigned char)*c;
+            if (ch == '%') {
+                unsigned v;
+                ok = isxdigit((unsigned char)c[1]) && isxdigit((unsigned char)c[2]) &&
+                     sscanf(c + 1, "%2x", &v) == 1;
+                if (!ok)
+                    break;
+                ch = (int)v;
+                c += 2;
+            }
+            ok = ok && n + 1 < sizeof name && (isalnum(ch) || ch == '.' || ch == '_' || ch == '-');
+            if (ok)
+                name[n++] = (char)ch;
+        }
+        name[n] = 0;
+        if (ok && n && vtd_id_valid(id) && vtd_name_valid(name)) {
             snprintf(uri, sizeof uri, "../../models/%s/%s", id, name);
             cJSON_AddStringToObject(g, "uri", uri);
         }

@@ -155,43 +155,49 @@ static void common_headers(struct MHD_Response *r, const char *type)
     MHD_add_response_header(r, "X-Content-Type-Options", "nosniff");
 }
 
-/* The Access-Control-Allow-Origin a read of the API may carry: the request's Origin when
- * cors-origins lists it, "*" when that lists *, else NULL (no CORS headers: SECURITY.md). Only
- * reads (GET, HEAD): writes need the token, which a browser sends cross-origin only after a
- * preflight this server does not answer. */
-static const char *cors_origin(struct request *rq)
+/* CORS for a read of the API (GET, HEAD under /api/) where cors-origins is set; none
+ * otherwise (no CORS headers unless an allow-listed origin). With "*": Access-Control-Allow-
+ * Origin: * on every such read, whatever the request (a cached copy serves every site). With a
+ * list: the request's Origin echoed when listed, and Vary: Origin on every such read, listed
+ * or not, so that no cache hands one site's answer (or a no-CORS one) to another. Writes never
+ * carry it: a browser reads their answers cross-origin only after a preflight this server does
+ * not answer (it can still send a plain form POST, as to any server: set a token). */
+static void cors_headers(struct request *rq, struct MHD_Response *r)
 {
     const char *list = rq->sv ? rq->sv->cfg.cors_origins : NULL;
-    if (!list || (strcmp(rq->method, "GET") && strcmp(rq->method, "HEAD")) ||
+    if (!list || !*list || (strcmp(rq->method, "GET") && strcmp(rq->method, "HEAD")) ||
         strncmp(rq->uri, "/api/", 5) != 0)
-        return NULL;
+        return;
     const char *origin = MHD_lookup_connection_value(rq->c, MHD_HEADER_KIND, "Origin");
+    const char *allow = NULL;
+    bool any = false;
     for (const char *p = list; *p;) {
-        while (*p == ' ' || *p == ',')
+        while (*p == ',' || isspace((unsigned char)*p))
             p++;
         size_t n = strcspn(p, ",");
         size_t m = n;
-        while (m && p[m - 1] == ' ')
+        while (m && isspace((unsigned char)p[m - 1]))
             m--;
         if (m == 1 && *p == '*')
-            return "*";
-        if (origin && m && strlen(origin) == m && !strncmp(origin, p, m))
-            return origin;
+            any = true;
+        else if (origin && m && strlen(origin) == m && !strncmp(origin, p, m))
+            allow = origin;
         p += n;
     }
-    return NULL;
+    if (any)
+        allow = "*";
+    else
+        MHD_add_response_header(r, MHD_HTTP_HEADER_VARY, "Origin");
+    if (allow) {
+        MHD_add_response_header(r, "Access-Control-Allow-Origin", allow);
+        MHD_add_response_header(r, "Access-Control-Expose-Headers", "ETag, Content-Range");
+    }
 }
 
 static enum MHD_Result queue(struct request *rq, unsigned status, struct MHD_Response *r,
                              uint64_t bytes)
 {
-    const char *allow = cors_origin(rq);
-    if (allow) {
-        MHD_add_response_header(r, "Access-Control-Allow-Origin", allow);
-        MHD_add_response_header(r, "Access-Control-Expose-Headers", "ETag, Content-Range");
-        if (strcmp(allow, "*") != 0)
-            MHD_add_response_header(r, MHD_HTTP_HEADER_VARY, "Origin");
-    }
+    cors_headers(rq, r);
     rq->status = status;
     rq->bytes = bytes;
     rq->responded = true;

@@ -182,14 +182,13 @@ const nameOf = (spec, i) => spec.name || (spec.model ? `model ${i + 1}` : spec.p
 const HIGHLIGHT = [1, 0.62, 0.11]; // the selected instance's colour while it is selected
 
 // The selected instance (by its index, or -1): its row marked, its info in the pick box, and it
-// drawn in the highlight colour (its own colour back when another is chosen). Picking on the
+// drawn in the highlight colour over its own and its geometries' (which come back when another
+// is chosen). Picking on the
 // canvas and the tree's names both select.
 function selectInstance(instances, i) {
   const sel = window.vitrine.selected ?? -1;
   if (sel >= 0) {
-    const { model, spec } = instances[sel];
-    if (spec.color) model.setColor(...rgb('#' + spec.color.replace('#', '')));
-    else model.clearColor();
+    instances[sel].model.setHighlight(null);
     const row = document.querySelector(`#tree li[data-instance="${sel}"]`);
     if (row) row.removeAttribute('aria-current');
   }
@@ -197,7 +196,7 @@ function selectInstance(instances, i) {
   const spec = i >= 0 ? instances[i].spec : null;
   window.vitrine.picked = spec;
   if (spec) {
-    instances[i].model.setColor(...HIGHLIGHT);
+    instances[i].model.setHighlight(HIGHLIGHT);
     const row = document.querySelector(`#tree li[data-instance="${i}"]`);
     if (row) {
       row.setAttribute('aria-current', 'true');

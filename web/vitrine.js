@@ -620,6 +620,7 @@ export class Model {
     this.scale = [1, 1, 1];
     this.hidden = new Set(); // node indices
     this.tints = new Map(); // node index (or -1 for all) -> [r, g, b]
+    this.highlight = null; // [r, g, b] over every tint (setHighlight)
     this.textureOverrides = new Map(); // node index -> {tex, sampler}
     this.filter = null;
   }
@@ -756,7 +757,14 @@ export class Model {
   }
 
   tintOf(node) {
-    return this.tints.get(node) || this.tints.get(-1) || null;
+    return this.highlight || this.tints.get(node) || this.tints.get(-1) || null;
+  }
+
+  // A colour over all of it, its geometries' own colours included (a selection), or null to
+  // show its colours again.
+  setHighlight(color) {
+    this.highlight = color ? [...color] : null;
+    return this.recoloured(this.nodeTinted());
   }
 }
 

@@ -849,7 +849,7 @@ window.agree = async (id) => {
     const res = await fetch(daemon.url('/api/scenes'), {
       method: 'POST', headers: { 'Content-Type': 'application/json' },
       body: JSON.stringify({ name: 'two vases', background: '000000', instances: [
-        { name: 'left', model: ids.vase, translation: [-1.2, 0, 0] },
+        { name: 'left', model: ids.vase, translation: [-1.2, 0, 0], overrides: { lid: { color: '00ff00' } } },
         { name: 'right', model: ids.vase, translation: [1.2, 0, 0], color: 'ff0000' },
         { name: 'hidden', model: ids.vase, translation: [0, 0, -3], visible: false },
         { name: 'floor', primitive: { type: 'box', params: { w: 4, h: 0.05, d: 2 } },
@@ -895,11 +895,12 @@ window.agree = async (id) => {
     await installRenderAndRead(page);
     const orange = () => page.evaluate(() => {
       const px = window.renderAndRead();
-      let n = 0;
+      let n = 0, green = 0;
       for (let i = 0; i < px.length; i += 4) {
         if (px[i] > 120 && px[i + 1] > 0.4 * px[i] && px[i + 1] < 0.8 * px[i] && px[i + 2] < 0.3 * px[i]) n++;
+        if (px[i + 1] > 100 && px[i + 1] > 2 * px[i] && px[i + 1] > 2 * px[i + 2]) green++;
       }
-      return { n, current: [...document.querySelectorAll('#tree li[aria-current]')].map((li) => li.dataset.instance),
+      return { n, green, current: [...document.querySelectorAll('#tree li[aria-current]')].map((li) => li.dataset.instance),
                pick: document.getElementById('pick').hidden ? null : document.getElementById('pick').textContent };
     });
     const plain = await orange();
@@ -907,10 +908,13 @@ window.agree = async (id) => {
     const chosen = await orange();
     await page.locator('#tree li[data-instance="0"] button.select').click();
     const released = await orange();
-    checks.check(`selecting 'left' in the tree highlights it (${plain.n} -> ${chosen.n} highlighted pixels), ` +
-      'marks its row and names it; a second click lets go',
-    chosen.n > plain.n + 1000 && JSON.stringify(chosen.current) === '["0"]' && chosen.pick === 'left' &&
-      released.n <= plain.n + 10 && released.current.length === 0 && released.pick === null,
+    checks.check(`selecting 'left' in the tree highlights it, its green lid too (${plain.n} -> ${chosen.n} ` +
+      `highlighted pixels, green ${plain.green} -> ${chosen.green}), marks its row and names it; a second ` +
+      'click lets go (the lid green again)',
+    chosen.n > plain.n + 1000 && plain.green > 50 && chosen.green < 5 &&
+      JSON.stringify(chosen.current) === '["0"]' && chosen.pick === 'left' &&
+      released.n <= plain.n + 10 && released.green === plain.green && released.current.length === 0 &&
+      released.pick === null,
     JSON.stringify({ plain, chosen, released }));
     noProblems(checks, 'scene page', watched);
     await context.close();

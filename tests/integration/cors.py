@@ -1,5 +1,4 @@
-"""CORS on the real vitrined: none by default (SECURITY.md: no CORS headers unless an
-allow-listed origin); with cors-origins, reads under /api/ from a listed origin carry
+"""CORS on the real vitrined: none by default (no CORS headers unless an allow-listed origin); with cors-origins, reads under /api/ from a listed origin carry
 Access-Control-Allow-Origin with that origin (and Vary: Origin), others and writes nothing; `*`
 allows any; a malformed list stops the daemon at start with a message."""
 import os
@@ -37,10 +36,12 @@ def main():
         st, h, _ = d.request("GET", "/api/models", headers={"Origin": "http://localhost:5173"})
         check("the second origin of the list too", h.get("access-control-allow-origin") ==
               "http://localhost:5173", h)
-        st, h, _ = d.request("GET", "/api/models", headers={"Origin": "https://evil.example"})
-        check("an origin not listed: no header", st == 200 and "access-control-allow-origin" not in h, h)
-        st, h, _ = d.request("GET", "/api/models")
-        check("no Origin: no header", "access-control-allow-origin" not in h, h)
+        st, h, _ = d.request("GET", f"/api/models/{mid}/model.bin", headers={"Origin": "https://evil.example"})
+        check("an origin not listed: no Allow-Origin, but Vary: Origin (no cache hands it on)",
+              st == 200 and "access-control-allow-origin" not in h and "Origin" in h.get("vary", ""), h)
+        st, h, _ = d.request("GET", f"/api/models/{mid}/model.bin")
+        check("no Origin: no Allow-Origin, Vary: Origin", "access-control-allow-origin" not in h and
+              "Origin" in h.get("vary", ""), h)
         st, h, _ = d.request("GET", "/", headers={"Origin": SHOP})
         check("the gallery page (not /api/): no header", "access-control-allow-origin" not in h, h)
         st, h, _ = d.request("DELETE", f"/api/models/{mid}", headers={"Origin": SHOP})
@@ -48,14 +49,18 @@ def main():
 
     with Daemon(args=["--quiet", "--cors-origins", "*"]) as d:
         st, h, _ = d.request("GET", "/api/models", headers={"Origin": "https://any.example"})
-        check("cors-origins = *: any origin reads, as *, without Vary: Origin",
-              h.get("access-control-allow-origin") == "*" and "Origin" not in h.get("vary", ""), h)
+        st2, h2, _ = d.request("GET", "/api/models")
+        check("cors-origins = *: every read carries * (with an Origin or without), no Vary: Origin",
+              h.get("access-control-allow-origin") == "*" and "Origin" not in h.get("vary", "") and
+              h2.get("access-control-allow-origin") == "*", (h, h2))
 
-    for bad in ["shop.example.com", "https://shop.example.com/path", "ftp://x", "https://Shop.example.com"]:
+    for bad, words in [("shop.example.com", "not an origin"), ("https://shop.example.com/path", "not an origin"),
+                       ("ftp://x", "not an origin"), ("https://Shop.example.com", "not an origin"),
+                       ("https://shop.example.com:443", "default port"), ("http://a.example:80", "default port")]:
         r = subprocess.run([VITRINED, "--listen", "127.0.0.1:0", "--data", "/nonexistent/x",
                             "--cors-origins", bad], capture_output=True, text=True, timeout=30)
         check(f"cors-origins '{bad}': refused at start, saying so",
-              r.returncode != 0 and "cors-origins" in r.stderr and "not an origin" in r.stderr,
+              r.returncode != 0 and "cors-origins" in r.stderr and words in r.stderr,
               (r.returncode, r.stderr[-300:]))
     return checks.done()
 

@@ -204,9 +204,13 @@ def main():
             bare = shot([two[0], {"model": vase, "translation": [1, 0, 0]}])
             gone = shot([two[0], {"model": vase, "translation": [1, 0, 0],
                                   "overrides": {"plinth": {"texture": "/api/models/" + "a" * 26 + "/red.png"}}}])
-            check(f"a texture override is drawn in the thumbnail (red {bare[1]} -> {tex[1]}); one that "
-                  f"cannot be read leaves the geometry's own ({gone[1]})",
-                  tex and bare and gone and tex[1] > bare[1] + 200 and gone == bare, (bare, tex, gone))
+            coded = shot([two[0], {"model": vase, "translation": [1, 0, 0],
+                                   "overrides": {"plinth": {"texture": f"/api/models/{quad}/%72ed.png?v=2"}}}])
+            check(f"a texture override is drawn in the thumbnail (red {bare[1]} -> {tex[1]}; named "
+                  f"percent-encoded with a query, as a URL may, {coded[1]}); one that cannot be read "
+                  f"leaves the geometry's own ({gone[1]})",
+                  tex and bare and gone and coded and tex[1] > bare[1] + 200 and coded == tex and
+                  gone == bare, (bare, tex, coded, gone))
             side = shot(two, light={"direction": [-1, 0, 0.2]})
             check("the scene's light direction is the thumbnail's (a light from the left: another "
                   "picture)", side and side != red, (red, side))

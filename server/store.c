@@ -420,21 +420,23 @@ enum vt_status vtd_store_list(struct vtd_store *s, char ***ids, size_t *count, s
 }
 
 /* Opens models/REL read-only, REL being ID/NAME or ID/thumbs/NAME (checked by the callers). */
-static enum vt_status open_beneath(struct vtd_store *s, const char *id, const char *rel,
+/* Opens rel = DIR/NAME or DIR/thumbs/NAME beneath the directory base (models/: DIR is a model's
+ * id; scenes/: ID.d) for reading: a regular file, no symbolic link on the way. */
+static enum vt_status open_beneath(int base, const char *dirname, const char *rel,
                                    const char *name, int *fd, struct stat *st,
                                    struct vt_error *err)
 {
-    /* One openat2 resolves REL beneath models/ with no symbolic link anywhere on the way;
+    /* One openat2 resolves REL beneath base with no symbolic link anywhere on the way;
      * kernels without it (before 5.6) take the step-by-step path. */
     struct open_how how = {.flags = O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC,
                            .resolve = RESOLVE_NO_SYMLINKS | RESOLVE_BENEATH};
-    int f = (int)syscall(SYS_openat2, s->models, rel, &how, sizeof how);
+    int f = (int)syscall(SYS_openat2, base, rel, &how, sizeof how);
     int e = errno;
     if (f < 0 && (e == ENOSYS || e == EPERM)) {
-        int dir = openat(s->models, id, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+        int dir = openat(base, dirname, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
         if (dir < 0)
-            return fail(err, VT_ERR_IO, id, "%s", strerror(errno));
-        const char *sub = rel + VTD_ID_LEN + 1;
+            return fail(err, VT_ERR_IO, dirname, "%s", strerror(errno));
+        const char *sub = rel + strlen(dirname) + 1;
         if (!strncmp(sub, "thumbs/", 7)) {
             int t = openat(dir, "thumbs", O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
             close(dir);
@@ -468,7 +470,7 @@ enum vt_status vtd_store_open_file(struct vtd_store *s, const char *id, const ch
         return fail(err, VT_ERR_INVALID, name, "not a plain file name");
     char rel[VTD_ID_LEN + 2 + 256];
     snprintf(rel, sizeof rel, "%s/%s", id, name);
-    return open_beneath(s, id, rel, name, fd, st, err);
+    return open_beneath(s->models, id, rel, name, fd, st, err);
 }
 
 enum vt_status vtd_store_open_thumb(struct vtd_store *s, const char *id, const char *name,
@@ -481,7 +483,27 @@ enum vt_status vtd_store_open_thumb(struct vtd_store *s, const char *id, const c
         return fail(err, VT_ERR_INVALID, name, "not a plain file name");
     char rel[VTD_ID_LEN + 16 + 256];
     snprintf(rel, sizeof rel, "%s/thumbs/%s", id, name);
-    return open_beneath(s, id, rel, name, fd, st, err);
+    return open_beneath(s->models, id, rel, name, fd, st, err);
+}
+
+/* For a renderer: dir's thumbs/ made (dir, ROOT/FOLDER, is closed), and the paths of its
+ * document ROOT/FOLDER/DOC and of thumbs/NAME. */
+static enum vt_status thumb_paths(struct vtd_store *s, int dir, const char *id,
+                                  const char *folder, const char *doc, const char *name,
+                                  char *gltf, size_t gltf_size, char *out, size_t out_size,
+                                  struct vt_error *err)
+{
+    int t = dir >= 0 ? open_subdir(dir, "thumbs") : -1;
+    int e = errno;
+    if (dir >= 0)
+        close(dir);
+    if (t < 0)
+        return fail(err, VT_ERR_IO, id, "cannot make %s/thumbs/: %s", folder, strerror(e));
+    close(t);
+    if ((size_t)snprintf(gltf, gltf_size, "%s/%s/%s", s->root_path, folder, doc) >= gltf_size ||
+        (size_t)snprintf(out, out_size, "%s/%s/thumbs/%s", s->root_path, folder, name) >= out_size)
+        return fail(err, VT_ERR_INVALID, id, "the data directory's path is too long");
+    return VT_OK;
 }
 
 enum vt_status vtd_store_thumb_paths(struct vtd_store *s, const char *id, const char *name,
@@ -493,18 +515,9 @@ enum vt_status vtd_store_thumb_paths(struct vtd_store *s, const char *id, const 
     int dir = openat(s->models, id, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
     if (dir < 0)
         return fail(err, VT_ERR_IO, id, "%s", strerror(errno));
-    int t = open_subdir(dir, "thumbs");
-    int e = errno;
-    close(dir);
-    if (t < 0)
-        return fail(err, VT_ERR_IO, id, "cannot make thumbs/: %s", strerror(e));
-    close(t);
-    if ((size_t)snprintf(gltf, gltf_size, "%s/models/%s/model.gltf", s->root_path, id) >=
-            gltf_size ||
-        (size_t)snprintf(out, out_size, "%s/models/%s/thumbs/%s", s->root_path, id, name) >=
-            out_size)
-        return fail(err, VT_ERR_INVALID, id, "the data directory's path is too long");
-    return VT_OK;
+    char folder[VTD_ID_LEN + 8];
+    snprintf(folder, sizeof folder, "models/%s", id);
+    return thumb_paths(s, dir, id, folder, "model.gltf", name, gltf, gltf_size, out, out_size, err);
 }
 
 struct thumb_file {
@@ -842,20 +855,10 @@ enum vt_status vtd_scene_thumb_paths(struct vtd_store *s, const char *id, const 
 {
     if (!vtd_id_valid(id) || !vtd_name_valid(name))
         return fail(err, VT_ERR_INVALID, id, "not a scene id or file name");
-    int dir = scene_dir(s, id, true);
-    int t = dir >= 0 ? open_subdir(dir, "thumbs") : -1;
-    int e = errno;
-    if (dir >= 0)
-        close(dir);
-    if (t < 0)
-        return fail(err, VT_ERR_IO, id, "cannot make the scene's thumbs/: %s", strerror(e));
-    close(t);
-    if ((size_t)snprintf(gltf, gltf_size, "%s/scenes/%s.d/scene.gltf", s->root_path, id) >=
-            gltf_size ||
-        (size_t)snprintf(out, out_size, "%s/scenes/%s.d/thumbs/%s", s->root_path, id, name) >=
-            out_size)
-        return fail(err, VT_ERR_INVALID, id, "the data directory's path is too long");
-    return VT_OK;
+    char folder[VTD_ID_LEN + 16];
+    snprintf(folder, sizeof folder, "scenes/%s.d", id);
+    return thumb_paths(s, scene_dir(s, id, true), id, folder, "scene.gltf", name, gltf, gltf_size,
+                       out, out_size, err);
 }
 
 enum vt_status vtd_scene_open_thumb(struct vtd_store *s, const char *id, const char *name, int *fd,
@@ -864,22 +867,10 @@ enum vt_status vtd_scene_open_thumb(struct vtd_store *s, const char *id, const c
     *fd = -1;
     if (!vtd_id_valid(id) || !vtd_name_valid(name))
         return fail(err, VT_ERR_INVALID, id, "not a scene id or file name");
-    int dir = scene_dir(s, id, false);
-    int t = dir >= 0 ? openat(dir, "thumbs", O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC) : -1;
-    if (dir >= 0)
-        close(dir);
-    int f = t >= 0 ? openat(t, name, O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC) : -1;
-    int e = errno;
-    if (t >= 0)
-        close(t);
-    if (f < 0)
-        return fail(err, VT_ERR_IO, name, "%s", strerror(e));
-    if (fstat(f, st) != 0 || !S_ISREG(st->st_mode)) {
-        close(f);
-        return fail(err, VT_ERR_IO, name, "%s", strerror(ENOENT));
-    }
-    *fd = f;
-    return VT_OK;
+    char dirname[VTD_ID_LEN + 4], rel[VTD_ID_LEN + 16 + 256];
+    snprintf(dirname, sizeof dirname, "%s.d", id);
+    snprintf(rel, sizeof rel, "%s/thumbs/%s", dirname, name);
+    return open_beneath(s->scenes, dirname, rel, name, fd, st, err);
 }
 
 const char *vtd_store_root(const struct vtd_store *s)

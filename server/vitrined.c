@@ -1398,6 +1398,18 @@ static enum MHD_Result get_primitive(struct server *sv, struct request *rq, cons
     return queue(rq, status, r, bytes);
 }
 
+/* "ID" or "ID/REST" of a URL into id (a valid store id): what follows it ("" or "/REST"), or
+ * NULL when it is no id. */
+static const char *split_id(const char *rest, char id[VTD_ID_LEN + 1])
+{
+    size_t n = strcspn(rest, "/");
+    if (n != VTD_ID_LEN)
+        return NULL;
+    memcpy(id, rest, n);
+    id[n] = 0;
+    return vtd_id_valid(id) ? rest + n : NULL;
+}
+
 /* ---- Scenes --------------------------------------------------------------------------------- */
 
 #define SCENE_MAX_BODY (16u << 20)
@@ -1595,16 +1607,11 @@ static enum MHD_Result scene_thumbnail(struct server *sv, struct request *rq, co
 static enum MHD_Result scene_route(struct server *sv, struct request *rq, const char *method,
                                    const char *rest)
 {
-    const char *slash = strchr(rest, '/');
-    size_t idn = slash ? (size_t)(slash - rest) : strlen(rest);
     char id[VTD_ID_LEN + 1];
-    if (idn != VTD_ID_LEN)
+    const char *after = split_id(rest, id);
+    if (!after)
         return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such scene");
-    memcpy(id, rest, idn);
-    id[idn] = 0;
-    if (!vtd_id_valid(id))
-        return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such scene");
-    const char *file = slash ? slash + 1 : "";
+    const char *file = *after ? after + 1 : "";
     if (!*file) {
         if (!strcmp(method, "PUT"))
             return scene_begin(sv, rq, id);
@@ -2108,17 +2115,11 @@ static enum MHD_Result route(struct server *sv, struct request *rq, const char *
     }
     const char *prefix = "/api/models/";
     if (!strncmp(url, prefix, strlen(prefix))) {
-        const char *rest = url + strlen(prefix);
-        const char *slash = strchr(rest, '/');
         char id[VTD_ID_LEN + 1];
-        size_t idn = slash ? (size_t)(slash - rest) : strlen(rest);
-        if (idn != VTD_ID_LEN)
+        const char *slash = split_id(url + strlen(prefix), id);
+        if (!slash)
             return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
-        memcpy(id, rest, idn);
-        id[idn] = 0;
-        if (!vtd_id_valid(id))
-            return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
-        if (!slash || !slash[1]) {
+        if (!*slash || !slash[1]) {
             if (!strcmp(method, "DELETE")) {
                 if (!token_ok(sv, rq->c))
                     return send_error(rq, MHD_HTTP_UNAUTHORIZED, "token",

@@ -635,7 +635,8 @@ static int instance_accessor(struct out *o, struct blob *b, int buffer, const fl
 }
 
 bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf, uint8_t **bin,
-                       size_t *bin_size, char *msg, size_t size)
+                       size_t *bin_size, vtd_scene_buffer_fn keep, void *user, char *msg,
+                       size_t size)
 {
     *gltf = NULL;
     *bin = NULL;
@@ -643,10 +644,9 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
     const cJSON *list = cJSON_GetObjectItemCaseSensitive(scene, "instances");
     size_t ninst = (size_t)size_of(list);
     struct source *srcs = calloc(ninst + 1, sizeof *srcs);
-    int *src_of = calloc(ninst + 1, sizeof *src_of);
     struct out o = {0};
     o.doc = cJSON_CreateObject();
-    bool ok = srcs && src_of && o.doc;
+    bool ok = srcs && o.doc;
     size_t nsrc = 0;
     struct blob b = {0};
     if (ok) {
@@ -723,6 +723,8 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
                 snprintf(uri, sizeof uri, "primitive/%d.bin", k);
                 if (vt_primitive_gltf(pm, uri, &json, &pbin, &pn, &err) == VT_OK) {
                     g = cJSON_Parse(json);
+                    if (keep)
+                        keep(user, k, pbin, pn);
                     free(json);
                     free(pbin);
                 }
@@ -748,7 +750,6 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
                 src->cap = cap;
             }
             src->instances[src->count++] = k;
-            src_of[k] = (int)s;
         }
         k++;
     }
@@ -894,8 +895,8 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
         roots = NULL;
         /* Lights, background and camera for our viewer. */
         cJSON *vx = cJSON_AddObjectToObject(cJSON_AddObjectToObject(sc, "extras"), "vitrine");
-        static const char *const keep[] = {"background", "ambient", "light", "camera", NULL};
-        for (const char *const *kk = keep; *kk; kk++) {
+        static const char *const viewer[] = {"background", "ambient", "light", "camera", NULL};
+        for (const char *const *kk = viewer; *kk; kk++) {
             const cJSON *v = cJSON_GetObjectItemCaseSensitive(scene, *kk);
             if (v)
                 cJSON_AddItemToObject(vx, *kk, cJSON_Duplicate(v, true));
@@ -919,7 +920,6 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
         free(srcs[s].instances);
     }
     free(srcs);
-    free(src_of);
     cJSON_Delete(o.doc);
     if (!ok) {
         free(b.data);

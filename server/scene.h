@@ -43,8 +43,12 @@ cJSON *vtd_scene_check(const char *text, size_t n, struct vtd_store *store, char
  * /api/scenes/ID/scene.gltf: the models' buffers and images at ../../models/ID/..., the
  * primitives' at primitive/INDEX.bin (the first instance of each), the transforms at
  * instances.bin. */
+/* keep (may be NULL) is handed each primitive's buffer as it is made, by its instance index
+ * (what primitive/INDEX.bin holds): the thumbnail renderer's copy is written from it. */
+typedef void (*vtd_scene_buffer_fn)(void *user, int index, const uint8_t *data, size_t n);
 bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf, uint8_t **bin,
-                       size_t *bin_size, char *msg, size_t size);
+                       size_t *bin_size, vtd_scene_buffer_fn keep, void *user, char *msg,
+                       size_t size);
 
 /* Instance index's primitive, built (for GET /api/scenes/ID/primitive/INDEX.gltf|.bin: a
  * batch of thousands of traces does not fit in a URL's query). NULL with msg when it is not

@@ -1604,6 +1604,23 @@ static enum MHD_Result send_scene_bytes(struct request *rq, const struct stat *s
 static enum MHD_Result scene_thumbnail(struct server *sv, struct request *rq, const char *id,
                                        char *text, size_t n, const struct stat *st);
 
+/* Where a scene's primitive buffers go for the renderer (scenes/ID.d/primitive/INDEX.bin). */
+struct scene_files {
+    struct vtd_store *store;
+    const char *id;
+    bool ok;
+};
+
+static void keep_scene_file(void *user, int index, const uint8_t *data, size_t n)
+{
+    struct scene_files *f = user;
+    char rel[48];
+    struct vt_error err;
+    snprintf(rel, sizeof rel, "primitive/%d.bin", index);
+    if (f->ok && vtd_scene_file_write(f->store, f->id, rel, data, n, &err) != VT_OK)
+        f->ok = false;
+}
+
 static enum MHD_Result scene_route(struct server *sv, struct request *rq, const char *method,
                                    const char *rest)
 {
@@ -1682,7 +1699,7 @@ static enum MHD_Result scene_route(struct server *sv, struct request *rq, const 
     char *json = NULL;
     uint8_t *data = NULL;
     size_t size = 0;
-    if (!doc || !vtd_scene_compose(sv->store, doc, &json, &data, &size, msg, sizeof msg)) {
+    if (!doc || !vtd_scene_compose(sv->store, doc, &json, &data, &size, NULL, NULL, msg, sizeof msg)) {
         cJSON_Delete(doc);
         return send_error(rq, MHD_HTTP_CONFLICT, "scene_broken", msg);
     }
@@ -2055,38 +2072,17 @@ static enum MHD_Result scene_thumbnail(struct server *sv, struct request *rq, co
     char *json = NULL;
     uint8_t *data = NULL;
     size_t size = 0;
-    if (!vtd_scene_compose(sv->store, doc, &json, &data, &size, msg, sizeof msg)) {
+    /* The primitives' buffers (primitive/INDEX.bin) written as compose makes them. */
+    struct scene_files files = {sv->store, id, true};
+    if (!vtd_scene_compose(sv->store, doc, &json, &data, &size, keep_scene_file, &files, msg,
+                           sizeof msg)) {
         cJSON_Delete(doc);
         return send_error(rq, MHD_HTTP_CONFLICT, "scene_broken", msg);
     }
-    bool ok = true;
+    bool ok = files.ok;
     struct vt_error err;
     if (ok && size)
         ok = vtd_scene_file_write(sv->store, id, "instances.bin", data, size, &err) == VT_OK;
-    /* The primitives' buffers the document names (primitive/INDEX.bin). */
-    cJSON *g = ok ? cJSON_Parse(json) : NULL;
-    const cJSON *b;
-    const cJSON *buffers = g ? cJSON_GetObjectItemCaseSensitive(g, "buffers") : (const cJSON *)NULL;
-    cJSON_ArrayForEach(b, buffers) {
-        const char *uri = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(b, "uri"));
-        int index;
-        char tail;
-        if (!ok || !uri || sscanf(uri, "primitive/%d.bi%c", &index, &tail) != 2)
-            continue;
-        struct vt_primitive_mesh *p = vtd_scene_primitive(doc, index, msg, sizeof msg);
-        char *pj = NULL, rel[48], puri[32];
-        uint8_t *pb = NULL;
-        size_t pn = 0;
-        snprintf(puri, sizeof puri, "%d.bin", index);
-        ok = p && vt_primitive_gltf(p, puri, &pj, &pb, &pn, &err) == VT_OK;
-        snprintf(rel, sizeof rel, "primitive/%d.bin", index);
-        if (ok)
-            ok = vtd_scene_file_write(sv->store, id, rel, pb, pn, &err) == VT_OK;
-        free(pj);
-        free(pb);
-        vt_primitive_destroy(p);
-    }
-    cJSON_Delete(g);
     if (ok)
         ok = vtd_scene_file_write(sv->store, id, "scene.gltf", json, strlen(json), &err) == VT_OK;
     free(json);

@@ -257,7 +257,6 @@ struct layer_lines {
     char name[32];
     char *lines;
     size_t len, cap, count;
-    double width; /* the first trace's: the batch's default */
     double widest;
 };
 
@@ -547,9 +546,8 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
         double q[4];
         qmul(q, side, r0);
         /* The offset is in the part's frame: turned with it. */
-        double qo[4] = {off[0], off[1], off[2], 0}, conj[4] = {-q[0], -q[1], -q[2], q[3]}, tmp[4];
-        qmul(tmp, q, qo);
-        qmul(qo, tmp, conj);
+        double qo[3];
+        qrot(qo, q, off);
         double tr[3] = {p->x + qo[0], (p->bottom ? -t : 0) + qo[1], -p->y + qo[2]};
         cJSON_AddItemToObject(x, "translation", vec(tr, 3));
         cJSON_AddItemToObject(x, "quaternion", vec(q, 4));
@@ -606,7 +604,7 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
                 break;
             }
             snprintf(layers[nlayers].name, sizeof layers[nlayers].name, "%s", layer);
-            layers[nlayers++].width = tw;
+            nlayers++;
         }
         const cJSON *pts = cJSON_GetObjectItemCaseSensitive(tr, "points");
         double s[4];

@@ -823,6 +823,20 @@ static bool wrap_ok(long long w)
     return w == GL_REPEAT || w == GL_CLAMP_TO_EDGE || w == GL_MIRRORED_REPEAT;
 }
 
+/* tx's sampler as the glTF sampler sm says (NULL: the defaults, trilinear and repeating). */
+static void make_sampler(struct texture *tx, const cJSON *sm)
+{
+    long long mag = int_of(sm, "magFilter", GL_LINEAR), min = int_of(sm, "minFilter",
+                                                                     GL_LINEAR_MIPMAP_LINEAR);
+    long long ws = int_of(sm, "wrapS", GL_REPEAT), wt = int_of(sm, "wrapT", GL_REPEAT);
+    glGenSamplers(1, &tx->sampler);
+    glSamplerParameteri(tx->sampler, GL_TEXTURE_MAG_FILTER, filter_ok(mag, false) ? (GLint)mag : GL_LINEAR);
+    glSamplerParameteri(tx->sampler, GL_TEXTURE_MIN_FILTER,
+                        filter_ok(min, true) ? (GLint)min : GL_LINEAR_MIPMAP_LINEAR);
+    glSamplerParameteri(tx->sampler, GL_TEXTURE_WRAP_S, wrap_ok(ws) ? (GLint)ws : GL_REPEAT);
+    glSamplerParameteri(tx->sampler, GL_TEXTURE_WRAP_T, wrap_ok(wt) ? (GLint)wt : GL_REPEAT);
+}
+
 /* An image (bytes: NULL when it could not be read) decoded into tx->tex with mipmaps; false (and
  * *warning) when it is not drawn. */
 static bool upload_image(struct vtr_scene *s, struct texture *tx, const uint8_t *bytes, size_t n,
@@ -870,11 +884,7 @@ static void load_override(struct loader *ld, struct vtr_scene *s, struct texture
         munmap(m.data, m.mapped);
     if (!ok)
         return;
-    glGenSamplers(1, &tx->sampler);
-    glSamplerParameteri(tx->sampler, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
-    glSamplerParameteri(tx->sampler, GL_TEXTURE_MIN_FILTER, GL_LINEAR_MIPMAP_LINEAR);
-    glSamplerParameteri(tx->sampler, GL_TEXTURE_WRAP_S, GL_REPEAT);
-    glSamplerParameteri(tx->sampler, GL_TEXTURE_WRAP_T, GL_REPEAT);
+    make_sampler(tx, NULL);
 }
 
 /* Texture i: its image decoded and uploaded with mipmaps, its sampler. An image that cannot be
@@ -912,15 +922,7 @@ static void load_texture(struct loader *ld, struct vtr_scene *s, size_t i, const
     const cJSON *samplers = cJSON_GetObjectItemCaseSensitive(ld->root, "samplers");
     long long si = int_of(t, "sampler", -1);
     const cJSON *sm = si >= 0 && si < INT32_MAX ? cJSON_GetArrayItem(samplers, (int)si) : NULL;
-    long long mag = int_of(sm, "magFilter", GL_LINEAR), min = int_of(sm, "minFilter",
-                                                                     GL_LINEAR_MIPMAP_LINEAR);
-    long long ws = int_of(sm, "wrapS", GL_REPEAT), wt = int_of(sm, "wrapT", GL_REPEAT);
-    glGenSamplers(1, &tx->sampler);
-    glSamplerParameteri(tx->sampler, GL_TEXTURE_MAG_FILTER, filter_ok(mag, false) ? (GLint)mag : GL_LINEAR);
-    glSamplerParameteri(tx->sampler, GL_TEXTURE_MIN_FILTER,
-                        filter_ok(min, true) ? (GLint)min : GL_LINEAR_MIPMAP_LINEAR);
-    glSamplerParameteri(tx->sampler, GL_TEXTURE_WRAP_S, wrap_ok(ws) ? (GLint)ws : GL_REPEAT);
-    glSamplerParameteri(tx->sampler, GL_TEXTURE_WRAP_T, wrap_ok(wt) ? (GLint)wt : GL_REPEAT);
+    make_sampler(tx, sm);
 }
 
 struct node_ref {

@@ -489,12 +489,14 @@ static bool stadium(struct vt_primitive_mesh *p, double x1, double y1, double x2
     return true;
 }
 
-static enum vt_status line_common(struct args *a, double *width, double *z, long *k, bool *bottom)
+/* What thick lines take: width (def_width by default), z, segments per cap (def_k), side. */
+static enum vt_status line_common(struct args *a, double def_width, long def_k, double *width,
+                                  double *z, long *k, bool *bottom)
 {
     enum vt_status st;
-    if ((st = number(a, "width", 0.1, 0, 1e9, true, width)) ||
+    if ((st = number(a, "width", def_width, 0, 1e9, true, width)) ||
         (st = number(a, "z", 0, -1e9, 1e9, false, z)) ||
-        (st = integer(a, "segments", 8, 1, 256, k)))
+        (st = integer(a, "segments", def_k, 1, 256, k)))
         return st;
     const char *side = a->get(a->user, "side");
     if (side && strcmp(side, "top") && strcmp(side, "bottom"))
@@ -510,7 +512,7 @@ static enum vt_status build_line(struct args *a)
     bool bottom;
     enum vt_status st;
     if ((st = numbers(a, "a", "0,0", pa, 2)) || (st = numbers(a, "b", "1,0", pb, 2)) ||
-        (st = line_common(a, &width, &z, &k, &bottom)))
+        (st = line_common(a, 0.1, 8, &width, &z, &k, &bottom)))
         return st;
     return stadium(a->p, pa[0], pa[1], pb[0], pb[1], width, z, k, bottom) ? VT_OK : too_big(a);
 }
@@ -580,7 +582,7 @@ static enum vt_status build_polyline(struct args *a)
         st = bad(a, lines ? "lines must be x1,y1,x2,y2[,width[,z]] groups separated by ';'"
                           : "points must be at least two x,y pairs separated by ';'");
     if (!st)
-        st = line_common(a, &width, &z, &k, &bottom);
+        st = line_common(a, 0.1, 8, &width, &z, &k, &bottom);
     if (!st && !query_add(a->p, lines ? "lines" : "points", list))
         st = vt_fail_nomem(a->err);
     for (long i = 0; !st && i < (lines ? items : items - 1); i++) {
@@ -732,17 +734,11 @@ static enum vt_status build_text(struct args *a)
     double size, width, z;
     long k;
     enum vt_status st;
-    if ((st = number(a, "size", 1, 0, 1e9, true, &size)))
+    bool bottom;
+    if ((st = number(a, "size", 1, 0, 1e9, true, &size)) ||
+        (st = line_common(a, size * 0.15, 4, &width, &z, &k, &bottom)))
         return st;
-    if ((st = number(a, "width", size * 0.15, 0, 1e9, true, &width)) ||
-        (st = number(a, "z", 0, -1e9, 1e9, false, &z)) ||
-        (st = integer(a, "segments", 4, 1, 256, &k)))
-        return st;
-    const char *side = a->get(a->user, "side");
-    if (side && strcmp(side, "top") && strcmp(side, "bottom"))
-        return bad(a, "side must be top or bottom, not '%.20s'", side);
-    bool bottom = side && !strcmp(side, "bottom");
-    if (!query_add(a->p, "side", bottom ? "bottom" : "top") || !query_add(a->p, "text", text))
+    if (!query_add(a->p, "text", text))
         return vt_fail_nomem(a->err);
     double w;
     size_t n = vt_text_strokes(text, NULL, 0, &w);

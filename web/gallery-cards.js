@@ -111,43 +111,40 @@ function meta(model, counts) {
   return p;
 }
 
-export function card(model) {
-  const counts = countsOf(model);
+// A card: its thumbnail, name and meta line, a link to href.
+function cardShell(entry, name, href, metaLine) {
   const li = document.createElement('li');
   li.className = 'card';
-  li.dataset.id = model.id;
-  li.dataset.triangles = counts.triangles ?? 0;
+  li.dataset.id = entry.id;
   const a = document.createElement('a');
   a.className = 'card-link';
-  a.href = model.urls?.viewer ?? `/view/${encodeURIComponent(model.id)}`;
-  const name = document.createElement('h3');
-  name.className = 'card-name';
-  name.textContent = model.name;
-  a.append(thumbnail(model), name, meta(model, counts));
+  a.href = href;
+  const h = document.createElement('h3');
+  h.className = 'card-name';
+  h.textContent = name;
+  a.append(thumbnail({ ...entry, name }), h, metaLine);
   li.append(a);
+  return li;
+}
+
+export function card(model) {
+  const counts = countsOf(model);
+  const li = cardShell(model, model.name, model.urls?.viewer ?? `/view/${encodeURIComponent(model.id)}`,
+                       meta(model, counts));
+  li.dataset.triangles = counts.triangles ?? 0;
   return li;
 }
 
 // A scene's card (GET /api/scenes): its thumbnail, name, how many instances, when changed.
 export function sceneCard(scene) {
-  const li = document.createElement('li');
-  li.className = 'card';
-  li.dataset.id = scene.id;
-  const a = document.createElement('a');
-  a.className = 'card-link';
-  a.href = scene.urls?.viewer ?? `/view/scene/${encodeURIComponent(scene.id)}`;
-  const name = document.createElement('h3');
-  name.className = 'card-name';
-  name.textContent = scene.name || 'Untitled scene';
   const p = document.createElement('p');
   p.className = 'card-meta';
   const size = document.createElement('span');
   size.className = 'card-instances';
   size.textContent = plural(scene.instances ?? 0, 'instance');
   p.append(size, ' · ', timeOf(scene.modified));
-  a.append(thumbnail({ id: scene.id, name: name.textContent, urls: scene.urls }), name, p);
-  li.append(a);
-  return li;
+  return cardShell(scene, scene.name || 'Untitled scene',
+                   scene.urls?.viewer ?? `/view/scene/${encodeURIComponent(scene.id)}`, p);
 }
 
 async function errorText(res) {

@@ -38,7 +38,8 @@ function showMessage(title, text) {
 
 const hex = (c) => '#' + c.map((v) => Math.round(Math.min(1, Math.max(0, v)) * 255)
   .toString(16).padStart(2, '0')).join('');
-const rgb = (h) => [1, 3, 5].map((i) => parseInt(h.slice(i, i + 2), 16) / 255);
+// "#rrggbb" or "rrggbb" (a colour input's value, a scene's colours) as [r, g, b] in 0..1.
+const rgb = (h) => [0, 2, 4].map((i) => parseInt(h.replace(/^#/, '').slice(i, i + 2), 16) / 255);
 
 // The camera as "r=x,y,z,w&t=x,y,z&s=x,y,z&p=x,y,z" (rotation, translation, scale, pivot).
 function encodeCamera(c) {
@@ -168,9 +169,9 @@ function placeInstance(model, spec) {
   if (spec.quaternion) model.setQuaternion(spec.quaternion);
   else model.setRotation(...r);
   model.setScale(...s);
-  if (spec.color) model.setColor(...rgb('#' + spec.color.replace('#', '')));
+  if (spec.color) model.setColor(...rgb(spec.color));
   for (const [geometry, o] of Object.entries(spec.overrides || {})) {
-    if (o.color) model.setColor(...rgb('#' + o.color.replace('#', '')), geometry);
+    if (o.color) model.setColor(...rgb(o.color), geometry);
     if (o.texture) model.setTexture(o.texture, geometry).catch(() => {});
   }
   if (spec.texture_filter) model.setTextureFilter(spec.texture_filter);
@@ -304,11 +305,11 @@ async function mainScene(viewer) {
   const yaw = scene.camera?.yaw ?? 35, pitch = scene.camera?.pitch ?? 25;
   showPreview(`/api/scenes/${id}/thumbnail.png?yaw=${yaw}&pitch=${pitch}`,
               scene.background ? '#' + scene.background.replace('#', '') : null);
-  if (scene.background) viewer.setBackground(...rgb('#' + scene.background.replace('#', '')));
-  if (scene.ambient) viewer.setAmbientLight(...rgb('#' + scene.ambient.replace('#', '')));
+  if (scene.background) viewer.setBackground(...rgb(scene.background));
+  if (scene.ambient) viewer.setAmbientLight(...rgb(scene.ambient));
   if (scene.light) {
     viewer.setDirectionalLight({ direction: scene.light.direction,
-      color: scene.light.color && rgb('#' + scene.light.color.replace('#', '')) });
+      color: scene.light.color && rgb(scene.light.color) });
   }
   let instances;
   try {

@@ -68,6 +68,11 @@ function writeInstance(out, at, model, node) {
   out.set(tint ? [...tint, 1] : [0, 0, 0, 0], at + 16);
 }
 
+// Two tints ([r, g, b] or null) the same.
+function sameTint(a, b) {
+  return a === b || (!!a && !!b && a[0] === b[0] && a[1] === b[1] && a[2] === b[2]);
+}
+
 // A draw item's centre in scene space (its primitive's, in its first instance), for sorting
 // blended items. Without POSITION bounds, the file's centre (already in file space).
 function itemCenter(item) {
@@ -416,7 +421,6 @@ class Geometry {
     const mode = p.mode ?? GL_TRIANGLES;
     return {
       vao, count, indexType, indexOffset, center, mode, vertices, batch: null, attrs, index,
-      materialIndex: p.material ?? -1,
       batchable: BATCH_MODES.has(mode) && vertices > 0 && vertices <= BATCH_MAX_VERTICES,
       hasNormals: p.attributes.NORMAL !== undefined,
       hasColors: p.attributes.COLOR_0 !== undefined,
@@ -542,7 +546,7 @@ class Geometry {
     for (const node of this.nodes) {
       for (const p of this.primitives.get(node.index) || []) {
         if (!BATCH_MODES.has(p.mode) || !(p.vertices > 0) || p.vertices > MERGE_MAX_VERTICES) continue;
-        const key = [node.matrix.join(), p.materialIndex, p.mode, !!p.index,
+        const key = [node.matrix.join(), p.material.id, p.mode, !!p.index,
                      ...p.attrs.map((x) => [x.loc, x.components, x.componentType, x.normalized])].join('|');
         if (!groups.has(key)) groups.set(key, []);
         groups.get(key).push({ node, p });
@@ -594,9 +598,9 @@ class Geometry {
     const prim = {
       ...first, vao, buffers, count, vertices: V, indexType, indexOffset: 0, center, batch: null,
       attrs: layout, index: indices ? { buf: buffers[1], offset: 0, type: indexType, count } : null,
-      batchable: BATCH_MODES.has(first.mode) && V <= BATCH_MAX_VERTICES,
+      batchable: V <= BATCH_MAX_VERTICES, // (its mode is one buildMerges takes)
     };
-    return { nodes: new Set(members.map(({ node }) => node)), prims: new Set(members.map(({ p }) => p)),
+    return { nodes: [...new Set(members.map(({ node }) => node))], prims: new Set(members.map(({ p }) => p)),
              node: members[0].node, prim };
   }
 
@@ -1147,9 +1151,10 @@ export class Viewer extends EventTarget {
         const merged = new Map(); // primitive -> the placements that draw it in a merge
         if (typeof key === 'string') {
           for (const mg of geo.merges) {
-            const tint = (m, n) => JSON.stringify(m.tintOf(n.index));
-            const whole = models.filter((m) => [...mg.nodes].every((n) => !m.hidden.has(n.index) &&
-                                                                   tint(m, n) === tint(m, mg.node)));
+            const whole = models.filter((m) => {
+              const tint = m.tintOf(mg.node.index);
+              return mg.nodes.every((n) => !m.hidden.has(n.index) && sameTint(m.tintOf(n.index), tint));
+            });
             if (!whole.length) continue;
             addBlocks(geo, mg.node, [mg.prim], whole, null, key !== 'unpickable');
             const set = new Set(whole);
@@ -1341,8 +1346,8 @@ export class Viewer extends EventTarget {
     return view;
   }
 
-  setMaterial(item) {
-    const gl = this.gl, u = this.uniforms, m = item.material;
+  setMaterial(item, u = this.uniforms) {
+    const gl = this.gl, m = item.material;
     gl.uniform4fv(u.u_diffuse, m.diffuse);
     gl.uniform3fv(u.u_specular, m.specular);
     gl.uniform1f(u.u_shininess, m.shininess);
@@ -1416,15 +1421,7 @@ export class Viewer extends EventTarget {
     const viewMirrored = M.determinant3(view) < 0, calls = this.drawCalls;
     for (const item of [...list.opaque, ...list.blend]) {
       if (!item.pickable) continue;
-      const m = item.material, tex = m.cutoff >= 0 && item.prim.hasUV ? item.texture : null;
-      gl.uniform4fv(u.u_diffuse, m.diffuse);
-      gl.uniform1f(u.u_alpha_cutoff, m.cutoff);
-      gl.uniformMatrix3fv(u.u_uv_transform, false, m.uv);
-      gl.uniform1i(u.u_has_texture, tex ? 1 : 0);
-      gl.bindTexture(gl.TEXTURE_2D, tex ? tex.tex : null);
-      gl.bindSampler(0, tex ? tex.sampler : null);
-      if (m.doubleSided) gl.disable(gl.CULL_FACE);
-      else gl.enable(gl.CULL_FACE);
+      this.setMaterial(item, u); // (pick.frag reads the diffuse, cutoff and texture of it)
       gl.frontFace(item.mirrored !== viewMirrored ? gl.CW : gl.CCW);
       this.drawItem(item, u);
     }

@@ -2571,7 +2571,13 @@ static bool parse_listen(const char *arg, struct sockaddr_in *sa, char *host, si
     return inet_pton(AF_INET, host, &sa->sin_addr) == 1;
 }
 
-int main(int argc, char **argv)
+/* The fuzz harness (tests/fuzz/fuzz_http.c) builds this file with VTD_MAIN=vtd_main and runs
+ * the whole daemon in a thread of its own process. */
+#ifndef VTD_MAIN
+#define VTD_MAIN main
+#endif
+int VTD_MAIN(int argc, char **argv);
+int VTD_MAIN(int argc, char **argv)
 {
     struct server sv;
     memset(&sv, 0, sizeof sv);

@@ -15,14 +15,15 @@
 
 #define MAX_VERTICES (4u << 20)
 #define MAX_SEGMENTS 4096
-#define MAX_LINES 1000000
-#define MAX_TEXT 200
+#define MAX_LINES    1000000
+#define MAX_TEXT     200
 
 struct vt_primitive_mesh {
     char type[16];
     float *v;     /* 8 floats a vertex */
     uint32_t *ix; /* 3 a triangle */
     size_t nv, nt, cap_v, cap_t;
+    size_t max_v; /* vertices at most (vt_primitive_create_limited) */
     float color[3];
     bool flat; /* double-sided */
     char *query;
@@ -37,21 +38,20 @@ static const char *const P_CIRCLE[] = {"r", "segments", "color", NULL};
 static const char *const P_CYL[] = {"r", "h", "segments", "capped", "color", NULL};
 static const char *const P_SPHERE[] = {"r", "segments", "color", NULL};
 static const char *const P_LINE[] = {"a", "b", "width", "z", "segments", "side", "color", NULL};
-static const char *const P_POLY[] = {"lines", "points", "width", "z", "segments", "side", "color",
-                                     NULL};
+static const char *const P_POLY[] = {"lines",    "points", "width", "z",
+                                     "segments", "side",   "color", NULL};
 
 static const char *const P_SLAB[] = {"points", "h", "color", NULL};
-static const char *const P_TEXT[] = {"text", "size", "width", "z", "segments", "side", "color",
-                                     NULL};
+static const char *const P_TEXT[] = {"text",     "size", "width", "z",
+                                     "segments", "side", "color", NULL};
 
 static const struct {
     const char *type;
     const char *const *params;
 } TYPES[] = {
-    {"slab", P_SLAB},     {"text", P_TEXT},
-    {"box", P_BOX},       {"rectangle", P_RECT}, {"quad", P_QUAD},
-    {"triangle", P_TRI},  {"circle", P_CIRCLE},  {"cylinder", P_CYL},
-    {"sphere", P_SPHERE}, {"line", P_LINE},      {"polyline", P_POLY},
+    {"slab", P_SLAB},     {"text", P_TEXT},    {"box", P_BOX},       {"rectangle", P_RECT},
+    {"quad", P_QUAD},     {"triangle", P_TRI}, {"circle", P_CIRCLE}, {"cylinder", P_CYL},
+    {"sphere", P_SPHERE}, {"line", P_LINE},    {"polyline", P_POLY},
 };
 
 const char *const *vt_primitive_params(const char *type)
@@ -161,8 +161,7 @@ static enum vt_status integer(struct args *a, const char *name, long def, long l
 }
 
 /* n comma-separated finite numbers (exactly n). */
-static enum vt_status numbers(struct args *a, const char *name, const char *def, double *out,
-                              int n)
+static enum vt_status numbers(struct args *a, const char *name, const char *def, double *out, int n)
 {
     const char *s = a->get(a->user, name);
     if (!s)
@@ -211,7 +210,7 @@ static enum vt_status color(struct args *a)
 
 static bool reserve(struct vt_primitive_mesh *p, size_t more_v, size_t more_t)
 {
-    if (p->nv + more_v > MAX_VERTICES)
+    if (p->nv + more_v > p->max_v)
         return false;
     if (p->nv + more_v > p->cap_v) {
         size_t cap = (p->nv + more_v) * 2;
@@ -233,8 +232,8 @@ static bool reserve(struct vt_primitive_mesh *p, size_t more_v, size_t more_t)
 }
 
 /* Callers reserve first. Returns the vertex's index. */
-static uint32_t vertex(struct vt_primitive_mesh *p, double x, double y, double z, double nx, double ny,
-                       double nz, double u, double v)
+static uint32_t vertex(struct vt_primitive_mesh *p, double x, double y, double z, double nx,
+                       double ny, double nz, double u, double v)
 {
     float *o = p->v + p->nv * 8;
     o[0] = (float)x, o[1] = (float)y, o[2] = (float)z;
@@ -252,25 +251,32 @@ static void tri(struct vt_primitive_mesh *p, uint32_t a, uint32_t b, uint32_t c)
 
 static enum vt_status too_big(struct args *a)
 {
-    return vt_fail(a->err, VT_ERR_LIMIT, NULL, 0, 0, "%s: more than %u vertices", a->p->type,
-                   MAX_VERTICES);
+    return vt_fail(a->err, VT_ERR_LIMIT, NULL, 0, 0, "%s: more than %zu vertices", a->p->type,
+                   a->p->max_v);
+}
+
+/* A failed reserve of more_v vertices: over the limit, or out of memory. */
+static enum vt_status not_reserved(struct args *a, size_t more_v)
+{
+    return a->p->nv + more_v > a->p->max_v ? too_big(a) : vt_fail_nomem(a->err);
 }
 
 static enum vt_status build_box(struct args *a)
 {
     double e[3];
     enum vt_status st;
-    if ((st = number(a, "w", 1, 0, 1e9, true, &e[0])) || (st = number(a, "h", 1, 0, 1e9, true, &e[1])) ||
+    if ((st = number(a, "w", 1, 0, 1e9, true, &e[0])) ||
+        (st = number(a, "h", 1, 0, 1e9, true, &e[1])) ||
         (st = number(a, "d", 1, 0, 1e9, true, &e[2])))
         return st;
     static const double faces[6][3][3] = {
         /* normal, u, v with u x v = normal */
-        {{1, 0, 0}, {0, 0, -1}, {0, 1, 0}},  {{-1, 0, 0}, {0, 0, 1}, {0, 1, 0}},
-        {{0, 1, 0}, {1, 0, 0}, {0, 0, -1}},  {{0, -1, 0}, {1, 0, 0}, {0, 0, 1}},
-        {{0, 0, 1}, {1, 0, 0}, {0, 1, 0}},   {{0, 0, -1}, {-1, 0, 0}, {0, 1, 0}},
+        {{1, 0, 0}, {0, 0, -1}, {0, 1, 0}}, {{-1, 0, 0}, {0, 0, 1}, {0, 1, 0}},
+        {{0, 1, 0}, {1, 0, 0}, {0, 0, -1}}, {{0, -1, 0}, {1, 0, 0}, {0, 0, 1}},
+        {{0, 0, 1}, {1, 0, 0}, {0, 1, 0}},  {{0, 0, -1}, {-1, 0, 0}, {0, 1, 0}},
     };
     if (!reserve(a->p, 24, 12))
-        return vt_fail_nomem(a->err);
+        return not_reserved(a, 24);
     for (int f = 0; f < 6; f++) {
         const double *n = faces[f][0], *u = faces[f][1], *v = faces[f][2];
         uint32_t first = (uint32_t)a->p->nv;
@@ -322,10 +328,11 @@ static enum vt_status build_rectangle(struct args *a)
     enum vt_status st;
     if ((st = number(a, "w", 1, 0, 1e9, true, &w)) || (st = number(a, "h", 1, 0, 1e9, true, &h)))
         return st;
-    const double q[4][3] = {{-w / 2, -h / 2, 0}, {w / 2, -h / 2, 0}, {w / 2, h / 2, 0}, {-w / 2, h / 2, 0}};
+    const double q[4][3] = {
+        {-w / 2, -h / 2, 0}, {w / 2, -h / 2, 0}, {w / 2, h / 2, 0}, {-w / 2, h / 2, 0}};
     const double uv[4][2] = {{0, 1}, {1, 1}, {1, 0}, {0, 0}}, n[3] = {0, 0, 1};
     if (!reserve(a->p, 4, 2))
-        return vt_fail_nomem(a->err);
+        return not_reserved(a, 4);
     polygon(a->p, q, uv, 4, n);
     return VT_OK;
 }
@@ -333,8 +340,9 @@ static enum vt_status build_rectangle(struct args *a)
 static enum vt_status build_corners(struct args *a, int n)
 {
     double flat[12], q[4][3], nrm[3];
-    enum vt_status st = numbers(a, "p", n == 4 ? "-0.5,-0.5,0,0.5,-0.5,0,0.5,0.5,0,-0.5,0.5,0"
-                                               : "-0.5,-0.5,0,0.5,-0.5,0,0,0.5,0",
+    enum vt_status st = numbers(a, "p",
+                                n == 4 ? "-0.5,-0.5,0,0.5,-0.5,0,0.5,0.5,0,-0.5,0.5,0"
+                                       : "-0.5,-0.5,0,0.5,-0.5,0,0,0.5,0",
                                 flat, n * 3);
     if (st)
         return st;
@@ -346,7 +354,7 @@ static enum vt_status build_corners(struct args *a, int n)
     static const double uv4[4][2] = {{0, 1}, {1, 1}, {1, 0}, {0, 0}};
     static const double uv3[3][2] = {{0, 1}, {1, 1}, {0.5, 0}};
     if (!reserve(a->p, 4, 2))
-        return vt_fail_nomem(a->err);
+        return not_reserved(a, 4);
     polygon(a->p, (const double(*)[3])q, n == 4 ? uv4 : uv3, n, nrm);
     return VT_OK;
 }
@@ -360,7 +368,7 @@ static enum vt_status build_circle(struct args *a)
         (st = integer(a, "segments", 32, 3, MAX_SEGMENTS, &n)))
         return st;
     if (!reserve(a->p, (size_t)n + 1, (size_t)n))
-        return vt_fail_nomem(a->err);
+        return not_reserved(a, (size_t)n + 1);
     uint32_t c = vertex(a->p, 0, 0, 0, 0, 0, 1, 0.5, 0.5);
     for (long i = 0; i < n; i++) {
         double t = 2 * M_PI * (double)i / (double)n;
@@ -376,13 +384,14 @@ static enum vt_status build_cylinder(struct args *a)
     double r, h;
     long n, capped;
     enum vt_status st;
-    if ((st = number(a, "r", 0.5, 0, 1e9, true, &r)) || (st = number(a, "h", 1, 0, 1e9, true, &h)) ||
+    if ((st = number(a, "r", 0.5, 0, 1e9, true, &r)) ||
+        (st = number(a, "h", 1, 0, 1e9, true, &h)) ||
         (st = integer(a, "segments", 32, 3, MAX_SEGMENTS, &n)) ||
         (st = integer(a, "capped", 1, 0, 1, &capped)))
         return st;
     size_t nv = (size_t)(n + 1) * 2 + (capped ? (size_t)(n + 1) * 2 : 0);
     if (!reserve(a->p, nv, (size_t)n * (capped ? 4 : 2)))
-        return vt_fail_nomem(a->err);
+        return not_reserved(a, nv);
     /* The side: a seam of duplicated vertices at angle 0 (+Z) for the texture's wrap. */
     uint32_t side = (uint32_t)a->p->nv;
     for (long i = 0; i <= n; i++) {
@@ -425,10 +434,10 @@ static enum vt_status build_sphere(struct args *a)
         (st = integer(a, "segments", 32, 3, MAX_SEGMENTS, &n)))
         return st;
     long m = n / 2 < 2 ? 2 : n / 2; /* bands from pole to pole */
-    if ((size_t)(m + 1) * (size_t)(n + 1) > MAX_VERTICES)
+    if ((size_t)(m + 1) * (size_t)(n + 1) > a->p->max_v)
         return too_big(a);
     if (!reserve(a->p, (size_t)(m + 1) * (size_t)(n + 1), (size_t)m * (size_t)n * 2))
-        return vt_fail_nomem(a->err);
+        return not_reserved(a, (size_t)(m + 1) * (size_t)(n + 1));
     for (long j = 0; j <= m; j++) {
         double phi = M_PI * (double)j / (double)m, sp = sin(phi), cp = cos(phi);
         if (j == 0 || j == m)
@@ -632,7 +641,8 @@ static enum vt_status build_slab(struct args *a)
     free(counts);
     if (n < 3) {
         free(v);
-        return n == -2 ? too_big(a) : bad(a, "points must be 3 or more x,y corners separated by ';'");
+        return n == -2 ? too_big(a)
+                       : bad(a, "points must be 3 or more x,y corners separated by ';'");
     }
     double area = 0;
     for (long i = 0; i < n; i++) {
@@ -677,9 +687,10 @@ static enum vt_status build_slab(struct args *a)
     st = !pos || !idx || !tris ? vt_fail_nomem(a->err)
          : !nt                 ? bad(a, "the outline cannot be triangulated")
          : !reserve(a->p, (size_t)n * 6, nt * 2 + (size_t)n * 2) ? too_big(a)
-                                                                  : VT_OK;
+                                                                 : VT_OK;
     if (!st) {
-        double sx = mx[0] - mn[0] > 0 ? mx[0] - mn[0] : 1, sy = mx[1] - mn[1] > 0 ? mx[1] - mn[1] : 1;
+        double sx = mx[0] - mn[0] > 0 ? mx[0] - mn[0] : 1,
+               sy = mx[1] - mn[1] > 0 ? mx[1] - mn[1] : 1;
         for (int side = 0; side < 2; side++) { /* top (+Z at z = h), then bottom (-Z at 0) */
             uint32_t first = (uint32_t)a->p->nv;
             double z = side ? 0 : h, nz = side ? -1 : 1;
@@ -761,8 +772,15 @@ static enum vt_status build_text(struct args *a)
     return st;
 }
 
-enum vt_status vt_primitive_create(struct vt_primitive_mesh **out, const char *type, vt_param_fn get,
-                                   void *user, struct vt_error *err)
+enum vt_status vt_primitive_create(struct vt_primitive_mesh **out, const char *type,
+                                   vt_param_fn get, void *user, struct vt_error *err)
+{
+    return vt_primitive_create_limited(out, type, get, user, MAX_VERTICES, err);
+}
+
+enum vt_status vt_primitive_create_limited(struct vt_primitive_mesh **out, const char *type,
+                                           vt_param_fn get, void *user, size_t max_vertices,
+                                           struct vt_error *err)
 {
     *out = NULL;
     if (!vt_primitive_params(type))
@@ -774,6 +792,7 @@ enum vt_status vt_primitive_create(struct vt_primitive_mesh **out, const char *t
     if (!p)
         return vt_fail_nomem(err);
     snprintf(p->type, sizeof p->type, "%s", type);
+    p->max_v = max_vertices < MAX_VERTICES ? max_vertices : MAX_VERTICES;
     struct args a = {p, get, user, err};
     enum vt_status st;
     p->flat = strcmp(type, "box") && strcmp(type, "cylinder") && strcmp(type, "sphere") &&
@@ -845,8 +864,8 @@ static cJSON *floats(const double *v, int n)
     return a;
 }
 
-enum vt_status vt_primitive_gltf(const struct vt_primitive_mesh *p, const char *bin_uri, char **json,
-                                 uint8_t **bin, size_t *bin_size, struct vt_error *err)
+enum vt_status vt_primitive_gltf(const struct vt_primitive_mesh *p, const char *bin_uri,
+                                 char **json, uint8_t **bin, size_t *bin_size, struct vt_error *err)
 {
     *json = NULL;
     *bin = NULL;
@@ -872,14 +891,15 @@ enum vt_status vt_primitive_gltf(const struct vt_primitive_mesh *p, const char *
         }
     }
     char doc[1024];
-    snprintf(doc, sizeof doc,
-             "{\"asset\":{\"version\":\"2.0\",\"generator\":\"Vitrine " VT_VERSION_STRING "\"},"
-             "\"scene\":0,\"scenes\":[{\"nodes\":[0]}],\"nodes\":[{\"name\":\"%s\",\"mesh\":0}],"
-             "\"meshes\":[{\"name\":\"%s\",\"primitives\":[{\"attributes\":{\"POSITION\":0,"
-             "\"NORMAL\":1,\"TEXCOORD_0\":2},\"indices\":3,\"material\":0,\"mode\":4}]}],"
-             "\"bufferViews\":[{\"buffer\":0,\"byteLength\":%zu,\"byteStride\":32,\"target\":34962},"
-             "{\"buffer\":0,\"byteOffset\":%zu,\"byteLength\":%zu,\"target\":34963}]}",
-             p->type, p->type, vbytes, vbytes, ibytes);
+    snprintf(
+        doc, sizeof doc,
+        "{\"asset\":{\"version\":\"2.0\",\"generator\":\"Vitrine " VT_VERSION_STRING "\"},"
+        "\"scene\":0,\"scenes\":[{\"nodes\":[0]}],\"nodes\":[{\"name\":\"%s\",\"mesh\":0}],"
+        "\"meshes\":[{\"name\":\"%s\",\"primitives\":[{\"attributes\":{\"POSITION\":0,"
+        "\"NORMAL\":1,\"TEXCOORD_0\":2},\"indices\":3,\"material\":0,\"mode\":4}]}],"
+        "\"bufferViews\":[{\"buffer\":0,\"byteLength\":%zu,\"byteStride\":32,\"target\":34962},"
+        "{\"buffer\":0,\"byteOffset\":%zu,\"byteLength\":%zu,\"target\":34963}]}",
+        p->type, p->type, vbytes, vbytes, ibytes);
     cJSON *root = cJSON_Parse(doc);
     cJSON *acc = cJSON_AddArrayToObject(root, "accessors");
     static const struct {

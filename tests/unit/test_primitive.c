@@ -93,13 +93,21 @@ static void mesh_free(struct mesh *m)
     cJSON_Delete(m->doc);
 }
 
-static const float *pos(const struct mesh *m, uint32_t i) { return m->v + i * 8; }
-static const float *nrm(const struct mesh *m, uint32_t i) { return m->v + i * 8 + 3; }
+static const float *pos(const struct mesh *m, uint32_t i)
+{
+    return m->v + i * 8;
+}
+static const float *nrm(const struct mesh *m, uint32_t i)
+{
+    return m->v + i * 8 + 3;
+}
 
 static void face_normal(const struct mesh *m, size_t t, double *out)
 {
-    const float *a = pos(m, m->ix[t * 3]), *b = pos(m, m->ix[t * 3 + 1]), *c = pos(m, m->ix[t * 3 + 2]);
-    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, v[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    const float *a = pos(m, m->ix[t * 3]), *b = pos(m, m->ix[t * 3 + 1]),
+                *c = pos(m, m->ix[t * 3 + 2]);
+    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]},
+           v[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
     out[0] = u[1] * v[2] - u[2] * v[1];
     out[1] = u[2] * v[0] - u[0] * v[2];
     out[2] = u[0] * v[1] - u[1] * v[0];
@@ -153,7 +161,8 @@ static void expect_closed(const struct mesh *m)
             int back = 0, same = 0;
             for (size_t u = 0; u < m->nt; u++) {
                 for (int f = 0; f < 3; f++) {
-                    const float *c = pos(m, m->ix[u * 3 + f]), *d = pos(m, m->ix[u * 3 + (f + 1) % 3]);
+                    const float *c = pos(m, m->ix[u * 3 + f]),
+                                *d = pos(m, m->ix[u * 3 + (f + 1) % 3]);
                     if (same3(c, b) && same3(d, a))
                         back++;
                     if (same3(c, a) && same3(d, b))
@@ -187,7 +196,8 @@ static void primitive_box(void **state)
     assert_int_equal(m.nt, 12);
     double mn[3], mx[3];
     bounds(&m, mn, mx);
-    assert_true(mn[0] == -1 && mx[0] == 1 && mn[1] == -1.5 && mx[1] == 1.5 && mn[2] == -2 && mx[2] == 2);
+    assert_true(mn[0] == -1 && mx[0] == 1 && mn[1] == -1.5 && mx[1] == 1.5 && mn[2] == -2 &&
+                mx[2] == 2);
     expect_normals_agree(&m);
     expect_outward(&m);
     expect_closed(&m);
@@ -272,7 +282,8 @@ static void primitive_sphere(void **state)
     assert_true(mx[1] == 1 && mn[1] == -1);
     for (uint32_t v = 0; v < m.nv; v++) {
         const float *q = pos(&m, v), *n = nrm(&m, v);
-        assert_true(fabs(sqrt((double)q[0] * q[0] + (double)q[1] * q[1] + (double)q[2] * q[2]) - 1) < 1e-6);
+        assert_true(
+            fabs(sqrt((double)q[0] * q[0] + (double)q[1] * q[1] + (double)q[2] * q[2]) - 1) < 1e-6);
         assert_true(fabs(q[0] - n[0]) < 1e-6 && fabs(q[1] - n[1]) < 1e-6); /* radial */
     }
     mesh_free(&m);
@@ -282,8 +293,8 @@ static void primitive_sphere(void **state)
 static void primitive_line_and_bottom_side(void **state)
 {
     (void)state;
-    struct vt_primitive_mesh *p = make("line", (struct kv){{{"a", "0,0"}, {"b", "3,4"},
-                                                            {"width", "1"}, {"segments", "16"}}});
+    struct vt_primitive_mesh *p =
+        make("line", (struct kv){{{"a", "0,0"}, {"b", "3,4"}, {"width", "1"}, {"segments", "16"}}});
     struct mesh m = mesh_of(p);
     double mn[3], mx[3];
     bounds(&m, mn, mx);
@@ -343,7 +354,8 @@ static void primitive_slab_extrudes_a_concave_outline(void **state)
     expect_closed(&m);
     double mn[3], mx[3];
     bounds(&m, mn, mx);
-    assert_true(mn[0] == 0 && mx[0] == 2 && mn[1] == 0 && mx[1] == 2 && mn[2] == 0 && mx[2] == 0.5f);
+    assert_true(mn[0] == 0 && mx[0] == 2 && mn[1] == 0 && mx[1] == 2 && mn[2] == 0 &&
+                mx[2] == 0.5f);
     /* The top's triangles cover the L's area (3), none the missing corner. */
     double area = 0;
     for (size_t t = 0; t < m.nt; t++) {
@@ -389,10 +401,47 @@ static void primitive_errors_name_the_parameter(void **state)
     assert_non_null(vt_primitive_params("sphere"));
 }
 
+/* A lower vertex limit (the server's GET routes) refuses what passes it, by name and number, for
+ * every kind of shape; what fits it is the same mesh as without the limit. */
+static void primitive_limited_refuses_past_its_vertex_cap(void **state)
+{
+    (void)state;
+    static const struct {
+        const char *type;
+        struct kv kv;
+    } big[] = {
+        {"sphere", {{{"segments", "2800"}}}},
+        {"circle", {{{"segments", "4096"}}}},
+        {"cylinder", {{{"segments", "4096"}}}},
+        {"line", {{{"segments", "256"}}}},
+        {"polyline", {{{"lines", "0,0,1,1;1,1,2,0;2,0,3,3"}, {"segments", "256"}}}},
+        {"text", {{{"text", "R12 C3 U1"}, {"segments", "64"}}}},
+    };
+    for (size_t i = 0; i < sizeof big / sizeof big[0]; i++) {
+        struct vt_primitive_mesh *p = NULL;
+        struct vt_error err = {0};
+        struct kv kv = big[i].kv;
+        enum vt_status st = vt_primitive_create_limited(&p, big[i].type, lookup, &kv, 400, &err);
+        if (st != VT_ERR_LIMIT)
+            fail_msg("%s: status %d (%s), not a limit", big[i].type, st, err.message);
+        assert_null(p);
+        assert_non_null(strstr(err.message, "more than 400 vertices"));
+    }
+    struct vt_primitive_mesh *a = make("sphere", (struct kv){{{"segments", "16"}}}), *b = NULL;
+    struct vt_error err = {0};
+    struct kv kv = {{{"segments", "16"}}};
+    assert_int_equal(vt_primitive_create_limited(&b, "sphere", lookup, &kv, 2000, &err), VT_OK);
+    assert_int_equal(vt_primitive_vertex_count(a), vt_primitive_vertex_count(b));
+    assert_true(vt_primitive_vertex_count(b) <= 2000);
+    vt_primitive_destroy(a);
+    vt_primitive_destroy(b);
+}
+
 static void primitive_canonical_query(void **state)
 {
     (void)state;
-    struct vt_primitive_mesh *a = make("sphere", (struct kv){{{"r", "0.50"}, {"color", "#FF0000"}}});
+    struct vt_primitive_mesh *a =
+        make("sphere", (struct kv){{{"r", "0.50"}, {"color", "#FF0000"}}});
     struct vt_primitive_mesh *b = make("sphere", (struct kv){{{"color", "ff0000"}}});
     assert_string_equal(vt_primitive_query(a), vt_primitive_query(b));
     assert_string_equal(vt_primitive_query(a), "r=0.5&segments=32&color=ff0000");
@@ -411,7 +460,8 @@ static void primitive_polyline_lines_have_their_own_height(void **state)
         assert_true(fabs(pos(&m, v)[2] - (v < 19 ? 2.5 : 0.5)) < 1e-6);
     mesh_free(&m);
     vt_primitive_destroy(p);
-    expect_error("polyline", (struct kv){{{"lines", "0,0,1,0,0.2,1,7"}}}, "x1,y1,x2,y2[,width[,z]]");
+    expect_error("polyline", (struct kv){{{"lines", "0,0,1,0,0.2,1,7"}}},
+                 "x1,y1,x2,y2[,width[,z]]");
 }
 
 static void font_strokes(void **state)
@@ -516,6 +566,7 @@ int main(void)
         cmocka_unit_test(primitive_slab_extrudes_a_concave_outline),
         cmocka_unit_test(primitive_errors_name_the_parameter),
         cmocka_unit_test(primitive_canonical_query),
+        cmocka_unit_test(primitive_limited_refuses_past_its_vertex_cap),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -240,6 +240,12 @@ const char *const *vt_primitive_params(const char *type);
  * number, not 'abc'"); VT_ERR_LIMIT when it would be too big (over 4M vertices). */
 enum vt_status vt_primitive_create(struct vt_primitive_mesh **out, const char *type, vt_param_fn get,
                                    void *user, struct vt_error *err);
+/* The same with a lower vertex limit (at most the 4M above): VT_ERR_LIMIT, "sphere: more than N
+ * vertices", before the mesh is allocated when the parameters say its size (every type but
+ * polyline and text, which stop as they pass it). A server's GET routes use it. */
+enum vt_status vt_primitive_create_limited(struct vt_primitive_mesh **out, const char *type,
+                                           vt_param_fn get, void *user, size_t max_vertices,
+                                           struct vt_error *err);
 /* The parameters as a canonical query string ("w=1&h=2&d=3&color=cccccc"): every parameter,
  * defaults filled in, numbers in shortest round-trip form, values percent-encoded where a URL
  * needs it (a text's spaces). Equal strings mean equal output. */

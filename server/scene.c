@@ -12,7 +12,6 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#define MAX_SCENE_BYTES (16u << 20)
 #define INSTANCING_MIN 2 /* copies of one model drawn through EXT_mesh_gpu_instancing */
 
 bool vtd_say(char *msg, size_t size, const char *fmt, ...)
@@ -22,6 +21,97 @@ bool vtd_say(char *msg, size_t size, const char *fmt, ...)
     vsnprintf(msg, size, fmt, ap);
     va_end(ap);
     return false;
+}
+
+/* ---- Keys to indices: a string-keyed open-addressing table -------------------------------- */
+
+/* Groups instances by what they place (a model's id, a primitive's JSON or its canonical
+ * TYPE?QUERY) in one pass: a linear search over earlier instances made a scene of 20,000
+ * distinct boxes take minutes. Keys are borrowed: they outlive the table. */
+struct slot {
+    uint64_t hash;
+    const char *key; /* NULL: empty */
+    int value;
+};
+
+struct table {
+    struct slot *slots;
+    size_t cap, count; /* cap a power of two, at most half full */
+};
+
+static uint64_t hash_of(const char *key)
+{
+    uint64_t h = 0xcbf29ce484222325ull; /* FNV-1a */
+    for (const unsigned char *p = (const unsigned char *)key; *p; p++)
+        h = (h ^ *p) * 0x100000001b3ull;
+    return h;
+}
+
+static bool table_grow(struct table *t)
+{
+    size_t cap = t->cap ? t->cap * 2 : 64;
+    struct slot *slots = calloc(cap, sizeof *slots);
+    if (!slots)
+        return false;
+    for (size_t i = 0; i < t->cap; i++) {
+        if (!t->slots[i].key)
+            continue;
+        size_t j = t->slots[i].hash & (cap - 1);
+        while (slots[j].key)
+            j = (j + 1) & (cap - 1);
+        slots[j] = t->slots[i];
+    }
+    free(t->slots);
+    t->slots = slots;
+    t->cap = cap;
+    return true;
+}
+
+/* The value of key, or -1 when absent. */
+static int table_get(const struct table *t, const char *key)
+{
+    if (!t->cap)
+        return -1;
+    uint64_t h = hash_of(key);
+    for (size_t j = h & (t->cap - 1); t->slots[j].key; j = (j + 1) & (t->cap - 1))
+        if (t->slots[j].hash == h && !strcmp(t->slots[j].key, key))
+            return t->slots[j].value;
+    return -1;
+}
+
+/* Adds key (absent) with value; false when memory runs out. */
+static bool table_put(struct table *t, const char *key, int value)
+{
+    if ((t->count + 1) * 2 > t->cap && !table_grow(t))
+        return false;
+    uint64_t h = hash_of(key);
+    size_t j = h & (t->cap - 1);
+    while (t->slots[j].key)
+        j = (j + 1) & (t->cap - 1);
+    t->slots[j] = (struct slot){h, key, value};
+    t->count++;
+    return true;
+}
+
+static void table_finish(struct table *t)
+{
+    free(t->slots);
+    *t = (struct table){0};
+}
+
+/* The instances of list in an array (cJSON_GetArrayItem walks the list from its head), *n of
+ * them; NULL when there are none or memory runs out. The caller frees it. */
+static const cJSON **index_items(const cJSON *list, size_t *n)
+{
+    size_t count = 0;
+    const cJSON *e;
+    cJSON_ArrayForEach(e, list) count++;
+    *n = count;
+    const cJSON **items = count ? malloc(count * sizeof *items) : NULL;
+    size_t i = 0;
+    if (items)
+        cJSON_ArrayForEach(e, list) items[i++] = e;
+    return items;
 }
 
 static bool is_hex6(const cJSON *v)
@@ -82,9 +172,13 @@ static const char *prim_param(void *user, const char *name)
     return NULL;
 }
 
-static struct vt_primitive_mesh *build_primitive(const cJSON *prim, const char *where, char *msg,
+/* Builds prim (instance `where`'s) with at most max_vertices vertices; NULL with msg and *st
+ * (VT_ERR_INVALID for a bad document, VT_ERR_LIMIT over a limit) when it cannot be. */
+static struct vt_primitive_mesh *build_primitive(const cJSON *prim, const char *where,
+                                                 size_t max_vertices, enum vt_status *st, char *msg,
                                                  size_t size)
 {
+    *st = VT_ERR_INVALID;
     static const char *const fields[] = {"type", "params", NULL};
     char at[64];
     snprintf(at, sizeof at, "%s.primitive", where);
@@ -119,14 +213,131 @@ static struct vt_primitive_mesh *build_primitive(const cJSON *prim, const char *
     struct prim_args a = {params, ""};
     struct vt_primitive_mesh *m;
     struct vt_error err = {0};
-    if (vt_primitive_create(&m, type, prim_param, &a, &err) != VT_OK) {
+    if ((*st = vt_primitive_create_limited(&m, type, prim_param, &a, max_vertices, &err)) !=
+        VT_OK) {
         vtd_say(msg, size, "%s: %s", at, err.message);
         return NULL;
     }
     return m;
 }
 
-static bool check_instance(const cJSON *in, int i, struct vtd_store *store, char *msg, size_t size)
+/* What a scene's distinct primitives have cost so far (check and compose alike). */
+struct budget {
+    size_t primitives, vertices;
+};
+
+/* Builds a primitive not built before for this scene, within the scene's budget; NULL with msg
+ * and *verdict when it cannot be (VTD_SCENE_TOO_MUCH_WORK: a limit; VTD_SCENE_INVALID: the
+ * document's fault). */
+static struct vt_primitive_mesh *build_budgeted(const cJSON *prim, const char *where,
+                                                struct budget *b, enum vtd_scene_verdict *verdict,
+                                                char *msg, size_t size)
+{
+    if (b->primitives >= VTD_SCENE_MAX_PRIMITIVES) {
+        *verdict = VTD_SCENE_TOO_MUCH_WORK;
+        vtd_say(msg, size, "%s.primitive: more than %d distinct primitives in one scene", where,
+                VTD_SCENE_MAX_PRIMITIVES);
+        return NULL;
+    }
+    enum vt_status st;
+    size_t left = VTD_SCENE_MAX_VERTICES - b->vertices;
+    struct vt_primitive_mesh *m = build_primitive(prim, where, left, &st, msg, size);
+    if (!m) {
+        *verdict = st == VT_ERR_LIMIT   ? VTD_SCENE_TOO_MUCH_WORK
+                   : st == VT_ERR_NOMEM ? VTD_SCENE_NOMEM
+                                        : VTD_SCENE_INVALID;
+        if (st == VT_ERR_LIMIT && b->vertices && strstr(msg, "vertices")) {
+            size_t used = strlen(msg);
+            snprintf(msg + used, size > used ? size - used : 0,
+                     " (a scene's distinct primitives have at most %u vertices in all; %zu "
+                     "before this one)",
+                     VTD_SCENE_MAX_VERTICES, b->vertices);
+        }
+        return NULL;
+    }
+    b->primitives++;
+    b->vertices += vt_primitive_vertex_count(m);
+    return m;
+}
+
+bool vtd_scene_texture_url_ok(const char *url)
+{
+    size_t n = url ? strlen(url) : 0;
+    if (n < 2 || n > 1000 || url[0] != '/' || url[1] == '/' || url[1] == '\\')
+        return false;
+    for (size_t i = 0; i < n; i++) {
+        unsigned char c = (unsigned char)url[i];
+        if (c <= ' ' || c == 0x7f || c == '\\')
+            return false;
+    }
+    return true;
+}
+
+/* What the check has seen of a scene: models looked up, primitives built (by their JSON). */
+struct seen {
+    struct vtd_store *store;
+    struct table models;     /* id (the document's string) -> 1 */
+    struct table primitives; /* the primitive's JSON (in texts) -> 1 */
+    char **texts;
+    size_t ntexts, cap;
+    struct budget budget;
+    enum vtd_scene_verdict verdict; /* of a failed check */
+};
+
+/* Instance where's model (a stored model's id) or primitive, each distinct one once. */
+static bool check_source(const cJSON *model, const cJSON *prim, const char *where,
+                         struct seen *seen, char *msg, size_t size)
+{
+    if (model) {
+        const char *id = cJSON_GetStringValue(model);
+        int fd;
+        struct stat st;
+        if (id && table_get(&seen->models, id) >= 0)
+            return true;
+        if (!id || !vtd_id_valid(id) ||
+            vtd_store_open_file(seen->store, id, "model.gltf", &fd, &st, NULL) != VT_OK)
+            return vtd_say(msg, size, "%s.model: no stored model '%.40s'", where, id ? id : "?");
+        close(fd);
+        if (!table_put(&seen->models, id, 1)) {
+            seen->verdict = VTD_SCENE_NOMEM;
+            return vtd_say(msg, size, "out of memory");
+        }
+        return true;
+    }
+    char *text = cJSON_PrintUnformatted(prim);
+    if (!text) {
+        seen->verdict = VTD_SCENE_NOMEM;
+        return vtd_say(msg, size, "out of memory");
+    }
+    if (table_get(&seen->primitives, text) >= 0) {
+        free(text);
+        return true; /* the same JSON builds the same mesh: checked already */
+    }
+    if (seen->ntexts == seen->cap) {
+        size_t cap = seen->cap ? seen->cap * 2 : 16;
+        char **texts = realloc(seen->texts, cap * sizeof *texts);
+        if (!texts) {
+            free(text);
+            seen->verdict = VTD_SCENE_NOMEM;
+            return vtd_say(msg, size, "out of memory");
+        }
+        seen->texts = texts;
+        seen->cap = cap;
+    }
+    seen->texts[seen->ntexts++] = text;
+    struct vt_primitive_mesh *m =
+        build_budgeted(prim, where, &seen->budget, &seen->verdict, msg, size);
+    if (!m)
+        return false;
+    vt_primitive_destroy(m);
+    if (!table_put(&seen->primitives, text, 1)) {
+        seen->verdict = VTD_SCENE_NOMEM;
+        return vtd_say(msg, size, "out of memory");
+    }
+    return true;
+}
+
+static bool check_instance(const cJSON *in, int i, struct seen *seen, char *msg, size_t size)
 {
     static const char *const fields[] = {"name", "model", "primitive", "translation", "rotation",
                                          "quaternion", "scale", "visible", "color", "overrides",
@@ -142,20 +353,8 @@ static bool check_instance(const cJSON *in, int i, struct vtd_store *store, char
     if (!model == !prim)
         return vtd_say(msg, size, "%s: give either \"model\" (a stored model's id) or \"primitive\"",
                    where);
-    if (model) {
-        const char *id = cJSON_GetStringValue(model);
-        int fd;
-        struct stat st;
-        if (!id || !vtd_id_valid(id) ||
-            vtd_store_open_file(store, id, "model.gltf", &fd, &st, NULL) != VT_OK)
-            return vtd_say(msg, size, "%s.model: no stored model '%.40s'", where, id ? id : "?");
-        close(fd);
-    } else {
-        struct vt_primitive_mesh *m = build_primitive(prim, where, msg, size);
-        if (!m)
-            return false;
-        vt_primitive_destroy(m);
-    }
+    if (!check_source(model, prim, where, seen, msg, size))
+        return false;
     const cJSON *v;
     if ((v = cJSON_GetObjectItemCaseSensitive(in, "name")) &&
         (!cJSON_IsString(v) || strlen(v->valuestring) > 200))
@@ -219,23 +418,30 @@ static bool check_instance(const cJSON *in, int i, struct vtd_store *store, char
             const cJSON *t = cJSON_GetObjectItemCaseSensitive(g, "texture");
             if (c && !is_hex6(c))
                 return vtd_say(msg, size, "%s.color: RRGGBB", at);
-            if (t && (!cJSON_IsString(t) || strlen(t->valuestring) > 1000 ||
-                      strncmp(t->valuestring, "/", 1) != 0))
-                return vtd_say(msg, size, "%s.texture: a URL path on this server (/api/...)", at);
+            if (t && !vtd_scene_texture_url_ok(cJSON_GetStringValue(t)))
+                return vtd_say(msg, size,
+                               "%s.texture: a URL path on this server (/api/...; not //host/..., "
+                               "no backslashes, spaces or control characters)",
+                               at);
         }
     }
     return true;
 }
 
-cJSON *vtd_scene_check(const char *text, size_t n, struct vtd_store *store, char *msg,
-                       size_t size)
+cJSON *vtd_scene_check_ex(const char *text, size_t n, struct vtd_store *store,
+                          enum vtd_scene_verdict *verdict, char *msg, size_t size)
 {
     static const char *const fields[] = {"name", "background", "ambient", "light", "camera",
                                          "instances", NULL};
-    if (n > MAX_SCENE_BYTES) {
-        vtd_say(msg, size, "the scene is larger than %u MiB", MAX_SCENE_BYTES >> 20);
+    enum vtd_scene_verdict dummy;
+    if (!verdict)
+        verdict = &dummy;
+    *verdict = VTD_SCENE_TOO_LARGE;
+    if (n > VTD_SCENE_MAX_BYTES) {
+        vtd_say(msg, size, "the scene is larger than %u MiB", VTD_SCENE_MAX_BYTES >> 20);
         return NULL;
     }
+    *verdict = VTD_SCENE_INVALID;
     const char *end = NULL;
     cJSON *doc = cJSON_ParseWithLengthOpts(text, n, &end, false);
     if (!doc) {
@@ -282,25 +488,47 @@ cJSON *vtd_scene_check(const char *text, size_t n, struct vtd_store *store, char
             ok = vtd_say(msg, size, "camera: yaw and pitch are numbers of degrees");
     }
     const cJSON *list = cJSON_GetObjectItemCaseSensitive(doc, "instances");
-    if (ok && (!cJSON_IsArray(list) || cJSON_GetArraySize(list) < 1 ||
-               cJSON_GetArraySize(list) > VTD_SCENE_MAX_INSTANCES))
+    if (ok && (!cJSON_IsArray(list) || !list->child))
         ok = vtd_say(msg, size, "instances: a list of 1 to %d instances", VTD_SCENE_MAX_INSTANCES);
+    if (ok) {
+        size_t count = 0;
+        const cJSON *in;
+        cJSON_ArrayForEach(in, list) count++;
+        if (count > VTD_SCENE_MAX_INSTANCES) {
+            *verdict = VTD_SCENE_TOO_LARGE;
+            ok = vtd_say(msg, size, "instances: %zu of them, more than %d in one scene", count,
+                         VTD_SCENE_MAX_INSTANCES);
+        }
+    }
+    struct seen seen = {.store = store, .verdict = VTD_SCENE_INVALID};
     int i = 0;
     const cJSON *in;
     if (ok)
         cJSON_ArrayForEach(in, list) {
-            if (!(ok = check_instance(in, i++, store, msg, size)))
+            if (!(ok = check_instance(in, i++, &seen, msg, size))) {
+                *verdict = seen.verdict;
                 break;
+            }
         }
+    table_finish(&seen.models);
+    table_finish(&seen.primitives);
+    for (size_t t = 0; t < seen.ntexts; t++)
+        free(seen.texts[t]);
+    free(seen.texts);
     if (!ok) {
         cJSON_Delete(doc);
         return NULL;
     }
+    *verdict = VTD_SCENE_OK;
     return doc;
 }
 
-/* ---- Composition ---------------------------------------------------------------------------- */
+cJSON *vtd_scene_check(const char *text, size_t n, struct vtd_store *store, char *msg, size_t size)
+{
+    return vtd_scene_check_ex(text, n, store, NULL, msg, size);
+}
 
+/* ---- Composition ---------------------------------------------------------------------------- */
 
 /* One distinct source (a stored model, or a primitive with its parameters), merged once. */
 struct source {
@@ -322,15 +550,57 @@ static const char *source_name(const struct source *src, char *buf, size_t size)
     return buf;
 }
 
-struct out {
-    cJSON *doc, *nodes, *meshes, *accessors, *views, *buffers, *materials, *textures, *images,
-        *samplers;
-    bool texture_transform;
+/* An output array and its length (cJSON_GetArraySize walks the list: once per node added, it
+ * made 100,000 instances quadratic). */
+struct list {
+    cJSON *a;
+    int n;
 };
 
-static int size_of(const cJSON *a)
+struct out {
+    cJSON *doc;
+    struct list nodes, meshes, accessors, views, buffers, materials, textures, images, samplers;
+    cJSON **node_at; /* nodes.a's items by index, for copies and instancing */
+    size_t node_cap;
+    bool texture_transform;
+    bool nomem; /* an allocation failed on the way */
+};
+
+static void list_add(struct out *o, struct list *l, cJSON *e)
 {
-    return cJSON_IsArray(a) ? cJSON_GetArraySize(a) : 0;
+    if (!e || !cJSON_AddItemToArray(l->a, e)) {
+        cJSON_Delete(e);
+        o->nomem = true;
+        return;
+    }
+    l->n++;
+}
+
+/* Appends node n (taken) to the output's nodes; its index, or -1 when memory ran out. */
+static int add_node(struct out *o, cJSON *n)
+{
+    if ((size_t)o->nodes.n == o->node_cap) {
+        size_t cap = o->node_cap ? o->node_cap * 2 : 256;
+        cJSON **at = realloc(o->node_at, cap * sizeof *at);
+        if (!at) {
+            cJSON_Delete(n);
+            o->nomem = true;
+            return -1;
+        }
+        o->node_at = at;
+        o->node_cap = cap;
+    }
+    int before = o->nodes.n;
+    list_add(o, &o->nodes, n);
+    if (o->nodes.n == before)
+        return -1;
+    o->node_at[before] = n;
+    return before;
+}
+
+static cJSON *node_at(const struct out *o, int index)
+{
+    return index >= 0 && index < o->nodes.n ? o->node_at[index] : NULL;
 }
 
 static void shift(cJSON *o, const char *key, int by)
@@ -346,9 +616,10 @@ static void shift_texture_info(cJSON *info, int tex_off)
         shift(info, "index", tex_off);
 }
 
-/* Moves array `key` of src into dst, each element passed to fix. */
-static void move_all(cJSON *src, const char *key, cJSON *dst, void (*fix)(cJSON *, const int *),
-                     const int *off)
+/* Moves array `key` of src into dst (the output's nodes when dst is NULL), each element passed
+ * to fix. */
+static void move_all(struct out *o, cJSON *src, const char *key, struct list *dst,
+                     void (*fix)(cJSON *, const int *), const int *off)
 {
     cJSON *a = cJSON_DetachItemFromObjectCaseSensitive(src, key);
     if (!cJSON_IsArray(a)) {
@@ -359,7 +630,10 @@ static void move_all(cJSON *src, const char *key, cJSON *dst, void (*fix)(cJSON 
     while ((e = cJSON_DetachItemFromArray(a, 0))) {
         if (fix)
             fix(e, off);
-        cJSON_AddItemToArray(dst, e);
+        if (dst)
+            list_add(o, dst, e);
+        else
+            add_node(o, e);
     }
     cJSON_Delete(a);
 }
@@ -424,9 +698,8 @@ static void rebase_uris(cJSON *list, const char *base)
 static bool merge(struct out *o, cJSON *g, const char *base, struct source *src, char *msg,
                   size_t size)
 {
-    int off[9] = {size_of(o->nodes),     size_of(o->meshes),    size_of(o->accessors),
-                  size_of(o->views),     size_of(o->buffers),   size_of(o->materials),
-                  size_of(o->textures),  size_of(o->images),    size_of(o->samplers)};
+    int off[9] = {o->nodes.n,     o->meshes.n,   o->accessors.n, o->views.n,   o->buffers.n,
+                  o->materials.n, o->textures.n, o->images.n,    o->samplers.n};
     cJSON *req = cJSON_GetObjectItemCaseSensitive(g, "extensionsRequired");
     const cJSON *e;
     cJSON_ArrayForEach(e, req) {
@@ -458,15 +731,15 @@ static bool merge(struct out *o, cJSON *g, const char *base, struct source *src,
     cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(sc, "nodes"))
         if (cJSON_IsNumber(e))
             cJSON_AddItemToArray(src->roots, cJSON_CreateNumber(e->valuedouble + off[O_NODE]));
-    move_all(g, "nodes", o->nodes, fix_node, off);
-    move_all(g, "meshes", o->meshes, fix_mesh, off);
-    move_all(g, "accessors", o->accessors, fix_accessor, off);
-    move_all(g, "bufferViews", o->views, fix_view, off);
-    move_all(g, "buffers", o->buffers, NULL, off);
-    move_all(g, "materials", o->materials, fix_material, off);
-    move_all(g, "textures", o->textures, fix_texture, off);
-    move_all(g, "images", o->images, NULL, off);
-    move_all(g, "samplers", o->samplers, NULL, off);
+    move_all(o, g, "nodes", NULL, fix_node, off);
+    move_all(o, g, "meshes", &o->meshes, fix_mesh, off);
+    move_all(o, g, "accessors", &o->accessors, fix_accessor, off);
+    move_all(o, g, "bufferViews", &o->views, fix_view, off);
+    move_all(o, g, "buffers", &o->buffers, NULL, off);
+    move_all(o, g, "materials", &o->materials, fix_material, off);
+    move_all(o, g, "textures", &o->textures, fix_texture, off);
+    move_all(o, g, "images", &o->images, NULL, off);
+    move_all(o, g, "samplers", &o->samplers, NULL, off);
     cJSON_Delete(g);
     return true;
 }
@@ -474,14 +747,16 @@ static bool merge(struct out *o, cJSON *g, const char *base, struct source *src,
 /* Copies the node subtree rooted at index (output indices) and returns the copy's index. */
 static int copy_subtree(struct out *o, int index, int depth)
 {
-    cJSON *n = cJSON_Duplicate(cJSON_GetArrayItem(o->nodes, index), true);
-    if (!n || depth > 64) {
-        cJSON_Delete(n);
+    const cJSON *from = node_at(o, index);
+    cJSON *n = from && depth <= 64 ? cJSON_Duplicate(from, true) : NULL;
+    if (!n)
+        return -1;
+    cJSON *kids = cJSON_DetachItemFromObjectCaseSensitive(n, "children");
+    int me = add_node(o, n);
+    if (me < 0) {
+        cJSON_Delete(kids);
         return -1;
     }
-    cJSON *kids = cJSON_DetachItemFromObjectCaseSensitive(n, "children");
-    int me = size_of(o->nodes);
-    cJSON_AddItemToArray(o->nodes, n);
     if (kids) {
         cJSON *copy = cJSON_CreateArray();
         cJSON *c;
@@ -490,7 +765,7 @@ static int copy_subtree(struct out *o, int index, int depth)
             if (k >= 0)
                 cJSON_AddItemToArray(copy, cJSON_CreateNumber(k));
         }
-        cJSON_AddItemToObject(cJSON_GetArrayItem(o->nodes, me), "children", copy);
+        cJSON_AddItemToObject(n, "children", copy);
         cJSON_Delete(kids);
     }
     return me;
@@ -547,6 +822,11 @@ static cJSON *instance_extras(const cJSON *in, int index)
     cJSON *g;
     cJSON_ArrayForEach(g, cJSON_GetObjectItemCaseSensitive(x, "overrides")) {
         const char *t = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(g, "texture"));
+        if (t && !vtd_scene_texture_url_ok(t)) {
+            /* Stored before the check refused it (//elsewhere/...): never handed on. */
+            cJSON_DeleteItemFromObjectCaseSensitive(g, "texture");
+            continue;
+        }
         if (!t || strncmp(t, "/api/models/", 12) != 0 || strlen(t) < 12 + VTD_ID_LEN + 2 ||
             t[12 + VTD_ID_LEN] != '/')
             continue;
@@ -624,14 +904,154 @@ static int instance_accessor(struct out *o, struct blob *b, int buffer, const fl
     cJSON_AddNumberToObject(v, "buffer", buffer);
     cJSON_AddNumberToObject(v, "byteOffset", (double)offset);
     cJSON_AddNumberToObject(v, "byteLength", (double)(count * (size_t)comps * sizeof(float)));
-    cJSON_AddItemToArray(o->views, v);
+    list_add(o, &o->views, v);
     cJSON *a = cJSON_CreateObject();
-    cJSON_AddNumberToObject(a, "bufferView", size_of(o->views) - 1);
+    cJSON_AddNumberToObject(a, "bufferView", o->views.n - 1);
     cJSON_AddNumberToObject(a, "componentType", 5126);
     cJSON_AddNumberToObject(a, "count", (double)count);
     cJSON_AddStringToObject(a, "type", comps == 3 ? "VEC3" : "VEC4");
-    cJSON_AddItemToArray(o->accessors, a);
-    return size_of(o->accessors) - 1;
+    list_add(o, &o->accessors, a);
+    return o->nomem ? -1 : o->accessors.n - 1;
+}
+
+/* Where compose is: the sources found so far and how instances map to them. */
+struct sources {
+    struct source *v;
+    size_t n;
+    struct table keys;       /* a source's key -> its index */
+    struct table primitives; /* a primitive's JSON (in texts) -> its source's index */
+    char **texts;
+    size_t ntexts;
+    struct budget budget;
+};
+
+static bool add_instance(struct source *src, int k)
+{
+    if (src->count == src->cap) {
+        size_t cap = src->cap ? src->cap * 2 : 4;
+        int *g = realloc(src->instances, cap * sizeof *g);
+        if (!g)
+            return false;
+        src->instances = g;
+        src->cap = cap;
+    }
+    src->instances[src->count++] = k;
+    return true;
+}
+
+/* A new source for key (taken): model id's glTF, or the primitive pm's (first placed by
+ * instance k), merged into o. Its index, or -1 with msg. */
+static int new_source(struct vtd_store *store, struct out *o, struct sources *ss, char *key,
+                      const char *id, const struct vt_primitive_mesh *pm, int k,
+                      vtd_scene_buffer_fn keep, void *user, char *msg, size_t size)
+{
+    struct source *src = &ss->v[ss->n];
+    *src = (struct source){.key = key};
+    int s = (int)ss->n++;
+    if (!table_put(&ss->keys, key, s)) {
+        vtd_say(msg, size, "out of memory");
+        return -1;
+    }
+    cJSON *g = NULL;
+    char base[4300];
+    if (id) {
+        char *text;
+        size_t n;
+        struct vt_error err;
+        if (vtd_store_read_file(store, id, "model.gltf", &text, &n, 64u << 20, &err) == VT_OK) {
+            g = cJSON_ParseWithLength(text, n);
+            free(text);
+        }
+        snprintf(base, sizeof base, "../../models/%s/", id);
+    } else {
+        char *json;
+        uint8_t *pbin;
+        size_t pn;
+        struct vt_error err;
+        /* Served by the scene itself (a batch of traces is too long for a URL). */
+        char uri[64];
+        snprintf(uri, sizeof uri, "primitive/%d.bin", k);
+        if (vt_primitive_gltf(pm, uri, &json, &pbin, &pn, &err) == VT_OK) {
+            g = cJSON_Parse(json);
+            if (keep)
+                keep(user, k, pbin, pn);
+            free(json);
+            free(pbin);
+        }
+        base[0] = 0;
+    }
+    if (!g) {
+        if (id)
+            vtd_say(msg, size, "instances[%d].model: no stored model '%.40s'", k, id);
+        else
+            vtd_say(msg, size, "instances[%d]: the primitive cannot be written", k);
+        return -1;
+    }
+    return merge(o, g, base, src, msg, size) ? s : -1;
+}
+
+/* The source of instance k (in), found or made: each distinct model read once, each distinct
+ * primitive (by its JSON) built once. Its index, or -1 with msg. */
+static int source_of(struct vtd_store *store, struct out *o, struct sources *ss, const cJSON *in,
+                     int k, vtd_scene_buffer_fn keep, void *user, char *msg, size_t size)
+{
+    const char *id = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(in, "model"));
+    if (id) {
+        int s = table_get(&ss->keys, id);
+        if (s >= 0)
+            return s;
+        char *key = strdup(id);
+        if (!key) {
+            vtd_say(msg, size, "out of memory");
+            return -1;
+        }
+        return new_source(store, o, ss, key, id, NULL, k, keep, user, msg, size);
+    }
+    const cJSON *prim = cJSON_GetObjectItemCaseSensitive(in, "primitive");
+    char *text = cJSON_IsObject(prim) ? cJSON_PrintUnformatted(prim) : NULL;
+    int s = text ? table_get(&ss->primitives, text) : -1;
+    if (s >= 0) {
+        free(text);
+        return s;
+    }
+    enum vtd_scene_verdict verdict;
+    char where[32];
+    snprintf(where, sizeof where, "instances[%d]", k);
+    struct vt_primitive_mesh *pm = build_budgeted(prim, where, &ss->budget, &verdict, msg, size);
+    if (!pm) {
+        free(text);
+        return -1;
+    }
+    /* The same mesh from other JSON (keys in another order, "1" for 1): one source. */
+    const char *type = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(prim, "type"));
+    const char *q = vt_primitive_query(pm);
+    size_t n = strlen(type) + strlen(q) + 2;
+    char *key = malloc(n);
+    if (key)
+        snprintf(key, n, "%s?%s", type, q);
+    if (!key || !text) {
+        free(key);
+        free(text);
+        vt_primitive_destroy(pm);
+        vtd_say(msg, size, "out of memory");
+        return -1;
+    }
+    s = table_get(&ss->keys, key);
+    if (s >= 0)
+        free(key);
+    else
+        s = new_source(store, o, ss, key, NULL, pm, k, keep, user, msg, size);
+    vt_primitive_destroy(pm);
+    if (s >= 0) {
+        ss->texts[ss->ntexts++] = text; /* room for one per instance */
+        if (!table_put(&ss->primitives, text, s)) {
+            vtd_say(msg, size, "out of memory");
+            s = -1;
+        }
+    } else {
+        free(text);
+    }
+    return s;
 }
 
 bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf, uint8_t **bin,
@@ -642,131 +1062,59 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
     *bin = NULL;
     *bin_size = 0;
     const cJSON *list = cJSON_GetObjectItemCaseSensitive(scene, "instances");
-    size_t ninst = (size_t)size_of(list);
-    struct source *srcs = calloc(ninst + 1, sizeof *srcs);
+    size_t ninst = 0;
+    const cJSON **items = index_items(cJSON_IsArray(list) ? list : NULL, &ninst);
+    if (ninst > VTD_SCENE_MAX_INSTANCES) {
+        free(items);
+        return vtd_say(msg, size, "instances: %zu of them, more than %d in one scene", ninst,
+                       VTD_SCENE_MAX_INSTANCES);
+    }
+    struct sources ss = {0};
+    ss.v = calloc(ninst + 1, sizeof *ss.v);
+    ss.texts = calloc(ninst + 1, sizeof *ss.texts);
     struct out o = {0};
     o.doc = cJSON_CreateObject();
-    bool ok = srcs && o.doc;
-    size_t nsrc = 0;
+    bool ok = ss.v && ss.texts && o.doc && (items || !ninst);
+    if (!ok)
+        vtd_say(msg, size, "out of memory");
     struct blob b = {0};
     if (ok) {
         cJSON *asset = cJSON_AddObjectToObject(o.doc, "asset");
         cJSON_AddStringToObject(asset, "version", "2.0");
         cJSON_AddStringToObject(asset, "generator", "Vitrine " VT_VERSION_STRING " scene");
-        o.nodes = cJSON_AddArrayToObject(o.doc, "nodes");
-        o.meshes = cJSON_AddArrayToObject(o.doc, "meshes");
-        o.accessors = cJSON_AddArrayToObject(o.doc, "accessors");
-        o.views = cJSON_AddArrayToObject(o.doc, "bufferViews");
-        o.buffers = cJSON_AddArrayToObject(o.doc, "buffers");
-        o.materials = cJSON_AddArrayToObject(o.doc, "materials");
-        o.textures = cJSON_AddArrayToObject(o.doc, "textures");
-        o.images = cJSON_AddArrayToObject(o.doc, "images");
-        o.samplers = cJSON_AddArrayToObject(o.doc, "samplers");
+        o.nodes.a = cJSON_AddArrayToObject(o.doc, "nodes");
+        o.meshes.a = cJSON_AddArrayToObject(o.doc, "meshes");
+        o.accessors.a = cJSON_AddArrayToObject(o.doc, "accessors");
+        o.views.a = cJSON_AddArrayToObject(o.doc, "bufferViews");
+        o.buffers.a = cJSON_AddArrayToObject(o.doc, "buffers");
+        o.materials.a = cJSON_AddArrayToObject(o.doc, "materials");
+        o.textures.a = cJSON_AddArrayToObject(o.doc, "textures");
+        o.images.a = cJSON_AddArrayToObject(o.doc, "images");
+        o.samplers.a = cJSON_AddArrayToObject(o.doc, "samplers");
     }
-    /* Each distinct source once. */
-    int k = 0;
-    const cJSON *in;
-    cJSON_ArrayForEach(in, list) {
-        if (!ok)
-            break;
-        char *key = NULL;
-        const char *id = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(in, "model"));
-        struct vt_primitive_mesh *pm = NULL;
-        if (id) {
-            key = strdup(id);
-        } else {
-            pm = build_primitive(cJSON_GetObjectItemCaseSensitive(in, "primitive"), "instance",
-                                 msg, size);
-            if (!pm) {
-                ok = false;
-                break;
-            }
-            const char *type = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(
-                cJSON_GetObjectItemCaseSensitive(in, "primitive"), "type"));
-            const char *q = vt_primitive_query(pm);
-            size_t n = strlen(type) + strlen(q) + 2;
-            if ((key = malloc(n)))
-                snprintf(key, n, "%s?%s", type, q);
-        }
-        if (!key) {
-            vt_primitive_destroy(pm);
+    /* Each distinct source once, in the order of its first instance. */
+    for (size_t k = 0; ok && k < ninst; k++) {
+        int s = source_of(store, &o, &ss, items[k], (int)k, keep, user, msg, size);
+        if (s < 0)
+            ok = false;
+        else if (!add_instance(&ss.v[s], (int)k))
             ok = vtd_say(msg, size, "out of memory");
-            break;
-        }
-        size_t s = 0;
-        while (s < nsrc && strcmp(srcs[s].key, key) != 0)
-            s++;
-        if (s < nsrc)
-            free(key);
-        if (s == nsrc) {
-            struct source *src = &srcs[nsrc++];
-            src->key = key;
-            cJSON *g = NULL;
-            char base[4300];
-            if (id) {
-                char *text;
-                size_t n;
-                struct vt_error err;
-                if (vtd_store_read_file(store, id, "model.gltf", &text, &n, 64u << 20, &err) ==
-                    VT_OK) {
-                    g = cJSON_ParseWithLength(text, n);
-                    free(text);
-                }
-                snprintf(base, sizeof base, "../../models/%s/", id);
-            } else {
-                char *json;
-                uint8_t *pbin;
-                size_t pn;
-                struct vt_error err;
-                /* Served by the scene itself (a batch of traces is too long for a URL). */
-                char uri[64];
-                snprintf(uri, sizeof uri, "primitive/%d.bin", k);
-                if (vt_primitive_gltf(pm, uri, &json, &pbin, &pn, &err) == VT_OK) {
-                    g = cJSON_Parse(json);
-                    if (keep)
-                        keep(user, k, pbin, pn);
-                    free(json);
-                    free(pbin);
-                }
-                base[0] = 0;
-            }
-            if (!g)
-                ok = id ? vtd_say(msg, size, "instances[%d].model: no stored model '%.40s'", k, id)
-                        : vtd_say(msg, size, "instances[%d]: the primitive cannot be written", k);
-            else
-                ok = merge(&o, g, base, src, msg, size);
-        }
-        vt_primitive_destroy(pm);
-        if (ok) {
-            struct source *src = &srcs[s];
-            if (src->count == src->cap) {
-                size_t cap = src->cap ? src->cap * 2 : 4;
-                int *g2 = realloc(src->instances, cap * sizeof *g2);
-                if (!g2) {
-                    ok = vtd_say(msg, size, "out of memory");
-                    break;
-                }
-                src->instances = g2;
-                src->cap = cap;
-            }
-            src->instances[src->count++] = k;
-        }
-        k++;
     }
     /* The nodes of the scene: per source, its copies. */
     cJSON *roots = cJSON_CreateArray();
     char name_buf[80];
     int instance_buffer = -1;
-    for (size_t s = 0; ok && s < nsrc; s++) {
-        struct source *src = &srcs[s];
+    cJSON *instance_buf = NULL;
+    for (size_t s = 0; ok && s < ss.n; s++) {
+        struct source *src = &ss.v[s];
         if (src->count >= INSTANCING_MIN && src->identity) {
             /* EXT_mesh_gpu_instancing: one node per mesh node of the source, all sharing the
              * instances' TRANSLATION, ROTATION and SCALE. */
             if (instance_buffer < 0) {
-                instance_buffer = size_of(o.buffers);
-                cJSON *buf = cJSON_CreateObject();
-                cJSON_AddStringToObject(buf, "uri", "instances.bin");
-                cJSON_AddItemToArray(o.buffers, buf); /* byteLength set at the end */
+                instance_buffer = o.buffers.n;
+                instance_buf = cJSON_CreateObject();
+                cJSON_AddStringToObject(instance_buf, "uri", "instances.bin");
+                list_add(&o, &o.buffers, instance_buf); /* byteLength set at the end */
             }
             float *t = malloc(src->count * 3 * sizeof *t), *r = malloc(src->count * 4 * sizeof *r),
                   *sc = malloc(src->count * 3 * sizeof *sc);
@@ -779,12 +1127,12 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
             }
             cJSON *extras = cJSON_CreateArray();
             for (size_t i = 0; i < src->count; i++) {
-                const cJSON *x = cJSON_GetArrayItem(list, src->instances[i]);
-                double tt[3], q[4], ss[3];
-                trs_of(x, tt, q, ss);
+                const cJSON *x = items[src->instances[i]];
+                double tt[3], q[4], ss3[3];
+                trs_of(x, tt, q, ss3);
                 for (int c = 0; c < 3; c++) {
                     t[i * 3 + c] = (float)tt[c];
-                    sc[i * 3 + c] = (float)ss[c];
+                    sc[i * 3 + c] = (float)ss3[c];
                 }
                 for (int c = 0; c < 4; c++)
                     r[i * 4 + c] = (float)q[c];
@@ -797,6 +1145,7 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
             free(r);
             free(sc);
             if (at < 0 || ar < 0 || as < 0) {
+                cJSON_Delete(extras);
                 ok = vtd_say(msg, size, "out of memory");
                 break;
             }
@@ -811,8 +1160,7 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
             cJSON *rn;
             cJSON_ArrayForEach(rn, src->roots) if (top < 256) stack[top++] = rn->valueint;
             while (top) {
-                int ni = stack[--top];
-                cJSON *node = cJSON_GetArrayItem(o.nodes, ni);
+                cJSON *node = node_at(&o, stack[--top]);
                 cJSON *c;
                 cJSON_ArrayForEach(c, cJSON_GetObjectItemCaseSensitive(node, "children"))
                     if (top < 256) stack[top++] = c->valueint;
@@ -831,47 +1179,54 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
                 cJSON_AddNumberToObject(attrs, "TRANSLATION", at);
                 cJSON_AddNumberToObject(attrs, "ROTATION", ar);
                 cJSON_AddNumberToObject(attrs, "SCALE", as);
-                cJSON_AddItemToArray(o.nodes, inst);
-                cJSON_AddItemToArray(kids, cJSON_CreateNumber(size_of(o.nodes) - 1));
+                int ni = add_node(&o, inst);
+                if (ni >= 0)
+                    cJSON_AddItemToArray(kids, cJSON_CreateNumber(ni));
             }
-            cJSON_AddItemToArray(o.nodes, group);
-            cJSON_AddItemToArray(roots, cJSON_CreateNumber(size_of(o.nodes) - 1));
+            int gi = add_node(&o, group);
+            if (gi >= 0)
+                cJSON_AddItemToArray(roots, cJSON_CreateNumber(gi));
         } else {
             /* One node per instance, holding a copy of the source's node tree. */
             for (size_t i = 0; i < src->count; i++) {
-                const cJSON *x = cJSON_GetArrayItem(list, src->instances[i]);
-                double tt[3], q[4], ss[3];
-                trs_of(x, tt, q, ss);
+                const cJSON *x = items[src->instances[i]];
+                double tt[3], q[4], ss3[3];
+                trs_of(x, tt, q, ss3);
                 cJSON *node = cJSON_CreateObject();
                 const char *nm = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(x, "name"));
                 cJSON_AddStringToObject(node, "name",
                                         nm ? nm : source_name(src, name_buf, sizeof name_buf));
                 cJSON_AddItemToObject(node, "translation", numbers_json(tt, 3));
                 cJSON_AddItemToObject(node, "rotation", numbers_json(q, 4));
-                cJSON_AddItemToObject(node, "scale", numbers_json(ss, 3));
+                cJSON_AddItemToObject(node, "scale", numbers_json(ss3, 3));
                 cJSON *kids = cJSON_AddArrayToObject(node, "children");
                 cJSON *rn;
+                int nkids = 0;
                 cJSON_ArrayForEach(rn, src->roots) {
                     /* The first instance takes the merged nodes; the others copies of them. */
                     int c = i == 0 ? rn->valueint : copy_subtree(&o, rn->valueint, 0);
-                    if (c >= 0)
+                    if (c >= 0) {
                         cJSON_AddItemToArray(kids, cJSON_CreateNumber(c));
+                        nkids++;
+                    }
                 }
-                if (!size_of(kids))
+                if (!nkids)
                     cJSON_DeleteItemFromObjectCaseSensitive(node, "children");
                 cJSON *ex = cJSON_AddObjectToObject(node, "extras");
                 cJSON_AddItemToObject(ex, "vitrine", instance_extras(x, src->instances[i]));
-                cJSON_AddItemToArray(o.nodes, node);
-                cJSON_AddItemToArray(roots, cJSON_CreateNumber(size_of(o.nodes) - 1));
+                int ni = add_node(&o, node);
+                if (ni >= 0)
+                    cJSON_AddItemToArray(roots, cJSON_CreateNumber(ni));
             }
         }
     }
+    if (ok && o.nomem)
+        ok = vtd_say(msg, size, "out of memory");
     if (ok) {
         if (instance_buffer >= 0) {
             while (b.size % 4)
                 blob_add(&b, "", 1);
-            cJSON_AddNumberToObject(cJSON_GetArrayItem(o.buffers, instance_buffer), "byteLength",
-                                    (double)b.size);
+            cJSON_AddNumberToObject(instance_buf, "byteLength", (double)b.size);
         }
         cJSON *used = cJSON_CreateArray();
         if (o.texture_transform)
@@ -881,7 +1236,7 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
             cJSON *req = cJSON_AddArrayToObject(o.doc, "extensionsRequired");
             cJSON_AddItemToArray(req, cJSON_CreateString("EXT_mesh_gpu_instancing"));
         }
-        if (size_of(used))
+        if (used && used->child)
             cJSON_AddItemToObject(o.doc, "extensionsUsed", used);
         else
             cJSON_Delete(used);
@@ -903,23 +1258,35 @@ bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf,
         }
         cJSON_AddItemToArray(scenes, sc);
         /* Empty arrays are not allowed in glTF. */
-        static const char *const arrays[] = {"meshes", "accessors", "bufferViews", "buffers",
-                                             "materials", "textures", "images", "samplers"};
+        const struct {
+            const char *name;
+            const struct list *l;
+        } arrays[] = {{"meshes", &o.meshes},       {"accessors", &o.accessors},
+                      {"bufferViews", &o.views},   {"buffers", &o.buffers},
+                      {"materials", &o.materials}, {"textures", &o.textures},
+                      {"images", &o.images},       {"samplers", &o.samplers}};
         for (size_t a = 0; a < sizeof arrays / sizeof *arrays; a++)
-            if (!size_of(cJSON_GetObjectItemCaseSensitive(o.doc, arrays[a])))
-                cJSON_DeleteItemFromObjectCaseSensitive(o.doc, arrays[a]);
+            if (!arrays[a].l->n)
+                cJSON_DeleteItemFromObjectCaseSensitive(o.doc, arrays[a].name);
         *gltf = cJSON_PrintUnformatted(o.doc);
         ok = *gltf != NULL;
         if (!ok)
             vtd_say(msg, size, "out of memory");
     }
     cJSON_Delete(roots);
-    for (size_t s = 0; s < nsrc; s++) {
-        free(srcs[s].key);
-        cJSON_Delete(srcs[s].roots);
-        free(srcs[s].instances);
+    for (size_t s = 0; s < ss.n; s++) {
+        free(ss.v[s].key);
+        cJSON_Delete(ss.v[s].roots);
+        free(ss.v[s].instances);
     }
-    free(srcs);
+    for (size_t t = 0; t < ss.ntexts; t++)
+        free(ss.texts[t]);
+    free(ss.texts);
+    free(ss.v);
+    table_finish(&ss.keys);
+    table_finish(&ss.primitives);
+    free(items);
+    free(o.node_at);
     cJSON_Delete(o.doc);
     if (!ok) {
         free(b.data);
@@ -944,5 +1311,6 @@ struct vt_primitive_mesh *vtd_scene_primitive(const cJSON *scene, int index, cha
     }
     char where[32];
     snprintf(where, sizeof where, "instances[%d]", index);
-    return build_primitive(prim, where, msg, size);
+    enum vt_status st;
+    return build_primitive(prim, where, VTD_SCENE_MAX_VERTICES, &st, msg, size);
 }

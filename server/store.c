@@ -11,15 +11,61 @@
 #include <stdlib.h>
 #include <string.h>
 #include <linux/openat2.h>
+#include <pthread.h>
 #include <sys/random.h>
 #include <sys/syscall.h>
 #include <time.h>
 #include <unistd.h>
 
+#define SCENE_LOCKS 64
+
 struct vtd_store {
     int root, models, tmp, scenes; /* directory fds */
     char *root_path;
+    /* Replacing a scene and publishing its composed files take the lock of its id (hashed):
+     * a file made from a replaced version never lands in the new version's ID.d. */
+    pthread_mutex_t scene_locks[SCENE_LOCKS];
 };
+
+/* A descriptor's duplicate that no child inherits: other threads posix_spawn workers. */
+static int dup_cloexec(int fd)
+{
+    return fcntl(fd, F_DUPFD_CLOEXEC, 0);
+}
+
+/* Creates a file of a name no other writer has (base, '.', 16 random hex digits, ".tmp", behind
+ * a '.': never served, never listed) in dir, exclusively. Its fd (name in out), or -1. */
+static int create_temp(int dir, const char *base, char *out, size_t size)
+{
+    for (int tries = 0; tries < 8; tries++) {
+        uint64_t r;
+        if (getrandom(&r, sizeof r, 0) != (ssize_t)sizeof r)
+            r = (uint64_t)getpid() << 32 ^ (uint64_t)gettid() << 16 ^ (uint64_t)tries ^
+                (uint64_t)time(NULL) << 40;
+        if ((size_t)snprintf(out, size, ".%s.%016llx.tmp", base, (unsigned long long)r) >= size) {
+            errno = ENAMETOOLONG;
+            return -1;
+        }
+        int fd = openat(dir, out, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0640);
+        if (fd >= 0 || errno != EEXIST)
+            return fd;
+    }
+    return -1;
+}
+
+static bool is_temp_name(const char *name)
+{
+    size_t n = strlen(name);
+    return name[0] == '.' && n > 5 && !strcmp(name + n - 4, ".tmp");
+}
+
+static pthread_mutex_t *scene_lock(struct vtd_store *s, const char *id)
+{
+    uint32_t h = 2166136261u;
+    for (const char *p = id; *p; p++)
+        h = (h ^ (unsigned char)*p) * 16777619u;
+    return &s->scene_locks[h % SCENE_LOCKS];
+}
 
 struct vtd_stage {
     struct vtd_store *store;
@@ -132,6 +178,8 @@ enum vt_status vtd_store_open(struct vtd_store **out, const char *root, struct v
     if (!s)
         return fail(err, VT_ERR_NOMEM, root, "out of memory");
     s->models = s->tmp = s->scenes = -1;
+    for (int i = 0; i < SCENE_LOCKS; i++)
+        pthread_mutex_init(&s->scene_locks[i], NULL);
     s->root = open(root, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
     s->root_path = strdup(root);
     if (s->root < 0 || !s->root_path) {
@@ -150,7 +198,8 @@ enum vt_status vtd_store_open(struct vtd_store **out, const char *root, struct v
         return st;
     }
     /* What an interrupted upload or delete left behind is never served: remove it. */
-    DIR *d = fdopendir(dup(s->tmp));
+    int d2 = dup_cloexec(s->tmp);
+    DIR *d = d2 >= 0 ? fdopendir(d2) : NULL;
     if (d) {
         rewinddir(d); /* a dup shares the offset: start at the beginning */
         struct dirent *e;
@@ -159,6 +208,22 @@ enum vt_status vtd_store_open(struct vtd_store **out, const char *root, struct v
                 remove_tree_at(s->tmp, e->d_name);
         }
         closedir(d);
+    } else if (d2 >= 0) {
+        close(d2);
+    }
+    /* And the scene documents' temporaries (.ID.json.RANDOM.tmp) a crash left. */
+    d2 = dup_cloexec(s->scenes);
+    d = d2 >= 0 ? fdopendir(d2) : NULL;
+    if (d) {
+        rewinddir(d);
+        struct dirent *e;
+        while ((e = readdir(d))) {
+            if (is_temp_name(e->d_name))
+                unlinkat(s->scenes, e->d_name, 0);
+        }
+        closedir(d);
+    } else if (d2 >= 0) {
+        close(d2);
     }
     *out = s;
     return VT_OK;
@@ -176,6 +241,8 @@ void vtd_store_close(struct vtd_store *s)
         close(s->tmp);
     if (s->scenes >= 0)
         close(s->scenes);
+    for (int i = 0; i < SCENE_LOCKS; i++)
+        pthread_mutex_destroy(&s->scene_locks[i]);
     free(s->root_path);
     free(s);
 }
@@ -294,7 +361,7 @@ enum vt_status vtd_stage_write(struct vtd_stage *g, const char *name, const void
 /* fsyncs every regular file in dir, and dir itself. */
 static bool sync_dir(int dir)
 {
-    int d2 = dup(dir);
+    int d2 = dup_cloexec(dir);
     DIR *d = d2 >= 0 ? fdopendir(d2) : NULL;
     if (!d) {
         if (d2 >= 0)
@@ -375,7 +442,7 @@ enum vt_status vtd_store_list(struct vtd_store *s, char ***ids, size_t *count, s
 {
     *ids = NULL;
     *count = 0;
-    int d2 = dup(s->models);
+    int d2 = dup_cloexec(s->models);
     DIR *d = d2 >= 0 ? fdopendir(d2) : NULL;
     if (!d) {
         if (d2 >= 0)
@@ -419,9 +486,9 @@ enum vt_status vtd_store_list(struct vtd_store *s, char ***ids, size_t *count, s
     return VT_OK;
 }
 
-/* Opens models/REL read-only, REL being ID/NAME or ID/thumbs/NAME (checked by the callers). */
-/* Opens rel = DIR/NAME or DIR/thumbs/NAME beneath the directory base (models/: DIR is a model's
- * id; scenes/: ID.d) for reading: a regular file, no symbolic link on the way. */
+/* Opens rel = DIR/NAME or DIR/SUB/NAME (thumbs/, a scene's primitive/) beneath the directory
+ * base (models/: DIR is a model's id; scenes/: ID.d) for reading: a regular file, no symbolic
+ * link on the way. The callers check every part of rel. */
 static enum vt_status open_beneath(int base, const char *dirname, const char *rel,
                                    const char *name, int *fd, struct stat *st,
                                    struct vt_error *err)
@@ -436,9 +503,11 @@ static enum vt_status open_beneath(int base, const char *dirname, const char *re
         int dir = openat(base, dirname, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
         if (dir < 0)
             return fail(err, VT_ERR_IO, dirname, "%s", strerror(errno));
-        const char *sub = rel + strlen(dirname) + 1;
-        if (!strncmp(sub, "thumbs/", 7)) {
-            int t = openat(dir, "thumbs", O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+        const char *sub = rel + strlen(dirname) + 1, *slash = strchr(sub, '/');
+        if (slash) {
+            char part[256];
+            snprintf(part, sizeof part, "%.*s", (int)(slash - sub), sub);
+            int t = openat(dir, part, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
             close(dir);
             if (t < 0)
                 return fail(err, VT_ERR_IO, name, "%s", strerror(errno));
@@ -535,16 +604,11 @@ static int older_first(const void *a, const void *b)
     return (x->tv_nsec > y->tv_nsec) - (x->tv_nsec < y->tv_nsec);
 }
 
-void vtd_store_trim_thumbs(struct vtd_store *s, const char *id, uint64_t max_bytes,
-                           const char *keep, const char *keep2)
+/* Removes the oldest PNGs of the thumbnail directory dir (closed here) until the others take
+ * at most max_bytes (keep and keep2 never removed nor counted), and temporaries older than a
+ * minute. */
+static void trim_dir(int dir, uint64_t max_bytes, const char *keep, const char *keep2)
 {
-    if (!vtd_id_valid(id))
-        return;
-    char rel[VTD_ID_LEN + 8];
-    snprintf(rel, sizeof rel, "%s/thumbs", id);
-    int dir = openat(s->models, rel, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
-    if (dir < 0)
-        return;
     DIR *d = fdopendir(dir);
     if (!d) {
         close(dir);
@@ -591,6 +655,18 @@ void vtd_store_trim_thumbs(struct vtd_store *s, const char *id, uint64_t max_byt
     }
     free(files);
     closedir(d);
+}
+
+void vtd_store_trim_thumbs(struct vtd_store *s, const char *id, uint64_t max_bytes,
+                           const char *keep, const char *keep2)
+{
+    if (!vtd_id_valid(id))
+        return;
+    char rel[VTD_ID_LEN + 8];
+    snprintf(rel, sizeof rel, "%s/thumbs", id);
+    int dir = openat(s->models, rel, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+    if (dir >= 0)
+        trim_dir(dir, max_bytes, keep, keep2);
 }
 
 enum vt_status vtd_store_read_file(struct vtd_store *s, const char *id, const char *name,
@@ -656,28 +732,60 @@ enum vt_status vtd_store_remove(struct vtd_store *s, const char *id, struct vt_e
 
 /* ---- Scenes: ROOT/scenes/ID.json ------------------------------------------------------------ */
 
+/* Moves scenes/ID.d (the old version's renderings) into tmp/ as gone (filled; "" when there
+ * was none): unpublished at once, removed afterwards with remove_tree_at(s->tmp, gone), or at
+ * the next start. Under the scene's lock. */
+static void scene_dir_away(struct vtd_store *s, const char *id, char *gone, size_t size)
+{
+    char name[VTD_ID_LEN + 4], r[VTD_ID_LEN + 1];
+    snprintf(name, sizeof name, "%s.d", id);
+    if (!vtd_new_id(r))
+        snprintf(r, sizeof r, "%lx", (unsigned long)gettid());
+    snprintf(gone, size, "sdel-%s-%s", id, r);
+    if (renameat(s->scenes, name, s->tmp, gone) == 0)
+        return;
+    if (errno != ENOENT)
+        remove_tree_at(s->scenes, name); /* cannot move it: remove it in place */
+    gone[0] = 0;
+}
+
 enum vt_status vtd_scene_write(struct vtd_store *s, const char *id, const char *text, size_t n,
                                struct vt_error *err)
 {
     if (!vtd_id_valid(id))
         return fail(err, VT_ERR_INVALID, id, "not a scene id");
-    char name[VTD_ID_LEN + 8], tmp[VTD_ID_LEN + 16];
+    char name[VTD_ID_LEN + 8], tmp[VTD_ID_LEN + 40], gone[2 * VTD_ID_LEN + 8];
     snprintf(name, sizeof name, "%s.json", id);
-    snprintf(tmp, sizeof tmp, ".%s.tmp", id);
-    int fd = openat(s->scenes, tmp, O_WRONLY | O_CREAT | O_TRUNC | O_NOFOLLOW | O_CLOEXEC, 0640);
+    /* A temporary of its own: two PUTs of one scene each write a whole file, the last rename
+     * wins. */
+    int fd = create_temp(s->scenes, name, tmp, sizeof tmp);
     if (fd < 0)
         return fail(err, VT_ERR_IO, name, "%s", strerror(errno));
     bool ok = vtd_write_all(fd, text, n) && fsync(fd) == 0;
     int e = errno;
-    close(fd);
-    if (!ok || renameat(s->scenes, tmp, s->scenes, name) != 0 || fsync(s->scenes) != 0) {
-        if (ok)
+    if (close(fd) != 0 && ok) {
+        ok = false;
+        e = errno;
+    }
+    gone[0] = 0;
+    if (ok) {
+        /* The old version's renderings go first, in the same lock as the rename: a file
+         * composed from the old version is never found beside the new one. */
+        pthread_mutex_t *lock = scene_lock(s, id);
+        pthread_mutex_lock(lock);
+        scene_dir_away(s, id, gone, sizeof gone);
+        if (renameat(s->scenes, tmp, s->scenes, name) != 0 || fsync(s->scenes) != 0) {
+            ok = false;
             e = errno;
+        }
+        pthread_mutex_unlock(lock);
+    }
+    if (gone[0])
+        remove_tree_at(s->tmp, gone);
+    if (!ok) {
         unlinkat(s->scenes, tmp, 0);
         return fail(err, VT_ERR_IO, name, "cannot write: %s", strerror(e));
     }
-    snprintf(tmp, sizeof tmp, "%s.d", id); /* its renderings were of the old document */
-    remove_tree_at(s->scenes, tmp);
     return VT_OK;
 }
 
@@ -708,13 +816,25 @@ enum vt_status vtd_scene_remove(struct vtd_store *s, const char *id, struct vt_e
 {
     if (!vtd_id_valid(id))
         return fail(err, VT_ERR_INVALID, id, "not a scene id");
-    char name[VTD_ID_LEN + 8];
+    char name[VTD_ID_LEN + 8], gone[2 * VTD_ID_LEN + 8];
     snprintf(name, sizeof name, "%s.json", id);
-    if (unlinkat(s->scenes, name, 0) != 0)
-        return fail(err, VT_ERR_IO, name, "%s", strerror(errno));
+    pthread_mutex_t *lock = scene_lock(s, id);
+    pthread_mutex_lock(lock);
+    int e = 0;
+    if (faccessat(s->scenes, name, F_OK, AT_SYMLINK_NOFOLLOW) != 0) {
+        e = errno;
+        gone[0] = 0;
+    } else {
+        scene_dir_away(s, id, gone, sizeof gone);
+        if (unlinkat(s->scenes, name, 0) != 0)
+            e = errno;
+    }
+    pthread_mutex_unlock(lock);
+    if (gone[0])
+        remove_tree_at(s->tmp, gone);
+    if (e)
+        return fail(err, VT_ERR_IO, name, "%s", strerror(e));
     fsync(s->scenes);
-    snprintf(name, sizeof name, "%s.d", id);
-    remove_tree_at(s->scenes, name);
     return VT_OK;
 }
 
@@ -808,45 +928,151 @@ static int scene_dir(struct vtd_store *s, const char *id, bool create)
     return openat(s->scenes, name, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
 }
 
-enum vt_status vtd_scene_file_write(struct vtd_store *s, const char *id, const char *rel,
-                                    const void *data, size_t n, struct vt_error *err)
+/* rel as NAME or SUBDIR/NAME, plain names each (vtd_name_valid; sub "" for none). */
+static bool split_rel(const char *rel, char *sub, size_t sub_size, char *name, size_t name_size)
+{
+    const char *slash = rel ? strchr(rel, '/') : NULL;
+    sub[0] = 0;
+    if (!rel)
+        return false;
+    if (slash) {
+        if ((size_t)(slash - rel) >= sub_size)
+            return false;
+        snprintf(sub, sub_size, "%.*s", (int)(slash - rel), rel);
+        rel = slash + 1;
+    }
+    if (strlen(rel) >= name_size)
+        return false;
+    snprintf(name, name_size, "%s", rel);
+    return (!slash || vtd_name_valid(sub)) && vtd_name_valid(name);
+}
+
+/* True while scenes/ID.json is the file version was read from (vtd_scene_read's stat). */
+static bool same_version(struct vtd_store *s, const char *id, const struct stat *v)
+{
+    char name[VTD_ID_LEN + 8];
+    snprintf(name, sizeof name, "%s.json", id);
+    struct stat st;
+    return fstatat(s->scenes, name, &st, AT_SYMLINK_NOFOLLOW) == 0 && st.st_dev == v->st_dev &&
+           st.st_ino == v->st_ino && st.st_size == v->st_size &&
+           st.st_mtim.tv_sec == v->st_mtim.tv_sec && st.st_mtim.tv_nsec == v->st_mtim.tv_nsec;
+}
+
+bool vtd_scene_unchanged(struct vtd_store *s, const char *id, const struct stat *version)
+{
+    return vtd_id_valid(id) && version && same_version(s, id, version);
+}
+
+enum vt_status vtd_scene_file_write_for(struct vtd_store *s, const char *id,
+                                        const struct stat *version, const char *rel,
+                                        const void *data, size_t n, struct vt_error *err)
 {
     if (!vtd_id_valid(id))
         return fail(err, VT_ERR_INVALID, id, "not a scene id");
-    /* rel: NAME or SUBDIR/NAME, plain names each */
-    char sub[64] = "", name[128];
-    const char *slash = strchr(rel, '/');
-    if (slash) {
-        snprintf(sub, sizeof sub, "%.*s", (int)(slash - rel), rel);
-        snprintf(name, sizeof name, "%s", slash + 1);
-    } else {
-        snprintf(name, sizeof name, "%s", rel);
-    }
-    if ((sub[0] && !vtd_name_valid(sub)) || !vtd_name_valid(name))
+    char sub[64], name[128];
+    if (!split_rel(rel, sub, sizeof sub, name, sizeof name))
         return fail(err, VT_ERR_INVALID, rel, "not a plain file name");
-    int dir = scene_dir(s, id, true);
-    if (dir >= 0 && sub[0]) {
-        int d2 = open_subdir(dir, sub);
-        close(dir);
-        dir = d2;
+    int top = scene_dir(s, id, true);
+    int dir = top;
+    if (top >= 0 && sub[0])
+        dir = open_subdir(top, sub);
+    if (dir < 0) {
+        int e = errno;
+        if (top >= 0)
+            close(top);
+        return fail(err, VT_ERR_IO, rel, "%s", strerror(e));
     }
-    if (dir < 0)
-        return fail(err, VT_ERR_IO, rel, "%s", strerror(errno));
-    char tmp[160];
-    snprintf(tmp, sizeof tmp, ".%s.%d.tmp", name, (int)gettid());
-    int fd = openat(dir, tmp, O_WRONLY | O_CREAT | O_TRUNC | O_NOFOLLOW | O_CLOEXEC, 0640);
-    bool ok = fd >= 0 && vtd_write_all(fd, data, n);
+    /* Written whole under a name of its own, flushed, then renamed: a reader sees the old
+     * file or the new one, and two writers of one file each write their own. */
+    char tmp[200];
+    int fd = create_temp(dir, name, tmp, sizeof tmp);
+    bool ok = fd >= 0 && vtd_write_all(fd, data, n) && fsync(fd) == 0;
     int e = errno;
-    if (fd >= 0)
-        close(fd);
-    if (ok && renameat(dir, tmp, dir, name) != 0) {
+    if (fd >= 0 && close(fd) != 0 && ok) {
         ok = false;
         e = errno;
     }
-    if (!ok)
+    enum vt_status st = VT_OK;
+    if (ok) {
+        pthread_mutex_t *lock = scene_lock(s, id);
+        pthread_mutex_lock(lock);
+        /* Published only into the ID.d of the version it was made from. */
+        char dname[VTD_ID_LEN + 4];
+        snprintf(dname, sizeof dname, "%s.d", id);
+        struct stat a, b;
+        bool here = fstat(top, &a) == 0 &&
+                    fstatat(s->scenes, dname, &b, AT_SYMLINK_NOFOLLOW) == 0 &&
+                    a.st_dev == b.st_dev && a.st_ino == b.st_ino;
+        if (!here || (version && !same_version(s, id, version)))
+            st = fail(err, VT_ERR_CANCELLED, rel, "the scene was replaced meanwhile");
+        else if (renameat(dir, tmp, dir, name) != 0)
+            st = fail(err, VT_ERR_IO, rel, "cannot write: %s", strerror(errno));
+        pthread_mutex_unlock(lock);
+    } else {
+        st = fail(err, VT_ERR_IO, rel, "cannot write: %s", strerror(e));
+    }
+    if (st != VT_OK && fd >= 0)
         unlinkat(dir, tmp, 0);
-    close(dir);
-    return ok ? VT_OK : fail(err, VT_ERR_IO, rel, "cannot write: %s", strerror(e));
+    if (dir != top)
+        close(dir);
+    close(top);
+    return st;
+}
+
+enum vt_status vtd_scene_file_write(struct vtd_store *s, const char *id, const char *rel,
+                                    const void *data, size_t n, struct vt_error *err)
+{
+    return vtd_scene_file_write_for(s, id, NULL, rel, data, n, err);
+}
+
+enum vt_status vtd_scene_open_file(struct vtd_store *s, const char *id, const char *rel, int *fd,
+                                   struct stat *st, struct vt_error *err)
+{
+    *fd = -1;
+    char sub[64], name[128];
+    if (!vtd_id_valid(id))
+        return fail(err, VT_ERR_INVALID, id, "not a scene id");
+    if (!split_rel(rel, sub, sizeof sub, name, sizeof name))
+        return fail(err, VT_ERR_INVALID, rel, "not a plain file name");
+    char dirname[VTD_ID_LEN + 4], path[VTD_ID_LEN + 4 + 64 + 128 + 2];
+    snprintf(dirname, sizeof dirname, "%s.d", id);
+    snprintf(path, sizeof path, "%s/%s%s%s", dirname, sub, sub[0] ? "/" : "", name);
+    return open_beneath(s->scenes, dirname, path, name, fd, st, err);
+}
+
+/* Removes what a killed writer left in dir (closed here): temporaries older than a minute. */
+static void sweep_temps(int dir)
+{
+    DIR *d = dir >= 0 ? fdopendir(dir) : NULL;
+    if (!d) {
+        if (dir >= 0)
+            close(dir);
+        return;
+    }
+    time_t now = time(NULL);
+    struct dirent *e;
+    struct stat st;
+    while ((e = readdir(d)))
+        if (is_temp_name(e->d_name) &&
+            fstatat(dirfd(d), e->d_name, &st, AT_SYMLINK_NOFOLLOW) == 0 && S_ISREG(st.st_mode) &&
+            now - st.st_mtime > 60)
+            unlinkat(dirfd(d), e->d_name, 0);
+    closedir(d);
+}
+
+void vtd_scene_trim_thumbs(struct vtd_store *s, const char *id, uint64_t max_bytes,
+                           const char *keep, const char *keep2)
+{
+    if (!vtd_id_valid(id))
+        return;
+    int top = scene_dir(s, id, false);
+    if (top < 0)
+        return;
+    int t = openat(top, "thumbs", O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+    if (t >= 0)
+        trim_dir(t, max_bytes, keep, keep2);
+    sweep_temps(openat(top, "primitive", O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC));
+    sweep_temps(top);
 }
 
 enum vt_status vtd_scene_thumb_paths(struct vtd_store *s, const char *id, const char *name,

@@ -1,8 +1,10 @@
 /* The model store: one directory per model under a data root, published all-or-nothing.
  *
  * Layout: ROOT/models/ID/... (published; ID/thumbs/ a cache of rendered PNGs), ROOT/scenes/
- * ID.json (scene documents), ROOT/tmp/... (staging; emptied at open), ROOT/cache/mesa (Mesa's
- * shader cache, vitrined's renderers). A model is
+ * ID.json (scene documents) and ID.d/ (a scene's thumbnails and composed files), ROOT/tmp/...
+ * (staging, and what a removal has unpublished; emptied at open), ROOT/cache/mesa (Mesa's
+ * shader cache, vitrined's renderers). Every descriptor the store holds or makes is
+ * close-on-exec (other threads spawn children). A model is
  * written into a stage (ROOT/tmp/ID), every file fsynced, then renamed into ROOT/models and the
  * parent fsynced: a reader sees a whole model or none. Every path is opened relative to the root
  * with openat and O_NOFOLLOW; ids and file names are checked before they are used, and names a
@@ -88,8 +90,12 @@ char *vtd_read_fd(int fd, size_t n);
 /* A fresh id (VTD_ID_LEN characters of base32 from 128 random bits). */
 bool vtd_new_id(char out[VTD_ID_LEN + 1]);
 
-/* Scenes: one JSON document each, ROOT/scenes/ID.json, replaced all-or-nothing (temporary,
- * fsync, rename, fsync of the directory). Read fills st (for ETags). */
+/* Scenes: one JSON document each, ROOT/scenes/ID.json, replaced all-or-nothing (a temporary of
+ * the writer's own, fsync, rename, fsync of the directory: of two concurrent writes of one scene
+ * the last rename wins whole). Replacing or removing a scene removes its ID.d/ (thumbnails and
+ * composed files) in the same step, under the scene's lock (see vtd_scene_file_write_for).
+ * Read fills st (for ETags, and the version vtd_scene_file_write_for and vtd_scene_unchanged
+ * take). */
 enum vt_status vtd_scene_write(struct vtd_store *store, const char *id, const char *text,
                                size_t n, struct vt_error *err);
 enum vt_status vtd_scene_read(struct vtd_store *store, const char *id, char **text, size_t *n,
@@ -100,16 +106,44 @@ enum vt_status vtd_scene_remove(struct vtd_store *store, const char *id, struct 
 enum vt_status vtd_scene_list(struct vtd_store *store, char (**ids)[VTD_ID_LEN + 1],
                               time_t **mtimes, size_t *count, struct vt_error *err);
 
-/* A scene's rendering files, ROOT/scenes/ID.d/ (removed with the scene and when it is
- * replaced): rel is NAME or SUBDIR/NAME, written under a temporary name and renamed. */
+/* A scene's rendering and composed files, ROOT/scenes/ID.d/ (removed with the scene and when it
+ * is replaced): rel is NAME or SUBDIR/NAME, plain names each (vtd_name_valid): "scene.gltf",
+ * "instances.bin", "primitive/3.bin", "primitive/3.gltf", "models.txt". Each is written whole
+ * under a temporary name of its own, fsynced and renamed: a reader sees the old file or the new
+ * one, never part of one, and concurrent writers of one file each publish a whole one.
+ *
+ * vtd_scene_file_write_for publishes only while the scene is still the version it was made
+ * from (version: the stat vtd_scene_read filled; NULL for no check), in the same lock as a
+ * replacement's removal of ID.d/: VT_ERR_CANCELLED, "the scene was replaced meanwhile",
+ * otherwise. So every file in ID.d/ written this way belongs to the current document.
+ * vtd_scene_file_write is the same without the version check. */
+enum vt_status vtd_scene_file_write_for(struct vtd_store *store, const char *id,
+                                        const struct stat *version, const char *rel,
+                                        const void *data, size_t n, struct vt_error *err);
 enum vt_status vtd_scene_file_write(struct vtd_store *store, const char *id, const char *rel,
                                     const void *data, size_t n, struct vt_error *err);
+/* Opens ID.d/rel (rel as above) for reading, as vtd_store_open_file opens a model's file
+ * (beneath the store, no link followed, a regular file; fills st), for serving with sendfile.
+ * VT_ERR_IO with "No such file or directory" when it is not there. To know the file belongs to
+ * the document read before (version), open it, then check vtd_scene_unchanged: true means it
+ * was made from that version. */
+enum vt_status vtd_scene_open_file(struct vtd_store *store, const char *id, const char *rel,
+                                   int *fd, struct stat *st, struct vt_error *err);
+/* True while ROOT/scenes/ID.json is still the file version describes (device, inode, size and
+ * modification time as vtd_scene_read filled them). */
+bool vtd_scene_unchanged(struct vtd_store *store, const char *id, const struct stat *version);
 /* Paths of ID.d/scene.gltf and ID.d/thumbs/name (made if needed), for the renderer. */
 enum vt_status vtd_scene_thumb_paths(struct vtd_store *store, const char *id, const char *name,
                                      char *gltf, size_t gltf_size, char *out, size_t out_size,
                                      struct vt_error *err);
 enum vt_status vtd_scene_open_thumb(struct vtd_store *store, const char *id, const char *name,
                                     int *fd, struct stat *st, struct vt_error *err);
+/* vtd_store_trim_thumbs for a scene's ID.d/thumbs/: removes the oldest PNGs until the others
+ * take at most max_bytes (keep and keep2, either may be NULL, never removed nor counted), and
+ * temporaries a killed renderer or writer left (older than a minute) in thumbs/, ID.d/ and
+ * ID.d/primitive/. */
+void vtd_scene_trim_thumbs(struct vtd_store *store, const char *id, uint64_t max_bytes,
+                           const char *keep, const char *keep2);
 /* The data directory as given. */
 const char *vtd_store_root(const struct vtd_store *store);
 

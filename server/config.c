@@ -69,7 +69,24 @@ static const struct setting settings[] = {
     {"thumbnail-models", K_BYTES, AT(thumbnail_models), 0, UINT64_MAX,
      "GL memory for models a renderer keeps loaded"},
     {"thumbnail-cache", K_BYTES, AT(thumbnail_cache), 0, UINT64_MAX,
-     "disk bytes of rendered thumbnails kept per model"},
+     "disk bytes of rendered thumbnails kept per model (and per scene)"},
+    {"server-name", K_STR, AT(server_name), 0, 0,
+     "host names clients reach this server by (comma-separated); without a token, requests "
+     "whose Host is none of them, nor an IP address or localhost, are refused (421)"},
+    {"min-rate", K_BYTES, AT(min_rate), 0, UINT64_MAX,
+     "bytes a second a request body or a response must move at least (0: no minimum)"},
+    {"min-rate-seconds", K_UINT, AT(min_rate_seconds), 1, 3600,
+     "seconds over which min-rate is measured"},
+    {"response-memory", K_BYTES, AT(response_memory), 1 << 20, UINT64_MAX,
+     "bytes of responses built in memory held at most, all together (then 503)"},
+    {"primitive-cache", K_BYTES, AT(primitive_cache), 0, UINT64_MAX,
+     "bytes of built primitives kept for the next request"},
+    {"primitive-vertices", K_UINT, AT(primitive_vertices), 24, 4u << 20,
+     "vertices one GET /api/primitives/... may build"},
+    {"http-workers", K_UINT, AT(http_workers), 1, 64,
+     "threads that do requests' heavy work (compose a scene, build a primitive, list pages)"},
+    {"http-queue", K_UINT, AT(http_queue), 1, 100000,
+     "requests waiting for those threads at most (then 503)"},
 };
 #define NSETTINGS (sizeof settings / sizeof settings[0])
 
@@ -346,6 +363,13 @@ int vtd_config_load(struct vtd_config *cfg, int argc, char **argv)
     cfg->thumbnail_memory = 8ull << 30;
     cfg->thumbnail_models = 1ull << 30;
     cfg->thumbnail_cache = 32ull << 20;
+    cfg->min_rate = 1024;
+    cfg->min_rate_seconds = 10;
+    cfg->response_memory = 256ull << 20;
+    cfg->primitive_cache = 64ull << 20;
+    cfg->primitive_vertices = 256u << 10;
+    cfg->http_workers = 2;
+    cfg->http_queue = 256;
     if (!cfg->listen || !cfg->data)
         return 2;
 

@@ -42,6 +42,14 @@ struct vtd_config {
     uint64_t thumbnail_memory;    /* address space per renderer [8G] */
     uint64_t thumbnail_models;    /* GL memory for models kept loaded, per renderer [1G] */
     uint64_t thumbnail_cache;     /* disk bytes of thumbnails kept per model [32M] */
+    char *server_name;            /* names clients use in Host, comma-separated [none] */
+    uint64_t min_rate;            /* bytes/s a body or response must move, at least [1K] */
+    unsigned min_rate_seconds;    /* ... measured over this many seconds [10] */
+    uint64_t response_memory;     /* response bytes held in memory at most, all together [256M] */
+    uint64_t primitive_cache;     /* bytes of built primitives kept between GETs [64M] */
+    unsigned primitive_vertices;  /* vertices one GET of a primitive may build [262144] */
+    unsigned http_workers;        /* threads doing requests' heavy work (compose, build) [2] */
+    unsigned http_queue;          /* such requests waiting at most; past it 503 [256] */
 };
 
 /* Fills cfg from the sources above. On a bad value prints a message naming its source

@@ -44,7 +44,8 @@ if have_thumbnails
 endif
 
 mhd_dep = dependency('libmicrohttpd')
-vitrined_sources = files('vitrined.c', 'config.c', 'jobs.c', 'catalog.c', 'thumbs.c', 'scene.c', 'board.c')
+vitrined_sources = files('vitrined.c', 'config.c', 'jobs.c', 'catalog.c', 'thumbs.c', 'scene.c', 'board.c',
+  'offload.c', 'primcache.c')
 vitrined_exe = executable('vitrined', vitrined_sources,
   dependencies : [vtd_store_dep, vtd_mapcache_dep, mhd_dep, cjson_dep, thread_dep, m_dep],
   c_args : (have_thumbnails ? ['-DVTD_HAVE_THUMBNAILS=1'] : []) + [

@@ -11,6 +11,8 @@
 #include "config.h"
 #include "jobs.h"
 #include "mapcache.h"
+#include "offload.h"
+#include "primcache.h"
 #include "store.h"
 #include "scene.h"
 #include "thumbs.h"
@@ -23,6 +25,7 @@
 #include <fcntl.h>
 #include <libgen.h>
 #include <limits.h>
+#include <linux/tcp.h>
 #include <math.h>
 #include <microhttpd.h>
 #include <netinet/in.h>
@@ -47,11 +50,18 @@
 #define VTD_LIBEXECDIR "/usr/local/libexec"
 #endif
 
-/* A connection, tracked to enforce the header deadline (see sweeper). */
+/* Where a connection is, for the sweeper's deadlines: the headers of its next request are due
+ * within header-timeout; a body arriving or a response leaving must move min-rate bytes a
+ * second (measured by the kernel: TCP_INFO's bytes received and bytes acknowledged); while the
+ * server works for it (conversion, render, compose) nothing is due. */
+enum conn_phase { CONN_HEADERS, CONN_BODY, CONN_WORKING, CONN_SENDING };
+
+/* A connection, tracked to enforce those deadlines (see sweeper). */
 struct conn {
     int fd;
-    bool in_headers; /* waiting for (the rest of) a request's headers */
-    struct timespec since;
+    enum conn_phase phase;
+    struct timespec since; /* when the phase (or the rate's window) began */
+    uint64_t base;         /* the kernel's byte count then; UINT64_MAX: not read yet */
     struct conn *prev, *next;
 };
 
@@ -62,6 +72,10 @@ struct server {
     struct vtd_jobs *jobs;
     struct vtd_mapcache *maps; /* NULL: every file goes by sendfile */
     struct vtd_thumbs *thumbs; /* NULL: this build (or start) has no thumbnails */
+    struct vtd_offload *pool;  /* heavy work of requests, off the polling threads */
+    struct vtd_primcache *prims;
+    atomic_ullong held; /* bytes of response bodies built in memory and not yet sent */
+    bool check_host;    /* Host must name this server (no token, or server-name set) */
     struct MHD_Daemon *daemon;
     int web;     /* directory fd of the viewer's files, or -1 */
     int shaders; /* directory fd of the GLSL shaders (beside web/), or -1 */
@@ -72,6 +86,14 @@ struct server {
 };
 
 enum upload_kind { UP_NONE, UP_RAW, UP_ZIP, UP_MULTIPART };
+
+/* A thumbnail's view: size, angles, background (RRGGBB). */
+struct thumb_view {
+    int w, h;
+    double yaw, pitch;
+    char bg[7];
+};
+
 
 struct upload_file {
     char stored[16]; /* our name under original/ */
@@ -119,10 +141,32 @@ struct request {
     /* A thumbnail being rendered for this request (GET .../thumbnail.png). */
     struct thumb *thumb;
 
+    /* Heavy work done off the polling thread (offload.h): run there, then answer here. */
+    struct vtd_task task;
+    enum MHD_Result (*answer)(struct server *sv, struct request *rq);
+    atomic_bool task_done;
+    bool task_queued;
+    /* What the task left for its answer. */
+    unsigned t_status;
+    char t_code[32];
+    char t_msg[600];
+    char *t_body; /* JSON, or the bytes of t_type */
+    size_t t_len;
+    const char *t_type;
+    const struct vtd_prim *t_prim; /* a built primitive (referenced) */
+    bool t_gltf;                   /* its manifest, not its buffer */
+    char t_file[48];               /* a scene's composed file to serve (ID.d/...) */
+    struct stat t_st;              /* the scene document's, for ETags */
+    struct thumb_view t_view;      /* a scene thumbnail's view */
+    char t_name[112];              /* ... and its cache file's name */
+    size_t t_offset, t_limit;      /* a list's page */
+    char *args[16][2];             /* the query's arguments, copied for the task */
+    size_t nargs;
+
     /* A scene document being received (POST /api/scenes, PUT /api/scenes/ID). */
     bool scene_body;
     bool board;                    /* POST /api/boards: the body describes a board */
-    char scene_id[VTD_ID_LEN + 1]; /* PUT: the scene replaced */
+    char scene_id[VTD_ID_LEN + 1]; /* the model or scene a task works on (PUT: the one replaced) */
     char *body;
     size_t body_len, body_cap;
 };
@@ -194,9 +238,51 @@ static void cors_headers(struct request *rq, struct MHD_Response *r)
     }
 }
 
+/* A response body built in memory, counted in sv->held until libmicrohttpd frees it: the
+ * daemon refuses new heavy work while response-memory is held (see over_budget). */
+struct held_buf {
+    struct server *sv;
+    size_t n;
+    void *data;
+};
+
+static void held_free(void *cls)
+{
+    struct held_buf *h = cls;
+    atomic_fetch_sub(&h->sv->held, h->n);
+    free(h->data);
+    free(h);
+}
+
+/* A response of the n bytes at data (taken, freed whatever happens). */
+static struct MHD_Response *held_response(struct server *sv, void *data, size_t n)
+{
+    struct held_buf *h = malloc(sizeof *h);
+    if (!h) {
+        free(data);
+        return NULL;
+    }
+    *h = (struct held_buf){sv, n, data};
+    atomic_fetch_add(&sv->held, n);
+    struct MHD_Response *r =
+        MHD_create_response_from_buffer_with_free_callback_cls(n, data, held_free, h);
+    if (!r)
+        held_free(h);
+    return r;
+}
+
+static bool over_budget(struct server *sv)
+{
+    return atomic_load(&sv->held) > sv->cfg.response_memory;
+}
+
+static void conn_phase(struct server *sv, struct request *rq, enum conn_phase phase);
+
 static enum MHD_Result queue(struct request *rq, unsigned status, struct MHD_Response *r,
                              uint64_t bytes)
 {
+    if (rq->sv)
+        conn_phase(rq->sv, rq, CONN_SENDING);
     cors_headers(rq, r);
     rq->status = status;
     rq->bytes = bytes;
@@ -212,11 +298,9 @@ static enum MHD_Result send_text_json(struct request *rq, unsigned status, char 
     if (!text)
         return MHD_NO;
     size_t n = strlen(text);
-    struct MHD_Response *r = MHD_create_response_from_buffer(n, text, MHD_RESPMEM_MUST_FREE);
-    if (!r) {
-        free(text);
+    struct MHD_Response *r = held_response(rq->sv, text, n);
+    if (!r)
         return MHD_NO;
-    }
     common_headers(r, "application/json");
     MHD_add_response_header(r, MHD_HTTP_HEADER_CACHE_CONTROL, "no-store");
     if (location && *location)
@@ -531,6 +615,155 @@ static enum MHD_Result serve_fd(struct request *rq, int fd, const struct stat *s
     return queue(rq, status, r, size);
 }
 
+/* ---- Heavy work, off the polling threads ---------------------------------------------------- */
+
+/* On the pool's thread, after the task: the handler answers on its next call (on_request). */
+static void task_resume(struct vtd_task *t)
+{
+    struct request *rq = t->user;
+    atomic_store(&rq->task_done, true);
+    MHD_resume_connection(rq->c);
+}
+
+static void task_error(struct request *rq, unsigned status, const char *code, const char *fmt, ...)
+    __attribute__((format(printf, 4, 5)));
+
+static const char over_budget_msg[] =
+    "the server holds as many response bytes as it may (response-memory); try again shortly";
+
+/* On the pool, before building a body that may be large (a primitive, a scene document): the
+ * check is made again here, where at most http-workers builds are in flight, so that requests
+ * queued together cannot all pass it at once. */
+static bool task_over_budget(struct request *rq)
+{
+    if (!over_budget(rq->sv))
+        return false;
+    rq->retry_after = 5;
+    task_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "busy", "%s", over_budget_msg);
+    return true;
+}
+
+/* Suspends the request and has run do its work on the pool; answer then replies on the polling
+ * thread from what run left in rq->t_*. A full queue is 503; so is work whose answer may be
+ * large (big) while response-memory is all held. */
+static enum MHD_Result offload_work(struct server *sv, struct request *rq,
+                                    void (*run)(struct vtd_task *),
+                                    enum MHD_Result (*answer)(struct server *, struct request *),
+                                    bool big)
+{
+    if (big && over_budget(sv)) {
+        rq->retry_after = 5;
+        return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "busy", over_budget_msg);
+    }
+    rq->task.run = run;
+    rq->task.done = task_resume;
+    rq->task.user = rq;
+    rq->answer = answer;
+    atomic_store(&rq->task_done, false);
+    rq->task_queued = true;
+    conn_phase(sv, rq, CONN_WORKING);
+    MHD_suspend_connection(rq->c);
+    if (!vtd_offload_submit(sv->pool, &rq->task)) {
+        MHD_resume_connection(rq->c);
+        rq->task_queued = false;
+        rq->retry_after = 5;
+        return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "busy",
+                          "too many requests wait for heavy work (http-queue); try again shortly");
+    }
+    return MHD_YES;
+}
+
+/* Work whose answer is small (a list page, a model's JSON, a deletion). */
+static enum MHD_Result offload(struct server *sv, struct request *rq, void (*run)(struct vtd_task *),
+                               enum MHD_Result (*answer)(struct server *, struct request *))
+{
+    return offload_work(sv, rq, run, answer, false);
+}
+
+static enum MHD_Result offload_big(struct server *sv, struct request *rq,
+                                   void (*run)(struct vtd_task *),
+                                   enum MHD_Result (*answer)(struct server *, struct request *))
+{
+    return offload_work(sv, rq, run, answer, true);
+}
+
+/* The handler's call once the task is done. */
+static enum MHD_Result task_answer(struct server *sv, struct request *rq)
+{
+    rq->task_queued = false;
+    if (rq->task.stopped) {
+        rq->retry_after = 10;
+        return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "stopping",
+                          "the server is stopping; try again later");
+    }
+    return rq->answer(sv, rq);
+}
+
+/* What a task leaves: an error (status, code, message) ... */
+static void task_error(struct request *rq, unsigned status, const char *code, const char *fmt, ...)
+{
+    rq->t_status = status;
+    snprintf(rq->t_code, sizeof rq->t_code, "%s", code);
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(rq->t_msg, sizeof rq->t_msg, fmt, ap);
+    va_end(ap);
+}
+
+/* ... or a JSON body (taken). */
+static void task_json(struct request *rq, unsigned status, cJSON *body)
+{
+    rq->t_body = body ? cJSON_PrintUnformatted(body) : NULL;
+    cJSON_Delete(body);
+    if (!rq->t_body) {
+        task_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "nomem", "out of memory");
+        return;
+    }
+    rq->t_status = status;
+    rq->t_len = strlen(rq->t_body);
+    rq->t_type = "application/json";
+}
+
+/* The usual answer: the task's error or its JSON. */
+static enum MHD_Result answer_json(struct server *sv, struct request *rq)
+{
+    (void)sv;
+    if (rq->t_code[0])
+        return send_error(rq, rq->t_status, rq->t_code, rq->t_msg);
+    char *b = rq->t_body;
+    rq->t_body = NULL;
+    return send_text_json(rq, rq->t_status, b, rq->location, 0);
+}
+
+/* The query's arguments copied into the request (a task must not read the connection). */
+static enum MHD_Result copy_arg(void *cls, enum MHD_ValueKind kind, const char *key,
+                                const char *value)
+{
+    struct request *rq = cls;
+    (void)kind;
+    if (rq->nargs >= sizeof rq->args / sizeof rq->args[0])
+        return MHD_NO;
+    char *k = strdup(key ? key : ""), *v = value ? strdup(value) : NULL;
+    if (!k || (value && !v)) {
+        free(k);
+        free(v);
+        return MHD_NO;
+    }
+    rq->args[rq->nargs][0] = k;
+    rq->args[rq->nargs][1] = v;
+    rq->nargs++;
+    return MHD_YES;
+}
+
+static const char *copied_arg(void *user, const char *name)
+{
+    struct request *rq = user;
+    for (size_t i = 0; i < rq->nargs; i++)
+        if (!strcmp(rq->args[i][0], name))
+            return rq->args[i][1]; /* NULL for "?name" without "=": as if absent */
+    return NULL;
+}
+
 /* ---- The API ------------------------------------------------------------------------------ */
 
 /* What the API shows of a model: its meta.json with urls and stats. */
@@ -607,27 +840,42 @@ static void page_links(cJSON *b, const char *path, size_t total, size_t offset, 
     }
 }
 
-static enum MHD_Result list_models(struct server *sv, struct request *rq)
+/* A page of up to page-size entries: its JSON is made on the pool. */
+static void run_list_models(struct vtd_task *t)
 {
-    size_t offset, limit;
-    if (!page_args(sv, rq, &offset, &limit))
-        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_request",
-                          "offset takes a number, limit a number from 1");
+    struct request *rq = t->user;
     cJSON *b = cJSON_CreateObject();
     cJSON *arr = cJSON_AddArrayToObject(b, "models");
-    size_t total = vtd_catalog_page(sv->catalog, offset, limit, arr);
-    page_links(b, "/api/models", total, offset, limit);
-    return send_json(rq, MHD_HTTP_OK, b);
+    size_t total = vtd_catalog_page(rq->sv->catalog, rq->t_offset, rq->t_limit, arr);
+    page_links(b, "/api/models", total, rq->t_offset, rq->t_limit);
+    task_json(rq, MHD_HTTP_OK, b);
+}
+
+static enum MHD_Result list_models(struct server *sv, struct request *rq)
+{
+    if (!page_args(sv, rq, &rq->t_offset, &rq->t_limit))
+        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_request",
+                          "offset takes a number, limit a number from 1");
+    return offload(sv, rq, run_list_models, answer_json);
+}
+
+/* The model's meta.json (up to 16 MiB) read and parsed on the pool. */
+static void run_get_model(struct vtd_task *t)
+{
+    struct request *rq = t->user;
+    cJSON *meta = read_meta(rq->sv, rq->scene_id);
+    cJSON *m = meta ? model_json(meta) : NULL;
+    cJSON_Delete(meta);
+    if (!m)
+        task_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
+    else
+        task_json(rq, MHD_HTTP_OK, m);
 }
 
 static enum MHD_Result get_model(struct server *sv, struct request *rq, const char *id)
 {
-    cJSON *meta = read_meta(sv, id);
-    cJSON *m = meta ? model_json(meta) : NULL;
-    cJSON_Delete(meta);
-    if (!m)
-        return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
-    return send_json(rq, MHD_HTTP_OK, m);
+    snprintf(rq->scene_id, sizeof rq->scene_id, "%s", id);
+    return offload(sv, rq, run_get_model, answer_json);
 }
 
 static enum MHD_Result serve_model_file(struct server *sv, struct request *rq, const char *id,
@@ -669,14 +917,21 @@ static bool token_ok(struct server *sv, struct MHD_Connection *c)
     return diff == 0;
 }
 
-static enum MHD_Result delete_model(struct server *sv, struct request *rq, const char *id)
+/* Removing a model's files (thousands of thumbnails and textures, perhaps) runs on the pool. */
+static void run_delete_model(struct vtd_task *t)
 {
+    struct request *rq = t->user;
+    struct server *sv = rq->sv;
+    const char *id = rq->scene_id;
     struct vt_error err;
     if (vtd_store_remove(sv->store, id, &err) != VT_OK) {
-        if (strstr(err.message, strerror(ENOENT)))
-            return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
+        if (strstr(err.message, strerror(ENOENT))) {
+            task_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such model");
+            return;
+        }
         fprintf(stderr, "vitrined: req=%lu delete %s: %s\n", rq->id, id, err.message);
-        return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "store", err.message);
+        task_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "store", "%s", err.message);
+        return;
     }
     vtd_catalog_remove(sv->catalog, id);
     /* A mapping keeps its file's blocks allocated: let the deleted model's go now (unless a
@@ -685,7 +940,13 @@ static enum MHD_Result delete_model(struct server *sv, struct request *rq, const
     snprintf(rq->note, sizeof rq->note, "deleted=%s", id);
     cJSON *b = cJSON_CreateObject();
     cJSON_AddStringToObject(b, "deleted", id);
-    return send_json(rq, MHD_HTTP_OK, b);
+    task_json(rq, MHD_HTTP_OK, b);
+}
+
+static enum MHD_Result delete_model(struct server *sv, struct request *rq, const char *id)
+{
+    snprintf(rq->scene_id, sizeof rq->scene_id, "%s", id);
+    return offload(sv, rq, run_delete_model, answer_json);
 }
 
 /* ---- Uploads ------------------------------------------------------------------------------ */
@@ -1251,9 +1512,12 @@ static enum MHD_Result serve_web(struct server *sv, struct request *rq, const ch
         file = "viewer.html";
         csp = csp_embed;
     }
+    /* Only /view/ID and /embed/ID preload a model: /viewer.html, /view/scene/ID, /view/ and
+     * the like are the page alone. */
     char link[1024];
-    bool preload = !strcmp(file, "viewer.html") && model_link(sv, strchr(url + 1, '/') + 1, link,
-                                                                 sizeof link);
+    const char *id = !strncmp(url, "/view/", 6) ? url + 6 : !strncmp(url, "/embed/", 7) ? url + 7
+                                                                                   : NULL;
+    bool preload = id && model_link(sv, id, link, sizeof link);
     struct stat st;
     int fd = open_web(root, file, &st);
     if (fd < 0)
@@ -1311,17 +1575,160 @@ static enum MHD_Result check_arg_name(void *cls, enum MHD_ValueKind kind, const 
     return MHD_NO;
 }
 
-static const char *query_arg(void *user, const char *name)
+/* A built primitive's manifest or buffer (rq->t_prim, whose reference the response takes),
+ * or 304 for its ETag. cache: its Cache-Control. */
+static enum MHD_Result send_prim(struct request *rq, const struct vtd_prim *p, bool gltf,
+                                 const char *cache)
 {
-    return MHD_lookup_connection_value(user, MHD_GET_ARGUMENT_KIND, name);
+    char etag[48];
+    snprintf(etag, sizeof etag, "%s%s\"", p->etag, gltf ? "g" : "b");
+    const char *inm = header(rq->c, MHD_HTTP_HEADER_IF_NONE_MATCH);
+    struct MHD_Response *r;
+    unsigned status = MHD_HTTP_OK;
+    uint64_t bytes = 0;
+    if (inm && etag_matches(inm, etag)) {
+        vtd_primcache_release((void *)p);
+        r = MHD_create_response_from_buffer(0, NULL, MHD_RESPMEM_PERSISTENT);
+        status = MHD_HTTP_NOT_MODIFIED;
+    } else {
+        /* Sent from the cache's copy, which the response references until it is sent. */
+        bytes = gltf ? p->json_n : p->bin_n;
+        r = MHD_create_response_from_buffer_with_free_callback_cls(
+            (size_t)bytes, gltf ? (void *)p->json : (void *)p->bin, vtd_primcache_release,
+            (void *)p);
+        if (!r) {
+            vtd_primcache_release((void *)p);
+            return MHD_NO;
+        }
+        common_headers(r, gltf ? "model/gltf+json" : "application/octet-stream");
+    }
+    if (!r)
+        return MHD_NO;
+    MHD_add_response_header(r, MHD_HTTP_HEADER_ETAG, etag);
+    MHD_add_response_header(r, MHD_HTTP_HEADER_CACHE_CONTROL, cache);
+    return queue(rq, status, r, bytes);
+}
+
+/* The cache key of a primitive whose buffer's URI is uri (the manifest names it): with this
+ * version, so that a new build never serves an old mesh's ETag. */
+static char *prim_key(const char *uri)
+{
+    size_t n = strlen(VT_VERSION_STRING) + strlen(uri) + 2;
+    char *k = malloc(n);
+    if (k)
+        snprintf(k, n, "%s|%s", VT_VERSION_STRING, uri);
+    return k;
+}
+
+/* Builds p's glTF with buffer URI uri into the cache under keytext (alias: another key for it,
+ * or NULL) and leaves it in rq->t_prim; on failure a task error. p is destroyed. */
+static void cache_prim_as(struct request *rq, struct vt_primitive_mesh *p, const char *uri,
+                          const char *keytext, const char *alias)
+{
+    char *key = prim_key(keytext);
+    const struct vtd_prim *had = key ? vtd_primcache_get(rq->sv->prims, key) : NULL;
+    if (had) {
+        vt_primitive_destroy(p);
+        free(key);
+        rq->t_prim = had;
+        return;
+    }
+    char *json = NULL;
+    uint8_t *buf = NULL;
+    size_t size = 0;
+    struct vt_error err = {0};
+    enum vt_status st = key ? vt_primitive_gltf(p, uri, &json, &buf, &size, &err) : VT_ERR_NOMEM;
+    vt_primitive_destroy(p);
+    if (st == VT_OK)
+        rq->t_prim = vtd_primcache_put(rq->sv->prims, key, alias, json, buf, size);
+    else {
+        free(json);
+        free(buf);
+    }
+    free(key);
+    if (!rq->t_prim)
+        task_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "nomem", "out of memory");
+}
+
+static void cache_prim_keyed(struct request *rq, struct vt_primitive_mesh *p, const char *uri,
+                             const char *keytext)
+{
+    cache_prim_as(rq, p, uri, keytext, NULL);
+}
+
+/* The query as the client spelled it, as a cache alias: TYPE.bin?K=V&... */
+static char *spelled_uri(struct request *rq, const char *type)
+{
+    size_t n = strlen(type) + 8;
+    for (size_t i = 0; i < rq->nargs; i++)
+        n += strlen(rq->args[i][0]) + (rq->args[i][1] ? strlen(rq->args[i][1]) : 0) + 2;
+    char *u = malloc(n);
+    if (!u)
+        return NULL;
+    size_t used = (size_t)snprintf(u, n, "%s.bin?", type);
+    for (size_t i = 0; i < rq->nargs; i++)
+        used += (size_t)snprintf(u + used, n - used, "%s%s%s%s", i ? "&" : "", rq->args[i][0],
+                                 rq->args[i][1] ? "=" : "", rq->args[i][1] ? rq->args[i][1] : "");
+    return u;
+}
+
+/* On the pool: the primitive built (at most primitive-vertices) and cached. */
+static void run_primitive(struct vtd_task *t)
+{
+    struct request *rq = t->user;
+    struct server *sv = rq->sv;
+    const char *type = rq->t_file;
+    struct vt_primitive_mesh *p;
+    struct vt_error err = {0};
+    if (task_over_budget(rq))
+        return;
+    enum vt_status st =
+        vt_primitive_create_limited(&p, type, copied_arg, rq, sv->cfg.primitive_vertices, &err);
+    if (st == VT_ERR_LIMIT) {
+        task_error(rq, MHD_HTTP_UNPROCESSABLE_CONTENT, "limit",
+                   "%s (a GET builds at most %u: primitive-vertices; a scene's primitives may be "
+                   "larger)",
+                   err.message, sv->cfg.primitive_vertices);
+        return;
+    }
+    if (st != VT_OK) {
+        task_error(rq, MHD_HTTP_BAD_REQUEST, "bad_parameter", "%s", err.message);
+        return;
+    }
+    const char *q = vt_primitive_query(p);
+    size_t urin = strlen(type) + strlen(q) + 8;
+    char *spelled = spelled_uri(rq, type);
+    char *uri = malloc(urin), *alias = spelled ? prim_key(spelled) : NULL;
+    free(spelled);
+    if (!uri) {
+        vt_primitive_destroy(p);
+        free(alias);
+        task_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "nomem", "out of memory");
+        return;
+    }
+    snprintf(uri, urin, "%s.bin?%s", type, q);
+    cache_prim_as(rq, p, uri, uri, alias);
+    free(uri);
+    free(alias);
+}
+
+static enum MHD_Result answer_primitive(struct server *sv, struct request *rq)
+{
+    (void)sv;
+    if (rq->t_code[0])
+        return send_error(rq, rq->t_status, rq->t_code, rq->t_msg);
+    const struct vtd_prim *p = rq->t_prim;
+    rq->t_prim = NULL;
+    return send_prim(rq, p, rq->t_gltf, "public, max-age=86400");
 }
 
 /* A primitive built from the query: the manifest, whose buffer is {type}.bin with the same
  * (canonical) query, or that buffer. Both are a function of the canonical query and this
- * version: an ETag from them, cached for a day. */
+ * version: an ETag from them, cached for a day. Built on the pool (at most primitive-vertices
+ * vertices) and kept in the primitive cache, found again by its canonical query or the query as
+ * this client spelled it; a repeat is answered here without building anything. */
 static enum MHD_Result get_primitive(struct server *sv, struct request *rq, const char *name)
 {
-    (void)sv;
     char type[24];
     const char *dot = strrchr(name, '.');
     size_t n = dot ? (size_t)(dot - name) : 0;
@@ -1346,56 +1753,21 @@ static enum MHD_Result get_primitive(struct server *sv, struct request *rq, cons
             used += (size_t)snprintf(msg + used, sizeof msg - used, " %s", *p);
         return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_parameter", msg);
     }
-    struct vt_primitive_mesh *p;
-    struct vt_error err = {0};
-    if (vt_primitive_create(&p, type, query_arg, rq->c, &err) != VT_OK)
-        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_parameter", err.message);
-    const char *q = vt_primitive_query(p);
-    char etag[64];
-    uint64_t h = 0xcbf29ce484222325ull;
-    for (const char *s = VT_VERSION_STRING "|"; *s; s++)
-        h = (h ^ (unsigned char)*s) * 0x100000001b3ull;
-    for (const char *s = q; *s; s++)
-        h = (h ^ (unsigned char)*s) * 0x100000001b3ull;
-    snprintf(etag, sizeof etag, "\"p%016llx%s\"", (unsigned long long)h, gltf ? "g" : "b");
-    const char *inm = header(rq->c, MHD_HTTP_HEADER_IF_NONE_MATCH);
-    struct MHD_Response *r;
-    unsigned status = MHD_HTTP_OK;
-    uint64_t bytes = 0;
-    if (inm && etag_matches(inm, etag)) {
-        vt_primitive_destroy(p);
-        r = MHD_create_response_from_buffer(0, NULL, MHD_RESPMEM_PERSISTENT);
-        status = MHD_HTTP_NOT_MODIFIED;
-    } else {
-        size_t urin = strlen(type) + strlen(q) + 8;
-        char *uri = malloc(urin), *json = NULL;
-        uint8_t *buf = NULL;
-        size_t size = 0;
-        if (uri)
-            snprintf(uri, urin, "%s.bin?%s", type, q);
-        enum vt_status st = uri ? vt_primitive_gltf(p, uri, &json, &buf, &size, &err) : VT_ERR_NOMEM;
-        free(uri);
-        vt_primitive_destroy(p);
-        if (st != VT_OK)
-            return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "nomem", "out of memory");
-        if (gltf) {
-            free(buf);
-            bytes = strlen(json);
-            r = MHD_create_response_from_buffer(bytes, json, MHD_RESPMEM_MUST_FREE);
-        } else {
-            free(json);
-            bytes = size;
-            r = MHD_create_response_from_buffer(size, buf, MHD_RESPMEM_MUST_FREE);
-        }
-        if (!r)
-            return MHD_NO;
-        common_headers(r, gltf ? "model/gltf+json" : "application/octet-stream");
+    if (MHD_get_connection_values(rq->c, MHD_GET_ARGUMENT_KIND, copy_arg, rq) < 0 ||
+        rq->nargs >= sizeof rq->args / sizeof rq->args[0])
+        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_parameter",
+                          "a primitive takes at most 15 parameters");
+    snprintf(rq->t_file, sizeof rq->t_file, "%s", type);
+    rq->t_gltf = gltf;
+    char *alias = spelled_uri(rq, type), *key = alias ? prim_key(alias) : NULL;
+    const struct vtd_prim *p = key ? vtd_primcache_get(sv->prims, key) : NULL;
+    free(alias);
+    free(key);
+    if (p) {
+        snprintf(rq->note, sizeof rq->note, "primitive=cached");
+        return send_prim(rq, p, gltf, "public, max-age=86400");
     }
-    if (!r)
-        return MHD_NO;
-    MHD_add_response_header(r, MHD_HTTP_HEADER_ETAG, etag);
-    MHD_add_response_header(r, MHD_HTTP_HEADER_CACHE_CONTROL, "public, max-age=86400");
-    return queue(rq, status, r, bytes);
+    return offload_big(sv, rq, run_primitive, answer_primitive);
 }
 
 /* "ID" or "ID/REST" of a URL into id (a valid store id): what follows it ("" or "/REST"), or
@@ -1427,39 +1799,250 @@ static cJSON *scene_urls(const char *id)
     return urls;
 }
 
-/* GET /api/scenes: the stored scenes, newest first, paged as the models are: each its id,
- * name, instance count, modification time and urls. */
-static enum MHD_Result list_scenes(struct server *sv, struct request *rq)
+/* A stored document's version: the composed files in scenes/ID.d/ say which they were made
+ * from (ID.d/version, written last). */
+static void scene_stamp(const struct stat *st, char out[64])
 {
-    size_t offset, limit;
-    if (!page_args(sv, rq, &offset, &limit))
-        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_request",
-                          "offset takes a number, limit a number from 1");
+    snprintf(out, 64, "%llx-%llx-%llx", (unsigned long long)st->st_ino,
+             (unsigned long long)st->st_mtim.tv_sec, (unsigned long long)st->st_mtim.tv_nsec);
+}
+
+/* ID.d/rel, at most size - 1 bytes, NUL-terminated into buf (malloc'd when *buf is NULL). */
+static bool scene_small_file(struct server *sv, const char *id, const char *rel, char **buf,
+                             size_t *n, size_t max)
+{
+    int fd;
+    struct stat st;
+    if (vtd_scene_open_file(sv->store, id, rel, &fd, &st, NULL) != VT_OK)
+        return false;
+    char *text = (uint64_t)st.st_size <= max ? vtd_read_fd(fd, (size_t)st.st_size) : NULL;
+    close(fd);
+    if (!text)
+        return false;
+    *buf = text;
+    if (n)
+        *n = (size_t)st.st_size;
+    return true;
+}
+
+/* True when ID.d holds the files of the document version st. */
+static bool scene_fresh(struct server *sv, const char *id, const struct stat *st)
+{
+    char stamp[64], *had = NULL;
+    scene_stamp(st, stamp);
+    bool fresh = scene_small_file(sv, id, "version", &had, NULL, 64) && !strcmp(had, stamp);
+    free(had);
+    return fresh;
+}
+
+/* Every model that ID.d/models names (one id a line) is still stored. */
+static bool scene_models_stored(struct server *sv, const char *id)
+{
+    char *list = NULL;
+    size_t n = 0;
+    if (!scene_small_file(sv, id, "models", &list, &n, 64u << 20))
+        return false;
+    bool ok = true;
+    for (char *p = list, *nl; ok && *p; p = nl + 1) {
+        nl = strchr(p, '\n');
+        if (!nl)
+            break;
+        *nl = 0;
+        int fd;
+        struct stat st;
+        ok = vtd_store_open_file(sv->store, p, "model.gltf", &fd, &st, NULL) == VT_OK;
+        if (ok)
+            close(fd);
+    }
+    free(list);
+    return ok;
+}
+
+static int cmp_id(const void *a, const void *b)
+{
+    return strcmp(*(char *const *)a, *(char *const *)b);
+}
+
+/* The models a scene places, each once, one a line (for scene_models_stored). */
+static char *scene_models(const cJSON *doc)
+{
+    const cJSON *insts = cJSON_GetObjectItemCaseSensitive(doc, "instances"), *in;
+    size_t n = 0, k = 0;
+    cJSON_ArrayForEach(in, insts) n++;
+    const char **ids = calloc(n ? n : 1, sizeof *ids);
+    if (!ids)
+        return NULL;
+    cJSON_ArrayForEach(in, insts) {
+        const char *m = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(in, "model"));
+        if (m)
+            ids[k++] = m;
+    }
+    qsort(ids, k, sizeof *ids, cmp_id);
+    char *out = malloc(k * (VTD_ID_LEN + 1) + 1);
+    size_t used = 0;
+    for (size_t i = 0; out && i < k; i++) {
+        if ((i && !strcmp(ids[i], ids[i - 1])) || strlen(ids[i]) != VTD_ID_LEN)
+            continue;
+        memcpy(out + used, ids[i], VTD_ID_LEN);
+        used += VTD_ID_LEN;
+        out[used++] = '\n';
+    }
+    if (out)
+        out[used] = 0;
+    free(ids);
+    return out;
+}
+
+/* Where compose's primitive buffers go: ID.d/primitive/INDEX.bin (what scene.gltf names). */
+struct scene_files {
+    struct vtd_store *store;
+    const char *id;
+    bool ok;
+};
+
+static void keep_scene_file(void *user, int index, const uint8_t *data, size_t n)
+{
+    struct scene_files *f = user;
+    char rel[48];
+    struct vt_error err;
+    snprintf(rel, sizeof rel, "primitive/%d.bin", index);
+    if (f->ok && vtd_scene_file_write(f->store, f->id, rel, data, n, &err) != VT_OK)
+        f->ok = false;
+}
+
+/* What the list shows of a scene: {"name", "instances"}. */
+static char *scene_summary(const cJSON *doc)
+{
+    cJSON *s = cJSON_CreateObject();
+    const char *name = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(doc, "name"));
+    if (name)
+        cJSON_AddStringToObject(s, "name", name);
+    else
+        cJSON_AddNullToObject(s, "name");
+    cJSON_AddNumberToObject(s, "instances",
+                            cJSON_GetArraySize(cJSON_GetObjectItemCaseSensitive(doc, "instances")));
+    char *text = cJSON_PrintUnformatted(s);
+    cJSON_Delete(s);
+    return text;
+}
+
+/* On the pool: makes sure scenes/ID.d/ holds what the stored document's current version
+ * composes to (scene.gltf, instances.bin, primitive/INDEX.bin, summary.json, models; version
+ * last), composing once per version, and again only when a model it places has been deleted
+ * since (compose then says which). *st is the document's; *doc_out (when not NULL) the parsed
+ * document, for the caller to delete. false with the task's error set. */
+static bool scene_composed(struct request *rq, const char *id, struct stat *st, cJSON **doc_out)
+{
+    struct server *sv = rq->sv;
+    char *text;
+    size_t n;
+    if (vtd_scene_read(sv->store, id, &text, &n, st, NULL) != VT_OK) {
+        task_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such scene");
+        return false;
+    }
+    bool fresh = scene_fresh(sv, id, st) && scene_models_stored(sv, id);
+    cJSON *doc = NULL;
+    if (!fresh || doc_out) {
+        doc = cJSON_ParseWithLength(text, n); /* checked when it was stored */
+        if (!doc) {
+            free(text);
+            task_error(rq, MHD_HTTP_CONFLICT, "scene_broken", "the stored scene is not JSON");
+            return false;
+        }
+    }
+    free(text);
+    if (!fresh) {
+        char msg[600] = "";
+        char *json = NULL, *models = NULL, *summary = NULL, stamp[64];
+        uint8_t *data = NULL;
+        size_t size = 0;
+        struct scene_files files = {sv->store, id, true};
+        if (!vtd_scene_compose(sv->store, doc, &json, &data, &size, keep_scene_file, &files, msg,
+                               sizeof msg)) {
+            cJSON_Delete(doc);
+            task_error(rq, MHD_HTTP_CONFLICT, "scene_broken", "%s", msg);
+            return false;
+        }
+        models = scene_models(doc);
+        summary = scene_summary(doc);
+        scene_stamp(st, stamp);
+        struct vt_error err;
+        bool ok = files.ok && models && summary &&
+                  vtd_scene_file_write(sv->store, id, "instances.bin", data, size, &err) == VT_OK &&
+                  vtd_scene_file_write(sv->store, id, "scene.gltf", json, strlen(json), &err) ==
+                      VT_OK &&
+                  vtd_scene_file_write(sv->store, id, "summary.json", summary, strlen(summary),
+                                       &err) == VT_OK &&
+                  vtd_scene_file_write(sv->store, id, "models", models, strlen(models), &err) ==
+                      VT_OK &&
+                  vtd_scene_file_write(sv->store, id, "version", stamp, strlen(stamp), &err) ==
+                      VT_OK;
+        free(json);
+        free(data);
+        free(models);
+        free(summary);
+        if (!ok) {
+            cJSON_Delete(doc);
+            task_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "io",
+                       "cannot write the scene's composed files");
+            return false;
+        }
+        snprintf(rq->note, sizeof rq->note, "scene=%s composed=1", id);
+    }
+    if (doc_out)
+        *doc_out = doc;
+    else
+        cJSON_Delete(doc);
+    return true;
+}
+
+/* GET /api/scenes: the stored scenes, newest first, paged as the models are: each its id,
+ * name, instance count, modification time and urls (from each one's summary.json, made when
+ * it was composed; a scene without one is composed first). On the pool. */
+static void run_list_scenes(struct vtd_task *t)
+{
+    struct request *rq = t->user;
+    struct server *sv = rq->sv;
     char(*ids)[VTD_ID_LEN + 1];
     time_t *mtimes;
     size_t total;
     struct vt_error err = {0};
-    if (vtd_scene_list(sv->store, &ids, &mtimes, &total, &err) != VT_OK)
-        return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "store", err.message);
+    if (vtd_scene_list(sv->store, &ids, &mtimes, &total, &err) != VT_OK) {
+        task_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "store", "%s", err.message);
+        return;
+    }
     cJSON *b = cJSON_CreateObject();
     cJSON *arr = cJSON_AddArrayToObject(b, "scenes");
-    for (size_t i = offset; i < total && i < offset + limit; i++) {
-        char *text;
-        size_t n;
+    for (size_t i = rq->t_offset; i < total && i < rq->t_offset + rq->t_limit; i++) {
+        char *text = NULL;
         struct stat st;
-        if (vtd_scene_read(sv->store, ids[i], &text, &n, &st, NULL) != VT_OK)
-            continue; /* deleted since the listing */
-        cJSON *doc = cJSON_ParseWithLength(text, n);
+        cJSON *sum = NULL;
+        if (scene_small_file(sv, ids[i], "summary.json", &text, NULL, 1 << 16))
+            sum = cJSON_Parse(text);
         free(text);
+        if (!sum) {
+            cJSON *doc = NULL;
+            if (!scene_composed(rq, ids[i], &st, &doc)) {
+                rq->t_code[0] = 0; /* deleted since the listing, or broken: not listed */
+                continue;
+            }
+            char *s = scene_summary(doc);
+            cJSON_Delete(doc);
+            sum = s ? cJSON_Parse(s) : NULL;
+            free(s);
+            if (!sum)
+                continue;
+        }
         cJSON *e = cJSON_CreateObject();
         cJSON_AddStringToObject(e, "id", ids[i]);
-        const char *name = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(doc, "name"));
+        const char *name = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(sum, "name"));
         if (name)
             cJSON_AddStringToObject(e, "name", name);
         else
             cJSON_AddNullToObject(e, "name");
-        cJSON_AddNumberToObject(e, "instances",
-                                cJSON_GetArraySize(cJSON_GetObjectItemCaseSensitive(doc, "instances")));
+        const cJSON *count = cJSON_GetObjectItemCaseSensitive(sum, "instances");
+        cJSON_AddNumberToObject(e, "instances", cJSON_IsNumber(count) ? count->valuedouble : 0);
+        cJSON_Delete(sum);
         char when[32];
         struct tm tm;
         gmtime_r(&mtimes[i], &tm);
@@ -1471,15 +2054,24 @@ static enum MHD_Result list_scenes(struct server *sv, struct request *rq)
         cJSON_AddStringToObject(urls, "thumbnail", u);
         cJSON_AddItemToObject(e, "urls", urls);
         cJSON_AddItemToArray(arr, e);
-        cJSON_Delete(doc);
     }
     free(ids);
     free(mtimes);
-    page_links(b, "/api/scenes", total, offset, limit);
-    return send_json(rq, MHD_HTTP_OK, b);
+    page_links(b, "/api/scenes", total, rq->t_offset, rq->t_limit);
+    rq->note[0] = 0;
+    task_json(rq, MHD_HTTP_OK, b);
 }
 
-/* POST /api/scenes or PUT /api/scenes/ID: the body is collected, then checked. */
+static enum MHD_Result list_scenes(struct server *sv, struct request *rq)
+{
+    if (!page_args(sv, rq, &rq->t_offset, &rq->t_limit))
+        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_request",
+                          "offset takes a number, limit a number from 1");
+    return offload(sv, rq, run_list_scenes, answer_json);
+}
+
+/* POST /api/scenes, PUT /api/scenes/ID or POST /api/boards: the body is collected (at most 16
+ * MiB), then checked, stored and composed on the pool. */
 static enum MHD_Result scene_begin(struct server *sv, struct request *rq, const char *id)
 {
     if (!token_ok(sv, rq->c))
@@ -1489,16 +2081,10 @@ static enum MHD_Result scene_begin(struct server *sv, struct request *rq, const 
     if (len && strtoull(len, NULL, 10) > SCENE_MAX_BODY)
         return send_error(rq, MHD_HTTP_CONTENT_TOO_LARGE, "too_large",
                           "a scene document is at most 16 MiB");
-    if (id) {
-        char *text;
-        size_t n;
-        struct stat st;
-        if (vtd_scene_read(sv->store, id, &text, &n, &st, NULL) != VT_OK)
-            return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such scene");
-        free(text);
+    if (id)
         snprintf(rq->scene_id, sizeof rq->scene_id, "%s", id);
-    }
     rq->scene_body = true;
+    conn_phase(sv, rq, CONN_BODY);
     return MHD_YES;
 }
 
@@ -1523,55 +2109,99 @@ static enum MHD_Result scene_chunk(struct request *rq, const char *data, size_t 
     return MHD_YES;
 }
 
-static enum MHD_Result scene_finish(struct server *sv, struct request *rq)
+/* The check's verdict as HTTP: a document too large 413, too much work 422, else 400. */
+static void scene_refused(struct request *rq, enum vtd_scene_verdict v, const char *msg)
 {
-    rq->scene_body = false;
+    if (v == VTD_SCENE_TOO_LARGE)
+        task_error(rq, MHD_HTTP_CONTENT_TOO_LARGE, "too_large", "%s", msg);
+    else if (v == VTD_SCENE_TOO_MUCH_WORK)
+        task_error(rq, MHD_HTTP_UNPROCESSABLE_CONTENT, "limit", "%s", msg);
+    else
+        task_error(rq, MHD_HTTP_BAD_REQUEST, rq->board ? "bad_board" : "bad_scene", "%s", msg);
+}
+
+static void run_scene_store(struct vtd_task *t)
+{
+    struct request *rq = t->user;
+    struct server *sv = rq->sv;
     char msg[600];
     cJSON *report = NULL;
+    if (rq->scene_id[0]) {
+        char *old;
+        size_t n;
+        struct stat st;
+        if (vtd_scene_read(sv->store, rq->scene_id, &old, &n, &st, NULL) != VT_OK) {
+            task_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such scene");
+            return;
+        }
+        free(old);
+    }
     if (rq->board) {
         /* The board's scene replaces the body: checked and stored like any scene. */
         cJSON *scene = vtd_board_scene(rq->body ? rq->body : "", rq->body_len, sv->store, &report,
                                        msg, sizeof msg);
-        if (!scene)
-            return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_board", msg);
+        if (!scene) {
+            task_error(rq, MHD_HTTP_BAD_REQUEST, "bad_board", "%s", msg);
+            return;
+        }
         char *text = cJSON_PrintUnformatted(scene);
         cJSON_Delete(scene);
         if (!text) {
             cJSON_Delete(report);
-            return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "nomem", "out of memory");
+            task_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "nomem", "out of memory");
+            return;
         }
         free(rq->body);
         rq->body = text;
         rq->body_len = strlen(text);
     }
-    cJSON *doc = vtd_scene_check(rq->body ? rq->body : "", rq->body_len, sv->store, msg, sizeof msg);
+    enum vtd_scene_verdict verdict;
+    cJSON *doc = vtd_scene_check_ex(rq->body ? rq->body : "", rq->body_len, sv->store, &verdict,
+                                    msg, sizeof msg);
     if (!doc) {
         cJSON_Delete(report);
-        return send_error(rq, MHD_HTTP_BAD_REQUEST, rq->board ? "bad_board" : "bad_scene", msg);
+        scene_refused(rq, verdict, msg);
+        return;
     }
     cJSON_Delete(doc);
     bool created = !rq->scene_id[0];
     char id[VTD_ID_LEN + 1];
-    if (created && !vtd_new_id(id))
-        return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "io", "no random id");
+    if (created && !vtd_new_id(id)) {
+        cJSON_Delete(report);
+        task_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "io", "no random id");
+        return;
+    }
     if (!created)
         snprintf(id, sizeof id, "%s", rq->scene_id);
     struct vt_error err;
     if (vtd_scene_write(sv->store, id, rq->body, rq->body_len, &err) != VT_OK) {
+        cJSON_Delete(report);
         fprintf(stderr, "vitrined: req=%lu scene %s: %s\n", rq->id, id, err.message);
-        return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "store", "cannot store the scene");
+        task_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "store", "cannot store the scene");
+        return;
+    }
+    /* Composed now, once: its GETs then serve files. (A failure here is not the upload's: the
+     * first GET composes again and says what is wrong.) */
+    struct stat st;
+    if (!scene_composed(rq, id, &st, NULL)) {
+        fprintf(stderr, "vitrined: req=%lu scene %s stored, not composed: %s\n", rq->id, id,
+                rq->t_msg);
+        rq->t_code[0] = 0;
     }
     snprintf(rq->note, sizeof rq->note, "scene=%s", id);
+    snprintf(rq->location, sizeof rq->location, "/api/scenes/%s", id);
     cJSON *b = cJSON_CreateObject();
     cJSON_AddStringToObject(b, "id", id);
     cJSON_AddItemToObject(b, "urls", scene_urls(id));
     if (report)
         cJSON_AddItemToObject(b, "counts", report);
-    char *text = cJSON_PrintUnformatted(b);
-    cJSON_Delete(b);
-    char loc[96];
-    snprintf(loc, sizeof loc, "/api/scenes/%s", id);
-    return send_text_json(rq, created ? MHD_HTTP_CREATED : MHD_HTTP_OK, text, loc, 0);
+    task_json(rq, created ? MHD_HTTP_CREATED : MHD_HTTP_OK, b);
+}
+
+static enum MHD_Result scene_finish(struct server *sv, struct request *rq)
+{
+    rq->scene_body = false;
+    return offload(sv, rq, run_scene_store, answer_json);
 }
 
 /* Sends bytes (taken) with an ETag from the scene file's identity and what they are. */
@@ -1590,7 +2220,7 @@ static enum MHD_Result send_scene_bytes(struct request *rq, const struct stat *s
         r = MHD_create_response_from_buffer(0, NULL, MHD_RESPMEM_PERSISTENT);
         status = MHD_HTTP_NOT_MODIFIED;
     } else {
-        r = MHD_create_response_from_buffer(n, data, MHD_RESPMEM_MUST_FREE);
+        r = held_response(rq->sv, data, n);
     }
     if (!r)
         return MHD_NO;
@@ -1601,25 +2231,118 @@ static enum MHD_Result send_scene_bytes(struct request *rq, const struct stat *s
     return queue(rq, status, r, n);
 }
 
-static enum MHD_Result scene_thumbnail(struct server *sv, struct request *rq, const char *id,
-                                       char *text, size_t n, const struct stat *st);
-
-/* Where a scene's primitive buffers go for the renderer (scenes/ID.d/primitive/INDEX.bin). */
-struct scene_files {
-    struct vtd_store *store;
-    const char *id;
-    bool ok;
-};
-
-static void keep_scene_file(void *user, int index, const uint8_t *data, size_t n)
+/* GET /api/scenes/ID: the document, read on the pool. */
+static void run_scene_doc(struct vtd_task *t)
 {
-    struct scene_files *f = user;
-    char rel[48];
-    struct vt_error err;
-    snprintf(rel, sizeof rel, "primitive/%d.bin", index);
-    if (f->ok && vtd_scene_file_write(f->store, f->id, rel, data, n, &err) != VT_OK)
-        f->ok = false;
+    struct request *rq = t->user;
+    size_t n;
+    if (task_over_budget(rq))
+        return;
+    if (vtd_scene_read(rq->sv->store, rq->scene_id, &rq->t_body, &n, &rq->t_st, NULL) != VT_OK) {
+        task_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such scene");
+        return;
+    }
+    rq->t_len = n;
 }
+
+static enum MHD_Result answer_scene_doc(struct server *sv, struct request *rq)
+{
+    (void)sv;
+    if (rq->t_code[0])
+        return send_error(rq, rq->t_status, rq->t_code, rq->t_msg);
+    char *text = rq->t_body;
+    rq->t_body = NULL;
+    return send_scene_bytes(rq, &rq->t_st, "j", text, rq->t_len, "application/json");
+}
+
+/* GET .../scene.gltf or instances.bin: composed on the pool when this version has not been,
+ * then served from ID.d/ as any stored file (ETag, ranges). */
+static void run_scene_file(struct vtd_task *t)
+{
+    struct request *rq = t->user;
+    scene_composed(rq, rq->scene_id, &rq->t_st, NULL);
+}
+
+static enum MHD_Result answer_scene_file(struct server *sv, struct request *rq)
+{
+    if (rq->t_code[0])
+        return send_error(rq, rq->t_status, rq->t_code, rq->t_msg);
+    int fd;
+    struct stat st;
+    if (vtd_scene_open_file(sv->store, rq->scene_id, rq->t_file, &fd, &st, NULL) != VT_OK) {
+        rq->retry_after = 1; /* replaced (or deleted) while it was composed */
+        return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "busy",
+                          "the scene changed while it was composed; try again");
+    }
+    const char *type = !strcmp(rq->t_file, "scene.gltf") ? "model/gltf+json"
+                                                         : "application/octet-stream";
+    struct file_opts o = {type, "no-cache", NULL, -1, {0}, NULL};
+    return serve_fd(rq, fd, &st, &o);
+}
+
+/* GET .../primitive/INDEX.gltf|.bin: one instance's primitive (its manifest names INDEX.bin
+ * beside it), built on the pool from the stored document and kept in the primitive cache. */
+static void run_scene_primitive(struct vtd_task *t)
+{
+    struct request *rq = t->user;
+    char *text;
+    size_t n;
+    struct stat st;
+    if (task_over_budget(rq))
+        return;
+    if (vtd_scene_read(rq->sv->store, rq->scene_id, &text, &n, &st, NULL) != VT_OK) {
+        task_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such scene");
+        return;
+    }
+    cJSON *doc = cJSON_ParseWithLength(text, n);
+    free(text);
+    char msg[600] = "the stored scene is not JSON";
+    int index = (int)rq->t_offset;
+    struct vt_primitive_mesh *p = doc ? vtd_scene_primitive(doc, index, msg, sizeof msg) : NULL;
+    cJSON_Delete(doc);
+    if (!p) {
+        task_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "%s", msg);
+        return;
+    }
+    char uri[32];
+    snprintf(uri, sizeof uri, "%d.bin", index);
+    const char *q = vt_primitive_query(p);
+    size_t kn = strlen(q) + 64;
+    char *key = malloc(kn);
+    if (!key) {
+        vt_primitive_destroy(p);
+        task_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "nomem", "out of memory");
+        return;
+    }
+    /* Its manifest names INDEX.bin: keyed by that and the mesh's own parameters. */
+    snprintf(key, kn, "scene %s %s", uri, q);
+    cache_prim_keyed(rq, p, uri, key);
+    free(key);
+}
+
+static enum MHD_Result answer_scene_primitive(struct server *sv, struct request *rq)
+{
+    (void)sv;
+    if (rq->t_code[0])
+        return send_error(rq, rq->t_status, rq->t_code, rq->t_msg);
+    const struct vtd_prim *p = rq->t_prim;
+    rq->t_prim = NULL;
+    return send_prim(rq, p, rq->t_gltf, "no-cache");
+}
+
+static void run_scene_delete(struct vtd_task *t)
+{
+    struct request *rq = t->user;
+    if (vtd_scene_remove(rq->sv->store, rq->scene_id, NULL) != VT_OK) {
+        task_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such scene");
+        return;
+    }
+    cJSON *b = cJSON_CreateObject();
+    cJSON_AddStringToObject(b, "deleted", rq->scene_id);
+    task_json(rq, MHD_HTTP_OK, b);
+}
+
+static enum MHD_Result scene_thumbnail(struct server *sv, struct request *rq);
 
 static enum MHD_Result scene_route(struct server *sv, struct request *rq, const char *method,
                                    const char *rest)
@@ -1636,91 +2359,38 @@ static enum MHD_Result scene_route(struct server *sv, struct request *rq, const 
             if (!token_ok(sv, rq->c))
                 return send_error(rq, MHD_HTTP_UNAUTHORIZED, "token",
                                   "this server needs 'Authorization: Bearer TOKEN' to delete");
-            if (vtd_scene_remove(sv->store, id, NULL) != VT_OK)
-                return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such scene");
-            cJSON *b = cJSON_CreateObject();
-            cJSON_AddStringToObject(b, "deleted", id);
-            return send_json(rq, MHD_HTTP_OK, b);
+            snprintf(rq->scene_id, sizeof rq->scene_id, "%s", id);
+            return offload(sv, rq, run_scene_delete, answer_json);
         }
         if (!is_get(method))
             return method_not_allowed(rq, "GET, HEAD, PUT, DELETE");
     } else if (!is_get(method)) {
         return method_not_allowed(rq, "GET, HEAD");
     }
-    char *text;
-    size_t n;
-    struct stat st;
-    if (vtd_scene_read(sv->store, id, &text, &n, &st, NULL) != VT_OK)
-        return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such scene");
+    snprintf(rq->scene_id, sizeof rq->scene_id, "%s", id);
     if (!*file)
-        return send_scene_bytes(rq, &st, "j", text, n, "application/json");
+        return offload_big(sv, rq, run_scene_doc, answer_scene_doc);
     if (!strcmp(file, "thumbnail.png"))
-        return scene_thumbnail(sv, rq, id, text, n, &st);
+        return scene_thumbnail(sv, rq);
     int index;
     char ext[8], tail;
     if (sscanf(file, "primitive/%d.%7[a-z]%c", &index, ext, &tail) == 2 && index >= 0 &&
         (!strcmp(ext, "gltf") || !strcmp(ext, "bin"))) {
-        /* One instance's primitive: its manifest (buffer INDEX.bin beside it) or buffer. */
-        cJSON *doc = cJSON_ParseWithLength(text, n);
-        free(text);
-        char msg[600];
-        struct vt_primitive_mesh *p = vtd_scene_primitive(doc, index, msg, sizeof msg);
-        cJSON_Delete(doc);
-        if (!p)
-            return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found", msg);
-        char uri[32], kind[24];
-        snprintf(uri, sizeof uri, "%d.bin", index);
-        snprintf(kind, sizeof kind, "p%d%c", index, ext[0]);
-        char *json = NULL;
-        uint8_t *data = NULL;
-        size_t size = 0;
-        struct vt_error err;
-        enum vt_status vs = vt_primitive_gltf(p, uri, &json, &data, &size, &err);
-        vt_primitive_destroy(p);
-        if (vs != VT_OK)
-            return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "nomem", "out of memory");
-        if (ext[0] == 'g') {
-            free(data);
-            return send_scene_bytes(rq, &st, kind, json, strlen(json), "model/gltf+json");
-        }
-        free(json);
-        return send_scene_bytes(rq, &st, kind, data, size, "application/octet-stream");
+        rq->t_offset = (size_t)index;
+        rq->t_gltf = ext[0] == 'g';
+        return offload_big(sv, rq, run_scene_primitive, answer_scene_primitive);
     }
-    bool gltf = !strcmp(file, "scene.gltf"), bin = !strcmp(file, "instances.bin");
-    if (!gltf && !bin) {
-        free(text);
+    if (strcmp(file, "scene.gltf") != 0 && strcmp(file, "instances.bin") != 0)
         return send_error(rq, MHD_HTTP_NOT_FOUND, "not_found",
                           "a scene has scene.gltf and instances.bin");
-    }
-    char msg[600] = "the stored scene is not JSON";
-    /* Checked when it was stored; compose says which model was deleted since, if one was. */
-    cJSON *doc = cJSON_ParseWithLength(text, n);
-    free(text);
-    char *json = NULL;
-    uint8_t *data = NULL;
-    size_t size = 0;
-    if (!doc || !vtd_scene_compose(sv->store, doc, &json, &data, &size, NULL, NULL, msg, sizeof msg)) {
-        cJSON_Delete(doc);
-        return send_error(rq, MHD_HTTP_CONFLICT, "scene_broken", msg);
-    }
-    cJSON_Delete(doc);
-    if (gltf) {
-        free(data);
-        return send_scene_bytes(rq, &st, "g", json, strlen(json), "model/gltf+json");
-    }
-    free(json);
-    return send_scene_bytes(rq, &st, "b", data, size, "application/octet-stream");
+    snprintf(rq->t_file, sizeof rq->t_file, "%s", file);
+    return offload(sv, rq, run_scene_file, answer_scene_file);
 }
 
 /* ---- Thumbnails ---------------------------------------------------------------------------- */
 
 static const char *const thumb_params[] = {"w", "h", "yaw", "pitch", "bg"};
 
-struct thumb_view {
-    int w, h;
-    double yaw, pitch;
-    char bg[7];
-};
 
 /* The viewer's start: 35 degrees round, 25 above, its background (0.93, 0.94, 0.95). */
 static const struct thumb_view thumb_default = {512, 512, 35, 25, "edf0f2"};
@@ -1856,11 +2526,14 @@ static void thumb_done(struct vtd_thumb_job *job)
 {
     struct thumb *t = job->user;
     if (job->outcome == VTD_THUMB_DONE && !t->scene) {
-        /* (a scene's thumbnails go with the scene, replaced or deleted) */
         char def[64];
         bool have_def = thumb_file_name(t->sv, &thumb_default, def, sizeof def);
         vtd_store_trim_thumbs(t->sv->store, t->id, t->sv->cfg.thumbnail_cache,
                               have_def ? def : NULL, t->name);
+    } else if (job->outcome == VTD_THUMB_DONE) {
+        /* A scene's go with the scene when it is replaced or deleted; meanwhile each view
+         * adds one, so they are trimmed as a model's are (the one just made kept). */
+        vtd_scene_trim_thumbs(t->sv->store, t->id, t->sv->cfg.thumbnail_cache, NULL, t->name);
     } else if (job->outcome != VTD_THUMB_DONE && job->outcome != VTD_THUMB_STOPPED) {
         fprintf(stderr, "vitrined: %s=%s thumbnail %s failed: %s\n", t->scene ? "scene" : "model",
                 t->id, t->name, job->message);
@@ -1929,6 +2602,7 @@ static void queue_default_thumb(struct server *sv, const char *id)
 static enum MHD_Result submit_thumb(struct server *sv, struct request *rq, struct thumb *t)
 {
     rq->thumb = t;
+    conn_phase(sv, rq, CONN_WORKING);
     MHD_suspend_connection(rq->c);
     if (!vtd_thumbs_submit(sv->thumbs, &t->job)) {
         MHD_resume_connection(rq->c);
@@ -2020,81 +2694,135 @@ static enum MHD_Result thumbnail_answer(struct server *sv, struct request *rq)
 }
 
 /* GET /api/scenes/ID/thumbnail.png: the scene composed into scenes/ID.d/ (scene.gltf, its
- * instances and primitives), rendered like a model (its URIs go up to the models, within the
- * data directory), cached in ID.d/thumbs/ until the scene changes. The scene's background is
- * the default background. */
-static enum MHD_Result scene_thumbnail(struct server *sv, struct request *rq, const char *id,
-                                       char *text, size_t n, const struct stat *sst)
+ * instances and primitives, once per version), rendered like a model (its URIs go up to the
+ * models, within the data directory), cached in ID.d/thumbs/ until the scene changes and
+ * trimmed to thumbnail-cache bytes as a model's are. The scene's background is the default
+ * background. The view is read here; the document and its composition on the pool. */
+static void run_scene_thumb(struct vtd_task *t)
 {
-    struct thumb_view v;
-    char msg[600];
-    if (!parse_thumb_view(rq->c, &v, msg, sizeof msg)) {
-        free(text);
-        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_parameter", msg);
-    }
-    cJSON *doc = cJSON_ParseWithLength(text, n); /* checked when stored; compose reports */
-    free(text);
-    if (!doc)
-        return send_error(rq, MHD_HTTP_CONFLICT, "scene_broken", "the stored scene is not JSON");
+    struct request *rq = t->user;
+    struct server *sv = rq->sv;
+    cJSON *doc = NULL;
+    struct thumb_view *v = &rq->t_view;
+    if (!scene_composed(rq, rq->scene_id, &rq->t_st, &doc))
+        return;
     const char *bg = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(doc, "background"));
-    if (bg && !MHD_lookup_connection_value(rq->c, MHD_GET_ARGUMENT_KIND, "bg")) {
+    if (bg && !rq->t_gltf) { /* t_gltf: the request named its own bg */
         if (bg[0] == '#')
             bg++;
         for (int i = 0; i < 6; i++)
-            v.bg[i] = (char)tolower((unsigned char)bg[i]);
-        v.bg[6] = 0;
+            v->bg[i] = (char)tolower((unsigned char)bg[i]);
+        v->bg[6] = 0;
     }
-    if (!sv->thumbs) {
-        cJSON_Delete(doc);
-        return send_error(rq, MHD_HTTP_NOT_IMPLEMENTED, "not_implemented",
-                          "this server was built without thumbnails");
-    }
-    char base[64], name[112], why[512];
-    if (!thumb_file_name(sv, &v, base, sizeof base)) {
-        cJSON_Delete(doc);
+    cJSON_Delete(doc);
+    char base[64], why[512];
+    if (!thumb_file_name(sv, v, base, sizeof base)) {
         if (!vtd_thumbs_unavailable(sv->thumbs, why, sizeof why))
             snprintf(why, sizeof why, "the thumbnail renderer has not started yet");
         rq->retry_after = 10;
-        return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "renderer_unavailable", why);
+        task_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "renderer_unavailable", "%s", why);
+        return;
     }
     /* The name also carries the scene document's identity: a changed scene, a new image. */
-    snprintf(name, sizeof name, "%llx-%llx-%.63s", (unsigned long long)sst->st_ino,
+    const struct stat *sst = &rq->t_st;
+    snprintf(rq->t_name, sizeof rq->t_name, "%llx-%llx-%.63s", (unsigned long long)sst->st_ino,
              (unsigned long long)sst->st_mtim.tv_nsec ^ (unsigned long long)sst->st_mtim.tv_sec,
              base);
+}
+
+static enum MHD_Result answer_scene_thumb(struct server *sv, struct request *rq)
+{
+    if (rq->t_code[0])
+        return send_error(rq, rq->t_status, rq->t_code, rq->t_msg);
     int fd;
     struct stat st;
-    if (vtd_scene_open_thumb(sv->store, id, name, &fd, &st, NULL) == VT_OK) {
-        cJSON_Delete(doc);
+    if (vtd_scene_open_thumb(sv->store, rq->scene_id, rq->t_name, &fd, &st, NULL) == VT_OK) {
         snprintf(rq->note, sizeof rq->note, "thumb=cached");
         struct file_opts o = {"image/png", "no-cache", NULL, -1, {0}, NULL};
         return serve_fd(rq, fd, &st, &o);
     }
-    char *json = NULL;
-    uint8_t *data = NULL;
-    size_t size = 0;
-    /* The primitives' buffers (primitive/INDEX.bin) written as compose makes them. */
-    struct scene_files files = {sv->store, id, true};
-    if (!vtd_scene_compose(sv->store, doc, &json, &data, &size, keep_scene_file, &files, msg,
-                           sizeof msg)) {
-        cJSON_Delete(doc);
-        return send_error(rq, MHD_HTTP_CONFLICT, "scene_broken", msg);
-    }
-    bool ok = files.ok;
-    struct vt_error err;
-    if (ok && size)
-        ok = vtd_scene_file_write(sv->store, id, "instances.bin", data, size, &err) == VT_OK;
-    if (ok)
-        ok = vtd_scene_file_write(sv->store, id, "scene.gltf", json, strlen(json), &err) == VT_OK;
-    free(json);
-    free(data);
-    cJSON_Delete(doc);
-    if (!ok)
-        return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "io",
-                          "cannot write the scene's files for the renderer");
-    struct thumb *t = thumb_job(sv, id, name, &v, rq, true);
+    struct thumb *t = thumb_job(sv, rq->scene_id, rq->t_name, &rq->t_view, rq, true);
     if (!t)
         return send_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "io", "cannot prepare the render");
     return submit_thumb(sv, rq, t);
+}
+
+static enum MHD_Result scene_thumbnail(struct server *sv, struct request *rq)
+{
+    char msg[160];
+    if (!parse_thumb_view(rq->c, &rq->t_view, msg, sizeof msg))
+        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_parameter", msg);
+    if (!sv->thumbs)
+        return send_error(rq, MHD_HTTP_NOT_IMPLEMENTED, "not_implemented",
+                          "this server was built without thumbnails");
+    rq->t_gltf = MHD_lookup_connection_value(rq->c, MHD_GET_ARGUMENT_KIND, "bg") != NULL;
+    return offload(sv, rq, run_scene_thumb, answer_scene_thumb);
+}
+
+/* name (without a port) is one of server-name's (each may carry a port, ignored). */
+static bool server_named(struct server *sv, const char *name, size_t n)
+{
+    for (const char *p = sv->cfg.server_name; p && *p;) {
+        while (*p == ',' || isspace((unsigned char)*p))
+            p++;
+        size_t m = strcspn(p, ",: \t");
+        if (m && m == n && !strncasecmp(p, name, n))
+            return true;
+        p += strcspn(p, ",");
+    }
+    return false;
+}
+
+/* DNS rebinding: a page of another site whose name now resolves to this server's address sends
+ * its own name in Host. Without a token (or with server-name set) Host must be an IP address,
+ * localhost or one of server-name, whatever port it names. Requests without Host (HTTP/1.0)
+ * come from no browser and pass. */
+static bool host_ok(struct server *sv, const char *host)
+{
+    if (!sv->check_host || !host)
+        return true;
+    char name[256];
+    if (host[0] == '[') {
+        const char *end = strchr(host, ']');
+        size_t n = end ? (size_t)(end - host - 1) : 0;
+        struct in6_addr a6;
+        if (!n || n >= sizeof name || (end[1] && end[1] != ':'))
+            return false;
+        memcpy(name, host + 1, n);
+        name[n] = 0;
+        return inet_pton(AF_INET6, name, &a6) == 1;
+    }
+    size_t n = strcspn(host, ":");
+    if (!n || n >= sizeof name)
+        return false;
+    memcpy(name, host, n);
+    name[n] = 0;
+    struct in_addr a;
+    return !strcasecmp(name, "localhost") || inet_pton(AF_INET, name, &a) == 1 ||
+           server_named(sv, name, n);
+}
+
+/* A write (POST, PUT, DELETE) that a page of another origin sent: a form or a fetch in "no-cors"
+ * mode needs no preflight, and with no token nothing else would stop it. Browsers say where a
+ * request comes from in Sec-Fetch-Site and Origin; tools send neither and pass. */
+static bool cross_site_write(struct server *sv, struct request *rq, const char *method)
+{
+    if (is_get(method) || !strcmp(method, "OPTIONS"))
+        return false;
+    const char *site = header(rq->c, "Sec-Fetch-Site");
+    if (site && (!strcasecmp(site, "cross-site") || !strcasecmp(site, "same-site")))
+        return true;
+    const char *origin = header(rq->c, "Origin");
+    if (!origin)
+        return false;
+    const char *at = strstr(origin, "://"), *host = header(rq->c, MHD_HTTP_HEADER_HOST);
+    if (!at || !host)
+        return true; /* "null" (a sandboxed frame, a file) and the like */
+    at += 3;
+    if (!strcasecmp(at, host))
+        return false;
+    size_t n = at[0] == '[' ? strcspn(at, "]") + 1 : strcspn(at, ":");
+    return !server_named(sv, at, n);
 }
 
 static enum MHD_Result route(struct server *sv, struct request *rq, const char *method,
@@ -2102,6 +2830,13 @@ static enum MHD_Result route(struct server *sv, struct request *rq, const char *
 {
     if (rq->bad_uri)
         return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_request", "NUL byte in the URL");
+    if (!host_ok(sv, header(rq->c, MHD_HTTP_HEADER_HOST)))
+        return send_error(rq, MHD_HTTP_MISDIRECTED_REQUEST, "bad_host",
+                          "this server does not answer to that Host (set server-name to the "
+                          "names it is reached by)");
+    if (cross_site_write(sv, rq, method))
+        return send_error(rq, MHD_HTTP_FORBIDDEN, "cross_site",
+                          "a page of another site may not change this server's models or scenes");
     if (!strcmp(url, "/api/models") || !strcmp(url, "/api/models/")) {
         if (!strcmp(method, "POST"))
             return upload_begin(sv, rq);
@@ -2187,11 +2922,7 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
         rq->c = c;
         snprintf(rq->method, sizeof rq->method, "%s", method);
         rq->conn = conn_of(c);
-        if (rq->conn) {
-            pthread_mutex_lock(&sv->conns_lock);
-            rq->conn->in_headers = false; /* the header deadline is met */
-            pthread_mutex_unlock(&sv->conns_lock);
-        }
+        conn_phase(sv, rq, CONN_BODY); /* the header deadline is met; a body may follow */
         if (strcmp(method, "POST") != 0 && strcmp(method, "PUT") != 0)
             return MHD_YES; /* answered on the next call, which keeps the connection alive */
         return route(sv, rq, method, url);
@@ -2200,14 +2931,18 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
         *upload_size = 0; /* answered already: the rest of the body is dropped */
         return MHD_YES;
     }
+    if (rq->task_queued)
+        return atomic_load(&rq->task_done) ? task_answer(sv, rq) : MHD_YES;
     if (rq->kind != UP_NONE) {
         if (*upload_size) {
             size_t n = *upload_size;
             *upload_size = 0;
             return upload_body(sv, rq, upload_data, n);
         }
-        if (!rq->job_queued)
+        if (!rq->job_queued) {
+            conn_phase(sv, rq, CONN_WORKING);
             return upload_finish(sv, rq);
+        }
         if (!atomic_load(&rq->job_done))
             return MHD_YES;
         char *reply = rq->reply;
@@ -2234,6 +2969,12 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
 
 static void free_request(struct request *rq)
 {
+    free(rq->t_body);
+    vtd_primcache_release((void *)rq->t_prim);
+    for (size_t i = 0; i < rq->nargs; i++) {
+        free(rq->args[i][0]);
+        free(rq->args[i][1]);
+    }
     if (rq->pp)
         MHD_destroy_post_processor(rq->pp);
     if (rq->out >= 0)
@@ -2263,7 +3004,7 @@ static void on_completed(void *cls, struct MHD_Connection *c, void **con_cls,
     struct conn *cn = conn_of(c);
     if (cn) {
         pthread_mutex_lock(&sv->conns_lock);
-        cn->in_headers = true; /* the next request's headers are due from now */
+        cn->phase = CONN_HEADERS; /* the next request's headers are due from now */
         clock_gettime(CLOCK_MONOTONIC, &cn->since);
         pthread_mutex_unlock(&sv->conns_lock);
     }
@@ -2318,7 +3059,7 @@ static void on_connection(void *cls, struct MHD_Connection *c, void **socket_con
         if (!cn)
             return;
         cn->fd = ci ? ci->connect_fd : -1;
-        cn->in_headers = true;
+        cn->phase = CONN_HEADERS;
         clock_gettime(CLOCK_MONOTONIC, &cn->since);
         pthread_mutex_lock(&sv->conns_lock);
         cn->next = sv->conns;
@@ -2344,34 +3085,89 @@ static void on_connection(void *cls, struct MHD_Connection *c, void **socket_con
     }
 }
 
-/* libmicrohttpd's timeout is one of inactivity: a client that sends a header byte a second is
- * never dropped. Once a second, shut down connections whose request headers are overdue (idle
- * keep-alive connections included); the polling thread then sees the socket close. */
+/* The request moves its connection to another phase: the sweeper's clock starts again. */
+static void conn_phase(struct server *sv, struct request *rq, enum conn_phase phase)
+{
+    struct conn *cn = rq->conn;
+    if (!cn)
+        return;
+    pthread_mutex_lock(&sv->conns_lock);
+    if (cn->phase != phase) {
+        cn->phase = phase;
+        clock_gettime(CLOCK_MONOTONIC, &cn->since);
+        cn->base = UINT64_MAX;
+    }
+    pthread_mutex_unlock(&sv->conns_lock);
+}
+
+/* The kernel's count of bytes this connection received (a body arriving) or had acknowledged
+ * by the client (a response leaving): what a slow client cannot fake without moving them. */
+static bool conn_bytes(int fd, enum conn_phase phase, uint64_t *out)
+{
+    struct tcp_info ti;
+    socklen_t n = sizeof ti;
+    memset(&ti, 0, sizeof ti);
+    if (getsockopt(fd, IPPROTO_TCP, TCP_INFO, &ti, &n) != 0 ||
+        n < offsetof(struct tcp_info, tcpi_bytes_received) + sizeof ti.tcpi_bytes_received)
+        return false;
+    *out = phase == CONN_BODY ? ti.tcpi_bytes_received : ti.tcpi_bytes_acked;
+    return true;
+}
+
+/* libmicrohttpd's timeout is one of inactivity: a client that sends a header byte a second, or
+ * reads a response a byte a second, is never dropped, and a few addresses could hold every
+ * connection. Once a second: shut down connections whose request headers are overdue (idle
+ * keep-alive ones included), and those whose body or response moved fewer than min-rate bytes
+ * a second over the last min-rate-seconds; the polling thread then sees the socket close. */
 static void *sweeper(void *arg)
 {
     struct server *sv = arg;
+    const struct vtd_config *cfg = &sv->cfg;
     while (!atomic_load(&sv->stopping)) {
         struct timespec one = {1, 0};
         nanosleep(&one, NULL);
         struct timespec now;
         clock_gettime(CLOCK_MONOTONIC, &now);
-        unsigned dropped = 0;
+        unsigned late = 0, slow = 0;
         pthread_mutex_lock(&sv->conns_lock);
         for (struct conn *cn = sv->conns; cn; cn = cn->next) {
+            if (cn->fd < 0)
+                continue;
             double age = (double)(now.tv_sec - cn->since.tv_sec) +
                          (double)(now.tv_nsec - cn->since.tv_nsec) / 1e9;
-            if (cn->in_headers && cn->fd >= 0 && age > sv->cfg.header_timeout) {
+            bool drop = false;
+            uint64_t bytes;
+            if (cn->phase == CONN_HEADERS) {
+                drop = age > cfg->header_timeout;
+                late += drop;
+            } else if ((cn->phase == CONN_BODY || cn->phase == CONN_SENDING) && cfg->min_rate &&
+                       conn_bytes(cn->fd, cn->phase, &bytes)) {
+                if (cn->base == UINT64_MAX) {
+                    cn->base = bytes;
+                    cn->since = now;
+                } else if (age >= cfg->min_rate_seconds) {
+                    drop = bytes - cn->base < cfg->min_rate * cfg->min_rate_seconds;
+                    slow += drop;
+                    cn->base = bytes;
+                    cn->since = now;
+                }
+            }
+            if (drop) {
                 shutdown(cn->fd, SHUT_RDWR);
                 cn->fd = -1;
-                dropped++;
             }
         }
         pthread_mutex_unlock(&sv->conns_lock);
-        if (dropped && !sv->cfg.quiet)
+        if (late && !cfg->quiet)
             fprintf(stderr,
                     "vitrined: closed %u connection(s) that sent no complete request "
                     "headers in %u s\n",
-                    dropped, sv->cfg.header_timeout);
+                    late, cfg->header_timeout);
+        if (slow && !cfg->quiet)
+            fprintf(stderr,
+                    "vitrined: closed %u connection(s) whose body or response moved less than "
+                    "%llu bytes a second over %u s (min-rate)\n",
+                    slow, (unsigned long long)cfg->min_rate, cfg->min_rate_seconds);
     }
     return NULL;
 }
@@ -2708,6 +3504,13 @@ int VTD_MAIN(int argc, char **argv)
     start_thumbnails(&sv);
 
     sv.maps = cfg->map_cache ? vtd_mapcache_new(cfg->map_cache, MAP_MAX_FILE) : NULL;
+    sv.prims = vtd_primcache_new(cfg->primitive_cache, &sv.held);
+    sv.pool = vtd_offload_start(cfg->http_workers, cfg->http_queue);
+    sv.check_host = !cfg->token || (cfg->server_name && *cfg->server_name);
+    if (!sv.prims || !sv.pool) {
+        fprintf(stderr, "vitrined: cannot start the request workers: %s\n", strerror(errno));
+        return 1;
+    }
     unsigned http_threads = cfg->http_threads;
     if (!http_threads) {
         long n = sysconf(_SC_NPROCESSORS_ONLN);
@@ -2729,8 +3532,10 @@ int VTD_MAIN(int argc, char **argv)
     bool sweeping = sv.daemon && pthread_create(&sweep, NULL, sweeper, &sv) == 0;
     if (!sv.daemon || !sweeping) {
         fprintf(stderr, "vitrined: cannot listen on %s: %s\n", cfg->listen, strerror(errno));
+        vtd_offload_stop(sv.pool);
         if (sv.daemon)
             MHD_stop_daemon(sv.daemon);
+        vtd_primcache_free(sv.prims);
         vtd_mapcache_free(sv.maps);
         vtd_jobs_stop(sv.jobs);
         vtd_thumbs_stop(sv.thumbs);
@@ -2756,8 +3561,10 @@ int VTD_MAIN(int argc, char **argv)
     MHD_socket lfd = MHD_quiesce_daemon(sv.daemon);
     vtd_jobs_stop(sv.jobs);
     vtd_thumbs_stop(sv.thumbs); /* requests waiting for a thumbnail answer 503 */
+    vtd_offload_stop(sv.pool);  /* tasks not started answer 503; running ones finish */
     pthread_join(sweep, NULL);
     MHD_stop_daemon(sv.daemon);
+    vtd_primcache_free(sv.prims);
     vtd_thumbs_free(sv.thumbs); /* no request can reach it now */
     if (lfd != MHD_INVALID_SOCKET)
         close(lfd);

@@ -614,7 +614,7 @@ def part2():
                         try:
                             sk = socket.create_connection(("127.0.0.1", d.port), timeout=2,
                                                           source_address=("127.0.0.1", 0))
-                            sk.sendall(b"GET / HTTP/1.1\r\nHost: x\r\nX-Trickle: ")
+                            sk.sendall(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Trickle: ")
                             sk.setblocking(False)
                         except OSError:
                             res["connect_failed"] += 1

@@ -85,3 +85,12 @@ test('cors', python3,
   suite : 'integration',
   timeout : 300,
   depends : integration_deps)
+
+# Hardening (issue 14): every web file and odd page route, primitive bounds and the response
+# memory budget, Host and cross-site writes, slow bodies and slow readers.
+test('hardening', python3,
+  args : [files('hardening.py')],
+  env : integration_env,
+  suite : 'integration',
+  timeout : 600,
+  depends : integration_deps)

@@ -579,14 +579,14 @@ def hostile_tests():
             expect("raw upload ?filename=../../x.obj", st, 400, body, "bad_filename")
 
             # Sizes.
-            r = raw_socket(d.port, b"POST /api/models HTTP/1.1\r\nHost: x\r\nContent-Type: "
+            r = raw_socket(d.port, b"POST /api/models HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: "
                                    b"model/obj\r\nContent-Length: 5000000000\r\n\r\n")
             expect("Content-Length over max-upload, answered before the body",
                    status_of(r), 413, r.partition(b"\r\n\r\n")[2], "too_large")
             big = b"v 0 0 0\n" * (5 << 17)  # 5 MiB
             st, h, body = upload_raw(d, big, headers={"Transfer-Encoding": "chunked"})
             expect("chunked body past max-upload", st, 413, body, "too_large")
-            r = raw_socket(d.port, b"POST /api/models HTTP/1.1\r\nHost: x\r\nContent-Type: "
+            r = raw_socket(d.port, b"POST /api/models HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: "
                                    b"model/obj\r\nContent-Length: 10\r\n\r\nv 0 0 0\nv 1 0 0\n"
                                    b"f 1 2 3\n" * 10)
             expect("body longer than its Content-Length (the rest is not a request)",
@@ -663,7 +663,7 @@ def hostile_tests():
             st, h, body = d.request("POST", f"/api/models/{mid}", obj,
                                     {"Content-Type": "model/obj"})
             expect("POST onto a model", st, 405, body, "method")
-            r = raw_socket(d.port, b"GET /api/models HTTP/1.1\r\nHost: x\r\n" +
+            r = raw_socket(d.port, b"GET /api/models HTTP/1.1\r\nHost: 127.0.0.1\r\n" +
                            b"X-Long: " + b"a" * 200_000 + b"\r\n\r\n")
             expect("a 200 KB header line", status_of(r), 431, b"")
             print(f"  ({n[0]} hostile requests)")
@@ -692,7 +692,7 @@ def token_tests():
             st, h, body = vtd.upload_multipart(d, sample, headers={"Authorization": auth})
             check(f"token {auth!r}: 401, nothing stored", st == 401 and store_state(data) == {},
                   st)
-        r = raw_socket(d.port, b"POST /api/models HTTP/1.1\r\nHost: x\r\nContent-Type: model/obj"
+        r = raw_socket(d.port, b"POST /api/models HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: model/obj"
                                b"\r\nContent-Length: 100000000\r\nExpect: 100-continue\r\n\r\n")
         check("a wrong token is answered before the body (no 100 Continue)",
               status_of(r) == 401 and b"100 Continue" not in r, r[:100])

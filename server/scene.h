@@ -29,7 +29,8 @@
  *                             JSON: type and params as written)
  *   VTD_SCENE_MAX_VERTICES    vertices of all distinct primitives        VTD_SCENE_TOO_MUCH_WORK
  *                             together (each one also at most libvitrine's 4M)
- * A board of 1,000 parts and 5,000 trace segments builds about 0.2M vertices from 4 primitives.
+ * The board bench (1,000 parts from 20 models, 5,000 trace segments) builds 55,000 vertices
+ * from 3 primitives; with every part a labelled placeholder, 248,000 from 6.
  * Each distinct primitive is built once per check and once per compose, stopping as soon as the
  * total passes VTD_SCENE_MAX_VERTICES (a type whose size its parameters say is refused before
  * its mesh is allocated: vt_primitive_create_limited). */

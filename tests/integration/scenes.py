@@ -9,6 +9,7 @@ import struct
 import subprocess
 import sys
 import tempfile
+import time
 import urllib.parse
 import zlib
 
@@ -239,6 +240,87 @@ def main():
             check(f"invalid scene: 400 bad_scene saying '{words}'",
                   st == 400 and b.get("error") == "bad_scene" and words in b.get("message", ""),
                   (st, body[:300]))
+
+        # Texture overrides name this server's own paths only (finding 6): a protocol-relative
+        # URL, a backslash (read as '/'), a tab or newline (dropped by URL parsers), a scheme.
+        for url in ["//elsewhere.example/t.png", "/\\elsewhere.example/t.png",
+                    "/\t/elsewhere.example/t.png", "/\n/elsewhere.example/t.png",
+                    "https://elsewhere.example/t.png", "api/models/t.png",
+                    f"/api/models/{vase}/a\\b.png", "/a b.png", "/"]:
+            st, h, body = post(d, {"instances": [{"model": vase, "overrides": {
+                "plinth": {"texture": url}}}]})
+            b = json_body(body) or {}
+            check(f"a texture override {url!r}: 400 bad_scene, a URL path on this server",
+                  st == 400 and b.get("error") == "bad_scene" and
+                  "instances[0].overrides.plinth.texture: a URL path on this server" in
+                  b.get("message", ""), (st, body[:300]))
+
+        # Scene work is bounded and linear (finding 2): 100,000 copies of one box compose into
+        # one instanced node (the quadratic compose took minutes), and the limits answer 413
+        # (too many instances) or 422 (too much geometry) naming the limit. The bound of 60 s is
+        # for the quadratic case only: the machine may be slow and sanitized.
+        many = {"name": "many boxes", "instances": [
+            {"primitive": {"type": "box", "params": {"w": 0.5}},
+             "translation": [i % 100, i // 100 % 100, i // 10000]} for i in range(100000)]}
+        t0 = time.monotonic()
+        st, h, body = post(d, many)
+        mid = (json_body(body) or {}).get("id")
+        st2, h2, body2 = d.request("GET", f"/api/scenes/{mid}/scene.gltf", timeout=300)
+        st3, _, body3 = d.request("GET", f"/api/scenes/{mid}/instances.bin", timeout=300)
+        took = time.monotonic() - t0
+        g = json_body(body2) or {}
+        inst = [n for n in g.get("nodes", [])
+                if "EXT_mesh_gpu_instancing" in n.get("extensions", {})]
+        counts = [g["accessors"][n["extensions"]["EXT_mesh_gpu_instancing"]["attributes"][a]]
+                  ["count"] for n in inst for a in ("TRANSLATION", "ROTATION", "SCALE")]
+        group = [n for n in g.get("nodes", [])
+                 if n.get("extras", {}).get("vitrine", {}).get("instances")]
+        check(f"a scene of 100,000 boxes: 201, scene.gltf one instanced node of 100,000 copies, "
+              f"instances.bin 100,000 transforms ({took:.1f} s)",
+              st == 201 and st2 == 200 and st3 == 200 and len(inst) == 1 and
+              counts == [100000] * 3 and len(body3) == 100000 * 10 * 4 and len(group) == 1 and
+              len(group[0]["extras"]["vitrine"]["instances"]) == 100000 and
+              group[0]["extras"]["vitrine"]["instances"][99999]["instance"] == 99999 and
+              len(g.get("meshes", [])) == 1 and took < 60,
+              (st, st2, st3, len(inst), counts, len(body3), took, body[:200], body2[:200]))
+        tx = struct.unpack_from("<3f", body3, 12 * 12345) if len(body3) >= 12 * 12346 else None
+        check("its transforms are the instances' translations, in order",
+              tx == (12345 % 100, 12345 // 100 % 100, 12345 // 10000), tx)
+
+        over = {"instances": [{"primitive": {"type": "box"}}] * 100001}
+        st, h, body = post(d, over)
+        b = json_body(body) or {}
+        check("100,001 instances: 413 naming the limit of 100000",
+              st == 413 and "more than 100000" in b.get("message", ""), (st, body[:300]))
+
+        t0 = time.monotonic()
+        distinct = {"instances": [{"primitive": {"type": "box", "params": {"w": 1 + i / 1000}},
+                                   "translation": [i % 100, 0, i // 100]} for i in range(20000)]}
+        st, h, body = post(d, distinct)
+        b = json_body(body) or {}
+        took = time.monotonic() - t0
+        check(f"20,000 distinct boxes: 422 naming the limit of 10000 distinct primitives, at the "
+              f"first one past it ({took:.1f} s)",
+              st == 422 and "instances[10000].primitive: more than 10000 distinct primitives" in
+              b.get("message", "") and took < 60, (st, body[:300], took))
+        def sphere(segments):
+            return {"primitive": {"type": "sphere", "params": {"segments": segments}}}
+        spheres = {"instances": [sphere(1800 + 2 * i) for i in range(3)]}
+        st, h, body = post(d, spheres)
+        b = json_body(body) or {}
+        check("three spheres of 1.6M vertices each: 422, the third past the 4194304 vertices a "
+              "scene's primitives have in all",
+              st == 422 and
+              b.get("message", "").startswith("instances[2].primitive: sphere: more than") and
+              "4194304 vertices in all" in b.get("message", ""), (st, body[:300]))
+        st, h, body = post(d, {"instances": [sphere(4096)]})
+        b = json_body(body) or {}
+        check("one sphere over libvitrine's 4M vertices: 422 naming it",
+              st == 422 and "more than 4194304 vertices" in b.get("message", ""), (st, body[:300]))
+        # Each distinct primitive counts once: 10,000 copies of a 16,000-vertex sphere fit.
+        st, h, body = post(d, {"instances": [sphere(176)] * 10000})
+        check("10,000 copies of one large sphere: 201 (a primitive counts once)", st == 201,
+              (st, body[:300]))
 
         # Replace, then delete.
         st, h, body = d.request("GET", f"/api/scenes/{sid}/scene.gltf")

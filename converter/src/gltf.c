@@ -561,7 +561,7 @@ static void out_abort(struct out_file *o)
 
 /* Writes the buffer in the order plan() laid it out: each primitive's vertices then indices,
  * each padded to 4 bytes, then (GLB) the images. */
-static bool write_buffers(const struct vt_model *m, struct out_file *o, uint8_t **imgs,
+static bool write_buffers(const struct vt_model *m, struct out_file *o, const uint8_t **imgs,
                           const size_t *img_sizes)
 {
     for (uint32_t i = 0; i < m->prim_count; i++) {
@@ -659,7 +659,7 @@ enum vt_status vt_gltf_write(const struct vt_model *m, const char *dir, enum vt_
         return VT_ERR_IO;
     bool glb = layout == VT_GLTF_BINARY;
     enum vt_status st = VT_OK;
-    uint8_t **imgs = calloc(m->texture_count + 1, sizeof *imgs);
+    const uint8_t **imgs = calloc(m->texture_count + 1, sizeof *imgs);
     size_t *img_sizes = calloc(m->texture_count + 1, sizeof *img_sizes);
     struct layout_plan p;
     memset(&p, 0, sizeof p);
@@ -669,21 +669,10 @@ enum vt_status vt_gltf_write(const struct vt_model *m, const char *dir, enum vt_
         st = vt_fail_nomem(err);
         goto done;
     }
-    /* Texture bytes: converted PNGs from memory, PNG/JPEG copied from the file set. */
+    /* Texture bytes: as libvitrine encoded them when it read them (never the input's file). */
     for (uint32_t t = 0; t < m->texture_count; t++) {
-        const struct vt_texture *tx = &m->textures[t];
-        if (tx->png) {
-            imgs[t] = malloc(tx->png_size);
-            if (!imgs[t]) {
-                st = vt_fail_nomem(err);
-                goto done;
-            }
-            memcpy(imgs[t], tx->png, tx->png_size);
-            img_sizes[t] = tx->png_size;
-        } else if ((st = vt_fileset_read(m->files, (size_t)tx->file, &imgs[t], &img_sizes[t], 0,
-                                         err)) != VT_OK) {
-            goto done;
-        }
+        imgs[t] = m->textures[t].image;
+        img_sizes[t] = m->textures[t].image_size;
     }
     if (!plan(m, glb, img_sizes, &p)) {
         st = vt_fail_nomem(err);
@@ -761,10 +750,6 @@ enum vt_status vt_gltf_write(const struct vt_model *m, const char *dir, enum vt_
         }
     }
 done:
-    if (imgs) {
-        for (uint32_t t = 0; t < m->texture_count; t++)
-            free(imgs[t]);
-    }
     free(imgs);
     free(img_sizes);
     plan_free(&p);

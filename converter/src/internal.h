@@ -332,8 +332,9 @@ struct vt_texture {
     long file;
     char *out_name; /* name written next to the model */
     char *mime;
-    uint8_t *png; /* converted data when not PNG/JPEG, else NULL (copied as is) */
-    size_t png_size;
+    uint8_t *image; /* the file's bytes as libvitrine encoded them (JPEG for a JPEG, else PNG):
+                       never the input's own */
+    size_t image_size;
     bool clamp;
     uint32_t shares; /* 1 + index of the texture whose file this one reuses, or 0 */
 };

@@ -219,8 +219,9 @@ static bool header_size(const uint8_t *d, size_t n, uint64_t *w, uint64_t *h)
 }
 
 /* What stb_image's header check cannot see: a PNG whose chunks, CRCs or compressed pixels
- * are broken, a JPEG cut short, a BMP whose pixels are missing. PNG and JPEG are copied to the
- * output as they are, so a viewer would meet the damage. NULL if none is found. */
+ * are broken, a JPEG cut short, a BMP whose pixels are missing. stb_image decodes some of these
+ * into garbage (or zeroed) pixels rather than failing; found here, the texture is dropped with
+ * the reason. NULL if none is found. */
 static const char *png_problem(const uint8_t *d, size_t n)
 {
     size_t i = 8;
@@ -400,7 +401,7 @@ static bool add_texture(struct vt_model *model, struct vt_texture *tx, bool ok)
         free(tx->name);
         free(tx->mime);
         free(tx->out_name);
-        free(tx->png);
+        free(tx->image);
         return false;
     }
     model->textures[model->texture_count++] = *tx;
@@ -451,13 +452,13 @@ enum vt_status vt_textures_prepare(struct vt_model *model, const struct vt_limit
                 tx.name = vt_strndup(o->name, strlen(o->name));
                 tx.mime = vt_strndup(o->mime, strlen(o->mime));
                 tx.out_name = vt_strndup(o->out_name, strlen(o->out_name));
-                if (o->png) {
-                    tx.png = malloc(o->png_size);
-                    if (tx.png)
-                        memcpy(tx.png, o->png, o->png_size);
-                    tx.png_size = o->png_size;
+                if (o->image) {
+                    tx.image = malloc(o->image_size);
+                    if (tx.image)
+                        memcpy(tx.image, o->image, o->image_size);
+                    tx.image_size = o->image_size;
                 }
-                if (!add_texture(model, &tx, !o->png || tx.png))
+                if (!add_texture(model, &tx, !o->image || tx.image))
                     return vt_fail_nomem(err);
                 found = model->texture_count - 1;
             }
@@ -522,26 +523,24 @@ enum vt_status vt_textures_prepare(struct vt_model *model, const struct vt_limit
                 memset(&tx, 0, sizeof tx);
                 tx.file = ref->file;
                 tx.clamp = ref->clamp;
-                tx.name = vt_strndup(fname, strlen(fname));
-                if (is_png(data, size) || is_jpeg(data, size)) {
-                    bool png = is_png(data, size);
-                    tx.mime = vt_strndup(png ? "image/png" : "image/jpeg", png ? 9 : 10);
-                    tx.out_name = output_name(model, fname, png ? "png" : "jpg");
-                } else {
-                    tx.png = vt_image_to_png(data, size, &tx.png_size);
-                    if (!tx.png) {
-                        vt_warn(&model->warnings, VT_WARN_TEXTURE, mat->source, mat->line, 0,
-                                "texture '%.200s' could not be decoded (%s); ignored", fname,
-                                vt_image_failure());
-                        free(data);
-                        free(tx.name);
-                        ref->file = -1;
-                        continue;
-                    }
-                    tx.mime = vt_strndup("image/png", 9);
-                    tx.out_name = output_name(model, fname, "png");
-                }
+                /* Every image is decoded here and written as we encode it (JPEG as JPEG, the rest
+                 * as PNG): what a viewer or the thumbnail renderer reads later is never the
+                 * uploader's bytes, only pixels that one full decode accepted. */
+                enum vt_image_kind kind = VT_IMAGE_OTHER;
+                tx.image = vt_image_reencode(data, size, &kind, &tx.image_size);
                 free(data);
+                if (!tx.image) {
+                    vt_warn(&model->warnings, VT_WARN_TEXTURE, mat->source, mat->line, 0,
+                            "texture '%.200s' (%s of material '%.200s') could not be decoded "
+                            "(%s); ignored",
+                            fname, slot_names[s], mat->name, vt_image_failure());
+                    ref->file = -1;
+                    continue;
+                }
+                bool jpeg = kind == VT_IMAGE_JPEG;
+                tx.name = vt_strndup(fname, strlen(fname));
+                tx.mime = vt_strndup(jpeg ? "image/jpeg" : "image/png", jpeg ? 10 : 9);
+                tx.out_name = output_name(model, fname, jpeg ? "jpg" : "png");
                 if (!add_texture(model, &tx, true))
                     return vt_fail_nomem(err);
                 found = model->texture_count - 1;
@@ -740,7 +739,7 @@ void vt_model_destroy(struct vt_model *model)
         free(model->textures[i].name);
         free(model->textures[i].out_name);
         free(model->textures[i].mime);
-        free(model->textures[i].png);
+        free(model->textures[i].image);
     }
     free(model->textures);
     vt_warnings_free(&model->warnings);

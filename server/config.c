@@ -87,6 +87,12 @@ static const struct setting settings[] = {
      "threads that do requests' heavy work (compose a scene, build a primitive, list pages)"},
     {"http-queue", K_UINT, AT(http_queue), 1, 100000,
      "requests waiting for those threads at most (then 503)"},
+    {"body-memory", K_BYTES, AT(body_memory), 1 << 20, UINT64_MAX,
+     "bytes of scene and board bodies held in memory at most, all together (then 503)"},
+    {"max-receiving", K_UINT, AT(max_receiving), 0, 100000,
+     "uploads receiving their bodies at once (0: workers + queue; then 503)"},
+    {"disk-reserve", K_BYTES, AT(disk_reserve), 0, UINT64_MAX,
+     "free bytes kept on the store's disk: an upload or scene that could pass it is 507"},
 };
 #define NSETTINGS (sizeof settings / sizeof settings[0])
 
@@ -370,6 +376,8 @@ int vtd_config_load(struct vtd_config *cfg, int argc, char **argv)
     cfg->primitive_vertices = 256u << 10;
     cfg->http_workers = 2;
     cfg->http_queue = 256;
+    cfg->body_memory = 256ull << 20;
+    cfg->disk_reserve = 1ull << 30;
     if (!cfg->listen || !cfg->data)
         return 2;
 

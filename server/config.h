@@ -50,6 +50,9 @@ struct vtd_config {
     unsigned primitive_vertices;  /* vertices one GET of a primitive may build [262144] */
     unsigned http_workers;        /* threads doing requests' heavy work (compose, build) [2] */
     unsigned http_queue;          /* such requests waiting at most; past it 503 [256] */
+    uint64_t body_memory;         /* scene bodies held in memory at most, all together [256M] */
+    unsigned max_receiving;       /* uploads receiving their bodies at once [0: workers + queue] */
+    uint64_t disk_reserve;        /* free bytes the store's disk keeps; writes past it 507 [1G] */
 };
 
 /* Fills cfg from the sources above. On a bad value prints a message naming its source

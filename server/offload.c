@@ -23,7 +23,7 @@ static void *pool_main(void *arg)
     struct vtd_offload *p = arg;
     /* Below the polling threads: on a busy machine a compose waits, a GET / does not (Linux
      * gives each thread its own nice value). */
-    setpriority(PRIO_PROCESS, (id_t)gettid(), 5);
+    setpriority(PRIO_PROCESS, (id_t)gettid(), 10);
     pthread_mutex_lock(&p->lock);
     for (;;) {
         while (!p->head && !p->stopping)

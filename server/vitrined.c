@@ -37,6 +37,7 @@
 #include <string.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
+#include <sys/statvfs.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -75,6 +76,8 @@ struct server {
     struct vtd_offload *pool;  /* heavy work of requests, off the polling threads */
     struct vtd_primcache *prims;
     atomic_ullong held; /* bytes of response bodies built in memory and not yet sent */
+    atomic_ullong bodies;    /* bytes of request bodies (scenes, boards) held in memory */
+    atomic_uint receiving;   /* uploads whose bodies are arriving */
     bool check_host;    /* Host must name this server (no token, or server-name set) */
     struct MHD_Daemon *daemon;
     int web;     /* directory fd of the viewer's files, or -1 */
@@ -130,6 +133,7 @@ struct request {
     char *part_name;                      /* the client's name of the part being written */
     unsigned status_err;                  /* an error found while reading the body */
     char err_code[32], err_msg[512];
+    bool counted_receiving; /* counted in sv->receiving */
     struct vtd_job job;
     atomic_bool job_done;
     bool job_queued;
@@ -1065,6 +1069,24 @@ static bool type_is(const char *ct, const char *want)
     return ct && strncasecmp(ct, want, n) == 0 && (ct[n] == 0 || ct[n] == ';' || ct[n] == ' ');
 }
 
+/* Room on the store's disk for `need` more bytes, disk-reserve kept free. */
+static bool disk_room(struct server *sv, uint64_t need)
+{
+    struct statvfs f;
+    if (!sv->cfg.disk_reserve || statvfs(vtd_store_root(sv->store), &f) != 0)
+        return true;
+    uint64_t free_bytes = (uint64_t)f.f_bavail * f.f_frsize;
+    return free_bytes > need && free_bytes - need >= sv->cfg.disk_reserve;
+}
+
+static void stop_receiving(struct server *sv, struct request *rq)
+{
+    if (rq->counted_receiving) {
+        atomic_fetch_sub(&sv->receiving, 1);
+        rq->counted_receiving = false;
+    }
+}
+
 /* The first call of POST /api/models: headers only. Answers at once what needs no body. */
 static enum MHD_Result upload_begin(struct server *sv, struct request *rq)
 {
@@ -1115,6 +1137,21 @@ static enum MHD_Result upload_begin(struct server *sv, struct request *rq)
         return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "busy",
                           "every converter is busy and the queue is full; try again shortly");
     }
+    /* Bodies being written to the disk at once: no more than can be converted soon. */
+    unsigned most = sv->cfg.max_receiving ? sv->cfg.max_receiving : sv->cfg.workers + sv->cfg.queue;
+    if (atomic_fetch_add(&sv->receiving, 1) >= most) {
+        atomic_fetch_sub(&sv->receiving, 1);
+        rq->retry_after = 10;
+        return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "busy",
+                          "as many uploads as this server takes at once are arriving "
+                          "(max-receiving); try again shortly");
+    }
+    rq->counted_receiving = true;
+    /* An upload may inflate to max-inflated beside its body: room for both, or 507. */
+    if (!disk_room(sv, sv->cfg.max_upload + sv->cfg.max_inflated))
+        return send_error(rq, MHD_HTTP_INSUFFICIENT_STORAGE, "disk_full",
+                          "the store's disk is nearly full (disk-reserve); the upload was not "
+                          "taken");
     struct vt_error err;
     if (vtd_stage_begin(sv->store, &rq->stage, &err) != VT_OK ||
         (rq->original = vtd_stage_subdir(rq->stage, "original")) < 0) {
@@ -2081,6 +2118,16 @@ static enum MHD_Result scene_begin(struct server *sv, struct request *rq, const 
     if (len && strtoull(len, NULL, 10) > SCENE_MAX_BODY)
         return send_error(rq, MHD_HTTP_CONTENT_TOO_LARGE, "too_large",
                           "a scene document is at most 16 MiB");
+    if (atomic_load(&sv->bodies) > sv->cfg.body_memory) {
+        rq->retry_after = 5;
+        return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "busy",
+                          "the server holds as many request bodies as it may (body-memory); try "
+                          "again shortly");
+    }
+    /* A scene stores its document and composes beside it (instances, primitives' buffers). */
+    if (!disk_room(sv, 8 * (uint64_t)SCENE_MAX_BODY))
+        return send_error(rq, MHD_HTTP_INSUFFICIENT_STORAGE, "disk_full",
+                          "the store's disk is nearly full (disk-reserve)");
     if (id)
         snprintf(rq->scene_id, sizeof rq->scene_id, "%s", id);
     rq->scene_body = true;
@@ -2097,9 +2144,23 @@ static enum MHD_Result scene_chunk(struct request *rq, const char *data, size_t 
     }
     if (rq->body_len + n + 1 > rq->body_cap) {
         size_t cap = (rq->body_len + n + 1) * 2;
+        if (cap > SCENE_MAX_BODY + 1)
+            cap = SCENE_MAX_BODY + 1;
+        /* Counted while held: past body-memory, the body is refused (its rest dropped). */
+        if (atomic_fetch_add(&rq->sv->bodies, cap - rq->body_cap) + (cap - rq->body_cap) >
+            rq->sv->cfg.body_memory) {
+            atomic_fetch_sub(&rq->sv->bodies, cap - rq->body_cap);
+            rq->scene_body = false;
+            rq->retry_after = 5;
+            return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "busy",
+                              "the server holds as many request bodies as it may (body-memory); "
+                              "try again shortly");
+        }
         char *b = realloc(rq->body, cap);
-        if (!b)
+        if (!b) {
+            atomic_fetch_sub(&rq->sv->bodies, cap - rq->body_cap);
             return MHD_NO;
+        }
         rq->body = b;
         rq->body_cap = cap;
     }
@@ -2908,6 +2969,15 @@ static struct conn *conn_of(struct MHD_Connection *c)
     return ci ? ci->socket_context : NULL;
 }
 
+static enum MHD_Result handle(struct server *sv, struct MHD_Connection *c, const char *url,
+                              const char *method, const char *upload_data, size_t *upload_size,
+                              struct request *rq);
+
+/* Every call of the handler on a polling thread is timed: one that takes longer than the
+ * event-thread budget (VTD_HANDLER_BUDGET_MS) is named in the log, as a bug to move to the
+ * pool. */
+#define VTD_HANDLER_BUDGET_MS 20.0
+
 static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const char *url,
                                   const char *method, const char *version, const char *upload_data,
                                   size_t *upload_size, void **con_cls)
@@ -2917,6 +2987,26 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
     struct request *rq = *con_cls; /* made by log_uri, which sees every request first */
     if (!rq)
         return MHD_NO;
+    struct timespec t0, c0, c1;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c0);
+    size_t had = *upload_size;
+    enum MHD_Result r = handle(sv, c, url, method, upload_data, upload_size, rq);
+    double ms = ms_since(&t0);
+    if (ms > VTD_HANDLER_BUDGET_MS) {
+        clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c1);
+        double cpu = (double)(c1.tv_sec - c0.tv_sec) * 1e3 + (double)(c1.tv_nsec - c0.tv_nsec) / 1e6;
+        fprintf(stderr, "vitrined: req=%lu %s %s: a handler call took %.1f ms on the polling "
+                        "thread (%.1f ms of CPU; %zu body bytes)\n",
+                rq->id, rq->method, rq->uri, ms, cpu, had);
+    }
+    return r;
+}
+
+static enum MHD_Result handle(struct server *sv, struct MHD_Connection *c, const char *url,
+                              const char *method, const char *upload_data, size_t *upload_size,
+                              struct request *rq)
+{
     if (!rq->seen) {
         rq->seen = true;
         rq->c = c;
@@ -2941,6 +3031,7 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
         }
         if (!rq->job_queued) {
             conn_phase(sv, rq, CONN_WORKING);
+            stop_receiving(sv, rq);
             return upload_finish(sv, rq);
         }
         if (!atomic_load(&rq->job_done))
@@ -2969,6 +3060,10 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
 
 static void free_request(struct request *rq)
 {
+    if (rq->sv) {
+        stop_receiving(rq->sv, rq);
+        atomic_fetch_sub(&rq->sv->bodies, rq->body_cap);
+    }
     free(rq->t_body);
     vtd_primcache_release((void *)rq->t_prim);
     for (size_t i = 0; i < rq->nargs; i++) {

@@ -94,3 +94,12 @@ test('hardening', python3,
   suite : 'integration',
   timeout : 600,
   depends : integration_deps)
+
+# Abuse (issue 14): GET / stays fast while every heavy route runs; RSS, descriptors and disk
+# stay under their ceilings while 480 connections send the worst anonymous requests.
+test('abuse', python3,
+  args : [files('abuse.py')],
+  env : integration_env,
+  suite : 'integration',
+  timeout : 900,
+  depends : integration_deps)

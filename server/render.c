@@ -10,7 +10,7 @@
 
 #include "internal.h" /* vt_fail */
 #include "shaders.h"  /* the shaders/ files, embedded at build time */
-#include "stb_impl.h" /* vt_image_decode_rgba, vt_png_encode */
+#include "stb_impl.h" /* vt_image_kind, vt_image_decode_rgba, vt_png_encode */
 
 #include <EGL/egl.h>
 #include <EGL/eglext.h>
@@ -846,6 +846,9 @@ static bool upload_image(struct vtr_scene *s, struct texture *tx, const uint8_t 
     uint8_t *px = NULL;
     if (!bytes) {
         *warning = "an image could not be read";
+    } else if (vt_image_kind(bytes, n) == VT_IMAGE_OTHER) {
+        /* The converter writes PNG and JPEG only: stb's BMP and TGA readers are never run. */
+        *warning = "an image is neither a PNG nor a JPEG";
     } else if (!vt_image_info(bytes, n, &w, &h, &comp) || w > MAX_TEXTURE_SIDE ||
                h > MAX_TEXTURE_SIDE) {
         *warning = "an image is not a PNG, JPEG, BMP or TGA of at most 8192x8192";
@@ -873,6 +876,13 @@ static bool upload_image(struct vtr_scene *s, struct texture *tx, const uint8_t 
 static void load_override(struct loader *ld, struct vtr_scene *s, struct texture *tx,
                           const char *uri, size_t *budget, const char **warning)
 {
+    /* Only a texture the converter wrote (NAME.png or NAME.jpg beside a model.gltf), never
+     * another of the model's files (model.bin holds bytes an upload chose) read as an image. */
+    size_t ul = strlen(uri);
+    if (ul < 5 || (strcmp(uri + ul - 4, ".png") != 0 && strcmp(uri + ul - 4, ".jpg") != 0)) {
+        *warning = "a texture override names no texture of a model";
+        return;
+    }
     struct file_map m = {0};
     struct vt_error quiet = {0};
     struct vt_error *keep = ld->err;

@@ -1,20 +1,31 @@
 /* vitrined-render: the thumbnail renderer, a long-lived child of vitrined.
  *
- *     vitrined-render [--memory BYTES] [--cache-bytes BYTES]
+ *     vitrined-render [--memory BYTES] [--cache-bytes BYTES] [--read DIR]... [--write DIR]
  *
- * It opens one EGL context and compiles the shaders once, says so on stdout, then takes jobs
- * on stdin, one line each, and answers each with one line on stdout:
+ * It opens one EGL context and compiles the shaders once, confines itself (below), says so on
+ * stdout, then takes jobs on stdin, one line each, and answers each with one line on stdout:
  *
  *     render <TAB> GLTF <TAB> OUT.png <TAB> W <TAB> H <TAB> YAW <TAB> PITCH <TAB> RRGGBB
  *            [<TAB> ROOT]   (a scene: its URIs may go up the tree, within ROOT)
  *     -> ok <TAB> BYTES <TAB> LOAD_MS <TAB> DRAW_MS <TAB> ENCODE_MS
  *     -> error <TAB> CODE <TAB> MESSAGE          (the model cannot be drawn: CODE is a vt status)
  *
- *     at start: ready <TAB> FINGERPRINT (16 hex digits) <TAB> DESCRIPTION
+ *     at start: ready <TAB> FINGERPRINT (16 hex digits) <TAB> DESCRIPTION <TAB> CONFINEMENT
  *           or: fatal <TAB> MESSAGE, and exit status 3
  *
+ * CONFINEMENT is "landlock N" (the ABI in force), or "none: WHY" where the kernel has no
+ * Landlock or no --write was given. Before EGL starts, the process sets no_new_privs and its
+ * limits (no core files, --memory of address space, FSIZE_LIMIT bytes a file) and confines
+ * itself with Landlock (two stages: see "Confinement" below). When it reads its first job it
+ * may only read (files and directories) beneath each --read DIR and MESA_SHADER_CACHE_DIR, and
+ * read, create, write and remove regular files in --write DIR (no directories, links, devices,
+ * sockets or FIFOs there); no other file, no execve, no TCP connection or port (ABI 4), no
+ * signal or abstract socket outside itself (ABI 6). A kernel without Landlock leaves it held
+ * by its limits only; Landlock failing where the kernel has it is fatal.
+ *
  * OUT.png is written beside itself under a temporary name, fsynced and renamed into place: a
- * reader sees the whole file or none. Loaded models stay in GL memory (most recently used
+ * reader sees the whole file or none. (vitrined names an OUT inside --write DIR and moves the
+ * file from there to where thumbnails live.) Loaded models stay in GL memory (most recently used
  * first, at most --cache-bytes, default 1 GiB) so that more views of one model skip the load;
  * a model is reloaded when its .gltf changes (inode or mtime). The process dies with vitrined
  * (PR_SET_PDEATHSIG); vitrined kills it when a job takes too long and starts another. */
@@ -26,15 +37,18 @@
 
 #include <errno.h>
 #include <fcntl.h>
+#include <linux/landlock.h>
 #include <math.h>
 #include <signal.h>
 #include <stdbool.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/prctl.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
+#include <sys/syscall.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -47,6 +61,8 @@
 #endif
 
 #define MAX_SCENES 16
+#define MAX_READ_DIRS 8
+#define FSIZE_LIMIT   ((rlim_t)64 << 20) /* a 2048x2048 PNG is at most ~13 MB */
 
 struct cached {
     char *path;
@@ -231,6 +247,163 @@ static void job(struct vtr_renderer *r, char *line)
         printf("ok\t%zu\t%.1f\t%.1f\t%.1f\n", n, load_ms, t.draw + t.read, t.encode);
 }
 
+/* ---- Confinement ---------------------------------------------------------------------------
+ *
+ * Landlock, as vitrined-worker's sandbox() but in two stages, because Landlock binds the thread
+ * that asks and the threads it makes afterwards, not threads that already run, and EGL starts
+ * Mesa's threads (llvmpipe's rasterisers, the shader cache's writer). Stage one, before EGL
+ * starts: what a driver reads (the system's libraries and data, /proc, /sys, /dev; a few files
+ * of /etc), the store's --read directories; writes only to --write, Mesa's shader cache and
+ * /dev/dri. Every thread is bound by it. Stage two, once EGL runs and before any job is read,
+ * on the thread that reads the jobs (and every thread it makes): read --read and the shader
+ * cache, write --write, nothing else. The jobs' bytes (JSON, buffers, images) are only ever
+ * handled by that thread; Mesa's own threads see GL's commands and data. */
+
+/* struct landlock_ruleset_attr as of ABI 6 (newer than Debian's headers). */
+struct ruleset_attr {
+    uint64_t handled_access_fs, handled_access_net, scoped;
+};
+
+#define FS_READ     (LANDLOCK_ACCESS_FS_READ_FILE | LANDLOCK_ACCESS_FS_READ_DIR)
+#define FS_TRUNCATE (1ull << 14) /* LANDLOCK_ACCESS_FS_TRUNCATE, ABI 3 */
+#define FS_OUT                                                                                     \
+    (FS_READ | LANDLOCK_ACCESS_FS_WRITE_FILE | LANDLOCK_ACCESS_FS_MAKE_REG |                       \
+     LANDLOCK_ACCESS_FS_REMOVE_FILE | FS_TRUNCATE)
+
+struct rule {
+    const char *path;
+    uint64_t access; /* of a directory; a file's rule keeps only the rights a file has */
+};
+
+#define MAX_RULES (MAX_READ_DIRS + 24)
+
+struct rules {
+    struct rule r[MAX_RULES];
+    int n;
+};
+
+static void add(struct rules *rs, const char *path, uint64_t access)
+{
+    if (path && *path && rs->n < MAX_RULES)
+        rs->r[rs->n++] = (struct rule){path, access};
+}
+
+/* The Landlock ABI here: 0 none. */
+static int landlock_abi(void)
+{
+    int abi = (int)syscall(SYS_landlock_create_ruleset, NULL, 0, LANDLOCK_CREATE_RULESET_VERSION);
+    return abi > 0 ? abi : 0;
+}
+
+/* Restricts the calling thread (and those it makes) to rs: every file-system right of the ABI
+ * is handled, so what rs does not grant is denied; no TCP (ABI 4); no signals or abstract
+ * sockets beyond the domain (ABI 6). A path that does not exist is skipped. */
+static bool restrict_to(const struct rules *rs, int abi)
+{
+    uint64_t fs = (LANDLOCK_ACCESS_FS_MAKE_SYM << 1) - 1; /* every right of ABI 1 */
+    if (abi >= 2)
+        fs |= LANDLOCK_ACCESS_FS_REFER;
+    if (abi >= 3)
+        fs |= FS_TRUNCATE;
+    struct ruleset_attr attr = {fs, 0, 0};
+    size_t attr_size = sizeof attr.handled_access_fs;
+    if (abi >= 4) {
+        attr.handled_access_net = 3; /* BIND_TCP | CONNECT_TCP: none allowed */
+        attr_size = 2 * sizeof(uint64_t);
+    }
+    if (abi >= 6) {
+        attr.scoped = 3; /* ABSTRACT_UNIX_SOCKET | SIGNAL */
+        attr_size = sizeof attr;
+    }
+    int ruleset = (int)syscall(SYS_landlock_create_ruleset, &attr, attr_size, 0);
+    if (ruleset < 0)
+        return false;
+    const uint64_t file_rights = LANDLOCK_ACCESS_FS_EXECUTE | LANDLOCK_ACCESS_FS_WRITE_FILE |
+                                 LANDLOCK_ACCESS_FS_READ_FILE | FS_TRUNCATE;
+    bool ok = true;
+    for (int i = 0; ok && i < rs->n; i++) {
+        struct landlock_path_beneath_attr pb = {rs->r[i].access & fs, -1};
+        pb.parent_fd = open(rs->r[i].path, O_PATH | O_CLOEXEC);
+        struct stat st;
+        if (pb.parent_fd < 0 || fstat(pb.parent_fd, &st) != 0) {
+            ok = errno == ENOENT || errno == ENOTDIR;
+        } else {
+            if (!S_ISDIR(st.st_mode))
+                pb.allowed_access &= file_rights;
+            ok = syscall(SYS_landlock_add_rule, ruleset, LANDLOCK_RULE_PATH_BENEATH, &pb, 0) == 0;
+        }
+        if (pb.parent_fd >= 0)
+            close(pb.parent_fd);
+    }
+    ok = ok && syscall(SYS_landlock_restrict_self, ruleset, 0) == 0;
+    int e = errno;
+    close(ruleset);
+    errno = e;
+    return ok;
+}
+
+/* What a sanitizer's report reads: /proc/self/..., the binary, the system's symbolizer. */
+static void sanitizer_rules(struct rules *rs)
+{
+#ifdef RENDER_ASAN
+    static char self_dir[4096];
+    ssize_t sn = readlink("/proc/self/exe", self_dir, sizeof self_dir - 1);
+    self_dir[sn > 0 ? sn : 0] = 0;
+    char *slash = strrchr(self_dir, '/');
+    if (slash)
+        *slash = 0;
+    add(rs, "/proc", FS_READ);
+    add(rs, "/usr", FS_READ | LANDLOCK_ACCESS_FS_EXECUTE);
+    add(rs, self_dir, FS_READ);
+#else
+    (void)rs;
+#endif
+}
+
+/* Stage one (see above). */
+static bool confine_process(const char *const *reads, int nreads, const char *write, int abi)
+{
+    struct rules rs = {.n = 0};
+    static const char *const system[] = {"/usr",
+                                         "/lib",
+                                         "/lib64",
+                                         "/lib32",
+                                         "/proc",
+                                         "/sys",
+                                         "/dev",
+                                         "/etc/ld.so.cache",
+                                         "/etc/drirc",
+                                         "/etc/glvnd",
+                                         "/etc/nsswitch.conf",
+                                         "/etc/passwd",
+                                         "/etc/group",
+                                         "/etc/localtime"};
+    for (size_t i = 0; i < sizeof system / sizeof system[0]; i++)
+        add(&rs, system[i], FS_READ);
+    for (int i = 0; i < nreads; i++)
+        add(&rs, reads[i], FS_READ);
+    add(&rs, write, FS_OUT);
+    add(&rs, getenv("MESA_SHADER_CACHE_DIR"),
+        FS_OUT | LANDLOCK_ACCESS_FS_MAKE_DIR | LANDLOCK_ACCESS_FS_REMOVE_DIR);
+    add(&rs, "/dev/dri", FS_READ | LANDLOCK_ACCESS_FS_WRITE_FILE);
+    add(&rs, "/dev/null", LANDLOCK_ACCESS_FS_READ_FILE | LANDLOCK_ACCESS_FS_WRITE_FILE);
+    sanitizer_rules(&rs);
+    return restrict_to(&rs, abi);
+}
+
+/* Stage two (see above). The shader cache is only read from this thread: Mesa's cache writer,
+ * a thread of stage one, still stores the shaders compiled for jobs. */
+static bool confine_jobs(const char *const *reads, int nreads, const char *write, int abi)
+{
+    struct rules rs = {.n = 0};
+    for (int i = 0; i < nreads; i++)
+        add(&rs, reads[i], FS_READ);
+    add(&rs, write, FS_OUT);
+    add(&rs, getenv("MESA_SHADER_CACHE_DIR"), FS_READ);
+    sanitizer_rules(&rs);
+    return restrict_to(&rs, abi);
+}
+
 static bool parse_bytes(const char *s, size_t *out)
 {
     char *end;
@@ -245,14 +418,21 @@ static bool parse_bytes(const char *s, size_t *out)
 int main(int argc, char **argv)
 {
     size_t memory = 0;
+    const char *reads[MAX_READ_DIRS], *write = NULL;
+    int nreads = 0;
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--memory") && i + 1 < argc && parse_bytes(argv[i + 1], &memory)) {
             i++;
         } else if (!strcmp(argv[i], "--cache-bytes") && i + 1 < argc &&
                    parse_bytes(argv[i + 1], &cache_limit)) {
             i++;
+        } else if (!strcmp(argv[i], "--read") && i + 1 < argc && nreads < MAX_READ_DIRS) {
+            reads[nreads++] = argv[++i];
+        } else if (!strcmp(argv[i], "--write") && i + 1 < argc && !write) {
+            write = argv[++i];
         } else {
-            fprintf(stderr, "usage: vitrined-render [--memory BYTES] [--cache-bytes BYTES]\n");
+            fprintf(stderr, "usage: vitrined-render [--memory BYTES] [--cache-bytes BYTES] "
+                            "[--read DIR]... [--write DIR]\n");
             return 2;
         }
     }
@@ -260,16 +440,26 @@ int main(int argc, char **argv)
     if (getppid() == 1)
         return 1; /* the parent is gone already */
     signal(SIGPIPE, SIG_IGN);
-    struct rlimit core = {0, 0};
-    setrlimit(RLIMIT_CORE, &core);
+    setvbuf(stdout, NULL, _IOLBF, 0);
+    /* Limits and no_new_privs before EGL loads anything. */
+    struct rlimit core = {0, 0}, fsize = {FSIZE_LIMIT, FSIZE_LIMIT};
 #ifdef RENDER_ASAN
     memory = 0; /* ASan reserves terabytes of shadow: no address-space limit under it */
 #endif
-    if (memory) {
-        struct rlimit as = {memory, memory};
-        setrlimit(RLIMIT_AS, &as);
+    struct rlimit as = {memory, memory};
+    if (prctl(PR_SET_NO_NEW_PRIVS, 1, 0, 0, 0) != 0 || setrlimit(RLIMIT_CORE, &core) != 0 ||
+        setrlimit(RLIMIT_FSIZE, &fsize) != 0 || (memory && setrlimit(RLIMIT_AS, &as) != 0)) {
+        printf("fatal\tcannot set its limits: %s\n", strerror(errno));
+        return 3;
     }
-    setvbuf(stdout, NULL, _IOLBF, 0);
+    int abi = write ? landlock_abi() : 0;
+    const char *mesa = getenv("MESA_SHADER_CACHE_DIR");
+    if (abi && mesa && *mesa)
+        mkdir(mesa, 0700); /* Mesa would make it later, when stage one no longer lets it */
+    if (abi && !confine_process(reads, nreads, write, abi)) {
+        printf("fatal\tcannot confine itself (Landlock): %s\n", strerror(errno));
+        return 3;
+    }
     struct vtr_renderer *r;
     struct vt_error err = {0};
     if (vtr_open(&r, &err) != VT_OK) {
@@ -278,7 +468,20 @@ int main(int argc, char **argv)
         printf("fatal\t%s\n", buf);
         return 3;
     }
-    printf("ready\t%016llx\t%s\n", (unsigned long long)vtr_fingerprint(r), vtr_description(r));
+    /* Every byte of a job is read under these rules. */
+    if (abi && !confine_jobs(reads, nreads, write, abi)) {
+        printf("fatal\tcannot confine itself (Landlock): %s\n", strerror(errno));
+        return 3;
+    }
+    char confinement[64];
+    if (abi)
+        snprintf(confinement, sizeof confinement, "landlock %d", abi);
+    else
+        snprintf(confinement, sizeof confinement, "none: %s",
+                 write ? "this kernel has no Landlock"
+                       : "vitrined named no directory to write (--write)");
+    printf("ready\t%016llx\t%s\t%s\n", (unsigned long long)vtr_fingerprint(r), vtr_description(r),
+           confinement);
     char *line = NULL;
     size_t cap = 0;
     ssize_t n;

@@ -4,8 +4,10 @@
 
 #include "store.h" /* vtd_write_all */
 
+#include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
+#include <limits.h>
 #include <poll.h>
 #include <pthread.h>
 #include <signal.h>
@@ -13,6 +15,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <sys/syscall.h>
 #include <sys/wait.h>
 #include <time.h>
@@ -35,6 +38,7 @@ struct renderer {
     size_t have;
     struct vtd_thumb_job *job; /* running now (for merging identical jobs) */
     double failed_at;          /* when it last could not start */
+    char dir[PATH_MAX];        /* "" or DATA/cache/render-N: the one place it may write */
 };
 
 struct vtd_thumbs {
@@ -47,9 +51,75 @@ struct vtd_thumbs {
     bool stopping, answered; /* answered: a renderer said ready or fatal */
     int cancel[2];           /* written at stop: wakes threads blocked reading a renderer */
     char fingerprint[17], description[256], unavailable[512];
+    char reads[2][PATH_MAX]; /* DATA/models, DATA/scenes: what renderers may read */
+    bool told;               /* the renderers' confinement was logged */
+    char **env;              /* the renderers' environment */
     struct renderer *r;
     unsigned n;
 };
+
+/* What a renderer may see of vitrined's environment: what EGL, Mesa and the GPU drivers read,
+ * locale, time zone and the sanitizers' options. Not VITRINED_TOKEN or any other setting. */
+static char **renderer_env(void)
+{
+    static const char *const keep[] = {"PATH=",
+                                       "LANG=",
+                                       "LC_",
+                                       "TZ=",
+                                       "HOME=",
+                                       "XDG_CACHE_HOME=",
+                                       "LD_LIBRARY_PATH=",
+                                       "MESA_",
+                                       "LIBGL_",
+                                       "GALLIUM_",
+                                       "LP_",
+                                       "EGL_",
+                                       "__EGL_",
+                                       "__GLX_",
+                                       "__GL_",
+                                       "__NV_",
+                                       "DRI_PRIME=",
+                                       "ASAN_OPTIONS=",
+                                       "UBSAN_OPTIONS=",
+                                       "LSAN_OPTIONS=",
+                                       "ASAN_SYMBOLIZER_PATH="};
+    size_t n = 0;
+    for (char **e = environ; *e; e++)
+        n++;
+    char **out = calloc(n + 1, sizeof *out);
+    if (!out)
+        return NULL;
+    size_t k = 0;
+    for (char **e = environ; *e; e++) {
+        for (size_t i = 0; i < sizeof keep / sizeof keep[0]; i++) {
+            if (strncmp(*e, keep[i], strlen(keep[i])) == 0) {
+                out[k++] = *e;
+                break;
+            }
+        }
+    }
+    return out;
+}
+
+/* DATA/cache/render-N, made (0700) and emptied: what a renderer that died left is gone. */
+static bool clean_dir(const char *dir)
+{
+    if (mkdir(dir, 0700) != 0 && errno != EEXIST)
+        return false;
+    int fd = open(dir, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+    DIR *d = fd >= 0 ? fdopendir(fd) : NULL;
+    if (!d) {
+        if (fd >= 0)
+            close(fd);
+        return false;
+    }
+    struct dirent *e;
+    while ((e = readdir(d)))
+        if (strcmp(e->d_name, ".") != 0 && strcmp(e->d_name, "..") != 0)
+            unlinkat(fd, e->d_name, 0); /* it can make nothing but files */
+    closedir(d);
+    return true;
+}
 
 static double now_s(void)
 {
@@ -154,7 +224,18 @@ static bool spawn(struct renderer *r, char *msg, size_t size)
     char mem[24], cache[24];
     snprintf(mem, sizeof mem, "%llu", (unsigned long long)t->cfg.memory);
     snprintf(cache, sizeof cache, "%llu", (unsigned long long)t->cfg.cache_bytes);
-    char *argv[] = {t->path, "--memory", mem, "--cache-bytes", cache, NULL};
+    char *argv[] = {t->path,     "--memory", mem,         "--cache-bytes", cache,  "--read",
+                    t->reads[0], "--read",   t->reads[1], "--write",       r->dir, NULL};
+    if (!r->dir[0]) {
+        argv[5] = NULL; /* not confined: no data directory */
+    } else if (!clean_dir(r->dir)) {
+        snprintf(msg, size, "cannot make %.300s: %s", r->dir, strerror(errno));
+        close(in[0]);
+        close(in[1]);
+        close(out[0]);
+        close(out[1]);
+        return false;
+    }
     posix_spawn_file_actions_t fa;
     posix_spawn_file_actions_init(&fa);
     posix_spawn_file_actions_adddup2(&fa, in[0], 0);
@@ -168,7 +249,7 @@ static bool spawn(struct renderer *r, char *msg, size_t size)
     posix_spawnattr_setsigdefault(&attr, &all);
     posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF);
     pid_t pid;
-    int rc = posix_spawn(&pid, t->path, &fa, &attr, argv, environ);
+    int rc = posix_spawn(&pid, t->path, &fa, &attr, argv, t->env);
     posix_spawn_file_actions_destroy(&fa);
     posix_spawnattr_destroy(&attr);
     close(in[0]);
@@ -186,8 +267,13 @@ static bool spawn(struct renderer *r, char *msg, size_t size)
     char line[1024];
     int got = read_line(r, line, sizeof line, now_s() + READY_SECONDS);
     if (got == 1 && !strncmp(line, "ready\t", 6) && strlen(line) > 23 && line[22] == '\t') {
+        /* ready, fingerprint, description, confinement ("landlock N" or "none: why") */
+        char *conf = strchr(line + 23, '\t');
+        if (conf)
+            *conf++ = 0;
         pthread_mutex_lock(&t->lock);
-        bool first = !t->fingerprint[0];
+        bool first = !t->fingerprint[0], tell = !t->told;
+        t->told = true;
         memcpy(t->fingerprint, line + 6, 16);
         t->fingerprint[16] = 0;
         snprintf(t->description, sizeof t->description, "%.250s", line + 23);
@@ -195,6 +281,15 @@ static bool spawn(struct renderer *r, char *msg, size_t size)
         t->answered = true;
         pthread_cond_broadcast(&t->ready);
         pthread_mutex_unlock(&t->lock);
+        if (tell && conf && !strncmp(conf, "landlock ", 9))
+            fprintf(stderr,
+                    "vitrined: thumbnail renderers are confined by Landlock: they read the store's "
+                    "models/ and scenes/ and write only in cache/render-N/\n");
+        else if (tell)
+            fprintf(stderr,
+                    "vitrined: warning: thumbnail renderers are not confined (%s): they are held "
+                    "by their resource limits only\n",
+                    conf && !strncmp(conf, "none: ", 6) ? conf + 6 : "an older renderer");
         if (first && t->cfg.on_ready)
             t->cfg.on_ready(t->cfg.user);
         return true;
@@ -220,9 +315,14 @@ static void run(struct renderer *r, struct vtd_thumb_job *job)
 {
     struct vtd_thumbs *t = r->t;
     double t0 = now_s();
-    char line[13000];
+    char line[13000], out[PATH_MAX + 16];
+    /* A confined renderer writes into its own directory; the PNG is moved to job->out below. */
+    if (r->dir[0])
+        snprintf(out, sizeof out, "%s/job.png", r->dir);
+    else
+        snprintf(out, sizeof out, "%s", job->out);
     int n = snprintf(line, sizeof line, "render\t%s\t%s\t%d\t%d\t%.2f\t%.2f\t%s%s%s\n", job->gltf,
-                     job->out, job->width, job->height, job->yaw, job->pitch, job->background,
+                     out, job->width, job->height, job->yaw, job->pitch, job->background,
                      job->root[0] ? "\t" : "", job->root);
     if (n <= 0 || (size_t)n >= sizeof line || strpbrk(job->gltf, "\t\n") ||
         strpbrk(job->out, "\t\n") || strpbrk(job->root, "\t\n")) {
@@ -275,6 +375,24 @@ static void run(struct renderer *r, struct vtd_thumb_job *job)
         if (sscanf(answer + 3, "%zu\t%lf\t%lf\t%lf", &bytes, &job->load_ms, &job->draw_ms,
                    &job->encode_ms) != 4)
             job->load_ms = job->draw_ms = job->encode_ms = 0;
+        /* The renderer made out (it can make nothing but regular files there); it takes its
+         * place here, where the renderer cannot write. */
+        struct stat st;
+        const char *why = NULL;
+        if (!r->dir[0])
+            return;
+        if (lstat(out, &st) != 0)
+            why = strerror(errno);
+        else if (!S_ISREG(st.st_mode))
+            why = "not a regular file";
+        else if (rename(out, job->out) != 0)
+            why = strerror(errno);
+        if (why) {
+            job->outcome = VTD_THUMB_FAILED;
+            snprintf(job->message, sizeof job->message,
+                     "cannot move the renderer's PNG to %.400s: %s", job->out, why);
+            unlink(out);
+        }
         return;
     }
     if (got == 1 && !strncmp(answer, "error\t", 6)) {
@@ -440,11 +558,21 @@ struct vtd_thumbs *vtd_thumbs_start(const struct vtd_thumbs_config *cfg)
     t->n = cfg->renderers ? cfg->renderers : 1;
     t->path = strdup(cfg->renderer);
     t->r = calloc(t->n, sizeof *t->r);
-    if (!t->path || !t->r || pipe2(t->cancel, O_CLOEXEC) != 0) {
+    t->env = renderer_env();
+    if (!t->path || !t->r || !t->env || pipe2(t->cancel, O_CLOEXEC) != 0) {
         free(t->path);
         free(t->r);
+        free(t->env);
         free(t);
         return NULL;
+    }
+    if (cfg->data) {
+        char cache[PATH_MAX];
+        snprintf(cache, sizeof cache, "%s/cache", cfg->data);
+        if (mkdir(cache, 0750) != 0 && errno != EEXIST)
+            fprintf(stderr, "vitrined: thumbnails: cannot make %s: %s\n", cache, strerror(errno));
+        snprintf(t->reads[0], sizeof t->reads[0], "%s/models", cfg->data);
+        snprintf(t->reads[1], sizeof t->reads[1], "%s/scenes", cfg->data);
     }
     pthread_mutex_init(&t->lock, NULL);
     pthread_cond_init(&t->wake, NULL);
@@ -454,6 +582,8 @@ struct vtd_thumbs *vtd_thumbs_start(const struct vtd_thumbs_config *cfg)
     unsigned started = 0;
     for (unsigned i = 0; i < t->n; i++) {
         t->r[i] = (struct renderer){.t = t, .index = i, .to = -1, .from = -1, .pidfd = -1};
+        if (cfg->data)
+            snprintf(t->r[i].dir, sizeof t->r[i].dir, "%s/cache/render-%u", cfg->data, i);
         if (pthread_create(&t->r[i].thread, NULL, renderer_main, &t->r[i]) != 0)
             break;
         started++;
@@ -615,5 +745,6 @@ void vtd_thumbs_free(struct vtd_thumbs *t)
     pthread_cond_destroy(&t->ready);
     free(t->path);
     free(t->r);
+    free(t->env);
     free(t);
 }

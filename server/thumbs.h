@@ -1,7 +1,10 @@
 /* Thumbnail jobs: long-lived renderer processes (vitrined-render), each driven by a thread of
  * its own, and one queue in front of them (requests first, then the default thumbnails made
  * after uploads). A job that crashes or outlasts the timeout fails (and its renderer is killed
- * and started again); vitrined keeps serving. Identical jobs in flight are rendered once. */
+ * and started again); vitrined keeps serving. Identical jobs in flight are rendered once.
+ * Renderers decode the store's images, so they are confined: they see a few harmless
+ * environment variables (never the token), read the store and write only a directory of their
+ * own; this side moves each finished PNG to its place (see vtd_thumbs_config.data). */
 #ifndef VITRINE_SERVER_THUMBS_H
 #define VITRINE_SERVER_THUMBS_H
 
@@ -39,6 +42,10 @@ struct vtd_thumb_job {
 
 struct vtd_thumbs_config {
     const char *renderer; /* path of vitrined-render */
+    /* The data directory. Each renderer then reads only DATA/models and DATA/scenes and writes
+     * only into DATA/cache/render-N/ (Landlock, where the kernel has it); finished PNGs are
+     * moved from there to the job's out. NULL: renderers are not confined, and write to out. */
+    const char *data;
     unsigned renderers, queue, timeout_seconds;
     uint64_t memory, cache_bytes;
     /* Called once, on a renderer's thread, when the first renderer is ready (the fingerprint

@@ -54,6 +54,28 @@ if have_thumbnails
     depends : integration_deps)
 endif
 
+# Issue 14, finding 5. Every texture decoded and encoded anew at upload: the stored PNGs and
+# JPEG are not the uploaded bytes, carry no chunk, comment or byte beyond the image, decode to
+# the same pixels; a GIF named .png and a cut PNG are warnings; the thumbnail draws the rest.
+confine_env = integration_env
+confine_env.set('ASAN_OPTIONS', 'halt_on_error=1:abort_on_error=1:detect_leaks=0')
+test('confine-textures', python3,
+  args : [files('confine_textures.py')],
+  env : confine_env,
+  suite : 'integration',
+  timeout : 300,
+  depends : integration_deps)
+# The renderer confined: no_new_privs, no token, Landlock; the same renderer asked to write
+# into the store, the shader cache or /tmp, or to read outside the store, is refused (EACCES).
+if have_thumbnails
+  test('confine-renderer', python3,
+    args : [files('confine_renderer.py')],
+    env : confine_env,
+    suite : ['integration', 'thumbnails'],
+    timeout : 300,
+    depends : integration_deps)
+endif
+
 # GET /api/primitives/{type}.gltf|.bin: every type fetched as a client would and validated.
 test('primitives', python3,
   args : [files('primitives.py')],

@@ -35,6 +35,7 @@
 #include "internal.h" /* vt_fail */
 #include "store.h"    /* vtd_write_all */
 
+#include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <linux/landlock.h>
@@ -275,7 +276,8 @@ struct rule {
     uint64_t access; /* of a directory; a file's rule keeps only the rights a file has */
 };
 
-#define MAX_RULES (MAX_READ_DIRS + 24)
+#define MAX_NV_NODES 16
+#define MAX_RULES (MAX_READ_DIRS + MAX_NV_NODES + 24)
 
 struct rules {
     struct rule r[MAX_RULES];
@@ -387,6 +389,18 @@ static bool confine_process(const char *const *reads, int nreads, const char *wr
         FS_OUT | LANDLOCK_ACCESS_FS_MAKE_DIR | LANDLOCK_ACCESS_FS_REMOVE_DIR);
     add(&rs, "/dev/dri", FS_READ | LANDLOCK_ACCESS_FS_WRITE_FILE);
     add(&rs, "/dev/null", LANDLOCK_ACCESS_FS_READ_FILE | LANDLOCK_ACCESS_FS_WRITE_FILE);
+    /* NVIDIA's driver opens its device nodes read-write, straight under /dev. */
+    static char nv[MAX_NV_NODES][64];
+    DIR *dev = opendir("/dev");
+    struct dirent *e;
+    for (int k = 0; dev && k < MAX_NV_NODES && (e = readdir(dev));) {
+        if (strncmp(e->d_name, "nvidia", 6) != 0 || strlen(e->d_name) > 40)
+            continue;
+        snprintf(nv[k], sizeof nv[k], "/dev/%s", e->d_name);
+        add(&rs, nv[k++], LANDLOCK_ACCESS_FS_READ_FILE | LANDLOCK_ACCESS_FS_WRITE_FILE);
+    }
+    if (dev)
+        closedir(dev);
     sanitizer_rules(&rs);
     return restrict_to(&rs, abi);
 }

@@ -974,7 +974,7 @@ static int new_source(struct vtd_store *store, struct out *o, struct sources *ss
         if (vt_primitive_gltf(pm, uri, &json, &pbin, &pn, &err) == VT_OK) {
             g = cJSON_Parse(json);
             if (keep)
-                keep(user, k, pbin, pn);
+                keep(user, k, pm, pbin, pn);
             free(json);
             free(pbin);
         }

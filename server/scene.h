@@ -81,12 +81,14 @@ bool vtd_scene_texture_url_ok(const char *url);
  * /api/scenes/ID/scene.gltf: the models' buffers and images at ../../models/ID/..., the
  * primitives' at primitive/INDEX.bin (the first instance of each), the transforms at
  * instances.bin. */
-/* keep (may be NULL) is handed each primitive's buffer as it is made, by its instance index
- * (what primitive/INDEX.bin holds): the thumbnail renderer's copy is written from it.
+/* keep (may be NULL) is handed each primitive's mesh and buffer as they are made, by its
+ * instance index (what primitive/INDEX.bin holds): the daemon writes primitive/INDEX.bin and
+ * its own manifest primitive/INDEX.gltf from them, which the viewer and the renderer read.
  * Linear in the scene (each distinct model read once, each distinct primitive built once);
  * the limits above hold here too (a document stored before them fails with msg). No state is
  * shared between calls: threads may compose at once. */
-typedef void (*vtd_scene_buffer_fn)(void *user, int index, const uint8_t *data, size_t n);
+typedef void (*vtd_scene_buffer_fn)(void *user, int index, const struct vt_primitive_mesh *mesh,
+                                    const uint8_t *data, size_t n);
 bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf, uint8_t **bin,
                        size_t *bin_size, vtd_scene_buffer_fn keep, void *user, char *msg,
                        size_t size);

@@ -218,8 +218,21 @@ enum vt_status vtd_store_open(struct vtd_store **out, const char *root, struct v
         rewinddir(d);
         struct dirent *e;
         while ((e = readdir(d))) {
-            if (is_temp_name(e->d_name))
+            size_t n = strlen(e->d_name);
+            if (is_temp_name(e->d_name)) {
                 unlinkat(s->scenes, e->d_name, 0);
+            } else if (n == VTD_ID_LEN + 2 && !strcmp(e->d_name + VTD_ID_LEN, ".d")) {
+                /* A scene's composed files are written without fsync (they are a cache of
+                 * its document, made again on demand): after a crash any of them may be
+                 * empty, so none counts until composed again (ID.d/version says which
+                 * version the others are of). */
+                int sd = openat(s->scenes, e->d_name,
+                                O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+                if (sd >= 0) {
+                    unlinkat(sd, "version", 0);
+                    close(sd);
+                }
+            }
         }
         closedir(d);
     } else if (d2 >= 0) {
@@ -982,11 +995,13 @@ enum vt_status vtd_scene_file_write_for(struct vtd_store *s, const char *id,
             close(top);
         return fail(err, VT_ERR_IO, rel, "%s", strerror(e));
     }
-    /* Written whole under a name of its own, flushed, then renamed: a reader sees the old
-     * file or the new one, and two writers of one file each write their own. */
+    /* Written whole under a name of its own, then renamed: a reader sees the old file or the
+     * new one, and two writers of one file each write their own. Not fsynced: these are a
+     * cache (a scene at its primitive cap would fsync 10,000 files); the store forgets every
+     * scene's ID.d/version at open, so nothing a crash left unflushed is served. */
     char tmp[200];
     int fd = create_temp(dir, name, tmp, sizeof tmp);
-    bool ok = fd >= 0 && vtd_write_all(fd, data, n) && fsync(fd) == 0;
+    bool ok = fd >= 0 && vtd_write_all(fd, data, n);
     int e = errno;
     if (fd >= 0 && close(fd) != 0 && ok) {
         ok = false;

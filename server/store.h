@@ -108,9 +108,12 @@ enum vt_status vtd_scene_list(struct vtd_store *store, char (**ids)[VTD_ID_LEN +
 
 /* A scene's rendering and composed files, ROOT/scenes/ID.d/ (removed with the scene and when it
  * is replaced): rel is NAME or SUBDIR/NAME, plain names each (vtd_name_valid): "scene.gltf",
- * "instances.bin", "primitive/3.bin", "primitive/3.gltf", "models.txt". Each is written whole
- * under a temporary name of its own, fsynced and renamed: a reader sees the old file or the new
- * one, never part of one, and concurrent writers of one file each publish a whole one.
+ * "instances.bin", "primitive/3.bin", "primitive/3.gltf", "models". Each is written whole
+ * under a temporary name of its own and renamed: a reader sees the old file or the new one,
+ * never part of one, and concurrent writers of one file each publish a whole one. They are not
+ * fsynced (a cache of the document: a scene at its primitive cap would fsync 10,000 files);
+ * vtd_store_open removes every scene's ID.d/version, so that nothing a crash left unflushed
+ * counts as composed.
  *
  * vtd_scene_file_write_for publishes only while the scene is still the version it was made
  * from (version: the stat vtd_scene_read filled; NULL for no check), in the same lock as a

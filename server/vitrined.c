@@ -159,6 +159,7 @@ struct request {
     const char *t_type;
     const struct vtd_prim *t_prim; /* a built primitive (referenced) */
     bool t_gltf;                   /* its manifest, not its buffer */
+    bool t_from_file;              /* a scene's primitive: composed into t_file, serve that */
     char t_file[48];               /* a scene's composed file to serve (ID.d/...) */
     struct stat t_st;              /* the scene document's, for ETags */
     struct thumb_view t_view;      /* a scene thumbnail's view */
@@ -1930,21 +1931,36 @@ static char *scene_models(const cJSON *doc)
     return out;
 }
 
-/* Where compose's primitive buffers go: ID.d/primitive/INDEX.bin (what scene.gltf names). */
+/* Where compose's primitives go: ID.d/primitive/INDEX.bin (what scene.gltf names) and
+ * INDEX.gltf, the primitive's own manifest (buffer INDEX.bin beside it), which the viewer
+ * fetches: a GET of either then serves a file. Only into the version they were made from. */
 struct scene_files {
     struct vtd_store *store;
     const char *id;
+    const struct stat *version;
     bool ok;
 };
 
-static void keep_scene_file(void *user, int index, const uint8_t *data, size_t n)
+static void keep_scene_file(void *user, int index, const struct vt_primitive_mesh *mesh,
+                            const uint8_t *data, size_t n)
 {
     struct scene_files *f = user;
-    char rel[48];
+    char rel[48], uri[32];
     struct vt_error err;
+    if (!f->ok)
+        return;
     snprintf(rel, sizeof rel, "primitive/%d.bin", index);
-    if (f->ok && vtd_scene_file_write(f->store, f->id, rel, data, n, &err) != VT_OK)
-        f->ok = false;
+    f->ok = vtd_scene_file_write_for(f->store, f->id, f->version, rel, data, n, &err) == VT_OK;
+    char *json = NULL;
+    uint8_t *bin = NULL;
+    size_t size;
+    snprintf(uri, sizeof uri, "%d.bin", index);
+    snprintf(rel, sizeof rel, "primitive/%d.gltf", index);
+    f->ok = f->ok && vt_primitive_gltf(mesh, uri, &json, &bin, &size, &err) == VT_OK &&
+            vtd_scene_file_write_for(f->store, f->id, f->version, rel, json, strlen(json),
+                                     &err) == VT_OK;
+    free(json);
+    free(bin);
 }
 
 /* What the list shows of a scene: {"name", "instances"}. */
@@ -1993,7 +2009,7 @@ static bool scene_composed(struct request *rq, const char *id, struct stat *st, 
         char *json = NULL, *models = NULL, *summary = NULL, stamp[64];
         uint8_t *data = NULL;
         size_t size = 0;
-        struct scene_files files = {sv->store, id, true};
+        struct scene_files files = {sv->store, id, st, true};
         if (!vtd_scene_compose(sv->store, doc, &json, &data, &size, keep_scene_file, &files, msg,
                                sizeof msg)) {
             cJSON_Delete(doc);
@@ -2004,16 +2020,20 @@ static bool scene_composed(struct request *rq, const char *id, struct stat *st, 
         summary = scene_summary(doc);
         scene_stamp(st, stamp);
         struct vt_error err;
-        bool ok = files.ok && models && summary &&
-                  vtd_scene_file_write(sv->store, id, "instances.bin", data, size, &err) == VT_OK &&
-                  vtd_scene_file_write(sv->store, id, "scene.gltf", json, strlen(json), &err) ==
-                      VT_OK &&
-                  vtd_scene_file_write(sv->store, id, "summary.json", summary, strlen(summary),
-                                       &err) == VT_OK &&
-                  vtd_scene_file_write(sv->store, id, "models", models, strlen(models), &err) ==
-                      VT_OK &&
-                  vtd_scene_file_write(sv->store, id, "version", stamp, strlen(stamp), &err) ==
-                      VT_OK;
+        /* Each only into this version's ID.d (a PUT meanwhile moves it away), version last. */
+        struct {
+            const char *rel;
+            const void *data;
+            size_t n;
+        } out[] = {{"instances.bin", data, size},
+                   {"scene.gltf", json, strlen(json)},
+                   {"summary.json", summary, summary ? strlen(summary) : 0},
+                   {"models", models, models ? strlen(models) : 0},
+                   {"version", stamp, strlen(stamp)}};
+        bool ok = files.ok && models && summary;
+        for (size_t i = 0; ok && i < sizeof out / sizeof out[0]; i++)
+            ok = vtd_scene_file_write_for(sv->store, id, st, out[i].rel, out[i].data, out[i].n,
+                                          &err) == VT_OK;
         free(json);
         free(data);
         free(models);
@@ -2324,6 +2344,14 @@ static void run_scene_file(struct vtd_task *t)
     scene_composed(rq, rq->scene_id, &rq->t_st, NULL);
 }
 
+static enum MHD_Result serve_scene_file(struct request *rq, int fd, const struct stat *st)
+{
+    const char *dot = strrchr(rq->t_file, '.');
+    const char *type = dot && !strcmp(dot, ".gltf") ? "model/gltf+json" : "application/octet-stream";
+    struct file_opts o = {type, "no-cache", NULL, -1, {0}, NULL};
+    return serve_fd(rq, fd, st, &o);
+}
+
 static enum MHD_Result answer_scene_file(struct server *sv, struct request *rq)
 {
     if (rq->t_code[0])
@@ -2335,10 +2363,7 @@ static enum MHD_Result answer_scene_file(struct server *sv, struct request *rq)
         return send_error(rq, MHD_HTTP_SERVICE_UNAVAILABLE, "busy",
                           "the scene changed while it was composed; try again");
     }
-    const char *type = !strcmp(rq->t_file, "scene.gltf") ? "model/gltf+json"
-                                                         : "application/octet-stream";
-    struct file_opts o = {type, "no-cache", NULL, -1, {0}, NULL};
-    return serve_fd(rq, fd, &st, &o);
+    return serve_scene_file(rq, fd, &st);
 }
 
 /* GET .../primitive/INDEX.gltf|.bin: one instance's primitive (its manifest names INDEX.bin
@@ -2349,6 +2374,17 @@ static void run_scene_primitive(struct vtd_task *t)
     char *text;
     size_t n;
     struct stat st;
+    /* Not composed yet (or not since a start): composing writes it, if it is the first
+     * instance of its primitive; the answer then serves the file. */
+    if (!scene_composed(rq, rq->scene_id, &st, NULL))
+        return;
+    int fd;
+    struct stat fst;
+    if (vtd_scene_open_file(rq->sv->store, rq->scene_id, rq->t_file, &fd, &fst, NULL) == VT_OK) {
+        close(fd);
+        rq->t_from_file = true;
+        return;
+    }
     if (task_over_budget(rq))
         return;
     if (vtd_scene_read(rq->sv->store, rq->scene_id, &text, &n, &st, NULL) != VT_OK) {
@@ -2383,9 +2419,10 @@ static void run_scene_primitive(struct vtd_task *t)
 
 static enum MHD_Result answer_scene_primitive(struct server *sv, struct request *rq)
 {
-    (void)sv;
     if (rq->t_code[0])
         return send_error(rq, rq->t_status, rq->t_code, rq->t_msg);
+    if (rq->t_from_file)
+        return answer_scene_file(sv, rq);
     const struct vtd_prim *p = rq->t_prim;
     rq->t_prim = NULL;
     return send_prim(rq, p, rq->t_gltf, "no-cache");
@@ -2439,6 +2476,12 @@ static enum MHD_Result scene_route(struct server *sv, struct request *rq, const 
         (!strcmp(ext, "gltf") || !strcmp(ext, "bin"))) {
         rq->t_offset = (size_t)index;
         rq->t_gltf = ext[0] == 'g';
+        snprintf(rq->t_file, sizeof rq->t_file, "primitive/%d.%s", index, ext);
+        /* Composed already (the first instance of each distinct primitive): a file. */
+        int fd;
+        struct stat st;
+        if (vtd_scene_open_file(sv->store, id, rq->t_file, &fd, &st, NULL) == VT_OK)
+            return serve_scene_file(rq, fd, &st);
         return offload_big(sv, rq, run_scene_primitive, answer_scene_primitive);
     }
     if (strcmp(file, "scene.gltf") != 0 && strcmp(file, "instances.bin") != 0)

@@ -160,6 +160,15 @@ function instanceUrl(spec, i, firsts) {
   return `/api/scenes/${id}/primitive/${firsts.get(key)}.gltf`;
 }
 
+// A texture override is a path on this server ("/api/models/ID/a.png"), as the server checks
+// it: never "//elsewhere/..." nor a URL a browser would read so (a backslash, a space or a control
+// character, which it drops or takes for a slash). A document stored before the server checked
+// may hold one.
+function ownPath(url) {
+  return typeof url === 'string' && url.length <= 1000 && url[0] === '/' && url[1] !== '/' &&
+    !/[\\\s\x00-\x1f\x7f]/.test(url);
+}
+
 // Places a loaded instance as its spec says.
 function placeInstance(model, spec) {
   const t = spec.translation || [0, 0, 0], r = spec.rotation || [0, 0, 0];
@@ -172,7 +181,7 @@ function placeInstance(model, spec) {
   if (spec.color) model.setColor(...rgb(spec.color));
   for (const [geometry, o] of Object.entries(spec.overrides || {})) {
     if (o.color) model.setColor(...rgb(o.color), geometry);
-    if (o.texture) model.setTexture(o.texture, geometry).catch(() => {});
+    if (o.texture && ownPath(o.texture)) model.setTexture(o.texture, geometry).catch(() => {});
   }
   if (spec.texture_filter) model.setTextureFilter(spec.texture_filter);
   model.setPickable(spec.pickable !== false);

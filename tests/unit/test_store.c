@@ -406,6 +406,16 @@ static void scene_files_belong_to_the_version_they_were_made_from(void **state)
     assert_string_equal(got, "g2b");
     free(got);
 
+    /* Not fsynced, so a restart forgets which version they are of (version goes), keeping
+     * the rest to be written over. */
+    assert_int_equal(vtd_scene_file_write_for(s, id, &v2, "version", "v2", 2, &err), VT_OK);
+    vtd_store_close(s);
+    assert_int_equal(vtd_store_open(&s, root, &err), VT_OK);
+    assert_null(scene_file(s, id, "version", &st));
+    got = scene_file(s, id, "scene.gltf", &st);
+    assert_non_null(got);
+    free(got);
+
     /* Names: plain, one level, nothing hidden, no link followed. */
     const char *bad[] = {"../x", "a/b/c",      ".scene.gltf.0.tmp", "/etc/passwd",
                          "",     "primitive/", "primitive/..",      "a\\b"};

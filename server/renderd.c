@@ -277,7 +277,7 @@ struct rule {
 };
 
 #define MAX_NV_NODES 16
-#define MAX_RULES (MAX_READ_DIRS + MAX_NV_NODES + 24)
+#define MAX_RULES    (MAX_READ_DIRS + MAX_NV_NODES + 24)
 
 struct rules {
     struct rule r[MAX_RULES];
@@ -396,7 +396,7 @@ static bool confine_process(const char *const *reads, int nreads, const char *wr
     for (int k = 0; dev && k < MAX_NV_NODES && (e = readdir(dev));) {
         if (strncmp(e->d_name, "nvidia", 6) != 0 || strlen(e->d_name) > 40)
             continue;
-        snprintf(nv[k], sizeof nv[k], "/dev/%s", e->d_name);
+        snprintf(nv[k], sizeof nv[k], "/dev/%.40s", e->d_name);
         add(&rs, nv[k++], LANDLOCK_ACCESS_FS_READ_FILE | LANDLOCK_ACCESS_FS_WRITE_FILE);
     }
     if (dev)

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Runs the hostile-input corpus through `vitrine convert` and checks each case's expectation.
 
-    run_hostile.py --vitrine PATH [--timeout S] [--jobs N] [--filter REGEX] [--keep]
-                   [--verbose] [--no-strace]
+    run_hostile.py --vitrine PATH [--cpu-limit S] [--stall S] [--timeout S] [--jobs N]
+                   [--filter REGEX] [--keep] [--verbose] [--no-strace]
 
 The binary may also come from the VITRINE environment variable. Cases are the files
 cases/NAME.obj and the folders cases/NAME/ (whose main file is model.obj), plus the big ones
@@ -28,16 +28,32 @@ that gen.py writes at test time; expect.json holds one expectation per case:
                           [name] are made in the model folder at test time; "@OUTSIDE@" in .obj
                           and .mtl files is replaced by the folder that holds the model folder.
 
-Every case also checks: no hang (--timeout, default 20 s), no signal death, no sanitizer report
-on stderr, exit status 0 or 1, and that nothing outside the model's folder was read: the folder
-around the model holds sentinel files (secret.mtl, secret.png, secret.obj) whose marker must never
-appear in the output, stdout or stderr, a canary file that must survive and no CSH_RAN file may
-appear; /etc/passwd's first line must not appear either. Cases marked "isolation" are run a
-second time under strace (when it works here): after the model folder is opened, every file
-opened must lie inside the model folder (by its real path, so symbolic links count where they
-lead) or the output folder, no program may be executed and no socket opened.
+Every case also checks: no hang and no runaway work (see "Time limits" below), no signal death,
+no sanitizer report on stderr, exit status 0 or 1, and that nothing outside the model's folder
+was read: the folder around the model holds sentinel files (secret.mtl, secret.png, secret.obj)
+whose marker must never appear in the output, stdout or stderr, a canary file that must survive
+and no CSH_RAN file may appear; /etc/passwd's first line must not appear either. Cases marked
+"isolation" are run a second time under strace (when it works here): after the model folder is
+opened, every file opened must lie inside the model folder (by its real path, so symbolic links
+count where they lead) or the output folder, no program may be executed and no socket opened.
 
 Prints `ok CASE` or `FAIL CASE: why` per case, then `N passed, N failed`; exits 1 if any failed.
+
+Time limits. No case is judged by the wall clock alone, which a busy machine (a build on the
+other core) or a sanitizer build stretches: a case is stopped and fails when its processes
+  - have used more than --cpu-limit seconds of CPU time (default 20; runaway work: ear clipping
+    face_1000000_raised's million corners without the clipper's budget takes hours, with it
+    the case takes about 1.5 s of CPU optimised and 10 s under AddressSanitizer, measured by
+    tests/bench/hostile_timing.py);
+  - have used no CPU at all for --stall seconds (default 30) while still running: blocked,
+    e.g. on a FIFO or a lock;
+  - are still running after --timeout seconds of wall clock (default 3 times the CPU limit), a
+    backstop for a case that keeps using some CPU at a crawl.
+The CPU limit and the timeout are multiplied by the build's factor, 10 when the binary is
+built with a sanitizer (found in the binary itself), and all three by $VITRINE_TEST_TIME_SCALE
+if set (a number >= 1: valgrind, emulation, an unoptimised build, a very slow machine). The
+strace runs get three times as much. CPU time is that of the case's process group: every
+thread, and children waited for.
 """
 import argparse
 import concurrent.futures
@@ -51,6 +67,7 @@ import struct
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import zlib
 
@@ -213,7 +230,7 @@ def strace_works():
         return False
     try:
         r = subprocess.run(['strace', '-f', '-qq', '-o', os.devnull, 'true'], stdout=subprocess.DEVNULL,
-                           stderr=subprocess.DEVNULL, timeout=10)
+                           stderr=subprocess.DEVNULL, timeout=120)
         return r.returncode == 0
     except (OSError, subprocess.SubprocessError):
         return False
@@ -344,20 +361,113 @@ def stage(case, work):
     return outside, model, out, main
 
 
-def run_cmd(cmd, cwd, env, timeout):
-    t0 = time.monotonic()
-    p = subprocess.Popen(cmd, cwd=cwd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, start_new_session=True)
+SANITIZER_SYMBOLS = (b'__asan_init', b'__tsan_init', b'__msan_init', b'__hwasan_init')
+CLK_TCK = os.sysconf('SC_CLK_TCK')
+
+
+def env_time_scale():
+    """$VITRINE_TEST_TIME_SCALE: a number >= 1 that widens every time limit (default 1)."""
     try:
-        so, se = p.communicate(timeout=timeout)
-        return p.returncode, so, se, time.monotonic() - t0, False
-    except subprocess.TimeoutExpired:
+        k = float(os.environ.get('VITRINE_TEST_TIME_SCALE', '') or 1)
+    except ValueError:
+        return 1.0
+    return k if 1 <= k <= 1000 else 1.0
+
+
+def sanitized(binary):
+    """Is this executable built with a sanitizer (it imports the runtime's init symbol)?"""
+    try:
+        with open(binary, 'rb') as f:
+            data = f.read()
+    except OSError:
+        return False
+    return any(sym in data for sym in SANITIZER_SYMBOLS)
+
+
+class Limits:
+    """When a case is stopped: cpu seconds of CPU time, stall seconds without any, wall seconds."""
+    def __init__(self, cpu, stall, wall):
+        self.cpu, self.stall, self.wall = cpu, stall, wall
+
+    def times(self, k):
+        return Limits(self.cpu * k, self.stall * k, self.wall * k)
+
+
+def group_cpu(pgid):
+    """CPU seconds used so far by the live processes of group pgid (all their threads and the
+    children they have waited for), or None where /proc cannot tell."""
+    total, found = 0, False
+    try:
+        entries = os.listdir('/proc')
+    except OSError:
+        return None
+    for e in entries:
+        if not e.isdigit():
+            continue
         try:
-            os.killpg(p.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        so, se = p.communicate()
-        return None, so, se, time.monotonic() - t0, True
+            with open('/proc/%s/stat' % e, 'rb') as f:
+                data = f.read()
+            fields = data[data.rindex(b')') + 2:].split()
+            if int(fields[2]) != pgid:
+                continue
+            total += sum(int(x) for x in fields[11:15])  # utime stime cutime cstime
+            found = True
+        except (OSError, ValueError, IndexError):
+            continue
+    return total / CLK_TCK if found else None
+
+
+def run_cmd(cmd, cwd, env, limits):
+    """Runs cmd in a session of its own. Returns (rc, stdout, stderr, wall s, CPU s, stopped):
+    stopped is None, or why the case was killed: 'cpu', 'stall' or 'wall' (see Limits)."""
+    t0 = time.monotonic()
+    with tempfile.TemporaryFile() as fo, tempfile.TemporaryFile() as fe:
+        p = subprocess.Popen(cmd, cwd=cwd, env=env, stdin=subprocess.DEVNULL, stdout=fo, stderr=fe,
+                             start_new_session=True)
+        box = {}
+
+        def reap():  # os.wait4 gives the child's own CPU time, which Popen.wait does not
+            box['wait'] = os.wait4(p.pid, 0)
+
+        reaper = threading.Thread(target=reap, daemon=True)
+        reaper.start()
+        stopped, step, seen_cpu, progress = None, 0.1, -1.0, t0
+        while True:
+            reaper.join(step)
+            if not reaper.is_alive():
+                break
+            step = min(step * 2, 1.0)
+            now = time.monotonic()
+            cpu = group_cpu(p.pid)
+            if cpu is None or cpu > seen_cpu:
+                seen_cpu, progress = (cpu if cpu is not None else seen_cpu), now
+            if cpu is not None and cpu > limits.cpu:
+                stopped = 'cpu'
+            elif now - progress > limits.stall:
+                stopped = 'stall'
+            elif now - t0 > limits.wall:
+                stopped = 'wall'
+            if stopped:
+                try:
+                    os.killpg(p.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                reaper.join()
+                break
+        _pid, status, ru = box['wait']
+        p.returncode = os.waitstatus_to_exitcode(status)
+        fo.seek(0)
+        fe.seek(0)
+        return (p.returncode, fo.read(), fe.read(), time.monotonic() - t0, ru.ru_utime + ru.ru_stime,
+                stopped)
+
+
+def stopped_why(stopped, limits, dt, cpu, what=''):
+    if stopped == 'cpu':
+        return 'used more than %.3g s of CPU time%s (runaway work)' % (limits.cpu, what)
+    if stopped == 'stall':
+        return 'used no CPU for %.3g s%s (blocked: a hang)' % (limits.stall, what)
+    return 'still running after %.0f s%s (%.1f s of CPU time: a hang or runaway work)' % (dt, what, cpu)
 
 
 def first_line(b, n=160):
@@ -528,19 +638,20 @@ def describe(rc, stdout, stderr):
     return text
 
 
-def run_case(case, vitrine, work, timeout, use_strace, keep, verbose=False):
+def run_case(case, vitrine, work, limits, use_strace, keep, verbose=False):
     try:
         outside, model, out, main = stage(case, work)
     except Exception as e:  # a broken case is a failure, not a crash of the runner
         return 'cannot stage the case: %r' % e
     cmd = [vitrine, 'convert', main, '-o', out, '--json'] + case.exp.get('args', [])
     env = dict(os.environ)
-    rc, so, se, dt, hung = run_cmd(cmd, model, env, timeout)
+    rc, so, se, dt, cpu, stopped = run_cmd(cmd, model, env, limits)
+    case.wall, case.cpu = dt, cpu
     if verbose:
-        case.did = '%s (%.1f s)' % (describe(rc, so, se), dt)
+        case.did = '%s (%.1f s, %.1f s CPU)' % (describe(rc, so, se) if not stopped else 'stopped', dt, cpu)
     why = None
-    if hung:
-        why = 'timed out after %.0f s (hang or runaway work)' % timeout
+    if stopped:
+        why = stopped_why(stopped, limits, dt, cpu)
     elif rc < 0:
         why = 'killed by signal %d%s' % (-rc, (': ' + sanitizer_report(se)) if sanitizer_report(se) else '')
     elif sanitizer_report(se):
@@ -558,9 +669,10 @@ def run_case(case, vitrine, work, timeout, use_strace, keep, verbose=False):
         tenv['ASAN_OPTIONS'] = tenv.get('ASAN_OPTIONS', '') + ':detect_leaks=0'
         tcmd = ['strace', '-f', '-qq', '-y', '-s', '4096', '-o', trace,
                 '-e', 'trace=execve,open,openat,openat2,creat,socket,connect'] + cmd
-        rc2, so2, se2, _dt, hung2 = run_cmd(tcmd, model, tenv, timeout * 3)
-        if hung2:
-            why = 'timed out under strace'
+        slimits = limits.times(3)
+        rc2, so2, se2, dt2, cpu2, stopped2 = run_cmd(tcmd, model, tenv, slimits)
+        if stopped2:
+            why = stopped_why(stopped2, slimits, dt2, cpu2, ' under strace')
         elif os.path.exists(trace):
             problems = check_trace(trace, model, out, model)
             if problems:
@@ -575,7 +687,12 @@ def run_case(case, vitrine, work, timeout, use_strace, keep, verbose=False):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--vitrine', default=os.environ.get('VITRINE'), help='the vitrine binary (or $VITRINE)')
-    ap.add_argument('--timeout', type=float, default=20.0, help='seconds per case (default 20)')
+    ap.add_argument('--cpu-limit', type=float, default=20.0,
+                    help='CPU seconds per case (default 20), times the build factor and $VITRINE_TEST_TIME_SCALE')
+    ap.add_argument('--stall', type=float, default=30.0,
+                    help='seconds without CPU use that count as a hang (default 30), times $VITRINE_TEST_TIME_SCALE')
+    ap.add_argument('--timeout', type=float,
+                    help='wall-clock seconds per case (default 3 times the CPU limit), times the same factors')
     ap.add_argument('--jobs', type=int, default=max(1, min(4, os.cpu_count() or 1)))
     ap.add_argument('--filter', help='only cases whose name matches this regular expression')
     ap.add_argument('--keep', action='store_true', help='keep the work folders (and print where they are)')
@@ -595,6 +712,13 @@ def main():
         rx = re.compile(args.filter)
         cases = [c for c in cases if rx.search(c.name)]
         problems = [p for p in problems if rx.search(p[0])]
+    build = 10.0 if sanitized(vitrine) else 1.0
+    k = env_time_scale()
+    limits = Limits(args.cpu_limit * build * k, args.stall * k,
+                    (args.timeout if args.timeout else 3 * args.cpu_limit) * build * k)
+    if build != 1 or k != 1:
+        print('note: time limits per case: %.0f s of CPU, %.0f s without CPU, %.0f s in all '
+              '(sanitizer build: x%g, VITRINE_TEST_TIME_SCALE: x%g)' % (limits.cpu, limits.stall, limits.wall, build, k))
     use_strace = not args.no_strace and strace_works()
     if not use_strace:
         print('note: strace unavailable; isolation is checked with sentinel files only')
@@ -607,7 +731,7 @@ def main():
     order = sorted(cases, key=lambda c: (not c.exp.get('generated'), c.name))
     results = {}
     with concurrent.futures.ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        futs = {pool.submit(run_case, c, vitrine, work, args.timeout, use_strace, args.keep, args.verbose): c for c in order}
+        futs = {pool.submit(run_case, c, vitrine, work, limits, use_strace, args.keep, args.verbose): c for c in order}
         for fut in concurrent.futures.as_completed(futs):
             c = futs[fut]
             try:

@@ -21,10 +21,19 @@ unit_modules = [
   'primitive',
 ]
 
+# Time limits are hang backstops, not speed checks (a test that guards against runaway work
+# checks a work counter or CPU time, see unit_util.c): wide enough for AddressSanitizer at -O0
+# on a machine whose other core is busy (unit_obj: 15 s idle there, 2 s optimised).
+unit_timeout = (get_option('b_sanitize') != 'none' or get_option('buildtype') == 'debug') ? 600 : 120
+
 foreach mod : unit_modules
   exe = executable('unit_' + mod, 'test_' + mod + '.c',
     dependencies : [vitrine_dep, cmocka_dep] + (mod == 'store' ? [vtd_store_dep] : [])
       + (mod == 'mapcache' ? [vtd_mapcache_dep] : []),
     extra_files : 'unit_util.c')
-  test('unit_' + mod, exe, suite : 'unit', env : test_env, timeout : 60)
+  test('unit_' + mod, exe, suite : 'unit', env : test_env, timeout : unit_timeout)
 endforeach
+
+# Timings of the big-polygon cases (tests/bench/unit_timing.c): a benchmark, built here because
+# it needs the library's internals, never run by `meson test`.
+executable('bench_unit_timing', '../bench/unit_timing.c', dependencies : vitrine_dep)

@@ -673,7 +673,14 @@ static void obj_group_without_object_names_the_node(void **state)
     conv_free(&c);
 }
 
-static void obj_10000_corner_face_converts_quickly(void **state)
+/* A 10,000-corner star face (the default face limit; every other corner reflex) is ear-clipped
+ * within the clipper's budget: no triangulation warning, all 9,998 triangles. A triangulation
+ * that does several times today's point-in-triangle tests runs out of budget and warns, on
+ * any machine (test_triangulate.c's star uses 28% of it). The CPU-time bound (0.26 s
+ * optimised, 1.9 s under AddressSanitizer: tests/bench/unit_timing.c) is a backstop for work
+ * the budget does not count, such as a parser or de-duplication that turns quadratic on one
+ * long line. */
+static void obj_10000_corner_face_converts_within_budget(void **state)
 {
     (void)state;
     struct sbuf b = {0};
@@ -686,13 +693,13 @@ static void obj_10000_corner_face_converts_quickly(void **state)
     for (int i = 1; i <= 10000; i++)
         sb_printf(&b, " %d", i);
     sb_puts(&b, "\n");
-    double t0 = now_s();
+    double t0 = cpu_s();
     struct conv c;
     conv_ok(&c, b.p, NULL);
-    double dt = now_s() - t0;
+    double dt = cpu_s() - t0;
     assert_int_equal(conv_stats(&c).triangles, 9998);
-    if (dt > 5)
-        fail_msg("took %.2f s", dt);
+    assert_int_equal(count_warnings(c.m, VT_WARN_TRIANGULATION, 0), 0);
+    expect_cpu_within(dt, 5, "converting a 10,000-corner star face");
     conv_free(&c);
     sb_free(&b);
 }
@@ -1308,7 +1315,7 @@ int main(void)
         cmocka_unit_test(obj_zero_area_faces_dropped_and_counted),
         cmocka_unit_test(obj_bbox_ignores_dropped_faces),
         cmocka_unit_test(obj_group_without_object_names_the_node),
-        cmocka_unit_test(obj_10000_corner_face_converts_quickly),
+        cmocka_unit_test(obj_10000_corner_face_converts_within_budget),
         cmocka_unit_test(obj_error_string_formats),
         cmocka_unit_test(obj_limit_max_input_bytes),
         cmocka_unit_test(obj_limit_max_vertices),

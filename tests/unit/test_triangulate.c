@@ -57,7 +57,8 @@ static void newell(const struct poly *p, double out[3])
 struct tri_result {
     uint32_t count;
     double area, poly_area,
-        min_dot; /* min over triangles of (unit tri normal . unit poly normal) */
+        min_dot;      /* min over triangles of (unit tri normal . unit poly normal) */
+    bool over_budget; /* the ear clipper ran out of its test budget and fanned the rest */
 };
 
 /* Triangulates p and checks the basics: local indices, distinct corners, at most n-2. */
@@ -71,7 +72,7 @@ static struct tri_result run_triangulate(const struct poly *p)
     assert_true(t != UINT32_MAX);
     if (p->n >= 3)
         assert_true(t <= p->n - 2);
-    struct tri_result r = {t, 0, 0, 1};
+    struct tri_result r = {t, 0, 0, 1, s.over_budget};
     double pn[3];
     newell(p, pn);
     r.poly_area = len3(pn) / 2;
@@ -422,23 +423,68 @@ static void triangulate_repeated_corners_still_cover(void **state)
     poly_free(&p);
 }
 
-static void triangulate_10000_vertex_circle_quickly(void **state)
+static void circle(struct poly *p, uint32_t n)
+{
+    for (uint32_t i = 0; i < n; i++)
+        poly_add(p, 50 * cos(2 * M_PI * i / n), 50 * sin(2 * M_PI * i / n), 7);
+}
+
+/* The least CPU time of `runs` triangulations of the n-gon (the least: other processes and
+ * interrupts only ever add time). */
+static double circle_cpu(uint32_t n, int runs)
+{
+    struct poly p = {0};
+    circle(&p, n);
+    struct vt_tri_scratch s;
+    memset(&s, 0, sizeof s);
+    uint32_t *tris = malloc(((size_t)n + 1) * 3 * sizeof *tris);
+    assert_non_null(tris);
+    double best = INFINITY;
+    for (int r = 0; r < runs; r++) {
+        double t0 = cpu_s();
+        uint32_t t = vt_triangulate(p.pos, p.idx, p.n, tris, &s);
+        double dt = cpu_s() - t0;
+        assert_true(t != UINT32_MAX && t >= n - 10);
+        if (dt < best)
+            best = dt;
+    }
+    free(tris);
+    vt_tri_scratch_free(&s);
+    poly_free(&p);
+    return best;
+}
+
+/* A convex polygon is triangulated in linear time. Checked by how CPU time grows from 500 to
+ * 10,000 corners, not by a bound in seconds: linear work grows 20 times (measured 13-21, in
+ * optimised and AddressSanitizer builds), quadratic work (an ear clipper that tests every
+ * corner against every ear) 400 times; the test fails above 20^1.5 = 89. */
+static void triangulate_10000_vertex_circle_in_linear_time(void **state)
 {
     (void)state;
     struct poly p = {0};
-    for (int i = 0; i < 10000; i++)
-        poly_add(&p, 50 * cos(2 * M_PI * i / 10000), 50 * sin(2 * M_PI * i / 10000), 7);
-    double t0 = now_s();
+    circle(&p, 10000);
     struct tri_result r = run_triangulate(&p);
-    double dt = now_s() - t0;
     assert_true(r.count >= 9990);
+    assert_false(r.over_budget);
     expect_covers(&p, "circle");
-    if (dt > 0.5)
-        fail_msg("10,000-vertex circle took %.3f s", dt);
     poly_free(&p);
+
+    double small = circle_cpu(500, 41), big = circle_cpu(10000, 9);
+    double growth = big / fmax(small, 1e-7);
+    if (growth > 89.4)
+        fail_msg("triangulating 20 times the corners of a circle took %.0f times the CPU time "
+                 "(%.6f s for 500, %.6f s for 10,000): not linear",
+                 growth, small, big);
 }
 
-static void triangulate_10000_vertex_star_completes(void **state)
+/* A star (every other corner reflex) is ear-clipped within the clipper's budget of 10^8
+ * point-in-triangle tests. At 10,000 corners it uses about 28% of it (work grows as n^2 here;
+ * a star of 19,000 corners is past it: tests/bench/unit_timing.c --budget), so a clipper doing
+ * 3.6 times today's tests runs out (one that tests every corner against each ear, not only the
+ * reflex ones, does) and fans the rest, which folds the star over itself: over_budget and
+ * expect_covers fail, on any machine. The CPU-time bound is a backstop for work the budget
+ * does not count (0.25 s optimised, 2.1 s under AddressSanitizer). */
+static void triangulate_10000_vertex_star_within_budget(void **state)
 {
     (void)state;
     struct poly p = {0};
@@ -446,11 +492,12 @@ static void triangulate_10000_vertex_star_completes(void **state)
         double r = i % 2 ? 40 : 50;
         poly_add(&p, r * cos(2 * M_PI * i / 10000), r * sin(2 * M_PI * i / 10000), 0);
     }
-    double t0 = now_s();
+    double t0 = cpu_s();
+    struct tri_result r = run_triangulate(&p);
+    double dt = cpu_s() - t0;
+    assert_false(r.over_budget);
     expect_covers(&p, "star");
-    double dt = now_s() - t0;
-    if (dt > 5)
-        fail_msg("10,000-vertex star took %.3f s", dt);
+    expect_cpu_within(dt, 5, "triangulating a 10,000-vertex star");
     poly_free(&p);
 }
 
@@ -532,8 +579,8 @@ int main(void)
         cmocka_unit_test(triangulate_collinear_vertices),
         cmocka_unit_test(triangulate_degenerate_polygons_give_no_triangles),
         cmocka_unit_test(triangulate_repeated_corners_still_cover),
-        cmocka_unit_test(triangulate_10000_vertex_circle_quickly),
-        cmocka_unit_test(triangulate_10000_vertex_star_completes),
+        cmocka_unit_test(triangulate_10000_vertex_circle_in_linear_time),
+        cmocka_unit_test(triangulate_10000_vertex_star_within_budget),
         cmocka_unit_test(polygon_normal_is_newell_vector),
         cmocka_unit_test(polygon_normal_of_bow_tie_is_not_zero),
         cmocka_unit_test(triangulate_obj_concave_face_not_folded),

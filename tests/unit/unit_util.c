@@ -306,11 +306,63 @@ UNUSED static uint32_t prim_index(const struct vt_primitive *p, uint64_t i)
     return ((const uint32_t *)p->ibuf.data)[i];
 }
 
-UNUSED static double now_s(void)
+/* ---- time limits that do not depend on the machine ----
+ *
+ * A test never asserts that something finishes within N seconds of the wall clock: a busy
+ * machine (a build on the other core, a sanitizer build) makes any such bound flaky. What the
+ * big-input tests guard against is runaway work (quadratic, exponential), which shows as a
+ * factor of hundreds, so they check, in this order of preference: a work counter the code
+ * exposes (the ear clipper's test budget), the growth of CPU time with the input's size, and
+ * last a CPU-time bound scaled by time_scale(). CPU time is not counted while other processes
+ * have the CPU. The wall-clock numbers are measured by tests/bench/unit_timing.c. */
+
+/* CPU seconds used by this process, all threads. */
+UNUSED static double cpu_s(void)
 {
     struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
     return (double)t.tv_sec + (double)t.tv_nsec * 1e-9;
+}
+
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define UNIT_SANITIZED 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer) ||                         \
+    __has_feature(memory_sanitizer)
+#define UNIT_SANITIZED 1
+#endif
+#endif
+
+/* How many times slower than an optimised build this one may be: 10 under a sanitizer or
+ * without optimisation (AddressSanitizer at -O0 measured 6-9 times slower on the big-polygon
+ * cases), times $VITRINE_TEST_TIME_SCALE if set (a number >= 1, for valgrind, emulation or a
+ * machine whose cores are shared with others: SMT siblings and caches slow CPU time too). */
+UNUSED static double time_scale(void)
+{
+    double f = 1;
+#if defined(UNIT_SANITIZED) || !defined(__OPTIMIZE__)
+    f = 10;
+#endif
+    const char *env = getenv("VITRINE_TEST_TIME_SCALE");
+    if (env && *env) {
+        char *end;
+        double k = strtod(env, &end);
+        if (*end == 0 && k >= 1 && k <= 1000)
+            f *= k;
+    }
+    return f;
+}
+
+/* Fails unless `cpu` seconds of CPU time are at most `limit`, a bound for an optimised build
+ * that time_scale() widens. Set each limit 20 times or more above the optimised build's time
+ * (tests/bench/unit_timing.c), so that only runaway work can reach it. */
+UNUSED static void expect_cpu_within(double cpu, double limit, const char *what)
+{
+    double bound = limit * time_scale();
+    if (cpu > bound)
+        fail_msg("%s took %.3f s of CPU time, over its bound of %.3g s (%.3g s times %.3g for "
+                 "this build; VITRINE_TEST_TIME_SCALE widens it)",
+                 what, cpu, bound, limit, time_scale());
 }
 
 UNUSED static bool near(double a, double b, double eps)

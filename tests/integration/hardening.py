@@ -261,7 +261,56 @@ def part_slow_clients():
         check("the daemon lives on", alive(d))
 
 
+def part_scenes():
+    """Finding 4: each view of a scene's thumbnail adds a PNG: they are trimmed to
+    thumbnail-cache as a model's are. Finding 2: a big compose runs on the pool, so GET / is
+    answered meanwhile and SIGTERM stops the daemon at once."""
+    with Daemon(args=["--quiet", "--thumbnail-cache", "100K"]) as d:
+        st, _, body = upload_multipart(d, sample_files())
+        mid = (json_body(body) or {}).get("id")
+        doc = {"instances": [{"model": mid, "translation": [i % 300, 0, i // 300]}
+                             for i in range(100000)]}
+        st, _, body = d.request("POST", "/api/scenes", json.dumps(doc).encode(),
+                                {"Content-Type": "application/json"}, timeout=600)
+        sid = (json_body(body) or {}).get("id")
+        check("a scene of 100,000 instances is stored (and composed)", st == 201, body[:200])
+        if HAS_THUMBS:
+            small = {"instances": [{"model": mid, "translation": [i, 0, 0]} for i in range(5)]}
+            st, _, body = d.request("POST", "/api/scenes", json.dumps(small).encode(),
+                                    {"Content-Type": "application/json"})
+            tid = (json_body(body) or {}).get("id")
+            thumbs = os.path.join(d.data, "scenes", f"{tid}.d", "thumbs")
+            sizes = []
+            for yaw in range(0, 160, 10):
+                st, _, png = d.request("GET", f"/api/scenes/{tid}/thumbnail.png?w=256&yaw={yaw}",
+                                       timeout=300)
+                sizes.append(len(png) if st == 200 else (st, png[:100]))
+            kept = sum(os.path.getsize(os.path.join(thumbs, f)) for f in os.listdir(thumbs)
+                       if f.endswith(".png"))
+            check(f"16 views of a scene's thumbnail rendered; {kept} bytes kept (thumbnail-cache "
+                  f"100K plus the newest)", all(isinstance(x, int) for x in sizes) and
+                  kept <= 100 * 1024 + max(x for x in sizes if isinstance(x, int)) and
+                  kept >= 50 * 1024, (sizes, kept))
+        # PUT it again (composed again on the pool) and time GET / meanwhile, then stop.
+        body = json.dumps(doc).encode()
+        t = threading.Thread(target=lambda: d.request("PUT", f"/api/scenes/{sid}", body,
+                                                      {"Content-Type": "application/json"},
+                                                      timeout=600))
+        t.start()
+        time.sleep(0.3)
+        t0 = time.time()
+        st, _, _ = d.request("GET", "/", timeout=60)
+        check(f"GET / while a 100,000-instance scene is checked and composed: {st} in "
+              f"{time.time() - t0:.2f} s", st == 200, st)
+        t0 = time.time()
+        rc = d.stop(timeout=60)
+        check(f"SIGTERM meanwhile: exit 0 in {time.time() - t0:.1f} s (the compose finishes, "
+              f"bounded)", rc == 0 and time.time() - t0 < 60, rc)
+        t.join(timeout=60)
+
+
 def main():
+    part_scenes()
     part_routes()
     part_primitives()
     part_host_and_origin()

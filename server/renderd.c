@@ -455,6 +455,9 @@ int main(int argc, char **argv)
         return 1; /* the parent is gone already */
     signal(SIGPIPE, SIG_IGN);
     setvbuf(stdout, NULL, _IOLBF, 0);
+    /* Batch work: below vitrined's polling threads (this thread's nice value, which Mesa's
+     * threads inherit). */
+    setpriority(PRIO_PROCESS, 0, 10);
     /* Limits and no_new_privs before EGL loads anything. */
     struct rlimit core = {0, 0}, fsize = {FSIZE_LIMIT, FSIZE_LIMIT};
 #ifdef RENDER_ASAN

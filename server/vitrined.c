@@ -3458,6 +3458,7 @@ static void start_thumbnails(struct server *sv)
     const struct vtd_config *cfg = &sv->cfg;
     struct vtd_thumbs_config tc = {
         .renderer = cfg->renderer,
+        .data = cfg->data,
         .renderers = cfg->thumbnail_renderers,
         .queue = cfg->thumbnail_queue,
         .timeout_seconds = cfg->thumbnail_timeout,

@@ -792,6 +792,9 @@ int main(int argc, char **argv)
     if (getppid() == 1)
         return 1;
     prctl(PR_SET_NO_NEW_PRIVS, 1, 0, 0, 0);
+    /* Batch work: below vitrined's polling threads, which answer every other client meanwhile
+     * (this thread's nice value, which the parser threads inherit). */
+    setpriority(PRIO_PROCESS, 0, 10);
     bool limited = limit_self(RLIMIT_CPU, cpu, cpu + 5) && limit_self(RLIMIT_FSIZE, fsize, fsize) &&
                    limit_self(RLIMIT_CORE, 0, 0);
 #ifndef WORKER_ASAN

@@ -1,6 +1,8 @@
 /* The glTF writer: .gltf + .bin and .glb, checked by reading back what was written. */
 #include "unit_util.c"
 
+#include "stb_impl.h" /* vt_image_decode_rgba */
+
 #include <dirent.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -79,6 +81,29 @@ static void remove_dir(const char *dir)
     }
     closedir(d);
     rmdir(dir);
+}
+
+/* Asserts that png (n bytes) is a PNG other than make_png(w, h)'s bytes (the converter
+ * encodes every texture anew) holding the same pixels. */
+static void assert_reencoded_png(const uint8_t *png, size_t n, uint32_t w, uint32_t h)
+{
+    size_t orig_n;
+    uint8_t *orig = make_png(w, h, &orig_n);
+    assert_true(n >= 8 && memcmp(png, "\x89PNG\r\n\x1a\n", 8) == 0);
+    assert_false(n == orig_n && memcmp(png, orig, n) == 0);
+    int aw, ah, bw, bh;
+    uint8_t *a = vt_image_decode_rgba(png, n, &aw, &ah);
+    uint8_t *b = vt_image_decode_rgba(orig, orig_n, &bw, &bh);
+    assert_non_null(a);
+    assert_non_null(b);
+    assert_int_equal(aw, (int)w);
+    assert_int_equal(ah, (int)h);
+    assert_int_equal(bw, aw);
+    assert_int_equal(bh, ah);
+    assert_memory_equal(a, b, (size_t)w * h * 4);
+    free(a);
+    free(b);
+    free(orig);
 }
 
 /* ---- models ---- */
@@ -269,15 +294,11 @@ static void gltf_separate_layout_writes_valid_files(void **state)
                         "model.bin");
     assert_int_equal(check_accessors(j, bin, bl), 2);
 
-    /* the image is the texture's bytes, named in the manifest */
+    /* the image is the texture re-encoded, named in the manifest */
     const cJSON *img = get_index(j, "images", 0);
     assert_string_equal(json_get(img, "uri")->valuestring, "wood.png");
     assert_string_equal(json_get(img, "mimeType")->valuestring, "image/png");
-    size_t orig_n;
-    uint8_t *orig = make_png(4, 2, &orig_n);
-    assert_int_equal(pl, orig_n);
-    assert_memory_equal(png, orig, pl);
-    free(orig);
+    assert_reencoded_png(png, pl, 4, 2);
     const cJSON *tex = get_index(j, "textures", 0);
     assert_int_equal(json_num(tex, "source"), 0);
     assert_non_null(get_index(j, "samplers", (int)json_num(tex, "sampler")));
@@ -398,11 +419,7 @@ static void gltf_glb_layout_is_valid(void **state)
     uint64_t ioff = (uint64_t)num_or(iv, "byteOffset", 0),
              ilen = (uint64_t)json_num(iv, "byteLength");
     assert_true(ioff + ilen <= blen);
-    size_t orig_n;
-    uint8_t *orig = make_png(4, 2, &orig_n);
-    assert_int_equal(ilen, orig_n);
-    assert_memory_equal(bin + ioff, orig, orig_n);
-    free(orig);
+    assert_reencoded_png(bin + ioff, (size_t)ilen, 4, 2);
     cJSON_Delete(j);
     free(g);
     remove_dir(dir);
@@ -461,9 +478,9 @@ static void gltf_write_creates_the_directory_or_fails_cleanly(void **state)
     conv_free(&c);
 }
 
-/* A texture that disappears between conversion and writing: the write fails, and leaves
- * nothing behind (no half files, no temporary files). */
-static void gltf_failed_write_leaves_no_files(void **state)
+/* A texture that disappears between conversion and writing: it was decoded and encoded anew
+ * at conversion, and the write takes those bytes (no file is read twice). */
+static void gltf_write_takes_textures_read_at_conversion(void **state)
 {
     (void)state;
     char *src = temp_dir();
@@ -502,12 +519,15 @@ static void gltf_failed_write_leaves_no_files(void **state)
         memset(&err, 0, sizeof err);
         enum vt_status st =
             vt_gltf_write(c.m, out, layout ? VT_GLTF_BINARY : VT_GLTF_SEPARATE, &err);
-        assert_int_equal(st, VT_ERR_IO);
-        assert_true(err.message[0] != 0);
-        char *names = list_dir(out);
-        assert_string_equal(names, "");
-        free(names);
+        assert_int_equal(st, VT_OK);
     }
+    char *names = list_dir(out);
+    assert_string_equal(names, "model.bin model.glb model.gltf wood.png");
+    free(names);
+    size_t pl;
+    uint8_t *written = read_in(out, "wood.png", &pl);
+    assert_reencoded_png(written, pl, 4, 2);
+    free(written);
     remove_dir(out);
     free(out);
     conv_free(&c);
@@ -939,7 +959,7 @@ int main(void)
         cmocka_unit_test(gltf_glb_layout_is_valid),
         cmocka_unit_test(gltf_writes_leave_no_temporary_files),
         cmocka_unit_test(gltf_write_creates_the_directory_or_fails_cleanly),
-        cmocka_unit_test(gltf_failed_write_leaves_no_files),
+        cmocka_unit_test(gltf_write_takes_textures_read_at_conversion),
         cmocka_unit_test(gltf_texture_transform_for_scale_and_offset),
         cmocka_unit_test(gltf_clamp_sets_sampler_wrap),
         cmocka_unit_test(gltf_bump_multiplier_is_normal_texture_scale),

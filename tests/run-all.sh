@@ -46,7 +46,7 @@ if [ ! -d node_modules/gltf-validator ]; then
 fi
 
 run "gcc" build -Dbuildtype=debugoptimized -- 
-run "asan+ubsan" build-asan -Db_sanitize=address,undefined -Db_lundef=false -Dbuildtype=debug --
+run "asan+ubsan" build-asan -Db_sanitize=address,undefined -Db_lundef=false -Dbuildtype=debug -- --timeout-multiplier 3
 run "release" build-rel -Dbuildtype=release -Db_ndebug=true -- --suite hostile --suite corpus --suite integration
 run "no thumbnails" build-noegl -Dthumbnails=disabled -- --suite unit
 

@@ -856,12 +856,14 @@ static void run_list_models(struct vtd_task *t)
     task_json(rq, MHD_HTTP_OK, b);
 }
 
-static enum MHD_Result list_models(struct server *sv, struct request *rq)
+/* A list's page (?offset=&limit=, read here) made by run on the pool. */
+static enum MHD_Result list_page(struct server *sv, struct request *rq,
+                                 void (*run)(struct vtd_task *))
 {
     if (!page_args(sv, rq, &rq->t_offset, &rq->t_limit))
         return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_request",
                           "offset takes a number, limit a number from 1");
-    return offload(sv, rq, run_list_models, answer_json);
+    return offload(sv, rq, run, answer_json);
 }
 
 /* The model's meta.json (up to 16 MiB) read and parsed on the pool. */
@@ -2119,14 +2121,6 @@ static void run_list_scenes(struct vtd_task *t)
     task_json(rq, MHD_HTTP_OK, b);
 }
 
-static enum MHD_Result list_scenes(struct server *sv, struct request *rq)
-{
-    if (!page_args(sv, rq, &rq->t_offset, &rq->t_limit))
-        return send_error(rq, MHD_HTTP_BAD_REQUEST, "bad_request",
-                          "offset takes a number, limit a number from 1");
-    return offload(sv, rq, run_list_scenes, answer_json);
-}
-
 /* POST /api/scenes, PUT /api/scenes/ID or POST /api/boards: the body is collected (at most 16
  * MiB), then checked, stored and composed on the pool. */
 static enum MHD_Result scene_begin(struct server *sv, struct request *rq, const char *id)
@@ -2946,7 +2940,7 @@ static enum MHD_Result route(struct server *sv, struct request *rq, const char *
             return upload_begin(sv, rq);
         if (!is_get(method))
             return method_not_allowed(rq, "GET, HEAD, POST");
-        return list_models(sv, rq);
+        return list_page(sv, rq, run_list_models);
     }
     const char *prefix = "/api/models/";
     if (!strncmp(url, prefix, strlen(prefix))) {
@@ -2982,7 +2976,7 @@ static enum MHD_Result route(struct server *sv, struct request *rq, const char *
         if (!strcmp(method, "POST"))
             return scene_begin(sv, rq, NULL);
         if (is_get(method))
-            return list_scenes(sv, rq);
+            return list_page(sv, rq, run_list_scenes);
         return method_not_allowed(rq, "GET, HEAD, POST");
     }
     if (!strncmp(url, "/api/scenes/", 12))

@@ -25,7 +25,7 @@ import uuid
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import vtd  # noqa: E402
-from vtd import Checks, Daemon, json_body, sample_files, upload_multipart  # noqa: E402
+from vtd import Checks, Daemon, json_body, sample_files, upload_multipart, vm_rss  # noqa: E402
 
 checks = Checks()
 check = checks.check
@@ -35,14 +35,6 @@ B32 = "abcdefghijklmnopqrstuvwxyz234567"
 
 def new_id():
     return "".join(random.choice(B32) for _ in range(26))
-
-
-def vm_rss(pid):
-    with open(f"/proc/{pid}/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) * 1024
-    return 0
 
 
 def fds(pid):

@@ -14,7 +14,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import vtd  # noqa: E402
-from vtd import Checks, Daemon, json_body, sample_files, upload_multipart  # noqa: E402
+from vtd import Checks, Daemon, json_body, sample_files, upload_multipart, vm_rss  # noqa: E402
 
 checks = Checks()
 check = checks.check
@@ -136,14 +136,6 @@ def part_primitives():
         for s in socks:
             s.close()
         check("the daemon lives on", alive(d))
-
-
-def vm_rss(pid):
-    with open(f"/proc/{pid}/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) * 1024
-    return 0
 
 
 def with_host(port, host):

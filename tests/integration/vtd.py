@@ -241,6 +241,18 @@ def free_port():
     return port
 
 
+def vm_rss(pid):
+    """A process's resident memory in bytes (VmRSS), 0 when it is gone."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return 0
+
+
 def wait_until(pred, timeout=10.0, step=0.05):
     end = time.time() + timeout
     while time.time() < end:

@@ -684,7 +684,7 @@ static void start_daemon(struct daemon *d, int index)
                               "--header-timeout=2",
                               "--http-threads=2",
                               "--page-size=5",
-                              "--map-cache=64K",
+
                               "--thumbnail-timeout=5",
                               "--thumbnail-queue=4",
                               "--thumbnail-cache=16K",
@@ -692,6 +692,8 @@ static void start_daemon(struct daemon *d, int index)
                               "--max-connections=64"};
     for (size_t i = 0; i < sizeof settings / sizeof settings[0]; i++)
         arg(d, settings[i]);
+    /* Daemon 0 serves files bigger than 16 KiB from its map cache, daemon 1 by sendfile. */
+    arg(d, d->token ? "--map-cache=0" : "--map-cache=1M");
     if (d->token) {
         arg(d, "--token=" TOKEN);
         arg(d, "--cors-origins=http://a.example,https://b.example:8443");
@@ -2062,7 +2064,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     }
     double tx = now_ms();
     if (!skip)
-        exchange(cs, nc, 500, 8000);
+        exchange(cs, nc, 300, 8000);
     double te = now_ms();
     for (int i = 0; i < nc; i++) {
         if (verbose && !skip)

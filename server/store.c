@@ -802,6 +802,20 @@ enum vt_status vtd_scene_write(struct vtd_store *s, const char *id, const char *
     return VT_OK;
 }
 
+enum vt_status vtd_scene_stat(struct vtd_store *s, const char *id, struct stat *st,
+                              struct vt_error *err)
+{
+    if (!vtd_id_valid(id))
+        return fail(err, VT_ERR_INVALID, id, "not a scene id");
+    char name[VTD_ID_LEN + 8];
+    snprintf(name, sizeof name, "%s.json", id);
+    if (fstatat(s->scenes, name, st, AT_SYMLINK_NOFOLLOW) != 0)
+        return fail(err, VT_ERR_IO, name, "%s", strerror(errno));
+    if (!S_ISREG(st->st_mode))
+        return fail(err, VT_ERR_IO, name, "not a readable scene");
+    return VT_OK;
+}
+
 enum vt_status vtd_scene_read(struct vtd_store *s, const char *id, char **text, size_t *n,
                               struct stat *st, struct vt_error *err)
 {

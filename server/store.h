@@ -100,6 +100,9 @@ enum vt_status vtd_scene_write(struct vtd_store *store, const char *id, const ch
                                size_t n, struct vt_error *err);
 enum vt_status vtd_scene_read(struct vtd_store *store, const char *id, char **text, size_t *n,
                               struct stat *st, struct vt_error *err);
+/* The document's stat alone (its version, as vtd_scene_read fills it), without reading it. */
+enum vt_status vtd_scene_stat(struct vtd_store *store, const char *id, struct stat *st,
+                              struct vt_error *err);
 enum vt_status vtd_scene_remove(struct vtd_store *store, const char *id, struct vt_error *err);
 /* The stored scenes, newest first: ids and modification times (seconds), malloc'd arrays of
  * *count (the caller frees both). */

@@ -1989,23 +1989,23 @@ static char *scene_summary(const cJSON *doc)
 static bool scene_composed(struct request *rq, const char *id, struct stat *st, cJSON **doc_out)
 {
     struct server *sv = rq->sv;
+    /* Composed already: nothing to read (the document may be 16 MiB) unless it is wanted. */
+    if (!doc_out && vtd_scene_stat(sv->store, id, st, NULL) == VT_OK && scene_fresh(sv, id, st) &&
+        scene_models_stored(sv, id))
+        return true;
     char *text;
     size_t n;
     if (vtd_scene_read(sv->store, id, &text, &n, st, NULL) != VT_OK) {
         task_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such scene");
         return false;
     }
-    bool fresh = scene_fresh(sv, id, st) && scene_models_stored(sv, id);
-    cJSON *doc = NULL;
-    if (!fresh || doc_out) {
-        doc = cJSON_ParseWithLength(text, n); /* checked when it was stored */
-        if (!doc) {
-            free(text);
-            task_error(rq, MHD_HTTP_CONFLICT, "scene_broken", "the stored scene is not JSON");
-            return false;
-        }
-    }
+    bool fresh = doc_out && scene_fresh(sv, id, st) && scene_models_stored(sv, id);
+    cJSON *doc = cJSON_ParseWithLength(text, n); /* checked when it was stored */
     free(text);
+    if (!doc) {
+        task_error(rq, MHD_HTTP_CONFLICT, "scene_broken", "the stored scene is not JSON");
+        return false;
+    }
     if (!fresh) {
         char msg[600] = "";
         char *json = NULL, *models = NULL, *summary = NULL, stamp[64];
@@ -2201,15 +2201,10 @@ static void run_scene_store(struct vtd_task *t)
     struct server *sv = rq->sv;
     char msg[600];
     cJSON *report = NULL;
-    if (rq->scene_id[0]) {
-        char *old;
-        size_t n;
-        struct stat st;
-        if (vtd_scene_read(sv->store, rq->scene_id, &old, &n, &st, NULL) != VT_OK) {
-            task_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such scene");
-            return;
-        }
-        free(old);
+    struct stat st;
+    if (rq->scene_id[0] && vtd_scene_stat(sv->store, rq->scene_id, &st, NULL) != VT_OK) {
+        task_error(rq, MHD_HTTP_NOT_FOUND, "not_found", "no such scene");
+        return;
     }
     if (rq->board) {
         /* The board's scene replaces the body: checked and stored like any scene. */
@@ -2257,7 +2252,6 @@ static void run_scene_store(struct vtd_task *t)
     }
     /* Composed now, once: its GETs then serve files. (A failure here is not the upload's: the
      * first GET composes again and says what is wrong.) */
-    struct stat st;
     if (!scene_composed(rq, id, &st, NULL)) {
         fprintf(stderr, "vitrined: req=%lu scene %s stored, not composed: %s\n", rq->id, id,
                 rq->t_msg);

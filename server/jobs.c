@@ -34,12 +34,8 @@ struct vtd_jobs {
     char **env; /* the worker's environment: a few harmless variables, never the token */
 };
 
-/* What the worker may see of vitrined's environment: locale, time zone and the sanitizers'
- * options. Not VITRINED_TOKEN or anything else: the worker reads hostile input. */
-static char **worker_env(void)
+char **vtd_child_env(const char *first, const char *const *keep, size_t nkeep)
 {
-    static const char *const keep[] = {
-        "LANG=", "LC_", "TZ=", "ASAN_OPTIONS=", "UBSAN_OPTIONS=", "LSAN_OPTIONS="};
     size_t n = 0;
     for (char **e = environ; *e; e++)
         n++;
@@ -47,9 +43,10 @@ static char **worker_env(void)
     if (!out)
         return NULL;
     size_t k = 0;
-    out[k++] = "PATH=/usr/bin:/bin";
+    if (first)
+        out[k++] = (char *)first;
     for (char **e = environ; *e; e++) {
-        for (size_t i = 0; i < sizeof keep / sizeof keep[0]; i++) {
+        for (size_t i = 0; i < nkeep; i++) {
             if (strncmp(*e, keep[i], strlen(keep[i])) == 0) {
                 out[k++] = *e;
                 break;
@@ -57,6 +54,15 @@ static char **worker_env(void)
         }
     }
     return out;
+}
+
+/* What the worker may see of vitrined's environment: locale, time zone and the sanitizers'
+ * options. Not VITRINED_TOKEN or anything else: the worker reads hostile input. */
+static char **worker_env(void)
+{
+    static const char *const keep[] = {
+        "LANG=", "LC_", "TZ=", "ASAN_OPTIONS=", "UBSAN_OPTIONS=", "LSAN_OPTIONS="};
+    return vtd_child_env("PATH=/usr/bin:/bin", keep, sizeof keep / sizeof keep[0]);
 }
 
 static double now_s(void)

@@ -5,6 +5,7 @@
 #define VITRINE_SERVER_JOBS_H
 
 #include <stdbool.h>
+#include <stddef.h>
 #include <stdint.h>
 
 enum vtd_job_outcome {
@@ -44,6 +45,11 @@ struct vtd_jobs *vtd_jobs_start(const struct vtd_jobs_config *cfg);
 bool vtd_jobs_submit(struct vtd_jobs *jobs, struct vtd_job *job);
 /* True when a new job would be refused now (for answering 503 before reading a body). */
 bool vtd_jobs_full(struct vtd_jobs *jobs);
+
+/* An environment for a child process: first (may be NULL), then those of vitrined's own
+ * variables that begin with one of keep's prefixes ("LANG=", "LC_"), nothing else (never the
+ * token). The strings are environ's; the caller frees the array alone. */
+char **vtd_child_env(const char *first, const char *const *keep, size_t nkeep);
 /* Runs one job on the calling thread (start-up seeding). */
 void vtd_jobs_run_now(struct vtd_jobs *jobs, struct vtd_job *job);
 /* Runs `worker dir --probe file`: 0 when the worker confines itself (Landlock) so that it cannot

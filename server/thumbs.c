@@ -1,6 +1,7 @@
 /* Thumbnail jobs (thumbs.h): a thread per renderer process, one queue for all. */
 #define _GNU_SOURCE
 #include "thumbs.h"
+#include "jobs.h"
 
 #include "store.h" /* vtd_write_all */
 
@@ -21,7 +22,6 @@
 #include <time.h>
 #include <unistd.h>
 
-extern char **environ;
 
 #define READY_SECONDS 60 /* EGL start and shader compile: well under a second, slower under ASan */
 #define RETRY_SECONDS 5  /* after a renderer could not start */
@@ -83,22 +83,7 @@ static char **renderer_env(void)
                                        "UBSAN_OPTIONS=",
                                        "LSAN_OPTIONS=",
                                        "ASAN_SYMBOLIZER_PATH="};
-    size_t n = 0;
-    for (char **e = environ; *e; e++)
-        n++;
-    char **out = calloc(n + 1, sizeof *out);
-    if (!out)
-        return NULL;
-    size_t k = 0;
-    for (char **e = environ; *e; e++) {
-        for (size_t i = 0; i < sizeof keep / sizeof keep[0]; i++) {
-            if (strncmp(*e, keep[i], strlen(keep[i])) == 0) {
-                out[k++] = *e;
-                break;
-            }
-        }
-    }
-    return out;
+    return vtd_child_env(NULL, keep, sizeof keep / sizeof keep[0]);
 }
 
 /* DATA/cache/render-N, made (0700) and emptied: what a renderer that died left is gone. */

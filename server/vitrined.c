@@ -159,6 +159,7 @@ struct request {
     const char *t_type;
     const struct vtd_prim *t_prim; /* a built primitive (referenced) */
     bool t_gltf;                   /* its manifest, not its buffer */
+    bool t_own_bg;                 /* a scene thumbnail's request names its background */
     bool t_from_file;              /* a scene's primitive: composed into t_file, serve that */
     char t_file[48];               /* a scene's composed file to serve (ID.d/...) */
     struct stat t_st;              /* the scene document's, for ETags */
@@ -1690,12 +1691,6 @@ static void cache_prim_as(struct request *rq, struct vt_primitive_mesh *p, const
         task_error(rq, MHD_HTTP_INTERNAL_SERVER_ERROR, "nomem", "out of memory");
 }
 
-static void cache_prim_keyed(struct request *rq, struct vt_primitive_mesh *p, const char *uri,
-                             const char *keytext)
-{
-    cache_prim_as(rq, p, uri, keytext, NULL);
-}
-
 /* The query as the client spelled it, as a cache alias: TYPE.bin?K=V&... */
 static char *spelled_uri(struct request *rq, const char *type)
 {
@@ -2401,7 +2396,7 @@ static void run_scene_primitive(struct vtd_task *t)
     }
     /* Its manifest names INDEX.bin: keyed by that and the mesh's own parameters. */
     snprintf(key, kn, "scene %s %s", uri, q);
-    cache_prim_keyed(rq, p, uri, key);
+    cache_prim_as(rq, p, uri, key, NULL);
     free(key);
 }
 
@@ -2799,7 +2794,7 @@ static void run_scene_thumb(struct vtd_task *t)
     if (!scene_composed(rq, rq->scene_id, &rq->t_st, &doc))
         return;
     const char *bg = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(doc, "background"));
-    if (bg && !rq->t_gltf) { /* t_gltf: the request named its own bg */
+    if (bg && !rq->t_own_bg) {
         if (bg[0] == '#')
             bg++;
         for (int i = 0; i < 6; i++)
@@ -2847,7 +2842,7 @@ static enum MHD_Result scene_thumbnail(struct server *sv, struct request *rq)
     if (!sv->thumbs)
         return send_error(rq, MHD_HTTP_NOT_IMPLEMENTED, "not_implemented",
                           "this server was built without thumbnails");
-    rq->t_gltf = MHD_lookup_connection_value(rq->c, MHD_GET_ARGUMENT_KIND, "bg") != NULL;
+    rq->t_own_bg = MHD_lookup_connection_value(rq->c, MHD_GET_ARGUMENT_KIND, "bg") != NULL;
     return offload(sv, rq, run_scene_thumb, answer_scene_thumb);
 }
 

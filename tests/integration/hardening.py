@@ -205,9 +205,11 @@ def part_slow_clients():
         except (BrokenPipeError, ConnectionResetError):
             closed_at = time.time() - t0
         s.close()
-        check(f"a body trickled at 5 bytes/s: closed within 2 + 3 s (after "
-              f"{closed_at if closed_at is None else round(closed_at, 1)} s)",
-              closed_at is not None and closed_at < 8, closed_at)
+        # Without min-rate it would live to the idle timeout (60 s): closed while it trickles
+        # (the 2 s window and the sweeper's 1 s tick, with room for a loaded machine).
+        check(f"a body trickled at 5 bytes/s: closed while it trickles (after "
+              f"{closed_at if closed_at is None else round(closed_at, 1)} s; window 2 s)",
+              closed_at is not None and closed_at < 15, closed_at)
 
         # A slow reader: a 5 MB answer into a 4 KiB receive buffer, never read.
         s = socket.socket()

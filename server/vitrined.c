@@ -871,6 +871,8 @@ static enum MHD_Result list_page(struct server *sv, struct request *rq,
 static void run_get_model(struct vtd_task *t)
 {
     struct request *rq = t->user;
+    if (task_over_budget(rq))
+        return;
     cJSON *meta = read_meta(rq->sv, rq->scene_id);
     cJSON *m = meta ? model_json(meta) : NULL;
     cJSON_Delete(meta);
@@ -883,7 +885,7 @@ static void run_get_model(struct vtd_task *t)
 static enum MHD_Result get_model(struct server *sv, struct request *rq, const char *id)
 {
     snprintf(rq->scene_id, sizeof rq->scene_id, "%s", id);
-    return offload(sv, rq, run_get_model, answer_json);
+    return offload_big(sv, rq, run_get_model, answer_json); /* meta.json may be MBs */
 }
 
 static enum MHD_Result serve_model_file(struct server *sv, struct request *rq, const char *id,

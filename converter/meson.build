@@ -3,6 +3,7 @@ vitrine_inc = include_directories('include')
 # Our own stb_image/stb_image_write build (see stb_impl.c): only the headers from Debian.
 stb_headers = stb_dep.partial_dependency(compile_args : true, includes : true)
 stb_lib = static_library('vt_stb', 'src/stb_impl.c',
+  include_directories : vitrine_inc,
   dependencies : [stb_headers, zlib_dep],
   override_options : ['warning_level=0', 'werror=false'],
   c_args : ['-w'],

@@ -20,25 +20,12 @@ vtd_mapcache_dep = declare_dependency(
   link_with : vtd_mapcache_lib,
   dependencies : thread_dep)
 
-# The thumbnail renderer (render.c) and its long-lived process (renderd.c): only where EGL and
-# OpenGL ES are found; without them vitrined answers 501 for thumbnails.
-egl_dep = dependency('egl', required : get_option('thumbnails'))
-gles_dep = dependency('glesv2', required : get_option('thumbnails'))
-have_thumbnails = egl_dep.found() and gles_dep.found()
+# The thumbnail renderer (render/: the vitrine_render library, which sets have_thumbnails) and
+# its long-lived process, vitrined-render (renderd.c).
+subdir('render')
 if have_thumbnails
-  shaders_h = custom_target('shaders.h',
-    input : files('../shaders/mesh.vert', '../shaders/mesh.frag'),
-    output : 'shaders.h',
-    command : [find_program('python3'), files('../shaders/embed.py'), '@OUTPUT@',
-               'vtr_mesh_vert=@INPUT0@', 'vtr_mesh_frag=@INPUT1@'])
-  vtd_render_lib = static_library('vtd_render', 'render.c', shaders_h,
-    dependencies : [vitrine_dep, egl_dep, gles_dep, cjson_dep, m_dep])
-  vtd_render_dep = declare_dependency(
-    include_directories : include_directories('.'),
-    link_with : vtd_render_lib,
-    dependencies : [vitrine_dep, egl_dep, gles_dep, cjson_dep, m_dep])
   vitrined_render_exe = executable('vitrined-render', 'renderd.c',
-    dependencies : [vtd_render_dep, vtd_store_dep],
+    dependencies : [vitrine_render_dep, vtd_store_dep],
     install : true,
     install_dir : get_option('libexecdir'))
 endif

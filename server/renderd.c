@@ -30,10 +30,11 @@
  * a model is reloaded when its .gltf changes (inode or mtime). The process dies with vitrined
  * (PR_SET_PDEATHSIG); vitrined kills it when a job takes too long and starts another. */
 #define _GNU_SOURCE
-#include "render.h"
+#include <vitrine/render.h>
 
-#include "internal.h" /* vt_fail */
-#include "store.h"    /* vtd_write_all */
+#include "store.h" /* vtd_write_all */
+
+#include <vitrine/error.h> /* vt_fail */
 
 #include <dirent.h>
 #include <errno.h>
@@ -61,7 +62,7 @@
 #endif
 #endif
 
-#define MAX_SCENES 16
+#define MAX_SCENES    16
 #define MAX_READ_DIRS 8
 #define FSIZE_LIMIT   ((rlim_t)64 << 20) /* a 2048x2048 PNG is at most ~13 MB */
 

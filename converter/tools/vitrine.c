@@ -15,7 +15,7 @@
 #include <unistd.h>
 
 #ifdef VT_HAVE_THUMBNAILS
-#include "render.h"
+#include <vitrine/render.h>
 #endif
 
 static const char usage[] =
@@ -215,9 +215,12 @@ static int thumbnail(int argc, char **argv)
     return 2;
 #else
     static const struct option longopts[] = {
-        {"output", required_argument, NULL, 'o'},   {"size", required_argument, NULL, 's'},
-        {"yaw", required_argument, NULL, 'y'},      {"pitch", required_argument, NULL, 'p'},
-        {"background", required_argument, NULL, 'b'}, {"help", no_argument, NULL, 'h'},
+        {"output", required_argument, NULL, 'o'},
+        {"size", required_argument, NULL, 's'},
+        {"yaw", required_argument, NULL, 'y'},
+        {"pitch", required_argument, NULL, 'p'},
+        {"background", required_argument, NULL, 'b'},
+        {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0},
     };
     struct vtr_view v = vtr_view_default();

@@ -12,27 +12,32 @@
  *     vtr_render_png(r, s, &v, &png, &png_size, NULL, &err);
  *     vtr_scene_free(r, s);   vtr_close(r);
  *
+ * The library is vitrine_render (server/render/, vitrine_render_dep in meson), built only where
+ * EGL and OpenGL ES are found (have_thumbnails). It is built on libvitrine's public headers
+ * alone (vitrine/image.h reads textures as the conversion did) and links EGL and GLES: the
+ * vitrine CLI and vitrined-render use it, vitrined never does.
+ *
  * A renderer is used by one thread at a time (its GL context is current in the thread that
  * opened it). Everything read from files is checked before GL sees it: a bad file is an error,
  * never a read out of bounds. */
-#ifndef VITRINE_SERVER_RENDER_H
-#define VITRINE_SERVER_RENDER_H
+#ifndef VITRINE_RENDER_H
+#define VITRINE_RENDER_H
 
 #include <vitrine/vitrine.h>
 
 #include <stddef.h>
 #include <stdint.h>
 
-#define VTR_MIN_SIDE 16
-#define VTR_MAX_SIDE 2048
-#define VTR_DEFAULT_SIDE 512
-#define VTR_DEFAULT_YAW 35.0   /* the viewer's start: the camera 35 degrees round to +X ... */
+#define VTR_MIN_SIDE      16
+#define VTR_MAX_SIDE      2048
+#define VTR_DEFAULT_SIDE  512
+#define VTR_DEFAULT_YAW   35.0 /* the viewer's start: the camera 35 degrees round to +X ... */
 #define VTR_DEFAULT_PITCH 25.0 /* ... and 25 degrees above */
 
 struct vtr_view {
     int width, height; /* VTR_MIN_SIDE .. VTR_MAX_SIDE */
-    double yaw;        /* degrees: the camera's turn about the model's +Y axis, from +Z towards +X */
-    double pitch;      /* degrees: the camera's height above the model's XZ plane */
+    double yaw;   /* degrees: the camera's turn about the model's +Y axis, from +Z towards +X */
+    double pitch; /* degrees: the camera's height above the model's XZ plane */
     float background[3];
 };
 

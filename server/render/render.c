@@ -1,4 +1,4 @@
-/* The thumbnail renderer (render.h): EGL surfaceless + OpenGL ES 3, the viewer's shaders.
+/* The thumbnail renderer (vitrine/render.h): EGL surfaceless + OpenGL ES 3, the viewer's shaders.
  *
  * What it draws follows web/vitrine.js: one GL buffer per glTF bufferView, a VAO per primitive,
  * node transforms in the instance texture mesh.vert reads (5 RGBA32F texels an instance), the
@@ -6,11 +6,12 @@
  * without depth writes, the viewer's default lights and its camera framing. Where the two differ,
  * the viewer is right and this file is the bug. */
 #define _GNU_SOURCE
-#include "render.h"
+#include <vitrine/render.h>
 
-#include "internal.h" /* vt_fail */
-#include "shaders.h"  /* the shaders/ files, embedded at build time */
-#include "stb_impl.h" /* vt_image_kind, vt_image_decode_rgba, vt_png_encode */
+#include "shaders.h" /* the shaders/ files, embedded at build time */
+
+#include <vitrine/error.h> /* vt_fail */
+#include <vitrine/image.h> /* the textures decoded as libvitrine decodes them; PNG out */
 
 #include <EGL/egl.h>
 #include <EGL/eglext.h>
@@ -21,6 +22,7 @@
 #include <float.h>
 #include <limits.h>
 #include <math.h>
+#include <stdarg.h>
 #include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -366,7 +368,8 @@ struct loader {
     struct vt_error *err;
 };
 
-static enum vt_status bad(struct loader *ld, const char *fmt, ...) VT_PRINTF(2, 3);
+static enum vt_status bad(struct loader *ld, const char *fmt, ...)
+    __attribute__((format(printf, 2, 3)));
 static enum vt_status bad(struct loader *ld, const char *fmt, ...)
 {
     char msg[400];

@@ -29,9 +29,16 @@ libvitrine = static_library('vitrine', libvitrine_sources,
   link_with : stb_lib,
   pic : true)
 
+# For libvitrine's users: its public headers (include/vitrine/) only.
 vitrine_dep = declare_dependency(
-  include_directories : [vitrine_inc, include_directories('src')],
+  include_directories : vitrine_inc,
   link_with : [libvitrine, stb_lib],
   dependencies : [cjson_dep, zlib_dep, m_dep, thread_dep, meshopt_dep])
 
-# The vitrine CLI is built in tools/, after server/: `vitrine thumbnail` uses its renderer.
+# For the unit tests and benchmarks that test the internals (internal.h, stb_impl.h): nothing
+# else may include src/.
+vitrine_internal_dep = declare_dependency(
+  include_directories : include_directories('src'),
+  dependencies : vitrine_dep)
+
+# The vitrine CLI is built in tools/, after server/: `vitrine thumbnail` uses server/render/.

@@ -28,7 +28,7 @@ unit_timeout = (get_option('b_sanitize') != 'none' or get_option('buildtype') ==
 
 foreach mod : unit_modules
   exe = executable('unit_' + mod, 'test_' + mod + '.c',
-    dependencies : [vitrine_dep, cmocka_dep] + (mod == 'store' ? [vtd_store_dep] : [])
+    dependencies : [vitrine_internal_dep, cmocka_dep] + (mod == 'store' ? [vtd_store_dep] : [])
       + (mod == 'mapcache' ? [vtd_mapcache_dep] : []),
     extra_files : 'unit_util.c')
   test('unit_' + mod, exe, suite : 'unit', env : test_env, timeout : unit_timeout)
@@ -36,4 +36,4 @@ endforeach
 
 # Timings of the big-polygon cases (tests/bench/unit_timing.c): a benchmark, built here because
 # it needs the library's internals, never run by `meson test`.
-executable('bench_unit_timing', '../bench/unit_timing.c', dependencies : vitrine_dep)
+executable('bench_unit_timing', '../bench/unit_timing.c', dependencies : vitrine_internal_dep)

@@ -34,14 +34,14 @@
 
 #define RENDER_CODE_VERSION 1 /* bump when this file changes what it draws */
 
-#define INSTANCES_PER_ROW 400 /* mesh.vert */
-#define FOV_DEGREES 45.0      /* web/vitrine.js FOV */
-#define MAX_GLTF_BYTES (64u << 20)
-#define MAX_TEXTURE_SIDE 8192
-#define MAX_NODES 1000000
-#define MAX_OVERRIDE_TEXTURES 64 /* distinct texture overrides a scene's thumbnail draws */
-#define MAX_OVERRIDE_PIXELS (64u << 20) /* and their pixels, all together (256 MB decoded) */
-#define MAX_DEPTH 64
+#define INSTANCES_PER_ROW     400  /* mesh.vert */
+#define FOV_DEGREES           45.0 /* web/vitrine.js FOV */
+#define MAX_GLTF_BYTES        (64u << 20)
+#define MAX_TEXTURE_SIDE      8192
+#define MAX_NODES             1000000
+#define MAX_OVERRIDE_TEXTURES 64          /* distinct texture overrides a scene's thumbnail draws */
+#define MAX_OVERRIDE_PIXELS   (64u << 20) /* and their pixels, all together (256 MB decoded) */
+#define MAX_DEPTH             64
 
 struct material {
     float diffuse[4], specular[3], shininess, emissive[3], uv[9], cutoff;
@@ -60,12 +60,11 @@ struct vtr_renderer {
     } u;
     GLuint msaa_fbo, msaa_color, msaa_depth, resolve_fbo, resolve_color;
     int fbo_w, fbo_h;
-    GLuint white; /* 1x1 texture bound where a primitive has none */
+    GLuint white;             /* 1x1 texture bound where a primitive has none */
     struct material fallback; /* for primitives without a material */
     char description[256];
     uint64_t fingerprint;
 };
-
 
 struct prim {
     GLuint vao;
@@ -430,7 +429,8 @@ static bool numbers_of(const cJSON *o, const char *key, double *out, int n)
     double tmp[16];
     int i = 0;
     const cJSON *v;
-    cJSON_ArrayForEach(v, a) {
+    cJSON_ArrayForEach(v, a)
+    {
         if (!cJSON_IsNumber(v) || !isfinite(v->valuedouble))
             return false;
         tmp[i++] = v->valuedouble;
@@ -659,18 +659,18 @@ static GLuint view_buffer(struct loader *ld, struct vtr_scene *s, long long view
 }
 
 /* Sets attribute loc from accessor index idx (of at least vertices elements). */
-static enum vt_status attribute(struct loader *ld, struct vtr_scene *s, GLuint loc,
-                                long long idx, size_t vertices, const char *name, bool vec3_float,
+static enum vt_status attribute(struct loader *ld, struct vtr_scene *s, GLuint loc, long long idx,
+                                size_t vertices, const char *name, bool vec3_float,
                                 struct accessor *out)
 {
     struct accessor a;
     enum vt_status st = accessor(ld, idx, &a);
     if (st != VT_OK)
         return st;
-    bool ok = vec3_float ? a.type == GL_FLOAT && a.comps == 3
-                         : (a.type == GL_FLOAT ||
-                            (a.normalized && (a.type == GL_UNSIGNED_BYTE ||
-                                              a.type == GL_UNSIGNED_SHORT)));
+    bool ok = vec3_float
+                  ? a.type == GL_FLOAT && a.comps == 3
+                  : (a.type == GL_FLOAT ||
+                     (a.normalized && (a.type == GL_UNSIGNED_BYTE || a.type == GL_UNSIGNED_SHORT)));
     if (!ok)
         return bad(ld, "accessor %lld: a %s of this component type is not supported", idx, name);
     if (vertices && a.count < vertices)
@@ -740,8 +740,9 @@ static enum vt_status load_primitive(struct loader *ld, struct vtr_scene *s, con
         struct accessor ia;
         if ((st = accessor(ld, idx, &ia)) != VT_OK)
             return st;
-        if (ia.comps != 1 || (ia.type != GL_UNSIGNED_BYTE && ia.type != GL_UNSIGNED_SHORT &&
-                              ia.type != GL_UNSIGNED_INT) ||
+        if (ia.comps != 1 ||
+            (ia.type != GL_UNSIGNED_BYTE && ia.type != GL_UNSIGNED_SHORT &&
+             ia.type != GL_UNSIGNED_INT) ||
             ia.stride != ia.elem)
             return bad(ld, "accessor %lld: indices must be tightly packed unsigned integers", idx);
         if (ia.count > INT32_MAX)
@@ -772,7 +773,8 @@ static void shading_of(const cJSON *m, struct material *out)
     numbers_of(pbr, "baseColorFactor", base, 4);
     const cJSON *extras = cJSON_GetObjectItemCaseSensitive(m, "extras");
     const cJSON *mtl = cJSON_GetObjectItemCaseSensitive(extras, "mtl");
-    double metallic = number_of(pbr, "metallicFactor", 1), rough = number_of(pbr, "roughnessFactor", 1);
+    double metallic = number_of(pbr, "metallicFactor", 1),
+           rough = number_of(pbr, "roughnessFactor", 1);
     double ks[3];
     if (mtl && numbers_of(mtl, "Ks", ks, 3)) {
         to_float(out->specular, ks, 3);
@@ -829,11 +831,12 @@ static bool wrap_ok(long long w)
 /* tx's sampler as the glTF sampler sm says (NULL: the defaults, trilinear and repeating). */
 static void make_sampler(struct texture *tx, const cJSON *sm)
 {
-    long long mag = int_of(sm, "magFilter", GL_LINEAR), min = int_of(sm, "minFilter",
-                                                                     GL_LINEAR_MIPMAP_LINEAR);
+    long long mag = int_of(sm, "magFilter", GL_LINEAR),
+              min = int_of(sm, "minFilter", GL_LINEAR_MIPMAP_LINEAR);
     long long ws = int_of(sm, "wrapS", GL_REPEAT), wt = int_of(sm, "wrapT", GL_REPEAT);
     glGenSamplers(1, &tx->sampler);
-    glSamplerParameteri(tx->sampler, GL_TEXTURE_MAG_FILTER, filter_ok(mag, false) ? (GLint)mag : GL_LINEAR);
+    glSamplerParameteri(tx->sampler, GL_TEXTURE_MAG_FILTER,
+                        filter_ok(mag, false) ? (GLint)mag : GL_LINEAR);
     glSamplerParameteri(tx->sampler, GL_TEXTURE_MIN_FILTER,
                         filter_ok(min, true) ? (GLint)min : GL_LINEAR_MIPMAP_LINEAR);
     glSamplerParameteri(tx->sampler, GL_TEXTURE_WRAP_S, wrap_ok(ws) ? (GLint)ws : GL_REPEAT);
@@ -907,8 +910,8 @@ static void load_texture(struct loader *ld, struct vtr_scene *s, size_t i, const
 {
     const cJSON *images = cJSON_GetObjectItemCaseSensitive(ld->root, "images");
     long long source = int_of(t, "source", -1);
-    const cJSON *img = source >= 0 && source < INT32_MAX ? cJSON_GetArrayItem(images, (int)source)
-                                                         : NULL;
+    const cJSON *img =
+        source >= 0 && source < INT32_MAX ? cJSON_GetArrayItem(images, (int)source) : NULL;
     if (!img)
         return;
     const uint8_t *bytes = NULL;
@@ -1041,8 +1044,8 @@ static int override_texture(struct walk *w, const cJSON *overrides, const cJSON 
     const char *name = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(node, "name"));
     if (!name || !cJSON_IsObject(overrides))
         return -1;
-    const char *uri = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(
-        cJSON_GetObjectItemCaseSensitive(overrides, name), "uri"));
+    const char *uri = cJSON_GetStringValue(
+        cJSON_GetObjectItemCaseSensitive(cJSON_GetObjectItemCaseSensitive(overrides, name), "uri"));
     if (!uri)
         return -1;
     for (size_t i = 0; i < w->nuris; i++)
@@ -1073,13 +1076,14 @@ static enum vt_status walk_node(struct walk *w, long long index, const double *p
     if (!cJSON_IsObject(n))
         return bad(w->ld, "node %lld does not exist", index);
     if (depth > MAX_DEPTH || w->on_path[index])
-        return bad(w->ld, "node %lld is part of a cycle or nested deeper than %d", index, MAX_DEPTH);
+        return bad(w->ld, "node %lld is part of a cycle or nested deeper than %d", index,
+                   MAX_DEPTH);
     /* A node reached twice (listed twice, or the child of two) is drawn twice, as the viewer
      * does; a bound on visits keeps such sharing from exploding. */
     if (++w->visits > MAX_NODES)
         return bad(w->ld, "more than %d node instances", MAX_NODES);
-    const cJSON *vx = cJSON_GetObjectItemCaseSensitive(
-        cJSON_GetObjectItemCaseSensitive(n, "extras"), "vitrine");
+    const cJSON *vx =
+        cJSON_GetObjectItemCaseSensitive(cJSON_GetObjectItemCaseSensitive(n, "extras"), "vitrine");
     if (hidden(vx))
         return VT_OK;
     float tint[4];
@@ -1161,7 +1165,8 @@ static enum vt_status walk_node(struct walk *w, long long index, const double *p
     }
     const cJSON *c;
     w->on_path[index] = 1;
-    cJSON_ArrayForEach(c, cJSON_GetObjectItemCaseSensitive(n, "children")) {
+    cJSON_ArrayForEach(c, cJSON_GetObjectItemCaseSensitive(n, "children"))
+    {
         st = walk_node(w, index_of(c), m, depth + 1, copies, tint, overrides);
         if (st != VT_OK)
             return st;
@@ -1224,7 +1229,8 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
     scene_lights(s, scene);
     if (scene) {
         const cJSON *r;
-        cJSON_ArrayForEach(r, cJSON_GetObjectItemCaseSensitive(scene, "nodes")) {
+        cJSON_ArrayForEach(r, cJSON_GetObjectItemCaseSensitive(scene, "nodes"))
+        {
             if ((st = walk_node(&w, index_of(r), NULL, 0, NULL, no_tint, NULL)) != VT_OK)
                 break;
         }
@@ -1237,7 +1243,8 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
         }
         for (size_t i = 0; i < nn; i++) {
             const cJSON *c;
-            cJSON_ArrayForEach(c, cJSON_GetObjectItemCaseSensitive(ld->nodes[i], "children")) {
+            cJSON_ArrayForEach(c, cJSON_GetObjectItemCaseSensitive(ld->nodes[i], "children"))
+            {
                 long long ci = index_of(c);
                 if (ci >= 0 && (size_t)ci < nn)
                     child[ci] = 1;
@@ -1331,12 +1338,14 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
     }
     for (size_t i = 0; i < w.count; i++) {
         const struct node_ref *r = &w.refs[i];
-        const cJSON *prims = cJSON_GetObjectItemCaseSensitive(element(mesh_list, nm, r->mesh),
-                                                              "primitives");
+        const cJSON *prims =
+            cJSON_GetObjectItemCaseSensitive(element(mesh_list, nm, r->mesh), "primitives");
         const cJSON *p;
-        cJSON_ArrayForEach(p, prims) {
+        cJSON_ArrayForEach(p, prims)
+        {
             struct accessor a;
-            long long pos = int_of(cJSON_GetObjectItemCaseSensitive(p, "attributes"), "POSITION", -1);
+            long long pos =
+                int_of(cJSON_GetObjectItemCaseSensitive(p, "attributes"), "POSITION", -1);
             struct vt_error quiet;
             struct vt_error *keep = ld->err;
             ld->err = &quiet;
@@ -1405,13 +1414,14 @@ static enum vt_status load(struct loader *ld, struct vtr_scene *s)
     if (!version || strncmp(version, "2.", 2) != 0)
         return bad(ld, "not glTF 2.0 (asset.version)");
     const cJSON *req;
-    cJSON_ArrayForEach(req, cJSON_GetObjectItemCaseSensitive(ld->root, "extensionsRequired")) {
+    cJSON_ArrayForEach(req, cJSON_GetObjectItemCaseSensitive(ld->root, "extensionsRequired"))
+    {
         const char *e = cJSON_GetStringValue(req);
         if (!e || (strcmp(e, "KHR_texture_transform") != 0 && strcmp(e, "EXT_mesh_gpu_instancing")))
             return bad(ld, "needs extension %s, which is not supported", e ? e : "?");
     }
-    ld->accessors = index_array(cJSON_GetObjectItemCaseSensitive(ld->root, "accessors"),
-                                &ld->naccessors);
+    ld->accessors =
+        index_array(cJSON_GetObjectItemCaseSensitive(ld->root, "accessors"), &ld->naccessors);
     ld->views = index_array(cJSON_GetObjectItemCaseSensitive(ld->root, "bufferViews"), &ld->nviews);
     ld->nodes = index_array(cJSON_GetObjectItemCaseSensitive(ld->root, "nodes"), &ld->nnodes);
     ld->nmeshes = (size_t)cJSON_GetArraySize(cJSON_GetObjectItemCaseSensitive(ld->root, "meshes"));
@@ -1452,7 +1462,8 @@ static enum vt_status load(struct loader *ld, struct vtr_scene *s)
     }
     size_t i = 0;
     const cJSON *m;
-    cJSON_ArrayForEach(m, mats) {
+    cJSON_ArrayForEach(m, mats)
+    {
         shading_of(m, &s->materials[i]);
         if (s->materials[i].texture >= (int)s->ntextures)
             s->materials[i].texture = -1;
@@ -1461,11 +1472,14 @@ static enum vt_status load(struct loader *ld, struct vtr_scene *s)
     const char *warning = NULL;
     i = 0;
     cJSON_ArrayForEach(m, texs)
+    {
         load_texture(ld, s, i++, m, &warning);
+    }
     (void)warning;
     size_t nprims = 0;
     i = 0;
-    cJSON_ArrayForEach(m, meshes) {
+    cJSON_ArrayForEach(m, meshes)
+    {
         prim_first[i++] = nprims;
         nprims += (size_t)cJSON_GetArraySize(cJSON_GetObjectItemCaseSensitive(m, "primitives"));
     }
@@ -1478,9 +1492,11 @@ static enum vt_status load(struct loader *ld, struct vtr_scene *s)
     s->nprims = nprims;
     i = 0;
     long long mi = 0;
-    cJSON_ArrayForEach(m, meshes) {
+    cJSON_ArrayForEach(m, meshes)
+    {
         const cJSON *p;
-        cJSON_ArrayForEach(p, cJSON_GetObjectItemCaseSensitive(m, "primitives")) {
+        cJSON_ArrayForEach(p, cJSON_GetObjectItemCaseSensitive(m, "primitives"))
+        {
             if ((st = load_primitive(ld, s, p, &s->prims[i++], mi)) != VT_OK) {
                 glBindVertexArray(0);
                 free(prim_first);
@@ -1594,7 +1610,10 @@ void vtr_scene_free(struct vtr_renderer *r, struct vtr_scene *s)
 
 struct vtr_view vtr_view_default(void)
 {
-    struct vtr_view v = {VTR_DEFAULT_SIDE, VTR_DEFAULT_SIDE, VTR_DEFAULT_YAW, VTR_DEFAULT_PITCH,
+    struct vtr_view v = {VTR_DEFAULT_SIDE,
+                         VTR_DEFAULT_SIDE,
+                         VTR_DEFAULT_YAW,
+                         VTR_DEFAULT_PITCH,
                          {0.93f, 0.94f, 0.95f}};
     return v;
 }
@@ -1686,8 +1705,8 @@ static void draw_item(struct vtr_renderer *r, const struct item *it, bool view_m
     glUniform1i(r->u.has_normals, p->has_normals ? 1 : 0);
     glUniform1i(r->u.instance_base, it->base);
     if (p->index_type)
-        glDrawElementsInstanced(p->mode, p->count, p->index_type,
-                                (const void *)p->index_offset, it->count);
+        glDrawElementsInstanced(p->mode, p->count, p->index_type, (const void *)p->index_offset,
+                                it->count);
     else
         glDrawArraysInstanced(p->mode, 0, p->count, it->count);
 }
@@ -1708,7 +1727,8 @@ enum vt_status vtr_render(struct vtr_renderer *r, const struct vtr_scene *s,
     /* The camera: web/vitrine.js frame() with rotation Rx(pitch) Ry(-yaw), pivot at the box's
      * centre, distance framing the bounding sphere; where the image is taller than wide, the
      * horizontal field of view frames it instead. */
-    double center[3], radius = 0, fov = FOV_DEGREES * M_PI / 180, aspect = (double)v->width / v->height;
+    double center[3], radius = 0, fov = FOV_DEGREES * M_PI / 180,
+                      aspect = (double)v->width / v->height;
     for (int i = 0; i < 3; i++) {
         center[i] = (s->min[i] + s->max[i]) / 2;
         radius += (s->max[i] - s->min[i]) * (s->max[i] - s->min[i]);
@@ -1771,7 +1791,8 @@ enum vt_status vtr_render(struct vtr_renderer *r, const struct vtr_scene *s,
     size_t nblend = 0;
     for (size_t i = 0; i < s->nitems; i++) {
         const struct item *it = &s->items[i];
-        const struct material *m = it->prim->material >= 0 ? &s->materials[it->prim->material] : NULL;
+        const struct material *m =
+            it->prim->material >= 0 ? &s->materials[it->prim->material] : NULL;
         if (m && m->blend) {
             nblend++;
             continue;
@@ -1865,4 +1886,3 @@ enum vt_status vtr_render_png(struct vtr_renderer *r, const struct vtr_scene *s,
     t->encode = now_ms() - t0;
     return *png ? VT_OK : vt_fail(err, VT_ERR_NOMEM, NULL, 0, 0, "cannot encode the PNG");
 }
-

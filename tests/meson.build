@@ -1,5 +1,6 @@
 # Test suites: unit (cmocka), corpus (../shared/corpus + glTF validator), hostile (tests/hostile),
-# fuzz (replay of the fuzz corpus). Each lives in its own folder.
+# fuzz (replay of the fuzz corpus), integration, thumbnails (thumbs/), browser, web. Each lives in
+# its own folder; what they share in Python is tests/lib/vitrine_test.
 python3 = find_program('python3')
 node = find_program('node', required : false)
 
@@ -14,8 +15,12 @@ test_env.set('VITRINE_SOURCE_ROOT', meson.project_source_root())
 test_env.set('VITRINE_CORPUS', corpus_dir)
 test_env.set('ASAN_OPTIONS', 'halt_on_error=1:abort_on_error=1:detect_leaks=1')
 test_env.set('UBSAN_OPTIONS', 'halt_on_error=1:print_stacktrace=1')
+# The Python harness (tests/lib/vitrine_test: the daemon, HTTP, checks, PNG) for every suite.
+test_pythonpath = meson.project_source_root() / 'tests' / 'lib'
+test_env.prepend('PYTHONPATH', test_pythonpath)
+test_env.set('PYTHONDONTWRITEBYTECODE', '1') # no __pycache__ in the source tree
 
-foreach d : ['unit', 'corpus', 'hostile', 'fuzz', 'integration', 'thumbs', 'browser']
+foreach d : ['unit', 'corpus', 'hostile', 'fuzz', 'integration', 'thumbs', 'browser', 'web']
   if import('fs').exists(d / 'meson.build')
     subdir(d)
   endif

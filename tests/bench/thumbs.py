@@ -32,8 +32,8 @@ import threading
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, os.path.join(ROOT, "tests", "integration"))
-import vtd  # noqa: E402
+sys.path.insert(0, os.path.join(ROOT, "tests", "lib"))  # run by hand, not by meson
+from vitrine_test import vtd  # noqa: E402
 
 
 def log(msg):

@@ -9,26 +9,23 @@ if node.found()
   if have_thumbnails
     browser_deps += [vitrined_render_exe]
   endif
-
-  # Uploads by file input, drop and folder; progress; errors and warnings as the server words
-  # them; paging; the thumbnail placeholder; the token; narrow screens; no console errors or
-  # CSP violations.
-  test('gallery', node,
-    args : [files('gallery.mjs')],
-    env : browser_env,
-    suite : 'browser',
-    timeout : 300,
-    is_parallel : false, # Chromium takes both cores; timing checks elsewhere would suffer
-    depends : browser_deps)
-
-  # The viewer draws the model, texture colours, hiding nodes, lighting, mouse = API camera
-  # and the hash, texture filters on the samplers, context loss, errors (unknown model, no
-  # WebGL2), embed, and three.js's GLTFLoader drawing the same silhouette.
-  test('viewer', node,
-    args : [files('viewer.mjs')],
-    env : browser_env,
-    suite : 'browser',
-    timeout : 400,
-    is_parallel : false,
-    depends : browser_deps)
+  browser_tests = [
+    # Uploads by file input, drop and folder; progress; errors and warnings as the server words
+    # them; paging; the thumbnail placeholder; the token; narrow screens; no console errors or
+    # CSP violations.
+    ['gallery', 'gallery.mjs', 300],
+    # The viewer draws the model, texture colours, hiding nodes, lighting, mouse = API camera
+    # and the hash, texture filters on the samplers, context loss, errors (unknown model, no
+    # WebGL2), embed, and three.js's GLTFLoader drawing the same silhouette.
+    ['viewer', 'viewer.mjs', 400],
+  ]
+  foreach t : browser_tests
+    test(t[0], node,
+      args : [files(t[1])],
+      env : browser_env,
+      suite : 'browser',
+      timeout : t[2],
+      is_parallel : false, # Chromium takes both cores; timing checks elsewhere would suffer
+      depends : browser_deps)
+  endforeach
 endif

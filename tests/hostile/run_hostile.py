@@ -72,9 +72,8 @@ import time
 import zlib
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, HERE)
 sys.dont_write_bytecode = True  # no __pycache__ in the source tree
-import gen  # noqa: E402
+import gen  # noqa: E402 - beside this file, which Python puts first on sys.path
 
 MARK = b'SENTINEL_7c1e'
 SANITIZER_TEXT = ('AddressSanitizer', 'LeakSanitizer', 'UndefinedBehaviorSanitizer', 'ThreadSanitizer',

@@ -23,9 +23,8 @@ import threading
 import time
 import uuid
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import vtd  # noqa: E402
-from vtd import Checks, Daemon, json_body, sample_files, upload_multipart, vm_rss  # noqa: E402
+from vitrine_test import vtd
+from vitrine_test.vtd import Checks, Daemon, json_body, sample_files, upload_multipart, vm_rss
 
 checks = Checks()
 check = checks.check

@@ -18,7 +18,7 @@
     and write it and its worker make is checked against the unit's SystemCallFilter,
     RestrictAddressFamilies, MemoryDenyWriteExecute, RestrictNamespaces and ProtectSystem.
 
-Run: VITRINED=build/server/vitrined python3 tests/integration/check_deploy.py
+Run: PYTHONPATH=tests/lib VITRINED=build/server/vitrined python3 tests/integration/check_deploy.py
 """
 import os
 import re
@@ -30,8 +30,7 @@ import subprocess
 import sys
 import tempfile
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import vtd  # noqa: E402
+from vitrine_test import vtd
 
 ROOT = os.path.abspath(vtd.SOURCE_ROOT)
 DEPLOY = os.path.join(ROOT, "deploy")

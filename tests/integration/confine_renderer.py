@@ -18,9 +18,8 @@ import subprocess
 import sys
 import tempfile
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tools"))
-import png  # noqa: E402
-from vtd import Checks, Daemon, json_body, sample_files, upload_multipart, wait_until  # noqa: E402
+from vitrine_test import png
+from vitrine_test.vtd import Checks, Daemon, json_body, sample_files, upload_multipart, wait_until
 
 checks = Checks()
 check = checks.check

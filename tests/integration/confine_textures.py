@@ -13,9 +13,8 @@ import struct
 import sys
 import zlib
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tools"))
-import png  # noqa: E402
-from vtd import Checks, Daemon, json_body, upload_multipart  # noqa: E402
+from vitrine_test import png
+from vitrine_test.vtd import Checks, Daemon, json_body, upload_multipart
 
 checks = Checks()
 check = checks.check

@@ -5,7 +5,7 @@ import os
 import subprocess
 import sys
 
-from vtd import VITRINED, Checks, Daemon, json_body, sample_files, upload_multipart
+from vitrine_test.vtd import VITRINED, Checks, Daemon, json_body, sample_files, upload_multipart
 
 checks = Checks()
 check = checks.check

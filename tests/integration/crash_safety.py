@@ -32,8 +32,7 @@ import tempfile
 import threading
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import vtd  # noqa: E402
+from vitrine_test import vtd
 
 ROUNDS = int(os.environ.get("CRASH_ROUNDS", "30"))
 SEED = int(os.environ["CRASH_SEED"]) if os.environ.get("CRASH_SEED") else \

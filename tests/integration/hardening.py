@@ -4,7 +4,8 @@ one GET, stall its polling threads with heavy routes, hold memory with primitive
 read, reach it through another site's name (DNS rebinding) or change it from another site's page,
 or hold connections by trickling a body or reading a response a byte at a time.
 
-Each part starts its own daemon on port 0 with a temp data directory."""
+Each part starts its own daemon on port 0 with a temp data directory, and is a meson test of its
+own (`--group NAME`; all of them with no argument)."""
 import json
 import os
 import socket
@@ -12,9 +13,8 @@ import sys
 import threading
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import vtd  # noqa: E402
-from vtd import Checks, Daemon, json_body, sample_files, upload_multipart, vm_rss  # noqa: E402
+from vitrine_test import vtd
+from vitrine_test.vtd import Checks, Daemon, json_body, sample_files, upload_multipart, vm_rss
 
 checks = Checks()
 check = checks.check
@@ -303,13 +303,18 @@ def part_scenes():
         t.join(timeout=60)
 
 
+# One meson test() each (tests/integration/meson.build: hardening-NAME), in this order by hand.
+GROUPS = {
+    "scenes": part_scenes,
+    "routes": part_routes,
+    "primitives": part_primitives,
+    "host-and-origin": part_host_and_origin,
+    "slow-clients": part_slow_clients,
+}
+
+
 def main():
-    part_scenes()
-    part_routes()
-    part_primitives()
-    part_host_and_origin()
-    part_slow_clients()
-    return checks.done()
+    return vtd.run_groups(GROUPS, checks)
 
 
 if __name__ == "__main__":

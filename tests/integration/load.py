@@ -29,8 +29,7 @@ import sys
 import threading
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import vtd  # noqa: E402
+from vitrine_test import vtd
 
 DURATION = float(os.environ.get("VITRINE_LOAD_SECONDS", "15"))
 UPLOADERS = 8

@@ -9,7 +9,7 @@ import sys
 import tempfile
 import urllib.parse
 
-from vtd import SOURCE_ROOT, Checks, Daemon, json_body
+from vitrine_test.vtd import SOURCE_ROOT, Checks, Daemon, json_body
 
 checks = Checks()
 check = checks.check

@@ -1,14 +1,20 @@
 #!/usr/bin/env python3
-"""Integration tests of vitrined: the real daemon on port 0 with a temp data directory.
+"""Integration tests of vitrined: the real daemon on port 0 with a temp data directory. Seven
+groups of unrelated behaviour, each a meson test (`--group NAME`; all of them with no argument):
 
-- the API: uploads by multipart, raw OBJ and zip (and gzip in each), listing and paging,
-  metadata, files with ETag / Range / gzip, delete, static viewer files;
-- the corpus (../shared/corpus): every OBJ uploaded three ways, the served model.gltf/.bin
-  byte-identical to what `vitrine convert` writes, and valid per the Khronos validator;
-- hostile requests, each with its documented status and the store unchanged;
-- isolation: a converter that crashes, hangs, runs past its CPU time or its memory;
-- configuration: precedence, loopback-only without a token, tokens;
-- start-up: leftover stages removed, seeding; SIGTERM with a conversion in flight."""
+- api: uploads by multipart, raw OBJ and zip (and gzip in each), listing and paging,
+  metadata, files with ETag / Range / gzip, delete, static viewer files, leftover stages
+  removed at start, the request log, a restart;
+- hostile-requests: each with its documented status and the store unchanged;
+- tokens: writes need the token when one is set; loopback-only without a token;
+- config: defaults, and file < environment < command line, with errors that say where;
+- converter-isolation: a converter that crashes, hangs, runs past its CPU time or its memory;
+  its environment; Landlock;
+- startup-shutdown: seeding; SIGTERM with a conversion in flight;
+- corpus-uploads (../shared/corpus): every OBJ uploaded three ways, the served model.gltf/.bin
+  byte-identical to what `vitrine convert` writes, and valid per the Khronos validator.
+
+By hand: PYTHONPATH=tests/lib python3 tests/integration/run_server.py [--group api]"""
 import gzip
 import hashlib
 import json
@@ -24,8 +30,7 @@ import time
 import zipfile
 import zlib
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import vtd  # noqa: E402
+from vitrine_test import vtd
 
 C = vtd.Checks()
 check = C.check
@@ -897,17 +902,20 @@ def lifecycle_tests():
         d.cleanup()
 
 
+# One meson test() each (tests/integration/meson.build), in this order when run by hand.
+GROUPS = {
+    "api": api_tests,
+    "hostile-requests": hostile_tests,
+    "tokens": token_tests,
+    "config": config_tests,
+    "converter-isolation": isolation_tests,
+    "startup-shutdown": lifecycle_tests,
+    "corpus-uploads": corpus_tests,
+}
+
+
 def main():
-    for part in (api_tests, hostile_tests, token_tests, config_tests, isolation_tests,
-                 lifecycle_tests, corpus_tests):
-        print(f"== {part.__name__}", flush=True)
-        try:
-            part()
-        except Exception as e:  # noqa: BLE001 - a crash of one part is a failure, not an abort
-            import traceback
-            traceback.print_exc()
-            check(f"{part.__name__} ran to the end", False, repr(e))
-    return C.done()
+    return vtd.run_groups(GROUPS, C)
 
 
 if __name__ == "__main__":

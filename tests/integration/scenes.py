@@ -13,11 +13,9 @@ import time
 import urllib.parse
 import zlib
 
-from vtd import (SOURCE_ROOT, Checks, Daemon, json_body, multipart, sample_files,
-                 upload_multipart)
-
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tools"))
-import png  # noqa: E402
+from vitrine_test import png
+from vitrine_test.vtd import (SOURCE_ROOT, Checks, Daemon, json_body, multipart, sample_files,
+                              upload_multipart)
 
 checks = Checks()
 check = checks.check

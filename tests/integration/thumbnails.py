@@ -13,10 +13,9 @@ import sys
 import threading
 import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tools"))
-import png  # noqa: E402
-from vtd import (Checks, Daemon, json_body, sample_files, upload_multipart,  # noqa: E402
-                 wait_until)
+from vitrine_test import png
+from vitrine_test.vtd import (Checks, Daemon, json_body, sample_files, upload_multipart,
+                              wait_until)
 
 checks = Checks()
 check = checks.check
@@ -270,7 +269,7 @@ def main():
     # A build without EGL: 501 with a message.
     nothumbs = os.environ.get("VITRINED_NOTHUMBS")
     if nothumbs and os.path.exists(nothumbs):
-        import vtd
+        from vitrine_test import vtd
         saved = vtd.VITRINED
         vtd.VITRINED = nothumbs
         try:

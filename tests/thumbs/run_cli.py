@@ -8,10 +8,8 @@ import subprocess
 import sys
 import tempfile
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tools"))
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "integration"))
-import png  # noqa: E402
-from vtd import VITRINE, Checks  # noqa: E402
+from vitrine_test import png
+from vitrine_test.vtd import VITRINE, Checks
 
 checks = Checks()
 check = checks.check

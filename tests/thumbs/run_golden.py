@@ -4,6 +4,8 @@ runs) for corpus models and our own transparency fixture, compared with the PNGs
     run_golden.py            compare (corpus models are skipped, saying so, where there is none)
     run_golden.py --update   render and write golden/ anew (look at every image before committing)
 
+By hand: PYTHONPATH=tests/lib python3 tests/thumbs/run_golden.py [--update] (vitrine from build/).
+
 Tolerance: on one Mesa build the output is byte-identical run to run (PLATFORM.md), so any
 difference here is a change in what we draw. Other llvmpipe builds and CPUs (vector width,
 rasteriser rounding at 4x MSAA edges) move edge pixels a little: a mean absolute difference of
@@ -15,10 +17,8 @@ import subprocess
 import sys
 import tempfile
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tools"))
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "integration"))
-import png  # noqa: E402
-from vtd import SOURCE_ROOT, VITRINE, Checks, corpus_dir  # noqa: E402
+from vitrine_test import png
+from vitrine_test.vtd import SOURCE_ROOT, VITRINE, Checks, corpus_dir
 
 GOLDEN = os.path.join(os.path.dirname(os.path.abspath(__file__)), "golden")
 SIZE = "256x256"

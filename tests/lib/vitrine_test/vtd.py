@@ -1,5 +1,5 @@
 """Shared by the integration suites: start the real vitrined on port 0 with a temp data
-directory, talk HTTP to it, build upload bodies, and count checks."""
+directory, talk HTTP to it, build upload bodies, count checks, and run a file's groups."""
 import http.client
 import io
 import json
@@ -14,8 +14,9 @@ import time
 import uuid
 import zipfile
 
-SOURCE_ROOT = os.environ.get("VITRINE_SOURCE_ROOT", os.path.dirname(os.path.dirname(
-    os.path.dirname(os.path.abspath(__file__)))))
+# tests/lib/vitrine_test/vtd.py: four levels below the source root.
+SOURCE_ROOT = os.environ.get("VITRINE_SOURCE_ROOT", os.path.abspath(os.path.join(
+    os.path.dirname(os.path.abspath(__file__)), "..", "..", "..")))
 SAMPLE_DIR = os.path.join(SOURCE_ROOT, "tests", "fixtures", "sample")
 
 
@@ -54,6 +55,37 @@ class Checks:
     def done(self):
         print(f"{self.passed} passed, {self.failed} failed", flush=True)
         return 1 if self.failed else 0
+
+
+def run_groups(groups, checks, argv=None):
+    """main() of a test file whose checks fall into groups of unrelated behaviour, each a
+    meson test() of its own. groups: {name: function}, run in order. With no argument every
+    group runs (by hand); `--group NAME` (repeatable) runs only those; `--list-groups` prints
+    the names, one a line (tests/integration/meson.build checks its table against them, so
+    that every check runs exactly once across the tests). A group that raises is one failed
+    check and the others still run. Returns the exit status."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv == ["--list-groups"]:
+        print("\n".join(groups))
+        return 0
+    chosen = []
+    while argv:
+        if argv[0] == "--group" and len(argv) > 1 and argv[1] in groups:
+            chosen.append(argv[1])
+            argv = argv[2:]
+        else:
+            print(f"usage: {os.path.basename(sys.argv[0])} [--list-groups | --group NAME...]; "
+                  f"groups: {', '.join(groups)} (got {' '.join(argv)!r})", file=sys.stderr)
+            return 2
+    for name in chosen or list(groups):
+        print(f"== {name}", flush=True)
+        try:
+            groups[name]()
+        except Exception as e:  # noqa: BLE001 - a crash of one group is a failure, not an abort
+            import traceback
+            traceback.print_exc()
+            checks.check(f"{name} ran to the end", False, repr(e))
+    return checks.done()
 
 
 class Daemon:
@@ -263,4 +295,4 @@ def wait_until(pred, timeout=10.0, step=0.05):
 
 
 if __name__ == "__main__":
-    sys.exit("a module for the integration suites")
+    sys.exit("a module for the test suites: import vitrine_test.vtd")

@@ -1,5 +1,5 @@
 project('vitrine', 'c',
-  version : '0.1.0',
+  version : '0.1.0', # written only here: vitrine/version.h is generated, package.json checked
   license : 'MIT',
   meson_version : '>= 1.0.0',
   default_options : [

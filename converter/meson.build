@@ -1,4 +1,7 @@
 vitrine_inc = include_directories('include')
+# The version, written once in project(): vitrine/version.h, generated into the build's
+# converter/include/vitrine/, which vitrine_inc searches too.
+subdir('include/vitrine')
 
 # Our own stb_image/stb_image_write build (see stb_impl.c): only the headers from Debian.
 stb_headers = stb_dep.partial_dependency(compile_args : true, includes : true)

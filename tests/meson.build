@@ -20,6 +20,15 @@ test_pythonpath = meson.project_source_root() / 'tests' / 'lib'
 test_env.prepend('PYTHONPATH', test_pythonpath)
 test_env.set('PYTHONDONTWRITEBYTECODE', '1') # no __pycache__ in the source tree
 
+# The version is written once, in meson.build (vitrine/version.h is generated from it); npm's
+# package.json and package-lock.json repeat it, and the built vitrine prints it.
+test('package_json_has_meson_version', python3,
+  args : [files('tools/check_version.py'), meson.project_version(), meson.project_source_root()],
+  env : test_env,
+  suite : 'unit',
+  timeout : 30,
+  depends : vitrine_exe)
+
 foreach d : ['unit', 'corpus', 'hostile', 'fuzz', 'integration', 'thumbs', 'browser', 'web']
   if import('fs').exists(d / 'meson.build')
     subdir(d)

@@ -30,11 +30,11 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include <vitrine/version.h> /* VT_VERSION_STRING, _MAJOR, _MINOR, _PATCH: from meson.build */
+
 #ifdef __cplusplus
 extern "C" {
 #endif
-
-#define VT_VERSION_STRING "0.1.0"
 
 enum vt_status {
     VT_OK = 0,

@@ -1,0 +1,14 @@
+# node --test units for the pure parts of web/: math.js, gallery-files.js (which files an
+# upload sends), and the library's modules under web/vitrine/ (the manifest read, batches and
+# merges, the draw list, the camera), and the library's module graph (vitrine.js imports every
+# module itself). No browser, no daemon. web/ has no package.json, so node reads its modules as
+# ES modules by their syntax, which needs node 20.19 or later; the warning it prints about
+# that is turned off.
+if node.found() and node.version().version_compare('>=20.19')
+  test('web-unit', node,
+    args : ['--disable-warning=MODULE_TYPELESS_PACKAGE_JSON', '--test',
+            files('math.test.mjs', 'gallery-files.test.mjs', 'gltf.test.mjs', 'batch.test.mjs',
+                  'drawlist.test.mjs', 'camera.test.mjs', 'modules.test.mjs')],
+    suite : 'web',
+    timeout : 60)
+endif

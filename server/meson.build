@@ -31,10 +31,20 @@ if have_thumbnails
 endif
 
 mhd_dep = dependency('libmicrohttpd')
-vitrined_sources = files('vitrined.c', 'config.c', 'jobs.c', 'catalog.c', 'thumbs.c', 'scene.c', 'board.c',
-  'offload.c', 'primcache.c')
+# The daemon's modules (see daemon.h), built once for vitrined, vitrined-nothumbs and the HTTP
+# fuzzer; only vitrined.c (start-up) differs between them.
+vtd_daemon_lib = static_library('vtd_daemon',
+  'http.c', 'routes.c', 'conns.c', 'api_models.c', 'upload.c', 'api_scenes.c', 'api_prims.c',
+  'api_thumbs.c', 'web.c', 'config.c', 'jobs.c', 'catalog.c', 'thumbs.c', 'scene.c', 'board.c',
+  'offload.c', 'primcache.c',
+  dependencies : [vtd_store_dep, vtd_mapcache_dep, mhd_dep, cjson_dep, thread_dep, m_dep])
+vtd_daemon_dep = declare_dependency(
+  include_directories : include_directories('.'),
+  link_with : vtd_daemon_lib,
+  dependencies : [vtd_store_dep, vtd_mapcache_dep, mhd_dep, cjson_dep, thread_dep, m_dep])
+vitrined_sources = files('vitrined.c')
 vitrined_exe = executable('vitrined', vitrined_sources,
-  dependencies : [vtd_store_dep, vtd_mapcache_dep, mhd_dep, cjson_dep, thread_dep, m_dep],
+  dependencies : vtd_daemon_dep,
   c_args : (have_thumbnails ? ['-DVTD_HAVE_THUMBNAILS=1'] : []) + [
     '-DVTD_WEB_INSTALLED="@0@"'.format(get_option('prefix') / get_option('datadir') / 'vitrine' / 'web'),
     '-DVTD_WEB_SOURCE="@0@"'.format(meson.project_source_root() / 'web'),
@@ -45,7 +55,7 @@ vitrined_exe = executable('vitrined', vitrined_sources,
 # vitrined as a machine without EGL builds it (thumbnails answer 501): for the tests, which
 # check that answer and the gallery's placeholder on a machine that has EGL. Not installed.
 vitrined_nothumbs_exe = executable('vitrined-nothumbs', vitrined_sources,
-  dependencies : [vtd_store_dep, vtd_mapcache_dep, mhd_dep, cjson_dep, thread_dep, m_dep],
+  dependencies : vtd_daemon_dep,
   c_args : [
     '-DVTD_WEB_SOURCE="@0@"'.format(meson.project_source_root() / 'web'),
     '-DVTD_LIBEXECDIR="@0@"'.format(get_option('prefix') / get_option('libexecdir')),

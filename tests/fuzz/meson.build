@@ -24,7 +24,7 @@ fuzz_http_args = [
   '-DFUZZ_WORKER="@0@"'.format(vitrined_worker_exe.full_path()),
   '-DFUZZ_SOURCE_ROOT="@0@"'.format(meson.project_source_root()),
 ]
-fuzz_http_deps = [vtd_store_dep, vtd_mapcache_dep, mhd_dep, cjson_dep, thread_dep, m_dep,
+fuzz_http_deps = [vtd_daemon_dep, vtd_store_dep, vtd_mapcache_dep, mhd_dep, cjson_dep, thread_dep, m_dep,
                   zlib_dep]
 fuzz_http_replay = executable('fuzz_http_replay', 'fuzz_http.c', 'replay.c', vitrined_sources,
   c_args : fuzz_http_args,

@@ -61,8 +61,9 @@ struct vtd_server {
     atomic_uint receiving; /* uploads whose bodies are arriving */
     bool check_host;       /* Host must name this server (no token, or server-name set) */
     struct MHD_Daemon *daemon;
-    int web;     /* directory fd of the viewer's files, or -1 */
-    int shaders; /* directory fd of the GLSL shaders (beside web/), or -1 */
+    int web;            /* directory fd of the viewer's files, or -1 */
+    int shaders;        /* directory fd of the GLSL shaders (beside web/), or -1 */
+    char *module_links; /* vitrine.js's modules as Link preloads (vtd_web_module_links) */
     atomic_ulong next_request;
     pthread_mutex_t conns_lock;
     struct vtd_conn *conns;
@@ -355,5 +356,8 @@ void vtd_queue_default_thumb(struct vtd_server *sv, const char *id);
 
 /* web.c */
 enum MHD_Result vtd_get_web(struct vtd_request *rq, const struct vtd_path *p);
+/* "</vitrine/a.js>; rel=modulepreload, ..." for every module in web/vitrine/ (web: the viewer's
+ * directory, or -1): what a viewer page preloads with vitrine.js. Caller frees. */
+char *vtd_web_module_links(int web);
 
 #endif

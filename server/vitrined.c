@@ -232,6 +232,8 @@ int VTD_MAIN(int argc, char **argv)
             sv.web >= 0 ? openat(sv.web, "../shaders", O_RDONLY | O_DIRECTORY | O_CLOEXEC) : -1;
     }
 
+    sv.module_links = vtd_web_module_links(sv.web);
+
     struct vt_error err;
     if (vtd_store_open(&sv.store, cfg->data, &err) != VT_OK) {
         fprintf(stderr, "vitrined: %s: %s\n", err.file, err.message);
@@ -359,6 +361,7 @@ int VTD_MAIN(int argc, char **argv)
         close(sv.web);
     if (sv.shaders >= 0)
         close(sv.shaders);
+    free(sv.module_links);
     pthread_mutex_destroy(&sv.conns_lock);
     vtd_config_free(cfg);
     return 0;

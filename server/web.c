@@ -4,7 +4,9 @@
 #define _GNU_SOURCE
 #include "daemon.h"
 
+#include <dirent.h>
 #include <fcntl.h>
+#include <stdlib.h>
 #include <stdio.h>
 #include <string.h>
 #include <unistd.h>
@@ -61,10 +63,48 @@ static int open_web(int root, const char *path, struct stat *st)
     return fd;
 }
 
+static int cmp_name(const void *a, const void *b)
+{
+    return strcmp(*(char *const *)a, *(char *const *)b);
+}
+
+char *vtd_web_module_links(int web)
+{
+    int fd = web >= 0 ? openat(web, "vitrine", O_RDONLY | O_DIRECTORY | O_CLOEXEC) : -1;
+    DIR *d = fd >= 0 ? fdopendir(fd) : NULL;
+    if (!d) {
+        if (fd >= 0)
+            close(fd);
+        return strdup("");
+    }
+    char *names[64];
+    size_t n = 0, len = 1;
+    struct dirent *e;
+    while (n < sizeof names / sizeof names[0] && (e = readdir(d))) {
+        size_t k = strlen(e->d_name);
+        if (k > 3 && !strcmp(e->d_name + k - 3, ".js") && vtd_name_valid(e->d_name) &&
+            (names[n] = strdup(e->d_name)))
+            len += k + 40, n++;
+    }
+    closedir(d);
+    qsort(names, n, sizeof *names, cmp_name);
+    char *out = malloc(len);
+    size_t used = 0;
+    for (size_t i = 0; i < n; i++) {
+        if (out)
+            used += (size_t)snprintf(out + used, len - used, "</vitrine/%s>; rel=modulepreload, ",
+                                     names[i]);
+        free(names[i]);
+    }
+    if (out)
+        out[used] = 0;
+    return out;
+}
+
 /* The viewer page of a stored model names what the page will fetch, so that the browser asks
  * for the modules, shaders, metadata, manifest and buffer at once with the page instead of one
- * after another (viewer.js imports vitrine.js, which imports math.js; the model's requests
- * wait for those modules, and the buffer for the manifest). The
+ * after another (viewer.js imports vitrine.js, which imports math.js and its modules in
+ * vitrine/; the model's requests wait for those modules, and the buffer for the manifest). The
  * requests match viewer.js's fetch() calls (same URL, CORS mode, same-origin credentials), so
  * the preloaded responses are the ones it reads. False when id is not a stored model's. */
 static bool model_link(struct vtd_server *sv, const char *id, char *out, size_t size)
@@ -78,13 +118,13 @@ static bool model_link(struct vtd_server *sv, const char *id, char *out, size_t 
         return false;
     close(fd);
     int n = snprintf(out, size,
-                     "</vitrine.js>; rel=modulepreload, </math.js>; rel=modulepreload, "
+                     "</vitrine.js>; rel=modulepreload, </math.js>; rel=modulepreload, %s"
                      "</shaders/mesh.vert>; rel=preload; as=fetch; crossorigin, "
                      "</shaders/mesh.frag>; rel=preload; as=fetch; crossorigin, "
                      "</api/models/%s>; rel=preload; as=fetch; crossorigin, "
                      "</api/models/%s/model.gltf>; rel=preload; as=fetch; crossorigin, "
                      "</api/models/%s/model.bin>; rel=preload; as=fetch; crossorigin",
-                     id, id, id);
+                     sv->module_links ? sv->module_links : "", id, id, id);
     return n > 0 && (size_t)n < size;
 }
 
@@ -107,7 +147,7 @@ enum MHD_Result vtd_get_web(struct vtd_request *rq, const struct vtd_path *p)
     }
     /* Only /view/ID and /embed/ID preload a model: /viewer.html, /view/scene/ID, /view/ and
      * the like are the page alone. */
-    char link[1024];
+    char link[4096];
     const char *id = !strncmp(url, "/view/", 6)    ? url + 6
                      : !strncmp(url, "/embed/", 7) ? url + 7
                                                    : NULL;

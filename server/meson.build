@@ -2,7 +2,7 @@
 # daemon, and the conversion worker it runs in a limited child process.
 zip_dep = dependency('libzip')
 
-vtd_store_lib = static_library('vtd_store', 'store.c',
+vtd_store_lib = static_library('vtd_store', 'store.c', 'store_fs.c', 'store_scenes.c',
   dependencies : vitrine_dep)
 vtd_store_dep = declare_dependency(
   include_directories : include_directories('.'),

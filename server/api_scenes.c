@@ -215,15 +215,16 @@ bool vtd_scene_composed(struct vtd_request *rq, const char *id, struct stat *st,
         return false;
     }
     if (!fresh) {
-        char msg[600] = "";
+        char msg[800];
         char *json = NULL, *models = NULL, *summary = NULL, stamp[64];
         uint8_t *data = NULL;
         size_t size = 0;
         struct scene_files files = {sv->store, id, st, true};
-        if (!vtd_scene_compose(sv->store, doc, &json, &data, &size, keep_scene_file, &files, msg,
-                               sizeof msg)) {
+        struct vt_error why;
+        if (vtd_scene_compose(&json, &data, &size, sv->store, doc, keep_scene_file, &files, &why) !=
+            VT_OK) {
             cJSON_Delete(doc);
-            vtd_task_fail(rq, VTD_E_SCENE_BROKEN, "%s", msg);
+            vtd_task_fail(rq, VTD_E_SCENE_BROKEN, "%s", vt_error_string(&why, msg, sizeof msg));
             return false;
         }
         models = scene_models(doc);
@@ -423,7 +424,8 @@ static void run_scene_store(struct vtd_task *t)
     struct vtd_request *rq = t->user;
     struct scene_body *sb = rq->ctx;
     struct vtd_server *sv = rq->sv;
-    char msg[600];
+    char msg[800];
+    struct vt_error why;
     cJSON *report = NULL;
     struct stat st;
     if (rq->target[0] && vtd_scene_stat(sv->store, rq->target, &st, NULL) != VT_OK) {
@@ -432,10 +434,9 @@ static void run_scene_store(struct vtd_task *t)
     }
     if (sb->board) {
         /* The board's scene replaces the body: checked and stored like any scene. */
-        cJSON *scene =
-            vtd_board_scene(sb->text ? sb->text : "", sb->len, sv->store, &report, msg, sizeof msg);
-        if (!scene) {
-            vtd_task_fail(rq, VTD_E_BAD_BOARD, "%s", msg);
+        cJSON *scene;
+        if (vtd_board_scene(&scene, &report, sb->text ? sb->text : "", sb->len, &why) != VT_OK) {
+            vtd_task_fail(rq, VTD_E_BAD_BOARD, "%s", vt_error_string(&why, msg, sizeof msg));
             return;
         }
         char *text = cJSON_PrintUnformatted(scene);
@@ -450,11 +451,11 @@ static void run_scene_store(struct vtd_task *t)
         sb->len = strlen(text);
     }
     enum vtd_scene_verdict verdict;
-    cJSON *doc =
-        vtd_scene_check_ex(sb->text ? sb->text : "", sb->len, sv->store, &verdict, msg, sizeof msg);
-    if (!doc) {
+    cJSON *doc;
+    if (vtd_scene_check_ex(&doc, sb->text ? sb->text : "", sb->len, sv->store, &verdict, &why) !=
+        VT_OK) {
         cJSON_Delete(report);
-        scene_refused(rq, verdict, msg);
+        scene_refused(rq, verdict, vt_error_string(&why, msg, sizeof msg));
         return;
     }
     cJSON_Delete(doc);
@@ -604,9 +605,12 @@ static void run_scene_primitive(struct vtd_task *t)
     }
     cJSON *doc = cJSON_ParseWithLength(text, n);
     free(text);
-    char msg[600] = "the stored scene is not JSON";
+    char msg[800] = "the stored scene is not JSON";
     int index = (int)rq->t_offset;
-    struct vt_primitive_mesh *p = doc ? vtd_scene_primitive(doc, index, msg, sizeof msg) : NULL;
+    struct vt_primitive_mesh *p = NULL;
+    struct vt_error why;
+    if (doc && vtd_scene_primitive(&p, doc, index, &why) != VT_OK)
+        vt_error_string(&why, msg, sizeof msg);
     cJSON_Delete(doc);
     if (!p) {
         vtd_task_fail(rq, VTD_E_NOT_FOUND, "%s", msg);

@@ -9,7 +9,7 @@
 #define _GNU_SOURCE
 #include "board.h"
 
-#include "scene.h" /* vtd_json_known_fields, vtd_say */
+#include "scene.h" /* vtd_json_known_fields, vtd_json_fail */
 
 #include <ctype.h>
 #include <math.h>
@@ -21,12 +21,12 @@
 #include <unistd.h>
 
 #define MAX_COMPONENTS 100000
-#define MAX_TRACES 1000000
-#define COPPER_LIFT 0.02 /* mm above (below) the board: traces never z-fight its faces */
+#define MAX_TRACES     1000000
+#define COPPER_LIFT    0.02 /* mm above (below) the board: traces never z-fight its faces */
 /* A trace's round caps are polygons whose edges stray at most this far (mm) inside the circle:
  * 4 segments a half circle for a 0.25 mm trace, 8 for 1 mm (each costs triangles per trace). */
 #define CAP_TOLERANCE 0.01
-#define LABEL_LIFT 0.01 /* mm off a placeholder's face */
+#define LABEL_LIFT    0.01 /* mm off a placeholder's face */
 
 struct part {
     char ref[64], value[128], package[128];
@@ -82,7 +82,7 @@ static bool number(const char *s, double *out)
 }
 
 /* KiCad's position file, ASCII or CSV. */
-static struct part *parse_positions(const char *text, size_t *count, char *msg, size_t size)
+static struct part *parse_positions(const char *text, size_t *count, struct vt_error *err)
 {
     char *copy = strdup(text);
     size_t cap = 64, n = 0;
@@ -90,7 +90,7 @@ static struct part *parse_positions(const char *text, size_t *count, char *msg, 
     if (!copy || !parts) {
         free(copy);
         free(parts);
-        vtd_say(msg, size, "out of memory");
+        vt_fail_nomem(err);
         return NULL;
     }
     double unit = 1; /* mm */
@@ -121,21 +121,26 @@ static struct part *parse_positions(const char *text, size_t *count, char *msg, 
         int nf = fields_of(line, csv, f, 16);
         double x, y, rot;
         if (nf < 7) {
-            ok = vtd_say(msg, size, "positions line %d: %d fields, a part has 7 (Ref Val Package PosX "
-                                "PosY Rot Side)", lineno, nf);
+            ok = !vtd_json_fail(
+                err, VT_ERR_INVALID, NULL, NULL,
+                "positions line %d: %d fields, a part has 7 (Ref Val Package PosX PosY Rot Side)",
+                lineno, nf);
         } else if (!number(f[3], &x) || !number(f[4], &y) || !number(f[5], &rot)) {
-            ok = vtd_say(msg, size, "positions line %d: PosX, PosY and Rot must be numbers", lineno);
+            ok = !vtd_json_fail(err, VT_ERR_INVALID, NULL, NULL,
+                                "positions line %d: PosX, PosY and Rot must be numbers", lineno);
         } else if (strcasecmp(f[6], "top") && strcasecmp(f[6], "bottom")) {
-            ok = vtd_say(msg, size, "positions line %d: Side is top or bottom, not '%.20s'", lineno,
-                     f[6]);
+            ok = !vtd_json_fail(err, VT_ERR_INVALID, NULL, NULL,
+                                "positions line %d: Side is top or bottom, not '%.20s'", lineno,
+                                f[6]);
         } else if (n == MAX_COMPONENTS) {
-            ok = vtd_say(msg, size, "more than %d parts", MAX_COMPONENTS);
+            ok = !vtd_json_fail(err, VT_ERR_INVALID, NULL, NULL, "more than %d parts",
+                                MAX_COMPONENTS);
         } else {
             if (n == cap) {
                 cap *= 2;
                 struct part *g = realloc(parts, cap * sizeof *parts);
                 if (!g) {
-                    ok = vtd_say(msg, size, "out of memory");
+                    ok = !vt_fail_nomem(err);
                     break;
                 }
                 parts = g;
@@ -166,9 +171,9 @@ static void package_size(const char *pkg, double *w, double *d, double *h)
     static const struct {
         const char *code;
         double w, d, h;
-    } chips[] = {{"0201", 0.6, 0.3, 0.25}, {"0402", 1.0, 0.5, 0.35}, {"0603", 1.6, 0.8, 0.45},
-                 {"0805", 2.0, 1.25, 0.5}, {"1206", 3.2, 1.6, 0.55}, {"1210", 3.2, 2.5, 0.55},
-                 {"2010", 5.0, 2.5, 0.6},  {"2512", 6.3, 3.2, 0.6},  {"SOT-23", 2.9, 1.3, 1.0},
+    } chips[] = {{"0201", 0.6, 0.3, 0.25},   {"0402", 1.0, 0.5, 0.35},   {"0603", 1.6, 0.8, 0.45},
+                 {"0805", 2.0, 1.25, 0.5},   {"1206", 3.2, 1.6, 0.55},   {"1210", 3.2, 2.5, 0.55},
+                 {"2010", 5.0, 2.5, 0.6},    {"2512", 6.3, 3.2, 0.6},    {"SOT-23", 2.9, 1.3, 1.0},
                  {"SOT-223", 6.5, 3.5, 1.6}, {"TO-220", 10.0, 4.5, 9.0}, {"QFN", 4.0, 4.0, 0.9}};
     *w = 2, *d = 2, *h = 1;
     const char *x = NULL;
@@ -235,7 +240,8 @@ static bool vec_of(const cJSON *v, int n, double *out)
         return false;
     int i = 0;
     const cJSON *x;
-    cJSON_ArrayForEach(x, v) {
+    cJSON_ArrayForEach(x, v)
+    {
         if (!cJSON_IsNumber(x) || !isfinite(x->valuedouble) || fabs(x->valuedouble) > 1e7)
             return false;
         out[i++] = x->valuedouble;
@@ -359,20 +365,25 @@ static bool label_add(struct layer_lines *l, const char *ref, const double *q, d
 }
 
 /* board.outline as the slab primitive's points ("x,y;x,y;..."). */
-static bool outline_points(const cJSON *outline, char **out, char *msg, size_t size)
+static bool outline_points(const cJSON *outline, char **out, struct vt_error *err)
 {
     size_t cap = (size_t)cJSON_GetArraySize(outline) * 40 + 1, len = 0;
     char *text = malloc(cap);
     if (!text)
-        return vtd_say(msg, size, "out of memory");
+        return !vt_fail_nomem(err);
     text[0] = 0;
     int i = 0;
     const cJSON *p;
-    cJSON_ArrayForEach(p, outline) {
+    cJSON_ArrayForEach(p, outline)
+    {
         double q[2];
         if (!vec_of(p, 2, q)) {
             free(text);
-            return vtd_say(msg, size, "board.outline[%d]: [x, y]", i);
+            {
+                char path[40];
+                snprintf(path, sizeof path, "board.outline[%d]", i);
+                return !vtd_json_fail(err, VT_ERR_INVALID, path, NULL, "[x, y]");
+            }
         }
         len += (size_t)snprintf(text + len, cap - len, "%s%.6g,%.6g", i ? ";" : "", q[0], q[1]);
         i++;
@@ -381,11 +392,15 @@ static bool outline_points(const cJSON *outline, char **out, char *msg, size_t s
     return true;
 }
 
-cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSON **report,
-                       char *msg, size_t size)
+enum vt_status vtd_board_scene(cJSON **out, cJSON **report, const char *text, size_t n,
+                               struct vt_error *err)
 {
-    static const char *const top_fields[] = {"name", "board", "positions", "packages", "traces",
-                                             NULL};
+    struct vt_error local;
+    if (!err)
+        err = &local; /* its status is the one returned */
+    *out = NULL;
+    static const char *const top_fields[] = {"name",     "board",  "positions",
+                                             "packages", "traces", NULL};
     *report = NULL;
     cJSON *in = cJSON_ParseWithLength(text, n);
     cJSON *scene = NULL, *instances = NULL;
@@ -397,9 +412,10 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
     memset(labels, 0, sizeof labels);
     bool ok = true;
     if (!cJSON_IsObject(in))
-        ok = vtd_say(msg, size, "a board is a JSON object with board, positions, packages, traces");
+        ok = !vtd_json_fail(err, VT_ERR_INVALID, NULL, NULL,
+                            "a board is a JSON object with board, positions, packages, traces");
     else
-        ok = vtd_json_known_fields(in, top_fields, "", msg, size);
+        ok = (vtd_json_known_fields(in, top_fields, "", err) == VT_OK);
     /* The board: width x height from an origin, thickness. */
     const cJSON *b = cJSON_GetObjectItemCaseSensitive(in, "board");
     double w = 0, h = 0, t = 1.6, origin[2] = {0, 0};
@@ -407,66 +423,76 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
     char *outline_text = NULL;
     const char *board_color = "1f5f3a";
     if (ok) {
-        static const char *const bf[] = {"width", "height", "thickness", "origin", "color",
-                                         "outline", NULL};
+        static const char *const bf[] = {"width", "height",  "thickness", "origin",
+                                         "color", "outline", NULL};
         const cJSON *v;
         outline = cJSON_GetObjectItemCaseSensitive(b, "outline");
         if (!cJSON_IsObject(b))
-            ok = vtd_say(msg, size, "board: an object {\"width\", \"height\", \"thickness\"}");
-        else if (!(ok = vtd_json_known_fields(b, bf, "board", msg, size)))
+            ok = !vtd_json_fail(err, VT_ERR_INVALID, NULL, "board",
+                                "an object {\"width\", \"height\", \"thickness\"}");
+        else if (!(ok = (vtd_json_known_fields(b, bf, "board", err) == VT_OK)))
             ;
         else if (outline && (!cJSON_IsArray(outline) || cJSON_GetArraySize(outline) < 3))
-            ok = vtd_say(msg, size, "board.outline: 3 or more [x, y] corners");
+            ok = !vtd_json_fail(err, VT_ERR_INVALID, NULL, "board.outline",
+                                "3 or more [x, y] corners");
         else if (outline)
-            ok = outline_points(outline, &outline_text, msg, size);
+            ok = outline_points(outline, &outline_text, err);
         else if (!cJSON_IsNumber(v = cJSON_GetObjectItemCaseSensitive(b, "width")) ||
                  !((w = v->valuedouble) > 0) || w > 1e5 ||
                  !cJSON_IsNumber(v = cJSON_GetObjectItemCaseSensitive(b, "height")) ||
                  !((h = v->valuedouble) > 0) || h > 1e5)
-            ok = vtd_say(msg, size, "board.width and board.height: millimetres above 0");
+            ok = !vtd_json_fail(err, VT_ERR_INVALID, NULL, NULL,
+                                "board.width and board.height: millimetres above 0");
         if (ok && (v = cJSON_GetObjectItemCaseSensitive(b, "thickness")) &&
-                 (!cJSON_IsNumber(v) || !((t = v->valuedouble) > 0) || t > 100))
-            ok = vtd_say(msg, size, "board.thickness: millimetres above 0 (1.6 by default)");
+            (!cJSON_IsNumber(v) || !((t = v->valuedouble) > 0) || t > 100))
+            ok = !vtd_json_fail(err, VT_ERR_INVALID, NULL, "board.thickness",
+                                "millimetres above 0 (1.6 by default)");
         else if (ok && (v = cJSON_GetObjectItemCaseSensitive(b, "origin")) && !vec_of(v, 2, origin))
-            ok = vtd_say(msg, size, "board.origin: [x, y], the board's lower left corner");
+            ok = !vtd_json_fail(err, VT_ERR_INVALID, NULL, "board.origin",
+                                "[x, y], the board's lower left corner");
         else if (ok && (v = cJSON_GetObjectItemCaseSensitive(b, "color")))
             board_color = cJSON_GetStringValue(v) ? v->valuestring : "";
     }
     const char *pos = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(in, "positions"));
     if (ok && cJSON_GetObjectItemCaseSensitive(in, "positions") && !pos)
-        ok = vtd_say(msg, size, "positions: the text of a KiCad .pos file (ASCII or CSV)");
-    if (ok && pos && !(parts = parse_positions(pos, &nparts, msg, size)))
+        ok = !vtd_json_fail(err, VT_ERR_INVALID, NULL, "positions",
+                            "the text of a KiCad .pos file (ASCII or CSV)");
+    if (ok && pos && !(parts = parse_positions(pos, &nparts, err)))
         ok = false;
     const cJSON *packages = cJSON_GetObjectItemCaseSensitive(in, "packages");
     if (ok && packages && !cJSON_IsObject(packages))
-        ok = vtd_say(msg, size, "packages: an object {package name: {\"model\": id, ...}}");
+        ok = !vtd_json_fail(err, VT_ERR_INVALID, NULL, "packages",
+                            "an object {package name: {\"model\": id, ...}}");
     if (ok) {
         const cJSON *p;
-        cJSON_ArrayForEach(p, packages) {
+        cJSON_ArrayForEach(p, packages)
+        {
             static const char *const pf[] = {"model", "offset", "rotation", "scale", NULL};
             char where[200];
             snprintf(where, sizeof where, "packages.%.100s", p->string);
             double tmp[3];
             const cJSON *m = cJSON_GetObjectItemCaseSensitive(p, "model");
             const cJSON *v;
-            if (!cJSON_IsObject(p) || !(ok = vtd_json_known_fields(p, pf, where, msg, size))) {
+            if (!cJSON_IsObject(p) || !(ok = (vtd_json_known_fields(p, pf, where, err) == VT_OK))) {
                 if (ok)
-                    ok = vtd_say(msg, size, "%s: an object {\"model\": id, \"offset\", \"rotation\", "
-                                        "\"scale\"}", where);
+                    ok = !vtd_json_fail(
+                        err, VT_ERR_INVALID, where, NULL,
+                        "an object {\"model\": id, \"offset\", \"rotation\", \"scale\"}");
                 break;
             }
             if (!cJSON_IsString(m) || !vtd_id_valid(m->valuestring)) {
-                ok = vtd_say(msg, size, "%s.model: a stored model's id", where);
+                ok = !vtd_json_fail(err, VT_ERR_INVALID, where, "model", "a stored model's id");
                 break;
             }
             if (((v = cJSON_GetObjectItemCaseSensitive(p, "offset")) && !vec_of(v, 3, tmp)) ||
                 ((v = cJSON_GetObjectItemCaseSensitive(p, "rotation")) && !vec_of(v, 3, tmp))) {
-                ok = vtd_say(msg, size, "%s: offset and rotation are 3 numbers", where);
+                ok = !vtd_json_fail(err, VT_ERR_INVALID, where, NULL,
+                                    "offset and rotation are 3 numbers");
                 break;
             }
             if ((v = cJSON_GetObjectItemCaseSensitive(p, "scale")) &&
                 (!cJSON_IsNumber(v) || !(v->valuedouble > 0))) {
-                ok = vtd_say(msg, size, "%s.scale: a number above 0", where);
+                ok = !vtd_json_fail(err, VT_ERR_INVALID, where, "scale", "a number above 0");
                 break;
             }
         }
@@ -551,10 +577,9 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
         double tr[3] = {p->x + qo[0], (p->bottom ? -t : 0) + qo[1], -p->y + qo[2]};
         cJSON_AddItemToObject(x, "translation", vec(tr, 3));
         cJSON_AddItemToObject(x, "quaternion", vec(q, 4));
-        if (!map &&
-            !label_add(&labels[p->bottom], p->ref, q, p->x, p->y, pw, pd,
-                       p->bottom ? -(t + ph + LABEL_LIFT) : ph + LABEL_LIFT, p->bottom))
-            ok = vtd_say(msg, size, "out of memory");
+        if (!map && !label_add(&labels[p->bottom], p->ref, q, p->x, p->y, pw, pd,
+                               p->bottom ? -(t + ph + LABEL_LIFT) : ph + LABEL_LIFT, p->bottom))
+            ok = !vt_fail_nomem(err);
         if (scale != 1)
             cJSON_AddNumberToObject(x, "scale", scale);
         cJSON_AddStringToObject(x, "layer", p->bottom ? "bottom" : "top");
@@ -572,24 +597,25 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
     /* Traces: segments {x1, y1, x2, y2, width, layer} or polylines {points, width, layer}. */
     const cJSON *traces = cJSON_GetObjectItemCaseSensitive(in, "traces");
     if (ok && traces && !cJSON_IsArray(traces))
-        ok = vtd_say(msg, size, "traces: a list of segments or polylines");
+        ok = !vtd_json_fail(err, VT_ERR_INVALID, NULL, "traces", "a list of segments or polylines");
     int ti = 0;
     size_t segments = 0;
     const cJSON *tr;
     const cJSON *trace_list = ok ? traces : (const cJSON *)NULL;
-    cJSON_ArrayForEach(tr, trace_list) {
+    cJSON_ArrayForEach(tr, trace_list)
+    {
         static const char *const tf[] = {"x1", "y1", "x2", "y2", "points", "width", "layer", NULL};
         char where[48];
         snprintf(where, sizeof where, "traces[%d]", ti++);
-        if (!cJSON_IsObject(tr) || !(ok = vtd_json_known_fields(tr, tf, where, msg, size))) {
+        if (!cJSON_IsObject(tr) || !(ok = (vtd_json_known_fields(tr, tf, where, err) == VT_OK))) {
             if (ok)
-                ok = vtd_say(msg, size, "%s: an object", where);
+                ok = !vtd_json_fail(err, VT_ERR_INVALID, where, NULL, "an object");
             break;
         }
         const cJSON *wv = cJSON_GetObjectItemCaseSensitive(tr, "width");
         double tw = cJSON_IsNumber(wv) ? wv->valuedouble : 0.25;
         if (!(tw > 0) || tw > 100) {
-            ok = vtd_say(msg, size, "%s.width: millimetres above 0", where);
+            ok = !vtd_json_fail(err, VT_ERR_INVALID, where, "width", "millimetres above 0");
             break;
         }
         const char *layer = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(tr, "layer"));
@@ -600,7 +626,8 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
             li++;
         if (li == nlayers) {
             if (nlayers == 16 || strlen(layer) >= sizeof layers[0].name) {
-                ok = vtd_say(msg, size, "%s.layer: at most 16 layers, names under 32 bytes", where);
+                ok = !vtd_json_fail(err, VT_ERR_INVALID, where, "layer",
+                                    "at most 16 layers, names under 32 bytes");
                 break;
             }
             snprintf(layers[nlayers].name, sizeof layers[nlayers].name, "%s", layer);
@@ -614,17 +641,23 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
             int k = 0;
             const cJSON *pt;
             if (!cJSON_IsArray(pts) || cJSON_GetArraySize(pts) < 2) {
-                ok = vtd_say(msg, size, "%s.points: at least two [x, y] points", where);
+                ok = !vtd_json_fail(err, VT_ERR_INVALID, where, "points",
+                                    "at least two [x, y] points");
                 break;
             }
-            cJSON_ArrayForEach(pt, pts) {
+            cJSON_ArrayForEach(pt, pts)
+            {
                 double q[2];
                 if (!vec_of(pt, 2, q)) {
-                    ok = vtd_say(msg, size, "%s.points[%d]: [x, y]", where, k);
+                    {
+                        char path[80];
+                        snprintf(path, sizeof path, "%s.points[%d]", where, k);
+                        ok = !vtd_json_fail(err, VT_ERR_INVALID, path, NULL, "[x, y]");
+                    }
                     break;
                 }
                 if (k++ && !lines_add(&layers[li], prev[0], prev[1], q[0], q[1], tw))
-                    ok = vtd_say(msg, size, "out of memory");
+                    ok = !vt_fail_nomem(err);
                 prev[0] = q[0], prev[1] = q[1];
                 segments += k > 1;
             }
@@ -632,16 +665,18 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
             for (int k = 0; k < 4 && ok; k++) {
                 const cJSON *v = cJSON_GetObjectItemCaseSensitive(tr, keys[k]);
                 if (!cJSON_IsNumber(v) || !isfinite(v->valuedouble) || fabs(v->valuedouble) > 1e7)
-                    ok = vtd_say(msg, size, "%s.%s: a number (or give points)", where, keys[k]);
+                    ok = !vtd_json_fail(err, VT_ERR_INVALID, where, keys[k],
+                                        "a number (or give points)");
                 else
                     s[k] = v->valuedouble;
             }
             if (ok && !lines_add(&layers[li], s[0], s[1], s[2], s[3], tw))
-                ok = vtd_say(msg, size, "out of memory");
+                ok = !vt_fail_nomem(err);
             segments++;
         }
         if (ok && segments > MAX_TRACES)
-            ok = vtd_say(msg, size, "more than %d trace segments", MAX_TRACES);
+            ok = !vtd_json_fail(err, VT_ERR_INVALID, NULL, NULL, "more than %d trace segments",
+                                MAX_TRACES);
         if (!ok)
             break;
     }
@@ -708,8 +743,8 @@ cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSO
     cJSON_Delete(in);
     if (!ok) {
         cJSON_Delete(scene);
-        return NULL;
+        return err->status;
     }
-    (void)store;
-    return scene;
+    *out = scene;
+    return VT_OK;
 }

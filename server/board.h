@@ -14,14 +14,18 @@
 #ifndef VITRINE_SERVER_BOARD_H
 #define VITRINE_SERVER_BOARD_H
 
-#include "store.h"
+#include <vitrine/vitrine.h>
 
 #include <cjson/cJSON.h>
 #include <stddef.h>
 
-/* The scene for a board description, or NULL with msg saying where and what. *report gets
- * the counts (components, with_models, placeholders, bottom, trace_segments, trace_layers). */
-cJSON *vtd_board_scene(const char *text, size_t n, struct vtd_store *store, cJSON **report,
-                       char *msg, size_t size);
+/* The scene for a board description: on VT_OK *scene (caller owns: cJSON_Delete) and *report,
+ * the counts (components, with_models, placeholders, bottom, trace_segments, trace_layers,
+ * label_strokes; caller owns). Else both are NULL and err (may be NULL) says where and what as
+ * scene.h's checks do: err->file the JSON path ("traces[3].width", "" for the document or a
+ * positions line), err->message what is wrong; VT_ERR_INVALID, or VT_ERR_NOMEM. The models a
+ * package names are not looked up here: the scene's check does that. */
+enum vt_status vtd_board_scene(cJSON **scene, cJSON **report, const char *text, size_t n,
+                               struct vt_error *err);
 
 #endif

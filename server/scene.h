@@ -17,6 +17,8 @@
 
 #include "store.h"
 
+#include <vitrine/error.h>
+
 #include <cjson/cJSON.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -49,25 +51,36 @@ enum vtd_scene_verdict {
     VTD_SCENE_NOMEM,         /* 500: memory ran out while checking */
 };
 
-/* Writes a message into msg (for the checks' "where: what") and returns false. */
-bool vtd_say(char *msg, size_t size, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
+/* Errors. Every function here returns VT_OK or fills err (may be NULL) the way libvitrine does
+ * for OBJ, with the JSON path as the place: err->file "instances[3].scale" ("" when the whole
+ * document is meant), line and column 0, err->message what is wrong. vt_error_string(err)
+ * then gives "instances[3].scale: a number or 3 numbers, none of them 0", what the HTTP API
+ * answers. */
 
-/* True when object o has no member but those in allowed (NULL-terminated); else msg says
- * "WHERE.NAME: unknown field" for the first other one. */
-bool vtd_json_known_fields(const cJSON *o, const char *const *allowed, const char *where,
-                           char *msg, size_t size);
+/* Fills *err (when not NULL) with status, the path WHERE.FIELD (either may be NULL or "";
+ * the '.' only between two) and the printf-formatted message; returns status. */
+enum vt_status vtd_json_fail(struct vt_error *err, enum vt_status status, const char *where,
+                             const char *field, const char *fmt, ...)
+    __attribute__((format(printf, 5, 6)));
+
+/* VT_OK when object o has no member but those in allowed (NULL-terminated); else
+ * VT_ERR_INVALID at WHERE.NAME, "unknown field", for the first other one. */
+enum vt_status vtd_json_known_fields(const cJSON *o, const char *const *allowed, const char *where,
+                                     struct vt_error *err);
 
 /* Parses and checks a scene document: every field known, every value of its type and range,
- * every model stored, every primitive buildable, the limits above kept. Returns the document
- * (the caller's, with nothing added), or NULL with msg saying where and what
- * ("instances[3].scale: ...", "instances: more than 100000 instances") and *verdict (may be
- * NULL) which kind of refusal it is. Linear in the document: each distinct model is looked up
+ * every model stored, every primitive buildable, the limits above kept. On VT_OK *doc is the
+ * document (caller owns: cJSON_Delete; nothing added to it); else *doc is NULL, err says where
+ * and what ("instances[3].scale", "instances": "more than 100000 instances") and *verdict (may
+ * be NULL) which kind of refusal it is. The status is VT_ERR_INVALID (VTD_SCENE_INVALID),
+ * VT_ERR_LIMIT (VTD_SCENE_TOO_LARGE or VTD_SCENE_TOO_MUCH_WORK: the verdict tells them apart)
+ * or VT_ERR_NOMEM (VTD_SCENE_NOMEM). Linear in the document: each distinct model is looked up
  * once, each distinct primitive built once. */
-cJSON *vtd_scene_check_ex(const char *text, size_t n, struct vtd_store *store,
-                          enum vtd_scene_verdict *verdict, char *msg, size_t size);
+enum vt_status vtd_scene_check_ex(cJSON **doc, const char *text, size_t n, struct vtd_store *store,
+                                  enum vtd_scene_verdict *verdict, struct vt_error *err);
 /* vtd_scene_check_ex without the verdict. */
-cJSON *vtd_scene_check(const char *text, size_t n, struct vtd_store *store, char *msg,
-                       size_t size);
+enum vt_status vtd_scene_check(cJSON **doc, const char *text, size_t n, struct vtd_store *store,
+                               struct vt_error *err);
 
 /* True for a texture override's URL: a path on this server ("/api/models/ID/textures/a.png"):
  * '/' first and neither '/' nor a backslash right after it; no backslash, space or control byte
@@ -76,27 +89,30 @@ cJSON *vtd_scene_check(const char *text, size_t n, struct vtd_store *store, char
 bool vtd_scene_texture_url_ok(const char *url);
 
 /* Composes a checked scene into glTF (a stored document need not be checked again: a model
- * deleted since is reported here, "instances[N].model: no stored model ..."): *gltf (JSON, NUL-terminated) and *bin (instances.bin:
- * the EXT_mesh_gpu_instancing transforms), both for the caller to free. URIs are relative to
- * /api/scenes/ID/scene.gltf: the models' buffers and images at ../../models/ID/..., the
- * primitives' at primitive/INDEX.bin (the first instance of each), the transforms at
- * instances.bin. */
-/* keep (may be NULL) is handed each primitive's mesh and buffer as they are made, by its
- * instance index (what primitive/INDEX.bin holds): the daemon writes primitive/INDEX.bin and
- * its own manifest primitive/INDEX.gltf from them, which the viewer and the renderer read.
- * Linear in the scene (each distinct model read once, each distinct primitive built once);
- * the limits above hold here too (a document stored before them fails with msg). No state is
- * shared between calls: threads may compose at once. */
+ * deleted since is reported here, "instances[N].model": "no stored model ..."). On VT_OK *gltf
+ * (JSON, NUL-terminated) and *bin, *bin_size (instances.bin: the EXT_mesh_gpu_instancing
+ * transforms; NULL when there are none) are the caller's to free; on failure all three are
+ * NULL/0 and err says why. URIs are relative to /api/scenes/ID/scene.gltf: the models' buffers
+ * and images at ../../models/ID/..., the primitives' at primitive/INDEX.bin (the first instance
+ * of each), the transforms at instances.bin.
+ * keep (may be NULL) is handed each primitive's mesh and buffer as they are made, by its
+ * instance index (what primitive/INDEX.bin holds), valid during the call only: the daemon
+ * writes primitive/INDEX.bin and its own manifest primitive/INDEX.gltf from them, which the
+ * viewer and the renderer read. Linear in the scene (each distinct model read once, each
+ * distinct primitive built once); the limits above hold here too (a document stored before
+ * them fails with VT_ERR_LIMIT). No state is shared between calls: threads may compose at
+ * once. */
 typedef void (*vtd_scene_buffer_fn)(void *user, int index, const struct vt_primitive_mesh *mesh,
                                     const uint8_t *data, size_t n);
-bool vtd_scene_compose(struct vtd_store *store, const cJSON *scene, char **gltf, uint8_t **bin,
-                       size_t *bin_size, vtd_scene_buffer_fn keep, void *user, char *msg,
-                       size_t size);
+enum vt_status vtd_scene_compose(char **gltf, uint8_t **bin, size_t *bin_size,
+                                 struct vtd_store *store, const cJSON *scene,
+                                 vtd_scene_buffer_fn keep, void *user, struct vt_error *err);
 
-/* Instance index's primitive, built (for GET /api/scenes/ID/primitive/INDEX.gltf|.bin: a
- * batch of thousands of traces does not fit in a URL's query). NULL with msg when it is not
- * one. */
-struct vt_primitive_mesh *vtd_scene_primitive(const cJSON *scene, int index, char *msg,
-                                              size_t size);
+/* Instance index's primitive, built into *out (caller owns: vt_primitive_destroy), for GET
+ * /api/scenes/ID/primitive/INDEX.gltf|.bin (a batch of thousands of traces does not fit in a
+ * URL's query). VT_ERR_INVALID, "instance N is not a primitive", when it is not one; *out
+ * NULL on any failure. */
+enum vt_status vtd_scene_primitive(struct vt_primitive_mesh **out, const cJSON *scene, int index,
+                                   struct vt_error *err);
 
 #endif

@@ -2,7 +2,9 @@
  * stored model's glTF, a primitive's) merged once with its indices shifted, its instances
  * placed as copies of its node tree or through EXT_mesh_gpu_instancing, the viewer's extras
  * carried; and vtd_scene_primitive, one instance's primitive built again for its own GET. The
- * checking, the key table and the primitive budget are scene_check.c's. */
+ * checking, the key table and the primitive budget are scene_check.c's. Past ~800 lines as one
+ * concern: the merge's index shifting and the placement of copies read the same output
+ * document (struct out) and are changed together. */
 #define _GNU_SOURCE
 #include "scene_internal.h"
 

@@ -15,7 +15,11 @@
  * Where the kernel has Landlock, the worker can then read and write nothing but STAGE.
  * `--probe FILE` checks that: it confines itself, tries to open FILE and exits 0 when it cannot.
  *
- * Exit status: 0 converted, 1 the upload cannot be converted (error.json says why), 2 usage. */
+ * Exit status: 0 converted, 1 the upload cannot be converted (error.json says why), 2 usage.
+ *
+ * One file (past the ~800 lines a file keeps to) because it is one confined program: what it
+ * reads, unpacks and writes, and how it limits itself, are reviewed together as the trust
+ * boundary of an upload, and its parts share the job's state and its one way of failing. */
 #define _GNU_SOURCE
 #include "store.h"
 

@@ -180,6 +180,7 @@ function makeWebRoot(tmp) {
   fs.mkdirSync(path.join(tmp, 'shaders'), { recursive: true });
   fs.mkdirSync(web, { recursive: true });
   for (const f of ['vitrine.js', 'math.js']) fs.copyFileSync(path.join(ROOT, 'web', f), path.join(web, f));
+  fs.cpSync(path.join(ROOT, 'web', 'vitrine'), path.join(web, 'vitrine'), { recursive: true });
   for (const f of fs.readdirSync(path.join(ROOT, 'shaders'))) {
     fs.copyFileSync(path.join(ROOT, 'shaders', f), path.join(tmp, 'shaders', f));
   }

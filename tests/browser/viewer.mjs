@@ -109,6 +109,10 @@ const tests = {
       ['/vitrine.js', '/math.js'].every((u) => link.includes(`<${u}>; rel=modulepreload`)) &&
       ['/shaders/mesh.vert', '/shaders/mesh.frag'].every((u) =>
         link.includes(`<${u}>; rel=preload; as=fetch; crossorigin`)), link);
+    const modules = [...readFileSync(path.join(SOURCE_ROOT, 'web', 'vitrine.js'), 'utf8')
+      .matchAll(/^import '\.\/(vitrine\/[a-z]+\.js)';$/gm)].map((m) => `/${m[1]}`);
+    checks.check(`/view/ID: and every module vitrine.js imports (${modules.length}, modulepreload)`,
+      modules.length > 5 && modules.every((u) => link.includes(`<${u}>; rel=modulepreload`)), link);
     const times = (u) => seen.filter((x) => x === u).length;
     checks.check('each is fetched once: viewer.js reads the preloaded responses',
       [base, `${base}/model.gltf`, `${base}/model.bin`, '/vitrine.js', '/math.js', '/shaders/mesh.vert',

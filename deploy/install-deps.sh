@@ -1,7 +1,8 @@
 #!/bin/sh
 # Installs what Vitrine needs on Debian 12 from Debian's packages (and npm for the tests).
 #   deploy/install-deps.sh          build and run
-#   deploy/install-deps.sh --test   also the test tools (cmocka, clang for the fuzzer, node,
+#   deploy/install-deps.sh --test   also the test tools (cmocka, clang for the fuzzer,
+#                                   clang-format for the format check, node,
 #                                   nginx to check deploy/'s example, chromium for the
 #                                   browser suite: Debian's, driven by npm's playwright-core)
 #   deploy/install-deps.sh --bench  also the benchmarks' peers (wrk, nginx, f3d under Xvfb)
@@ -12,7 +13,7 @@ if [ "$(id -u)" -ne 0 ]; then SUDO=sudo; fi
 # Thumbnails: EGL and OpenGL ES headers, and Mesa's drivers (libgl1-mesa-dri: nothing depends on
 # it, and without it EGL cannot start llvmpipe; see ../shared/PLATFORM.md).
 BUILD="gcc meson ninja-build pkg-config libcjson-dev zlib1g-dev libstb-dev libmicrohttpd-dev libzip-dev libmeshoptimizer-dev libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri"
-TEST="libcmocka-dev clang python3 time strace nginx-light chromium"
+TEST="libcmocka-dev clang clang-format python3 time strace nginx-light chromium"
 BENCH="wrk nginx-light python3 time f3d xvfb"
 
 pkgs=$BUILD

@@ -115,12 +115,12 @@ static char *scene_models(const cJSON *doc)
 {
     const cJSON *insts = cJSON_GetObjectItemCaseSensitive(doc, "instances"), *in;
     size_t n = 0, k = 0;
-    cJSON_ArrayForEach(in, insts) n++;
+    cJSON_ArrayForEach(in, insts)
+        n++;
     const char **ids = calloc(n ? n : 1, sizeof *ids);
     if (!ids)
         return NULL;
-    cJSON_ArrayForEach(in, insts)
-    {
+    cJSON_ArrayForEach(in, insts) {
         const char *m = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(in, "model"));
         if (m)
             ids[k++] = m;

@@ -240,8 +240,7 @@ static bool vec_of(const cJSON *v, int n, double *out)
         return false;
     int i = 0;
     const cJSON *x;
-    cJSON_ArrayForEach(x, v)
-    {
+    cJSON_ArrayForEach(x, v) {
         if (!cJSON_IsNumber(x) || !isfinite(x->valuedouble) || fabs(x->valuedouble) > 1e7)
             return false;
         out[i++] = x->valuedouble;
@@ -374,8 +373,7 @@ static bool outline_points(const cJSON *outline, char **out, struct vt_error *er
     text[0] = 0;
     int i = 0;
     const cJSON *p;
-    cJSON_ArrayForEach(p, outline)
-    {
+    cJSON_ArrayForEach(p, outline) {
         double q[2];
         if (!vec_of(p, 2, q)) {
             free(text);
@@ -465,8 +463,7 @@ enum vt_status vtd_board_scene(cJSON **out, cJSON **report, const char *text, si
                             "an object {package name: {\"model\": id, ...}}");
     if (ok) {
         const cJSON *p;
-        cJSON_ArrayForEach(p, packages)
-        {
+        cJSON_ArrayForEach(p, packages) {
             static const char *const pf[] = {"model", "offset", "rotation", "scale", NULL};
             char where[200];
             snprintf(where, sizeof where, "packages.%.100s", p->string);
@@ -602,8 +599,7 @@ enum vt_status vtd_board_scene(cJSON **out, cJSON **report, const char *text, si
     size_t segments = 0;
     const cJSON *tr;
     const cJSON *trace_list = ok ? traces : (const cJSON *)NULL;
-    cJSON_ArrayForEach(tr, trace_list)
-    {
+    cJSON_ArrayForEach(tr, trace_list) {
         static const char *const tf[] = {"x1", "y1", "x2", "y2", "points", "width", "layer", NULL};
         char where[48];
         snprintf(where, sizeof where, "traces[%d]", ti++);
@@ -645,8 +641,7 @@ enum vt_status vtd_board_scene(cJSON **out, cJSON **report, const char *text, si
                                     "at least two [x, y] points");
                 break;
             }
-            cJSON_ArrayForEach(pt, pts)
-            {
+            cJSON_ArrayForEach(pt, pts) {
                 double q[2];
                 if (!vec_of(pt, 2, q)) {
                     {

@@ -58,8 +58,7 @@ static const struct setting settings[] = {
     {"page-size", K_UINT, AT(page_size), 1, 10000, "models per page of the list, at most"},
     {"quiet", K_BOOL, AT(quiet), 0, 0, "no per-request log lines"},
     {"renderer", K_STR, AT(renderer), 0, 0, "the thumbnail renderer (vitrined-render)"},
-    {"thumbnail-renderers", K_UINT, AT(thumbnail_renderers), 1, 64,
-     "thumbnail renderer processes"},
+    {"thumbnail-renderers", K_UINT, AT(thumbnail_renderers), 1, 64, "thumbnail renderer processes"},
     {"thumbnail-queue", K_UINT, AT(thumbnail_queue), 1, 100000,
      "thumbnails waiting at most (then 503)"},
     {"thumbnail-timeout", K_UINT, AT(thumbnail_timeout), 1, 3600,
@@ -290,12 +289,15 @@ static bool cors_ok(const char *list)
         while (b > a && isspace((unsigned char)p[b - 1]))
             b--;
         if (b - a >= sizeof one) {
-            fprintf(stderr, "vitrined: cors-origins: an origin longer than %zu bytes\n", sizeof one);
+            fprintf(stderr, "vitrined: cors-origins: an origin longer than %zu bytes\n",
+                    sizeof one);
             return false;
         }
         memcpy(one, p + a, b - a);
         one[b - a] = 0;
-        const char *host = !strncmp(one, "https://", 8) ? one + 8 : !strncmp(one, "http://", 7) ? one + 7 : NULL;
+        const char *host = !strncmp(one, "https://", 8)  ? one + 8
+                           : !strncmp(one, "http://", 7) ? one + 7
+                                                         : NULL;
         size_t hl = host ? strlen(host) : 0;
         bool default_port = host && ((one[4] == 's' && hl > 4 && !strcmp(host + hl - 4, ":443")) ||
                                      (one[4] == ':' && hl > 3 && !strcmp(host + hl - 3, ":80")));
@@ -307,7 +309,8 @@ static bool cors_ok(const char *list)
             return false;
         }
         if (strcmp(one, "*") != 0 &&
-            (!host || !*host || strspn(host, "abcdefghijklmnopqrstuvwxyz0123456789.-:[]") != strlen(host))) {
+            (!host || !*host ||
+             strspn(host, "abcdefghijklmnopqrstuvwxyz0123456789.-:[]") != strlen(host))) {
             fprintf(stderr,
                     "vitrined: cors-origins: '%s' is not an origin (http://host[:port] or "
                     "https://host[:port], lower case, no path) nor *\n",

@@ -10,32 +10,32 @@
 #include <stdint.h>
 
 struct vtd_config {
-    char *listen;             /* HOST:PORT, IPv4 [127.0.0.1:8080] */
-    char *data;               /* the store's directory [./data] */
-    char *token;              /* bearer token for uploads and deletes [none] */
-    char *cors_origins;       /* origins whose pages may read the API, comma-separated, or * [none] */
-    char *web;                /* the viewer's static files [beside the binary, or the install's] */
-    char *worker;             /* the conversion program [vitrined-worker beside vitrined] */
-    char *seed;               /* an OBJ published when the store is empty [none] */
-    bool allow_no_token;      /* permit a non-loopback address without a token [no] */
-    unsigned workers;         /* conversions at once [2] */
-    unsigned queue;           /* conversions waiting at most; past it 503 [16] */
-    unsigned threads;         /* parser threads per conversion [2] */
-    uint64_t max_upload;      /* request body bytes [256M] */
-    unsigned max_files;       /* files in one upload, zip entries included [256] */
-    uint64_t max_inflated;    /* bytes after gunzip/unzip, all files together [1G] */
-    unsigned convert_cpu;     /* CPU seconds per conversion [120] */
-    uint64_t convert_memory;  /* address space per conversion [4G] */
-    unsigned convert_timeout; /* wall-clock seconds per conversion [300] */
-    unsigned header_timeout;  /* seconds a client may take to send a request's headers [10] */
-    unsigned idle_timeout;    /* seconds of silence before a connection is closed [30] */
-    unsigned max_connections; /* [512] */
-    unsigned max_per_ip;      /* connections from one address [64] */
-    unsigned http_threads;    /* libmicrohttpd polling threads [0: one per CPU, at most 8] */
-    uint64_t map_cache;       /* bytes of served files kept mapped between requests [256M] */
-    unsigned page_size;       /* models per page of GET /api/models, at most [100] */
-    bool quiet;               /* no per-request log lines [no] */
-    char *renderer;           /* the thumbnail renderer [vitrined-render beside vitrined] */
+    char *listen;          /* HOST:PORT, IPv4 [127.0.0.1:8080] */
+    char *data;            /* the store's directory [./data] */
+    char *token;           /* bearer token for uploads and deletes [none] */
+    char *cors_origins;    /* origins whose pages may read the API, comma-separated, or * [none] */
+    char *web;             /* the viewer's static files [beside the binary, or the install's] */
+    char *worker;          /* the conversion program [vitrined-worker beside vitrined] */
+    char *seed;            /* an OBJ published when the store is empty [none] */
+    bool allow_no_token;   /* permit a non-loopback address without a token [no] */
+    unsigned workers;      /* conversions at once [2] */
+    unsigned queue;        /* conversions waiting at most; past it 503 [16] */
+    unsigned threads;      /* parser threads per conversion [2] */
+    uint64_t max_upload;   /* request body bytes [256M] */
+    unsigned max_files;    /* files in one upload, zip entries included [256] */
+    uint64_t max_inflated; /* bytes after gunzip/unzip, all files together [1G] */
+    unsigned convert_cpu;  /* CPU seconds per conversion [120] */
+    uint64_t convert_memory;      /* address space per conversion [4G] */
+    unsigned convert_timeout;     /* wall-clock seconds per conversion [300] */
+    unsigned header_timeout;      /* seconds a client may take to send a request's headers [10] */
+    unsigned idle_timeout;        /* seconds of silence before a connection is closed [30] */
+    unsigned max_connections;     /* [512] */
+    unsigned max_per_ip;          /* connections from one address [64] */
+    unsigned http_threads;        /* libmicrohttpd polling threads [0: one per CPU, at most 8] */
+    uint64_t map_cache;           /* bytes of served files kept mapped between requests [256M] */
+    unsigned page_size;           /* models per page of GET /api/models, at most [100] */
+    bool quiet;                   /* no per-request log lines [no] */
+    char *renderer;               /* the thumbnail renderer [vitrined-render beside vitrined] */
     unsigned thumbnail_renderers; /* renderer processes [1] */
     unsigned thumbnail_queue;     /* thumbnails waiting at most; past it 503 [64] */
     unsigned thumbnail_timeout;   /* seconds per thumbnail before its renderer is killed [30] */

@@ -15,8 +15,8 @@ struct vtd_map {
     off_t size;
     struct timespec mtim;
     unsigned char *base;
-    unsigned refs;     /* requests reading it; guarded by mc->lock */
-    bool cached;       /* in mc->slots, or a one-off that goes when its last reader does */
+    unsigned refs;      /* requests reading it; guarded by mc->lock */
+    bool cached;        /* in mc->slots, or a one-off that goes when its last reader does */
     unsigned long used; /* mc->tick when last handed out, for least-recently-used eviction */
 };
 
@@ -75,7 +75,8 @@ static bool evict_one(struct vtd_mapcache *mc)
 {
     size_t best = mc->n;
     for (size_t i = 0; i < mc->n; i++)
-        if (mc->slots[i]->refs == 0 && (best == mc->n || mc->slots[i]->used < mc->slots[best]->used))
+        if (mc->slots[i]->refs == 0 &&
+            (best == mc->n || mc->slots[i]->used < mc->slots[best]->used))
             best = i;
     if (best == mc->n)
         return false;
@@ -118,8 +119,12 @@ const unsigned char *vtd_mapcache_get(struct vtd_mapcache *mc, int fd, const str
         munmap(base, (size_t)st->st_size);
         return NULL;
     }
-    *m = (struct vtd_map){.mc = mc, .dev = st->st_dev, .ino = st->st_ino, .size = st->st_size,
-                          .mtim = st->st_mtim, .base = base};
+    *m = (struct vtd_map){.mc = mc,
+                          .dev = st->st_dev,
+                          .ino = st->st_ino,
+                          .size = st->st_size,
+                          .mtim = st->st_mtim,
+                          .base = base};
 
     pthread_mutex_lock(&mc->lock);
     struct vtd_map *raced = find(mc, st);

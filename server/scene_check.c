@@ -107,8 +107,7 @@ bool vtd_json_vec(const cJSON *v, int n, double lo, double hi, double *out)
         return false;
     int i = 0;
     const cJSON *x;
-    cJSON_ArrayForEach(x, v)
-    {
+    cJSON_ArrayForEach(x, v) {
         if (!cJSON_IsNumber(x) || !isfinite(x->valuedouble) || x->valuedouble < lo ||
             x->valuedouble > hi)
             return false;
@@ -123,8 +122,7 @@ enum vt_status vtd_json_known_fields(const cJSON *o, const char *const *allowed,
                                      struct vt_error *err)
 {
     const cJSON *f;
-    cJSON_ArrayForEach(f, o)
-    {
+    cJSON_ArrayForEach(f, o) {
         bool ok = false;
         for (const char *const *a = allowed; *a && !ok; a++)
             ok = !strcmp(f->string, *a);
@@ -184,8 +182,7 @@ enum vt_status vtd_scene_build_primitive(struct vt_primitive_mesh **out, const c
     if (params && !cJSON_IsObject(params))
         return vtd_json_fail(err, VT_ERR_INVALID, at, "params", "an object of parameters");
     const cJSON *p;
-    cJSON_ArrayForEach(p, params)
-    {
+    cJSON_ArrayForEach(p, params) {
         bool ok = false;
         for (const char *const *n = names; *n && !ok; n++)
             ok = !strcmp(p->string, *n);
@@ -370,12 +367,13 @@ static enum vt_status check_instance(const cJSON *in, int i, struct seen *seen,
         if (!cJSON_IsObject(v))
             return vtd_json_fail(err, VT_ERR_INVALID, where, "info", "an object of strings");
         const cJSON *x;
-        cJSON_ArrayForEach(x, v) if (!cJSON_IsString(x) || strlen(x->valuestring) > 500)
-        {
-            char path[120];
-            snprintf(path, sizeof path, "%s.info.%.40s", where, x->string);
-            return vtd_json_fail(err, VT_ERR_INVALID, path, NULL, "a string of at most 500 bytes");
-        }
+        cJSON_ArrayForEach(x, v)
+            if (!cJSON_IsString(x) || strlen(x->valuestring) > 500) {
+                char path[120];
+                snprintf(path, sizeof path, "%s.info.%.40s", where, x->string);
+                return vtd_json_fail(err, VT_ERR_INVALID, path, NULL,
+                                     "a string of at most 500 bytes");
+            }
     }
     if ((v = cJSON_GetObjectItemCaseSensitive(in, "overrides"))) {
         static const char *const ofields[] = {"color", "texture", NULL};
@@ -383,8 +381,7 @@ static enum vt_status check_instance(const cJSON *in, int i, struct seen *seen,
             return vtd_json_fail(err, VT_ERR_INVALID, where, "overrides",
                                  "an object {geometry name: {color or texture}}");
         const cJSON *g;
-        cJSON_ArrayForEach(g, v)
-        {
+        cJSON_ArrayForEach(g, v) {
             char at[120];
             snprintf(at, sizeof at, "%s.overrides.%.40s", where, g->string);
             if (!cJSON_IsObject(g))
@@ -466,7 +463,8 @@ static enum vt_status check_instances(const cJSON *list, struct vtd_store *store
                              VTD_SCENE_MAX_INSTANCES);
     size_t count = 0;
     const cJSON *in;
-    cJSON_ArrayForEach(in, list) count++;
+    cJSON_ArrayForEach(in, list)
+        count++;
     if (count > VTD_SCENE_MAX_INSTANCES) {
         *verdict = VTD_SCENE_TOO_LARGE;
         return vtd_json_fail(err, VT_ERR_LIMIT, NULL, "instances",
@@ -476,8 +474,7 @@ static enum vt_status check_instances(const cJSON *list, struct vtd_store *store
     struct seen seen = {.store = store};
     enum vt_status st = VT_OK;
     int i = 0;
-    cJSON_ArrayForEach(in, list)
-    {
+    cJSON_ArrayForEach(in, list) {
         if ((st = check_instance(in, i++, &seen, err)) != VT_OK)
             break;
     }

@@ -25,12 +25,14 @@ static const cJSON **index_items(const cJSON *list, size_t *n)
 {
     size_t count = 0;
     const cJSON *e;
-    cJSON_ArrayForEach(e, list) count++;
+    cJSON_ArrayForEach(e, list)
+        count++;
     *n = count;
     const cJSON **items = count ? malloc(count * sizeof *items) : NULL;
     size_t i = 0;
     if (items)
-        cJSON_ArrayForEach(e, list) items[i++] = e;
+        cJSON_ArrayForEach(e, list)
+            items[i++] = e;
     return items;
 }
 
@@ -169,8 +171,7 @@ static void fix_material(cJSON *e, const int *o)
 static void fix_mesh(cJSON *e, const int *o)
 {
     cJSON *p;
-    cJSON_ArrayForEach(p, cJSON_GetObjectItemCaseSensitive(e, "primitives"))
-    {
+    cJSON_ArrayForEach(p, cJSON_GetObjectItemCaseSensitive(e, "primitives")) {
         cJSON *a;
         cJSON_ArrayForEach(a, cJSON_GetObjectItemCaseSensitive(p, "attributes"))
             cJSON_SetNumberValue(a, a->valuedouble + o[O_ACC]);
@@ -190,8 +191,7 @@ static void fix_node(cJSON *e, const int *o)
 static void rebase_uris(cJSON *list, const char *base)
 {
     cJSON *e;
-    cJSON_ArrayForEach(e, list)
-    {
+    cJSON_ArrayForEach(e, list) {
         cJSON *u = cJSON_GetObjectItemCaseSensitive(e, "uri");
         const char *s = cJSON_GetStringValue(u);
         if (!s || strchr(s, ':') || s[0] == '/')
@@ -214,26 +214,26 @@ static enum vt_status merge(struct out *o, cJSON *g, const char *base, struct so
                   o->materials.n, o->textures.n, o->images.n,    o->samplers.n};
     cJSON *req = cJSON_GetObjectItemCaseSensitive(g, "extensionsRequired");
     const cJSON *e;
-    cJSON_ArrayForEach(e, req)
-    {
+    cJSON_ArrayForEach(e, req) {
         const char *x = cJSON_GetStringValue(e);
-        if (!x || strcmp(x, "KHR_texture_transform"))
-            return vtd_json_fail(err, VT_ERR_INVALID, NULL, NULL,
-                                 "%s needs the extension %s, which scenes do not carry", src->key,
-                                 x ? x : "?");
+        if (!x || strcmp(x, "KHR_texture_transform")) {
+            enum vt_status st = vtd_json_fail(
+                err, VT_ERR_INVALID, NULL, NULL,
+                "%s needs the extension %s, which scenes do not carry", src->key, x ? x : "?");
+            cJSON_Delete(g); /* taken, whatever happens */
+            return st;
+        }
     }
-    cJSON_ArrayForEach(
-        e, cJSON_GetObjectItemCaseSensitive(
-               g, "extensionsUsed")) if (cJSON_GetStringValue(e) &&
-                                         !strcmp(e->valuestring, "KHR_texture_transform"))
-        o->texture_transform = true;
+    cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(g, "extensionsUsed"))
+        if (cJSON_GetStringValue(e) && !strcmp(e->valuestring, "KHR_texture_transform"))
+            o->texture_transform = true;
     src->identity = true;
-    cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(
-                              g, "nodes")) if (cJSON_GetObjectItemCaseSensitive(e, "matrix") ||
-                                               cJSON_GetObjectItemCaseSensitive(e, "translation") ||
-                                               cJSON_GetObjectItemCaseSensitive(e, "rotation") ||
-                                               cJSON_GetObjectItemCaseSensitive(e, "scale"))
-        src->identity = false;
+    cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(g, "nodes"))
+        if (cJSON_GetObjectItemCaseSensitive(e, "matrix") ||
+            cJSON_GetObjectItemCaseSensitive(e, "translation") ||
+            cJSON_GetObjectItemCaseSensitive(e, "rotation") ||
+            cJSON_GetObjectItemCaseSensitive(e, "scale"))
+            src->identity = false;
     rebase_uris(cJSON_GetObjectItemCaseSensitive(g, "buffers"), base);
     rebase_uris(cJSON_GetObjectItemCaseSensitive(g, "images"), base);
     cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(g, "images"))
@@ -244,8 +244,9 @@ static enum vt_status merge(struct out *o, cJSON *g, const char *base, struct so
     const cJSON *sc = cJSON_GetArrayItem(scenes, cJSON_IsNumber(cJSON_GetObjectItem(g, "scene"))
                                                      ? cJSON_GetObjectItem(g, "scene")->valueint
                                                      : 0);
-    cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(sc, "nodes")) if (cJSON_IsNumber(e))
-        cJSON_AddItemToArray(src->roots, cJSON_CreateNumber(e->valuedouble + off[O_NODE]));
+    cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(sc, "nodes"))
+        if (cJSON_IsNumber(e))
+            cJSON_AddItemToArray(src->roots, cJSON_CreateNumber(e->valuedouble + off[O_NODE]));
     move_all(o, g, "nodes", NULL, fix_node, off);
     move_all(o, g, "meshes", &o->meshes, fix_mesh, off);
     move_all(o, g, "accessors", &o->accessors, fix_accessor, off);
@@ -275,8 +276,7 @@ static int copy_subtree(struct out *o, int index, int depth)
     if (kids) {
         cJSON *copy = cJSON_CreateArray();
         cJSON *c;
-        cJSON_ArrayForEach(c, kids)
-        {
+        cJSON_ArrayForEach(c, kids) {
             int k = copy_subtree(o, c->valueint, depth + 1);
             if (k >= 0)
                 cJSON_AddItemToArray(copy, cJSON_CreateNumber(k));
@@ -338,8 +338,7 @@ static cJSON *instance_extras(const cJSON *in, int index)
      * document (../../models/ID/NAME: right beside /api/scenes/ID/ and in the store's
      * scenes/ID.d/ alike), for renderers that read files. */
     cJSON *g;
-    cJSON_ArrayForEach(g, cJSON_GetObjectItemCaseSensitive(x, "overrides"))
-    {
+    cJSON_ArrayForEach(g, cJSON_GetObjectItemCaseSensitive(x, "overrides")) {
         const char *t = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(g, "texture"));
         if (t && !vtd_scene_texture_url_ok(t)) {
             /* Stored before the check refused it (//elsewhere/...): never handed on. */
@@ -683,12 +682,15 @@ static enum vt_status place_instanced(struct compose *c, struct source *src, str
     /* Mesh nodes of the source: its roots and their descendants. */
     int stack[256], top = 0;
     cJSON *rn;
-    cJSON_ArrayForEach(rn, src->roots) if (top < 256) stack[top++] = rn->valueint;
+    cJSON_ArrayForEach(rn, src->roots)
+        if (top < 256)
+            stack[top++] = rn->valueint;
     while (top) {
         cJSON *node = node_at(o, stack[--top]);
         cJSON *ch;
-        cJSON_ArrayForEach(ch, cJSON_GetObjectItemCaseSensitive(node, "children")) if (top < 256)
-            stack[top++] = ch->valueint;
+        cJSON_ArrayForEach(ch, cJSON_GetObjectItemCaseSensitive(node, "children"))
+            if (top < 256)
+                stack[top++] = ch->valueint;
         cJSON *mesh = cJSON_GetObjectItemCaseSensitive(node, "mesh");
         if (!cJSON_IsNumber(mesh))
             continue;
@@ -733,8 +735,7 @@ static void place_copies(struct compose *c, struct source *src)
         cJSON *kids = cJSON_AddArrayToObject(node, "children");
         cJSON *rn;
         int nkids = 0;
-        cJSON_ArrayForEach(rn, src->roots)
-        {
+        cJSON_ArrayForEach(rn, src->roots) {
             int k = i == 0 ? rn->valueint : copy_subtree(o, rn->valueint, 0);
             if (k >= 0) {
                 cJSON_AddItemToArray(kids, cJSON_CreateNumber(k));

@@ -96,8 +96,8 @@ bool vtd_new_id(char out[VTD_ID_LEN + 1]);
  * composed files) in the same step, under the scene's lock (see vtd_scene_file_write_for).
  * Read fills st (for ETags, and the version vtd_scene_file_write_for and vtd_scene_unchanged
  * take). */
-enum vt_status vtd_scene_write(struct vtd_store *store, const char *id, const char *text,
-                               size_t n, struct vt_error *err);
+enum vt_status vtd_scene_write(struct vtd_store *store, const char *id, const char *text, size_t n,
+                               struct vt_error *err);
 enum vt_status vtd_scene_read(struct vtd_store *store, const char *id, char **text, size_t *n,
                               struct stat *st, struct vt_error *err);
 /* The document's stat alone (its version, as vtd_scene_read fills it), without reading it. */

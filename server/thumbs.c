@@ -22,10 +22,10 @@
 #include <time.h>
 #include <unistd.h>
 
-
-#define READY_SECONDS 60 /* EGL start and shader compile: well under a second, slower under ASan */
+/* EGL start and shader compile: well under a second, slower under ASan. */
+#define READY_SECONDS 60
 #define RETRY_SECONDS 5  /* after a renderer could not start */
-#define START_WAIT 10    /* vtd_thumbs_start waits this long for a first renderer */
+#define START_WAIT    10 /* vtd_thumbs_start waits this long for a first renderer */
 
 struct renderer {
     struct vtd_thumbs *t;
@@ -158,8 +158,8 @@ static int read_line(struct renderer *r, char *line, size_t size, double deadlin
             return -1;
         /* The process's exit as well as its pipe's: a child it left behind (a symboliser
          * under ASan, say) may keep the pipe open after it died. */
-        struct pollfd p[3] = {{r->from, POLLIN, 0}, {r->t->cancel[0], POLLIN, 0},
-                              {r->pidfd, POLLIN, 0}};
+        struct pollfd p[3] = {
+            {r->from, POLLIN, 0}, {r->t->cancel[0], POLLIN, 0}, {r->pidfd, POLLIN, 0}};
         int ms = left > 1 ? 1000 : (int)(left * 1000) + 1;
         int k = poll(p, r->pidfd >= 0 ? 3 : 2, ms);
         if (k < 0 && errno != EINTR)
@@ -468,8 +468,9 @@ static void *renderer_main(void *arg)
                 pthread_mutex_unlock(&t->lock);
                 int status;
                 reap(r, true, &status);
-                fprintf(stderr, "vitrined: thumbnails: the idle renderer died (%s %d); starting "
-                                "another\n",
+                fprintf(stderr,
+                        "vitrined: thumbnails: the idle renderer died (%s %d); starting "
+                        "another\n",
                         WIFSIGNALED(status) ? "signal" : "exit status",
                         WIFSIGNALED(status) ? WTERMSIG(status) : WEXITSTATUS(status));
                 if (spawn(r, msg, sizeof msg)) {
@@ -486,8 +487,8 @@ static void *renderer_main(void *arg)
             struct timespec until;
             clock_gettime(CLOCK_REALTIME, &until);
             until.tv_sec += RETRY_SECONDS;
-            if (pthread_cond_timedwait(&t->wake, &t->lock, &until) == 0 || t->stopping ||
-                t->head || t->bg_head)
+            if (pthread_cond_timedwait(&t->wake, &t->lock, &until) == 0 || t->stopping || t->head ||
+                t->bg_head)
                 continue;
             pthread_mutex_unlock(&t->lock);
             if (spawn(r, msg, sizeof msg))
@@ -592,8 +593,7 @@ struct vtd_thumbs *vtd_thumbs_start(const struct vtd_thumbs_config *cfg)
     return t;
 }
 
-void vtd_thumbs_identity(struct vtd_thumbs *t, char fingerprint[17], char *description,
-                         size_t size)
+void vtd_thumbs_identity(struct vtd_thumbs *t, char fingerprint[17], char *description, size_t size)
 {
     pthread_mutex_lock(&t->lock);
     memcpy(fingerprint, t->fingerprint, 17);

@@ -26,7 +26,7 @@ struct vtd_thumb_job {
     char root[4096];            /* "", or a scene's: its URIs may go up the tree within it */
     int width, height;
     double yaw, pitch;
-    char background[7]; /* RRGGBB */
+    char background[7];  /* RRGGBB */
     bool background_job; /* made after an upload: after every request, nobody waits */
     /* Filled in before done(): */
     enum vtd_thumb_outcome outcome;

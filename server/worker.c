@@ -626,8 +626,7 @@ static int run(struct job *j, const char *stage, unsigned threads)
     }
     bool ok = true;
     cJSON *f;
-    cJSON_ArrayForEach(f, files)
-    {
+    cJSON_ArrayForEach(f, files) {
         const char *stored = cJSON_GetStringValue(cJSON_GetObjectItem(f, "stored"));
         const char *name = cJSON_GetStringValue(cJSON_GetObjectItem(f, "name"));
         if (!stored || !name || strchr(stored, '/')) {

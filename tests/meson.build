@@ -29,7 +29,7 @@ test('package_json_has_meson_version', python3,
   timeout : 30,
   depends : vitrine_exe)
 
-foreach d : ['unit', 'corpus', 'hostile', 'fuzz', 'integration', 'thumbs', 'browser', 'web']
+foreach d : ['format', 'unit', 'corpus', 'hostile', 'fuzz', 'integration', 'thumbs', 'browser', 'web']
   if import('fs').exists(d / 'meson.build')
     subdir(d)
   endif

@@ -388,7 +388,8 @@ static const cJSON **index_array(const cJSON *arr, size_t *n)
     if (out && *n) {
         size_t i = 0;
         const cJSON *v;
-        cJSON_ArrayForEach(v, arr) out[i++] = v;
+        cJSON_ArrayForEach(v, arr)
+            out[i++] = v;
     }
     return out;
 }
@@ -429,8 +430,7 @@ static bool numbers_of(const cJSON *o, const char *key, double *out, int n)
     double tmp[16];
     int i = 0;
     const cJSON *v;
-    cJSON_ArrayForEach(v, a)
-    {
+    cJSON_ArrayForEach(v, a) {
         if (!cJSON_IsNumber(v) || !isfinite(v->valuedouble))
             return false;
         tmp[i++] = v->valuedouble;
@@ -1165,8 +1165,7 @@ static enum vt_status walk_node(struct walk *w, long long index, const double *p
     }
     const cJSON *c;
     w->on_path[index] = 1;
-    cJSON_ArrayForEach(c, cJSON_GetObjectItemCaseSensitive(n, "children"))
-    {
+    cJSON_ArrayForEach(c, cJSON_GetObjectItemCaseSensitive(n, "children")) {
         st = walk_node(w, index_of(c), m, depth + 1, copies, tint, overrides);
         if (st != VT_OK)
             return st;
@@ -1229,8 +1228,7 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
     scene_lights(s, scene);
     if (scene) {
         const cJSON *r;
-        cJSON_ArrayForEach(r, cJSON_GetObjectItemCaseSensitive(scene, "nodes"))
-        {
+        cJSON_ArrayForEach(r, cJSON_GetObjectItemCaseSensitive(scene, "nodes")) {
             if ((st = walk_node(&w, index_of(r), NULL, 0, NULL, no_tint, NULL)) != VT_OK)
                 break;
         }
@@ -1243,8 +1241,7 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
         }
         for (size_t i = 0; i < nn; i++) {
             const cJSON *c;
-            cJSON_ArrayForEach(c, cJSON_GetObjectItemCaseSensitive(ld->nodes[i], "children"))
-            {
+            cJSON_ArrayForEach(c, cJSON_GetObjectItemCaseSensitive(ld->nodes[i], "children")) {
                 long long ci = index_of(c);
                 if (ci >= 0 && (size_t)ci < nn)
                     child[ci] = 1;
@@ -1341,8 +1338,7 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
         const cJSON *prims =
             cJSON_GetObjectItemCaseSensitive(element(mesh_list, nm, r->mesh), "primitives");
         const cJSON *p;
-        cJSON_ArrayForEach(p, prims)
-        {
+        cJSON_ArrayForEach(p, prims) {
             struct accessor a;
             long long pos =
                 int_of(cJSON_GetObjectItemCaseSensitive(p, "attributes"), "POSITION", -1);
@@ -1414,8 +1410,7 @@ static enum vt_status load(struct loader *ld, struct vtr_scene *s)
     if (!version || strncmp(version, "2.", 2) != 0)
         return bad(ld, "not glTF 2.0 (asset.version)");
     const cJSON *req;
-    cJSON_ArrayForEach(req, cJSON_GetObjectItemCaseSensitive(ld->root, "extensionsRequired"))
-    {
+    cJSON_ArrayForEach(req, cJSON_GetObjectItemCaseSensitive(ld->root, "extensionsRequired")) {
         const char *e = cJSON_GetStringValue(req);
         if (!e || (strcmp(e, "KHR_texture_transform") != 0 && strcmp(e, "EXT_mesh_gpu_instancing")))
             return bad(ld, "needs extension %s, which is not supported", e ? e : "?");
@@ -1462,8 +1457,7 @@ static enum vt_status load(struct loader *ld, struct vtr_scene *s)
     }
     size_t i = 0;
     const cJSON *m;
-    cJSON_ArrayForEach(m, mats)
-    {
+    cJSON_ArrayForEach(m, mats) {
         shading_of(m, &s->materials[i]);
         if (s->materials[i].texture >= (int)s->ntextures)
             s->materials[i].texture = -1;
@@ -1471,15 +1465,13 @@ static enum vt_status load(struct loader *ld, struct vtr_scene *s)
     }
     const char *warning = NULL;
     i = 0;
-    cJSON_ArrayForEach(m, texs)
-    {
+    cJSON_ArrayForEach(m, texs) {
         load_texture(ld, s, i++, m, &warning);
     }
     (void)warning;
     size_t nprims = 0;
     i = 0;
-    cJSON_ArrayForEach(m, meshes)
-    {
+    cJSON_ArrayForEach(m, meshes) {
         prim_first[i++] = nprims;
         nprims += (size_t)cJSON_GetArraySize(cJSON_GetObjectItemCaseSensitive(m, "primitives"));
     }
@@ -1492,11 +1484,9 @@ static enum vt_status load(struct loader *ld, struct vtr_scene *s)
     s->nprims = nprims;
     i = 0;
     long long mi = 0;
-    cJSON_ArrayForEach(m, meshes)
-    {
+    cJSON_ArrayForEach(m, meshes) {
         const cJSON *p;
-        cJSON_ArrayForEach(p, cJSON_GetObjectItemCaseSensitive(m, "primitives"))
-        {
+        cJSON_ArrayForEach(p, cJSON_GetObjectItemCaseSensitive(m, "primitives")) {
             if ((st = load_primitive(ld, s, p, &s->prims[i++], mi)) != VT_OK) {
                 glBindVertexArray(0);
                 free(prim_first);

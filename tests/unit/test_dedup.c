@@ -218,7 +218,8 @@ static void dedup_big_runs_of_quads_in_order_become_strips(void **state)
     uint32_t *tri = prim_triangles(p, &n);
     assert_int_equal(n, p->list_count);
     for (uint64_t t = 0; t < n; t += 3) {
-        const float *p0 = vert_pos(p, tri[t]), *p1 = vert_pos(p, tri[t + 1]), *p2 = vert_pos(p, tri[t + 2]);
+        const float *p0 = vert_pos(p, tri[t]), *p1 = vert_pos(p, tri[t + 1]),
+                    *p2 = vert_pos(p, tri[t + 2]);
         double z = ((double)p1[0] - p0[0]) * ((double)p2[1] - p0[1]) -
                    ((double)p1[1] - p0[1]) * ((double)p2[0] - p0[0]);
         if (z != -1.0)

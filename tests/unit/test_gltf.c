@@ -165,11 +165,9 @@ static int check_accessors(const cJSON *j, const uint8_t *bin, size_t bin_len)
     assert_int_equal((size_t)json_num(cJSON_GetArrayItem(buffers, 0), "byteLength"), bin_len);
     int positions = 0;
     const cJSON *mesh;
-    cJSON_ArrayForEach(mesh, json_get(j, "meshes"))
-    {
+    cJSON_ArrayForEach(mesh, json_get(j, "meshes")) {
         const cJSON *prim;
-        cJSON_ArrayForEach(prim, json_get(mesh, "primitives"))
-        {
+        cJSON_ArrayForEach(prim, json_get(mesh, "primitives")) {
             const cJSON *attrs = json_get(prim, "attributes");
             const cJSON *pa = json_get(attrs, "POSITION");
             const cJSON *acc = get_index(j, "accessors", (int)pa->valuedouble);
@@ -191,8 +189,7 @@ static int check_accessors(const cJSON *j, const uint8_t *bin, size_t bin_len)
             voff += base;
             /* every attribute lies inside its view */
             const cJSON *attr;
-            cJSON_ArrayForEach(attr, attrs)
-            {
+            cJSON_ArrayForEach(attr, attrs) {
                 const cJSON *a = get_index(j, "accessors", (int)attr->valuedouble);
                 assert_int_equal(json_num(a, "componentType"), 5126);
                 assert_int_equal((uint64_t)json_num(a, "count"), count);
@@ -306,8 +303,7 @@ static void gltf_separate_layout_writes_valid_files(void **state)
     /* nodes, meshes and the scene agree */
     const cJSON *scene = get_index(j, "scenes", (int)json_num(j, "scene"));
     const cJSON *sn;
-    cJSON_ArrayForEach(sn, json_get(scene, "nodes"))
-    {
+    cJSON_ArrayForEach(sn, json_get(scene, "nodes")) {
         const cJSON *node = get_index(j, "nodes", (int)sn->valuedouble);
         if (cJSON_GetObjectItemCaseSensitive(node, "mesh"))
             assert_non_null(get_index(j, "meshes", (int)json_num(node, "mesh")));
@@ -338,11 +334,9 @@ static void gltf_texcoords_are_flipped_in_the_buffer(void **state)
     /* find the primitive with TEXCOORD_0, and its vertex at (0, 1, -1): vt 0.25 0.75 */
     bool found = false;
     const cJSON *mesh;
-    cJSON_ArrayForEach(mesh, json_get(j, "meshes"))
-    {
+    cJSON_ArrayForEach(mesh, json_get(j, "meshes")) {
         const cJSON *prim;
-        cJSON_ArrayForEach(prim, json_get(mesh, "primitives"))
-        {
+        cJSON_ArrayForEach(prim, json_get(mesh, "primitives")) {
             const cJSON *attrs = json_get(prim, "attributes");
             const cJSON *tc = cJSON_GetObjectItemCaseSensitive(attrs, "TEXCOORD_0");
             if (!tc)
@@ -540,8 +534,7 @@ static void gltf_write_takes_textures_read_at_conversion(void **state)
 static const cJSON *base_color_texture(const cJSON *j, const char *material)
 {
     const cJSON *m;
-    cJSON_ArrayForEach(m, json_get(j, "materials"))
-    {
+    cJSON_ArrayForEach(m, json_get(j, "materials")) {
         if (strcmp(json_get(m, "name")->valuestring, material) == 0)
             return cJSON_GetObjectItemCaseSensitive(json_get(m, "pbrMetallicRoughness"),
                                                     "baseColorTexture");
@@ -553,8 +546,7 @@ static const cJSON *base_color_texture(const cJSON *j, const char *material)
 static bool extension_used(const cJSON *j, const char *name)
 {
     const cJSON *used = cJSON_GetObjectItemCaseSensitive(j, "extensionsUsed"), *e;
-    cJSON_ArrayForEach(e, used)
-    {
+    cJSON_ArrayForEach(e, used) {
         if (strcmp(e->valuestring, name) == 0)
             return true;
     }
@@ -641,8 +633,7 @@ static void gltf_bump_multiplier_is_normal_texture_scale(void **state)
     cJSON *j = manifest_json(c.m);
     const cJSON *m;
     bool seen = false;
-    cJSON_ArrayForEach(m, json_get(j, "materials"))
-    {
+    cJSON_ArrayForEach(m, json_get(j, "materials")) {
         if (strcmp(json_get(m, "name")->valuestring, "wood") != 0)
             continue;
         const cJSON *nt = json_get(m, "normalTexture");
@@ -714,7 +705,8 @@ static void gltf_16_bit_index_windows_for_many_vertices(void **state)
         assert_int_equal(json_num(prim, "mode"), 0);
         const cJSON *ia = get_index(j, "accessors", (int)json_num(prim, "indices"));
         assert_int_equal(json_num(ia, "componentType"), 5123);
-        const cJSON *pa = get_index(j, "accessors", (int)json_num(json_get(prim, "attributes"), "POSITION"));
+        const cJSON *pa =
+            get_index(j, "accessors", (int)json_num(json_get(prim, "attributes"), "POSITION"));
         assert_true(json_num(pa, "count") <= 65535);
         if (k == 0)
             first_x_max = cJSON_GetArrayItem(json_get(pa, "max"), 1)->valuedouble;
@@ -841,8 +833,7 @@ static void gltf_texture_files_get_unique_safe_names(void **state)
     uint8_t *js = read_in(dir, "model.gltf", &jl);
     cJSON *j = cJSON_Parse((const char *)js);
     const cJSON *img;
-    cJSON_ArrayForEach(img, json_get(j, "images"))
-    {
+    cJSON_ArrayForEach(img, json_get(j, "images")) {
         const char *uri = json_get(img, "uri")->valuestring;
         size_t n;
         uint8_t *d = read_in(dir, uri, &n);
@@ -860,9 +851,10 @@ static void gltf_texture_files_get_unique_safe_names(void **state)
 /* A cube's corners and its six faces wound outward (counter-clockwise seen from outside), each
  * face with its own normal and texcoords, so that every corner splits into three vertices:
  * closedness goes by position, not by vertex. */
-#define CUBE_V "v -1 -1 -1\nv 1 -1 -1\nv 1 1 -1\nv -1 1 -1\nv -1 -1 1\nv 1 -1 1\nv 1 1 1\nv -1 1 1\n" \
-               "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n" \
-               "vn 0 0 -1\nvn 0 0 1\nvn 0 -1 0\nvn 0 1 0\nvn -1 0 0\nvn 1 0 0\n"
+#define CUBE_V                                                                                     \
+    "v -1 -1 -1\nv 1 -1 -1\nv 1 1 -1\nv -1 1 -1\nv -1 -1 1\nv 1 -1 1\nv 1 1 1\nv -1 1 1\n"         \
+    "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"                                                             \
+    "vn 0 0 -1\nvn 0 0 1\nvn 0 -1 0\nvn 0 1 0\nvn -1 0 0\nvn 1 0 0\n"
 #define CUBE_F1 "f 1/1/1 4/2/1 3/3/1 2/4/1\nf 5/1/2 6/2/2 7/3/2 8/4/2\nf 1/1/3 2/2/3 6/3/3 5/4/3\n"
 #define CUBE_F2 "f 4/1/4 8/2/4 7/3/4 3/4/4\nf 1/1/5 5/2/5 8/3/5 4/4/5\nf 2/1/6 3/2/6 7/3/6 6/4/6\n"
 
@@ -880,8 +872,7 @@ static bool double_sided(const char *obj, const char *material)
     cJSON *j = manifest_json(c.m);
     const cJSON *m;
     int found = -1;
-    cJSON_ArrayForEach(m, json_get(j, "materials"))
-    {
+    cJSON_ArrayForEach(m, json_get(j, "materials")) {
         if (strcmp(json_get(m, "name")->valuestring, material) == 0)
             found = cJSON_IsTrue(json_get(m, "doubleSided"));
     }
@@ -911,42 +902,45 @@ static void gltf_closed_outward_surfaces_are_single_sided(void **state)
                               "a"));
     /* Open (a face missing), wound inward, one face flipped: double-sided. */
     assert_true(double_sided("mtllib m.mtl\n" CUBE_V "usemtl a\n" CUBE_F1
-                             "f 4/1/4 8/2/4 7/3/4 3/4/4\nf 1/1/5 5/2/5 8/3/5 4/4/5\n", "a"));
+                             "f 4/1/4 8/2/4 7/3/4 3/4/4\nf 1/1/5 5/2/5 8/3/5 4/4/5\n",
+                             "a"));
     assert_true(double_sided("mtllib m.mtl\n" CUBE_V "usemtl a\n"
                              "f 2 3 4 1\nf 8 7 6 5\nf 5 6 2 1\nf 3 7 8 4\nf 4 8 5 1\nf 6 7 3 2\n",
                              "a"));
     assert_true(double_sided("mtllib m.mtl\n" CUBE_V "usemtl a\n"
                              "f 2 3 4 1\n" /* flipped */ "f 5/1/2 6/2/2 7/3/2 8/4/2\n"
-                             "f 1/1/3 2/2/3 6/3/3 5/4/3\n" CUBE_F2, "a"));
+                             "f 1/1/3 2/2/3 6/3/3 5/4/3\n" CUBE_F2,
+                             "a"));
     /* Closedness is per object: a cube split between two objects is two open halves, and a
      * material used by a closed object and an open one stays double-sided. */
-    assert_true(double_sided("mtllib m.mtl\n" CUBE_V "usemtl a\no one\n" CUBE_F1 "o two\n" CUBE_F2,
-                             "a"));
+    assert_true(
+        double_sided("mtllib m.mtl\n" CUBE_V "usemtl a\no one\n" CUBE_F1 "o two\n" CUBE_F2, "a"));
     const char *mixed = "mtllib m.mtl\n" CUBE_V "o cube\nusemtl a\n" CUBE_F1 CUBE_F2
                         "o pane\nusemtl b\nf 1 2 3\no cube2\nusemtl a\nf 1 2 4\n";
     assert_true(double_sided(mixed, "a"));
     assert_true(double_sided(mixed, "b"));
-    const char *apart = "mtllib m.mtl\n" CUBE_V "o cube\nusemtl a\n" CUBE_F1 CUBE_F2
-                        "o pane\nusemtl b\nf 1 2 3\n";
+    const char *apart =
+        "mtllib m.mtl\n" CUBE_V "o cube\nusemtl a\n" CUBE_F1 CUBE_F2 "o pane\nusemtl b\nf 1 2 3\n";
     assert_false(double_sided(apart, "a"));
     assert_true(double_sided(apart, "b"));
     /* Lines and points in the object do not open it. */
-    assert_false(double_sided("mtllib m.mtl\n" CUBE_V "usemtl a\n" CUBE_F1 CUBE_F2 "l 1 7\np 2\n", "a"));
+    assert_false(
+        double_sided("mtllib m.mtl\n" CUBE_V "usemtl a\n" CUBE_F1 CUBE_F2 "l 1 7\np 2\n", "a"));
     /* A second, inside-out cube in the same object (apart from the first, smaller): the sum of
      * the volumes is still positive, but that part would show its inside. */
-    assert_true(double_sided("mtllib m.mtl\n" CUBE_V
-                             "v 4 0 0\nv 4.5 0 0\nv 4.5 0.5 0\nv 4 0.5 0\n"
+    assert_true(double_sided("mtllib m.mtl\n" CUBE_V "v 4 0 0\nv 4.5 0 0\nv 4.5 0.5 0\nv 4 0.5 0\n"
                              "v 4 0 0.5\nv 4.5 0 0.5\nv 4.5 0.5 0.5\nv 4 0.5 0.5\n"
                              "usemtl a\n" CUBE_F1 CUBE_F2
                              "f 10 11 12 9\nf 16 15 14 13\nf 13 14 10 9\n"
-                             "f 11 15 16 12\nf 12 16 13 9\nf 14 15 11 10\n", "a"));
+                             "f 11 15 16 12\nf 12 16 13 9\nf 14 15 11 10\n",
+                             "a"));
     /* The same two cubes both outward: single-sided. */
-    assert_false(double_sided("mtllib m.mtl\n" CUBE_V
-                              "v 4 0 0\nv 4.5 0 0\nv 4.5 0.5 0\nv 4 0.5 0\n"
+    assert_false(double_sided("mtllib m.mtl\n" CUBE_V "v 4 0 0\nv 4.5 0 0\nv 4.5 0.5 0\nv 4 0.5 0\n"
                               "v 4 0 0.5\nv 4.5 0 0.5\nv 4.5 0.5 0.5\nv 4 0.5 0.5\n"
                               "usemtl a\n" CUBE_F1 CUBE_F2
                               "f 9 12 11 10\nf 13 14 15 16\nf 9 10 14 13\n"
-                              "f 12 16 15 11\nf 9 13 16 12\nf 10 11 15 14\n", "a"));
+                              "f 12 16 15 11\nf 9 13 16 12\nf 10 11 15 14\n",
+                              "a"));
     /* See-through: its far side shows through the near one, so both sides are drawn. */
     assert_true(double_sided("mtllib m.mtl\n" CUBE_V "usemtl glass\n" CUBE_F1 CUBE_F2, "glass"));
 }

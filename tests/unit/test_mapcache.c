@@ -10,10 +10,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-
 /* Writes dir/name with size bytes, each byte (seed + i) % 251, and opens it. */
-static int make_file(const char *dir, const char *name, size_t size, unsigned seed,
-                     struct stat *st)
+static int make_file(const char *dir, const char *name, size_t size, unsigned seed, struct stat *st)
 {
     char path[128];
     snprintf(path, sizeof path, "%s/%s", dir, name);

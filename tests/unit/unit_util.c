@@ -269,8 +269,9 @@ UNUSED static uint32_t *prim_triangles(const struct vt_primitive *p, uint64_t *c
         uint64_t k0 = win->first_index, k1 = win->first_index + win->index_count;
         for (uint64_t k = k0; k + 2 < k1; k += win->mode == 5 ? 1 : 3) {
             for (int c = 0; c < 3; c++)
-                at[c] = p->index_size == 2 ? win->first_vertex + ((const uint16_t *)p->ibuf.data)[k + c]
-                                           : ((const uint32_t *)p->ibuf.data)[k + c];
+                at[c] = p->index_size == 2
+                            ? win->first_vertex + ((const uint16_t *)p->ibuf.data)[k + c]
+                            : ((const uint32_t *)p->ibuf.data)[k + c];
             if (win->mode == 5 && (k - k0) % 2 == 1) {
                 uint32_t t = at[0];
                 at[0] = at[1];
@@ -369,7 +370,6 @@ UNUSED static bool near(double a, double b, double eps)
 {
     return fabs(a - b) <= eps;
 }
-
 
 /* ---- looking for geometry in a model ---- */
 

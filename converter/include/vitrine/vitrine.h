@@ -134,11 +134,11 @@ enum vt_warning_code {
     VT_WARN_DEGENERATE_FACE,
     VT_WARN_MISSING_FILE,
     VT_WARN_UNKNOWN_MATERIAL,
-    VT_WARN_MATERIAL,  /* suspicious material values */
-    VT_WARN_TEXTURE,   /* texture unreadable or not an image */
-    VT_WARN_REFERENCE, /* a path that may not leave the model's files */
-    VT_WARN_SYNTAX,    /* tolerated oddities (extra values, ...) */
-    VT_WARN_INDEX,     /* a vt or vn index with no such record: ignored */
+    VT_WARN_MATERIAL,      /* suspicious material values */
+    VT_WARN_TEXTURE,       /* texture unreadable or not an image */
+    VT_WARN_REFERENCE,     /* a path that may not leave the model's files */
+    VT_WARN_SYNTAX,        /* tolerated oddities (extra values, ...) */
+    VT_WARN_INDEX,         /* a vt or vn index with no such record: ignored */
     VT_WARN_TRIANGULATION, /* a polygon too costly to ear-clip was fanned */
     VT_WARN_CODE_COUNT
 };
@@ -238,8 +238,8 @@ struct vt_primitive_mesh;
 const char *const *vt_primitive_params(const char *type);
 /* Builds one. VT_ERR_INVALID names the parameter and why (e.g. "box: w must be a positive
  * number, not 'abc'"); VT_ERR_LIMIT when it would be too big (over 4M vertices). */
-enum vt_status vt_primitive_create(struct vt_primitive_mesh **out, const char *type, vt_param_fn get,
-                                   void *user, struct vt_error *err);
+enum vt_status vt_primitive_create(struct vt_primitive_mesh **out, const char *type,
+                                   vt_param_fn get, void *user, struct vt_error *err);
 /* The same with a lower vertex limit (at most the 4M above): VT_ERR_LIMIT, "sphere: more than N
  * vertices", before the mesh is allocated when the parameters say its size (every type but
  * polyline and text, which stop as they pass it). A server's GET routes use it. */
@@ -254,8 +254,9 @@ size_t vt_primitive_vertex_count(const struct vt_primitive_mesh *p);
 size_t vt_primitive_triangle_count(const struct vt_primitive_mesh *p);
 /* The glTF: the manifest (NUL-terminated JSON; its one buffer's uri is bin_uri) and the buffer,
  * both malloc'd for the caller. */
-enum vt_status vt_primitive_gltf(const struct vt_primitive_mesh *p, const char *bin_uri, char **json,
-                                 uint8_t **bin, size_t *bin_size, struct vt_error *err);
+enum vt_status vt_primitive_gltf(const struct vt_primitive_mesh *p, const char *bin_uri,
+                                 char **json, uint8_t **bin, size_t *bin_size,
+                                 struct vt_error *err);
 void vt_primitive_destroy(struct vt_primitive_mesh *p); /* accepts NULL */
 
 /* Text in Vitrine's stroke font: capitals, digits and - _ . , + / ( ) * : # = ? (lower case is

@@ -628,16 +628,14 @@ char *vt_model_summary(const struct vt_model *model, struct vt_error *err)
     cJSON *mats = summary ? cJSON_AddArrayToObject(summary, "materials") : NULL;
     cJSON *texs = summary ? cJSON_AddArrayToObject(summary, "textures") : NULL;
     cJSON *it;
-    cJSON_ArrayForEach(it, cJSON_GetObjectItem(root, "materials"))
-    {
+    cJSON_ArrayForEach(it, cJSON_GetObjectItem(root, "materials")) {
         cJSON *n = cJSON_GetObjectItem(it, "name");
         cJSON_AddItemToArray(mats, cJSON_CreateString(cJSON_GetStringValue(n)));
     }
     cJSON *images = cJSON_GetObjectItem(root, "images");
     cJSON *files =
         summary && cJSON_GetArraySize(images) ? cJSON_AddArrayToObject(summary, "files") : NULL;
-    cJSON_ArrayForEach(it, images)
-    {
+    cJSON_ArrayForEach(it, images) {
         cJSON *n = cJSON_GetObjectItem(it, "name"), *u = cJSON_GetObjectItem(it, "uri");
         cJSON_AddItemToArray(texs, cJSON_CreateString(cJSON_GetStringValue(n)));
         cJSON_AddItemToArray(files, cJSON_CreateString(cJSON_GetStringValue(u)));

@@ -13,15 +13,20 @@ stb_lib = static_library('vt_stb', 'src/stb_impl.c',
   pic : true)
 
 libvitrine_sources = files(
+  'src/closed.c',
+  'src/dedup.c',
   'src/fileset.c',
   'src/gltf.c',
+  'src/indices.c',
   'src/mesh.c',
   'src/model.c',
   'src/mtl.c',
+  'src/normals.c',
   'src/numparse.c',
   'src/obj.c',
   'src/font.c',
   'src/primitive.c',
+  'src/threads.c',
   'src/triangulate.c',
   'src/util.c',
 )

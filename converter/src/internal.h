@@ -30,6 +30,14 @@ struct vt_limits vt_limits_effective(const struct vt_convert_options *opts);
 /* The rest of a line [p, end) as a name: blanks trimmed, an inline " #comment" dropped. */
 void vt_text_rest(const char *p, const char *end, const char **s, size_t *n);
 
+/* ---- threads (threads.c) ---- */
+
+/* How many threads a conversion may use: opts->threads, else one per online CPU. */
+unsigned vt_threads_wanted(const struct vt_convert_options *opts);
+/* Runs fn(a) on the calling thread and fn(b) on a second one, or after a on the calling
+ * thread when none can start; either may be NULL. Returns when both are done. */
+void vt_run_pair(void *(*fn)(void *), void *a, void *b);
+
 /* ---- errors ---- */
 
 /* Fills err (may be NULL) and returns status. */

@@ -30,6 +30,19 @@ struct vt_limits vt_limits_effective(const struct vt_convert_options *opts);
 /* The rest of a line [p, end) as a name: blanks trimmed, an inline " #comment" dropped. */
 void vt_text_rest(const char *p, const char *end, const char **s, size_t *n);
 
+/* Blanks within an OBJ or MTL line (inline: the parsers test every byte). */
+static inline bool vt_is_blank(char c)
+{
+    return c == ' ' || c == '\t' || c == '\r' || c == '\f' || c == '\v';
+}
+
+static inline const char *vt_skip_blanks(const char *p, const char *end)
+{
+    while (p < end && vt_is_blank(*p))
+        p++;
+    return p;
+}
+
 /* ---- threads (threads.c) ---- */
 
 /* How many threads a conversion may use: opts->threads, else one per online CPU. */

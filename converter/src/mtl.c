@@ -8,28 +8,16 @@
 #include <stdlib.h>
 #include <string.h>
 
-static bool is_ws(char c)
-{
-    return c == ' ' || c == '\t' || c == '\r' || c == '\f' || c == '\v';
-}
-
-static const char *skip_ws(const char *p, const char *end)
-{
-    while (p < end && is_ws(*p))
-        p++;
-    return p;
-}
-
 static int parse_numbers(const char *p, const char *end, float *out, int max, bool *bad)
 {
     int n = 0;
     *bad = false;
     for (;;) {
-        p = skip_ws(p, end);
+        p = vt_skip_blanks(p, end);
         if (p >= end || *p == '#')
             break;
         float f;
-        if (vt_parse_float(&p, end, &f) != 0 || (p < end && !is_ws(*p) && *p != '#')) {
+        if (vt_parse_float(&p, end, &f) != 0 || (p < end && !vt_is_blank(*p) && *p != '#')) {
             *bad = true;
             break;
         }
@@ -62,13 +50,13 @@ bool vt_texref_parse(struct vt_texref *ref, const char *args, size_t len)
     ref->bump_multiplier = 1.0f;
     const char *p = args, *end = args + len;
     for (;;) {
-        p = skip_ws(p, end);
+        p = vt_skip_blanks(p, end);
         if (p >= end)
             return false;
         if (*p != '-')
             break;
         const char *t = p;
-        while (p < end && !is_ws(*p))
+        while (p < end && !vt_is_blank(*p))
             p++;
         size_t tn = (size_t)(p - t);
         const struct opt_spec *spec = NULL;
@@ -84,17 +72,17 @@ bool vt_texref_parse(struct vt_texref *ref, const char *args, size_t len)
         float vals[3] = {0, 0, 0};
         int got = 0;
         for (int a = 0; a < spec->max_args; a++) {
-            const char *q = skip_ws(p, end);
+            const char *q = vt_skip_blanks(p, end);
             if (q >= end)
                 break;
             const char *r = q;
             if (spec->numeric) {
                 float f;
-                if (vt_parse_float(&r, end, &f) != 0 || (r < end && !is_ws(*r)))
+                if (vt_parse_float(&r, end, &f) != 0 || (r < end && !vt_is_blank(*r)))
                     break;
                 vals[got < 3 ? got : 2] = f;
             } else {
-                while (r < end && !is_ws(*r))
+                while (r < end && !vt_is_blank(*r))
                     r++;
                 if (strncmp(spec->name, "-clamp", 6) == 0)
                     ref->clamp = (size_t)(r - q) == 2 && strncmp(q, "on", 2) == 0;
@@ -174,6 +162,235 @@ static bool kw_eq(const char *k, size_t n, const char *s)
     return strlen(s) == n && memcmp(k, s, n) == 0;
 }
 
+/* One MTL file as it is parsed. */
+struct mtl_parse {
+    struct vt_mtl *mtl;
+    const char *name; /* the MTL file's */
+    const struct vt_fileset *files;
+    const struct vt_limits *limits;
+    struct vt_warnings *warnings;
+    struct vt_error *err;
+    uint32_t line;
+    struct vt_material *cur; /* NULL before the first newmtl, or after a bad one */
+};
+
+/* One statement: its line [ls, le), keyword [kw, kw + kn) at column col, arguments at args. */
+struct mtl_stmt {
+    const char *ls, *le, *kw, *args;
+    size_t kn;
+    uint32_t col;
+};
+
+static enum vt_status parse_newmtl(struct mtl_parse *m, const struct mtl_stmt *t)
+{
+    struct vt_mtl *mtl = m->mtl;
+    const char *s;
+    size_t n;
+    vt_text_rest(t->args, t->le, &s, &n);
+    if (n == 0) {
+        vt_warn(m->warnings, VT_WARN_MATERIAL, m->name, m->line, t->col, "'newmtl' without a name");
+        m->cur = NULL;
+        return VT_OK;
+    }
+    if (mtl->count >= m->limits->max_materials)
+        return vt_fail(m->err, VT_ERR_LIMIT, m->name, m->line, t->col,
+                       "more than %u materials; raise max_materials", m->limits->max_materials);
+    if (!vt_grow((void **)&mtl->items, &mtl->cap, mtl->count + 1, sizeof *mtl->items))
+        return vt_fail_nomem(m->err);
+    struct vt_material *cur = m->cur = &mtl->items[mtl->count++];
+    memset(cur, 0, sizeof *cur);
+    cur->name = vt_strndup(s, n);
+    cur->source = vt_strndup(m->name, strlen(m->name));
+    cur->line = m->line;
+    cur->illum = -1;
+    for (int i = 0; i < VT_TEX_SLOT_COUNT; i++)
+        cur->tex[i].file = -1;
+    if (!cur->name || !cur->source)
+        return vt_fail_nomem(m->err);
+    return VT_OK;
+}
+
+/* Ka, Kd, Ks, Ke: 1 or 3 numbers. false if t is none of them. */
+static bool parse_color(struct mtl_parse *m, const struct mtl_stmt *t)
+{
+    struct vt_material *cur = m->cur;
+    float *rgb = NULL;
+    bool *has = NULL;
+    if (kw_eq(t->kw, t->kn, "Ka")) {
+        rgb = cur->ka;
+        has = &cur->has_ka;
+    } else if (kw_eq(t->kw, t->kn, "Kd")) {
+        rgb = cur->kd;
+        has = &cur->has_kd;
+    } else if (kw_eq(t->kw, t->kn, "Ks")) {
+        rgb = cur->ks;
+        has = &cur->has_ks;
+    } else if (kw_eq(t->kw, t->kn, "Ke")) {
+        rgb = cur->ke;
+        has = &cur->has_ke;
+    }
+    if (!rgb)
+        return false;
+    const char *a = vt_skip_blanks(t->args, t->le);
+    if (a < t->le && (*a == 's' || *a == 'x')) {
+        vt_warn(m->warnings, VT_WARN_MATERIAL, m->name, m->line, (uint32_t)(a - t->ls) + 1,
+                "'%.*s' spectral or CIEXYZ colours are not supported; ignored", (int)t->kn, t->kw);
+        return true;
+    }
+    float v[4] = {0, 0, 0, 0};
+    bool bad = false;
+    int n = parse_numbers(t->args, t->le, v, 3, &bad);
+    if (bad || n == 0) {
+        vt_warn(m->warnings, VT_WARN_MATERIAL, m->name, m->line, (uint32_t)(a - t->ls) + 1,
+                "'%.*s' needs 1 or 3 numbers; ignored", (int)t->kn, t->kw);
+        return true;
+    }
+    rgb[0] = v[0];
+    rgb[1] = n >= 3 ? v[1] : v[0];
+    rgb[2] = n >= 3 ? v[2] : v[0];
+    *has = true;
+    return true;
+}
+
+/* Ns, Ni, d, Tr, Pr, Pm, Ps, Pc, Pcr, aniso, anisor: one number. false if t is none. */
+static bool parse_scalar(struct mtl_parse *m, const struct mtl_stmt *t)
+{
+    struct vt_material *cur = m->cur;
+    struct {
+        const char *kw;
+        float *dst;
+        bool *has;
+    } scalars[] = {
+        {"Ns", &cur->ns, &cur->has_ns},
+        {"Ni", &cur->ni, &cur->has_ni},
+        {"d", &cur->d, &cur->has_d},
+        {"Tr", &cur->tr, &cur->has_tr},
+        {"Pr", &cur->pr, &cur->has_pr},
+        {"Pm", &cur->pm, &cur->has_pm},
+        {"Ps", &cur->ps, &cur->has_ps},
+        {"Pc", &cur->pc, &cur->has_pc},
+        {"Pcr", &cur->pcr, &cur->has_pcr},
+        {"aniso", &cur->aniso, &cur->has_aniso},
+        {"anisor", &cur->anisor, &cur->has_anisor},
+    };
+    for (size_t i = 0; i < VT_ARRAY_LEN(scalars); i++) {
+        if (!kw_eq(t->kw, t->kn, scalars[i].kw))
+            continue;
+        const char *a = vt_skip_blanks(t->args, t->le);
+        if (kw_eq(t->kw, t->kn, "d") && t->le - a >= 5 && strncmp(a, "-halo", 5) == 0)
+            a += 5; /* "d -halo 0.5": the halo form; use the factor */
+        float v[4] = {0, 0, 0, 0};
+        bool bad = false;
+        int n = parse_numbers(a, t->le, v, 1, &bad);
+        if (bad || n != 1) {
+            vt_warn(m->warnings, VT_WARN_MATERIAL, m->name, m->line, (uint32_t)(a - t->ls) + 1,
+                    "'%.*s' needs one number; ignored", (int)t->kn, t->kw);
+            return true;
+        }
+        *scalars[i].dst = v[0];
+        *scalars[i].has = true;
+        return true;
+    }
+    return false;
+}
+
+static void parse_illum(struct mtl_parse *m, const struct mtl_stmt *t)
+{
+    float v[4] = {0, 0, 0, 0};
+    bool bad = false;
+    int n = parse_numbers(t->args, t->le, v, 1, &bad);
+    if (bad || n != 1 || v[0] < 0 || v[0] > 10) {
+        vt_warn(m->warnings, VT_WARN_MATERIAL, m->name, m->line, t->col,
+                "'illum' needs a model number 0-10; ignored");
+    } else {
+        m->cur->illum = (int)v[0];
+        m->cur->has_illum = true;
+    }
+}
+
+/* map_Kd and the other texture statements: options and a file name, resolved among the
+ * model's files. false if t is none of them. */
+static bool parse_map(struct mtl_parse *m, const struct mtl_stmt *t)
+{
+    for (size_t i = 0; i < VT_ARRAY_LEN(slot_kws); i++) {
+        if (!kw_eq(t->kw, t->kn, slot_kws[i].kw))
+            continue;
+        struct vt_texref ref;
+        if (!vt_texref_parse(&ref, t->args, (size_t)(t->le - t->args))) {
+            vt_warn(m->warnings, VT_WARN_TEXTURE, m->name, m->line, t->col,
+                    "'%.200s' without a file name; ignored", slot_kws[i].kw);
+            return true;
+        }
+        struct vt_texref *dst = &m->cur->tex[slot_kws[i].slot];
+        texref_free(dst);
+        *dst = ref;
+        enum vt_resolve_how how;
+        dst->file = vt_fileset_resolve_how(m->files, m->name, ref.name, &how);
+        if (dst->file >= 0 && how == VT_RESOLVED_BASENAME)
+            vt_warn(m->warnings, VT_WARN_REFERENCE, m->name, m->line, t->col,
+                    "texture '%.200s' is not a path inside the model's files; using '%s', "
+                    "found by its name",
+                    ref.name, vt_fileset_name(m->files, (size_t)dst->file));
+        if (dst->file < 0)
+            vt_warn(m->warnings, VT_WARN_MISSING_FILE, m->name, m->line, t->col,
+                    "texture '%.200s' (%s) not found among the model's files", ref.name,
+                    slot_kws[i].kw);
+        return true;
+    }
+    return false;
+}
+
+/* One statement; an error only for a limit or memory. */
+static enum vt_status parse_statement(struct mtl_parse *m, const struct mtl_stmt *t)
+{
+    if (kw_eq(t->kw, t->kn, "newmtl"))
+        return parse_newmtl(m, t);
+    if (!m->cur) {
+        vt_warn(m->warnings, VT_WARN_MATERIAL, m->name, m->line, t->col,
+                "'%.*s' before any 'newmtl' ignored", (int)(t->kn < 32 ? t->kn : 32), t->kw);
+        return VT_OK;
+    }
+    if (parse_color(m, t) || parse_scalar(m, t))
+        return VT_OK;
+    if (kw_eq(t->kw, t->kn, "illum")) {
+        parse_illum(m, t);
+        return VT_OK;
+    }
+    if (parse_map(m, t))
+        return VT_OK;
+    for (size_t i = 0; i < VT_ARRAY_LEN(ignored_kws); i++) {
+        if (kw_eq(t->kw, t->kn, ignored_kws[i]))
+            return VT_OK;
+    }
+    vt_warn(m->warnings, VT_WARN_UNKNOWN_STATEMENT, m->name, m->line, t->col,
+            "unknown MTL statement '%.*s' ignored", (int)(t->kn < 32 ? t->kn : 32), t->kw);
+    return VT_OK;
+}
+
+/* The line [ls, le): over-long is an error; blank, comment and NUL lines are skipped. */
+static enum vt_status parse_line(struct mtl_parse *m, const char *ls, const char *le)
+{
+    if ((size_t)(le - ls) > m->limits->max_line_length)
+        return vt_fail(m->err, VT_ERR_LIMIT, m->name, m->line, 1,
+                       "line longer than %u bytes; raise max_line_length",
+                       m->limits->max_line_length);
+    const char *q = vt_skip_blanks(ls, le);
+    if (q >= le || *q == '#')
+        return VT_OK;
+    struct mtl_stmt t = {.ls = ls, .le = le, .kw = q};
+    while (q < le && !vt_is_blank(*q))
+        q++;
+    t.kn = (size_t)(q - t.kw);
+    t.args = q;
+    t.col = (uint32_t)(t.kw - ls) + 1;
+    if (memchr(ls, 0, (size_t)(le - ls))) {
+        vt_warn(m->warnings, VT_WARN_SYNTAX, m->name, m->line, t.col,
+                "NUL byte in line; line ignored");
+        return VT_OK;
+    }
+    return parse_statement(m, &t);
+}
+
 enum vt_status vt_mtl_parse(struct vt_mtl *mtl, const char *name, const uint8_t *data, size_t size,
                             const struct vt_fileset *files, const struct vt_limits *limits,
                             struct vt_warnings *warnings, struct vt_error *err)
@@ -187,8 +404,7 @@ enum vt_status vt_mtl_parse(struct vt_mtl *mtl, const char *name, const uint8_t 
                 "UTF-16 MTL file is not supported; its materials are ignored");
         return VT_OK;
     }
-    uint32_t line = 0;
-    struct vt_material *cur = NULL;
+    struct mtl_parse m = {mtl, name, files, limits, warnings, err, 0, NULL};
     while (p < end) {
         const char *ls = p;
         while (p < end && *p != '\n' && *p != '\r')
@@ -198,175 +414,10 @@ enum vt_status vt_mtl_parse(struct vt_mtl *mtl, const char *name, const uint8_t 
             p++;
         if (p < end && *p == '\n')
             p++;
-        line++;
-        if ((size_t)(le - ls) > limits->max_line_length)
-            return vt_fail(err, VT_ERR_LIMIT, name, line, 1,
-                           "line longer than %u bytes; raise max_line_length",
-                           limits->max_line_length);
-        const char *q = skip_ws(ls, le);
-        if (q >= le || *q == '#')
-            continue;
-        const char *kw = q;
-        while (q < le && !is_ws(*q))
-            q++;
-        size_t kn = (size_t)(q - kw);
-        uint32_t col = (uint32_t)(kw - ls) + 1;
-        if (memchr(ls, 0, (size_t)(le - ls))) {
-            vt_warn(warnings, VT_WARN_SYNTAX, name, line, col, "NUL byte in line; line ignored");
-            continue;
-        }
-
-        if (kw_eq(kw, kn, "newmtl")) {
-            const char *s;
-            size_t n;
-            vt_text_rest(q, le, &s, &n);
-            if (n == 0) {
-                vt_warn(warnings, VT_WARN_MATERIAL, name, line, col, "'newmtl' without a name");
-                cur = NULL;
-                continue;
-            }
-            if (mtl->count >= limits->max_materials)
-                return vt_fail(err, VT_ERR_LIMIT, name, line, col,
-                               "more than %u materials; raise max_materials",
-                               limits->max_materials);
-            if (!vt_grow((void **)&mtl->items, &mtl->cap, mtl->count + 1, sizeof *mtl->items))
-                return vt_fail_nomem(err);
-            cur = &mtl->items[mtl->count++];
-            memset(cur, 0, sizeof *cur);
-            cur->name = vt_strndup(s, n);
-            cur->source = vt_strndup(name, strlen(name));
-            cur->line = line;
-            cur->illum = -1;
-            for (int t = 0; t < VT_TEX_SLOT_COUNT; t++)
-                cur->tex[t].file = -1;
-            if (!cur->name || !cur->source)
-                return vt_fail_nomem(err);
-            continue;
-        }
-        if (!cur) {
-            vt_warn(warnings, VT_WARN_MATERIAL, name, line, col,
-                    "'%.*s' before any 'newmtl' ignored", (int)(kn < 32 ? kn : 32), kw);
-            continue;
-        }
-
-        float v[4] = {0, 0, 0, 0};
-        bool bad = false;
-        float *rgb = NULL;
-        bool *has = NULL;
-        if (kw_eq(kw, kn, "Ka")) {
-            rgb = cur->ka;
-            has = &cur->has_ka;
-        } else if (kw_eq(kw, kn, "Kd")) {
-            rgb = cur->kd;
-            has = &cur->has_kd;
-        } else if (kw_eq(kw, kn, "Ks")) {
-            rgb = cur->ks;
-            has = &cur->has_ks;
-        } else if (kw_eq(kw, kn, "Ke")) {
-            rgb = cur->ke;
-            has = &cur->has_ke;
-        }
-        if (rgb) {
-            const char *a = skip_ws(q, le);
-            if (a < le && (*a == 's' || *a == 'x')) {
-                vt_warn(warnings, VT_WARN_MATERIAL, name, line, (uint32_t)(a - ls) + 1,
-                        "'%.*s' spectral or CIEXYZ colours are not supported; ignored", (int)kn,
-                        kw);
-                continue;
-            }
-            int n = parse_numbers(q, le, v, 3, &bad);
-            if (bad || n == 0) {
-                vt_warn(warnings, VT_WARN_MATERIAL, name, line, (uint32_t)(a - ls) + 1,
-                        "'%.*s' needs 1 or 3 numbers; ignored", (int)kn, kw);
-                continue;
-            }
-            rgb[0] = v[0];
-            rgb[1] = n >= 3 ? v[1] : v[0];
-            rgb[2] = n >= 3 ? v[2] : v[0];
-            *has = true;
-            continue;
-        }
-
-        struct {
-            const char *kw;
-            float *dst;
-            bool *has;
-        } scalars[] = {
-            {"Ns", &cur->ns, &cur->has_ns},
-            {"Ni", &cur->ni, &cur->has_ni},
-            {"d", &cur->d, &cur->has_d},
-            {"Tr", &cur->tr, &cur->has_tr},
-            {"Pr", &cur->pr, &cur->has_pr},
-            {"Pm", &cur->pm, &cur->has_pm},
-            {"Ps", &cur->ps, &cur->has_ps},
-            {"Pc", &cur->pc, &cur->has_pc},
-            {"Pcr", &cur->pcr, &cur->has_pcr},
-            {"aniso", &cur->aniso, &cur->has_aniso},
-            {"anisor", &cur->anisor, &cur->has_anisor},
-        };
-        bool done = false;
-        for (size_t i = 0; i < VT_ARRAY_LEN(scalars) && !done; i++) {
-            if (!kw_eq(kw, kn, scalars[i].kw))
-                continue;
-            done = true;
-            const char *a = skip_ws(q, le);
-            if (kw_eq(kw, kn, "d") && le - a >= 5 && strncmp(a, "-halo", 5) == 0)
-                a += 5; /* "d -halo 0.5": the halo form; use the factor */
-            int n = parse_numbers(a, le, v, 1, &bad);
-            if (bad || n != 1) {
-                vt_warn(warnings, VT_WARN_MATERIAL, name, line, (uint32_t)(a - ls) + 1,
-                        "'%.*s' needs one number; ignored", (int)kn, kw);
-                continue;
-            }
-            *scalars[i].dst = v[0];
-            *scalars[i].has = true;
-        }
-        if (done)
-            continue;
-        if (kw_eq(kw, kn, "illum")) {
-            int n = parse_numbers(q, le, v, 1, &bad);
-            if (bad || n != 1 || v[0] < 0 || v[0] > 10)
-                vt_warn(warnings, VT_WARN_MATERIAL, name, line, col,
-                        "'illum' needs a model number 0-10; ignored");
-            else {
-                cur->illum = (int)v[0];
-                cur->has_illum = true;
-            }
-            continue;
-        }
-        for (size_t i = 0; i < VT_ARRAY_LEN(slot_kws) && !done; i++) {
-            if (!kw_eq(kw, kn, slot_kws[i].kw))
-                continue;
-            done = true;
-            struct vt_texref ref;
-            if (!vt_texref_parse(&ref, q, (size_t)(le - q))) {
-                vt_warn(warnings, VT_WARN_TEXTURE, name, line, col,
-                        "'%.200s' without a file name; ignored", slot_kws[i].kw);
-                continue;
-            }
-            struct vt_texref *dst = &cur->tex[slot_kws[i].slot];
-            texref_free(dst);
-            *dst = ref;
-            enum vt_resolve_how how;
-            dst->file = vt_fileset_resolve_how(files, name, ref.name, &how);
-            if (dst->file >= 0 && how == VT_RESOLVED_BASENAME)
-                vt_warn(warnings, VT_WARN_REFERENCE, name, line, col,
-                        "texture '%.200s' is not a path inside the model's files; using '%s', "
-                        "found by its name",
-                        ref.name, vt_fileset_name(files, (size_t)dst->file));
-            if (dst->file < 0)
-                vt_warn(warnings, VT_WARN_MISSING_FILE, name, line, col,
-                        "texture '%.200s' (%s) not found among the model's files", ref.name,
-                        slot_kws[i].kw);
-        }
-        if (done)
-            continue;
-        for (size_t i = 0; i < VT_ARRAY_LEN(ignored_kws) && !done; i++)
-            done = kw_eq(kw, kn, ignored_kws[i]);
-        if (done)
-            continue;
-        vt_warn(warnings, VT_WARN_UNKNOWN_STATEMENT, name, line, col,
-                "unknown MTL statement '%.*s' ignored", (int)(kn < 32 ? kn : 32), kw);
+        m.line++;
+        enum vt_status st = parse_line(&m, ls, le);
+        if (st != VT_OK)
+            return st;
     }
     return VT_OK;
 }

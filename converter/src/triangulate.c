@@ -132,61 +132,51 @@ static bool in_triangle(const float *xy, uint32_t a, uint32_t b, uint32_t c, uin
     return cross2(xy, a, b, p) >= 0 && cross2(xy, b, c, p) >= 0 && cross2(xy, c, a, p) >= 0;
 }
 
-uint32_t vt_triangulate(const float *pos, const uint32_t *idx, uint32_t n, uint32_t *tris,
-                        struct vt_tri_scratch *s)
+/* A quad, decided with the corners' turn signs in 3D about the polygon normal nrm: with at
+ * most one reflex corner it is split there (or anywhere) into up to two triangles, *t of them,
+ * and true is returned; false for a bow-tie, which goes to the general case. */
+static inline bool split_quad(const float *pos, const uint32_t *idx, const float nrm[3],
+                              uint32_t *tris, uint32_t *t)
 {
-    if (n < 3)
-        return 0;
-    float nrm[3];
-    vt_polygon_normal(pos, idx, n, nrm);
+    double c[4];
+    int neg = 0, reflex = 0;
+    for (uint32_t i = 0; i < 4; i++) {
+        const float *p0 = pos + 3 * (size_t)idx[(i + 3) & 3], *p1 = pos + 3 * (size_t)idx[i],
+                    *p2 = pos + 3 * (size_t)idx[(i + 1) & 3];
+        double ux = (double)p1[0] - p0[0], uy = (double)p1[1] - p0[1], uz = (double)p1[2] - p0[2];
+        double vx = (double)p2[0] - p1[0], vy = (double)p2[1] - p1[1], vz = (double)p2[2] - p1[2];
+        c[i] = (uy * vz - uz * vy) * nrm[0] + (uz * vx - ux * vz) * nrm[1] +
+               (ux * vy - uy * vx) * nrm[2];
+        if (c[i] < 0) {
+            neg++;
+            reflex = (int)i;
+        }
+    }
+    if (neg > 1)
+        return false;
+    uint32_t r = (uint32_t)reflex; /* split at the reflex corner, if any */
+    *t = 0;
+    if (c[(r + 1) & 3] != 0) {
+        tris[0] = r;
+        tris[1] = (r + 1) & 3;
+        tris[2] = (r + 2) & 3;
+        (*t)++;
+    }
+    if (c[(r + 3) & 3] != 0) {
+        tris[3 * *t] = r;
+        tris[3 * *t + 1] = (r + 2) & 3;
+        tris[3 * *t + 2] = (r + 3) & 3;
+        (*t)++;
+    }
+    return true;
+}
+
+/* The polygon into xy, 2D: the normal's dominant axis dropped, the winding kept
+ * counter-clockwise. */
+static void project(const float *pos, const uint32_t *idx, uint32_t n, const float nrm[3],
+                    float *xy)
+{
     float ax = fabsf(nrm[0]), ay = fabsf(nrm[1]), az = fabsf(nrm[2]);
-    if (!(ax + ay + az > 0) || !isfinite(ax + ay + az))
-        return 0; /* zero area: degenerate */
-    if (n == 3) {
-        tris[0] = 0;
-        tris[1] = 1;
-        tris[2] = 2;
-        return 1;
-    }
-    if (n == 4) {
-        /* Most polygons are quads: decide with the corners' turn signs in 3D. */
-        double c[4];
-        int neg = 0, reflex = 0;
-        for (uint32_t i = 0; i < 4; i++) {
-            const float *p0 = pos + 3 * (size_t)idx[(i + 3) & 3], *p1 = pos + 3 * (size_t)idx[i],
-                        *p2 = pos + 3 * (size_t)idx[(i + 1) & 3];
-            double ux = (double)p1[0] - p0[0], uy = (double)p1[1] - p0[1],
-                   uz = (double)p1[2] - p0[2];
-            double vx = (double)p2[0] - p1[0], vy = (double)p2[1] - p1[1],
-                   vz = (double)p2[2] - p1[2];
-            c[i] = (uy * vz - uz * vy) * nrm[0] + (uz * vx - ux * vz) * nrm[1] +
-                   (ux * vy - uy * vx) * nrm[2];
-            if (c[i] < 0) {
-                neg++;
-                reflex = (int)i;
-            }
-        }
-        if (neg <= 1) {
-            uint32_t r = (uint32_t)reflex; /* split at the reflex corner, if any */
-            uint32_t t = 0;
-            if (c[(r + 1) & 3] != 0) {
-                tris[0] = r;
-                tris[1] = (r + 1) & 3;
-                tris[2] = (r + 2) & 3;
-                t++;
-            }
-            if (c[(r + 3) & 3] != 0) {
-                tris[3 * t] = r;
-                tris[3 * t + 1] = (r + 2) & 3;
-                tris[3 * t + 2] = (r + 3) & 3;
-                t++;
-            }
-            return t;
-        }
-    }
-    if (!scratch_reserve(s, n))
-        return UINT32_MAX;
-    /* Drop the dominant axis; keep the winding counter-clockwise in 2D. */
     int u, v;
     bool flip;
     if (az >= ax && az >= ay) {
@@ -202,69 +192,135 @@ uint32_t vt_triangulate(const float *pos, const uint32_t *idx, uint32_t n, uint3
         v = 0;
         flip = nrm[1] < 0;
     }
-    float *xy = s->xy;
     for (uint32_t i = 0; i < n; i++) {
         const float *p = pos + 3 * (size_t)idx[i];
         xy[2 * i] = p[u];
         xy[2 * i + 1] = flip ? -p[v] : p[v];
     }
+}
 
-    /* Convex (no reflex corner): fan. */
-    bool convex = true;
-    for (uint32_t i = 0; i < n && convex; i++) {
+/* Whether no corner of the projected polygon is reflex. */
+static bool is_convex(const float *xy, uint32_t n)
+{
+    for (uint32_t i = 0; i < n; i++) {
         uint32_t a = i ? i - 1 : n - 1, c = i + 1 < n ? i + 1 : 0;
         if (cross2(xy, a, i, c) < 0)
-            convex = false;
+            return false;
     }
-    uint32_t t = 0;
-    if (convex) {
-        for (uint32_t i = 1; i + 1 < n; i++) {
-            if (cross2(xy, 0, i, i + 1) == 0)
-                continue; /* collinear corner: no area */
-            tris[3 * t] = 0;
-            tris[3 * t + 1] = i;
-            tris[3 * t + 2] = i + 1;
-            t++;
-        }
-        return t;
-    }
+    return true;
+}
 
-    uint32_t *next = s->next, *prev = s->prev, *rl = s->rl;
-    uint8_t *reflex = s->reflex; /* bit 0: reflex now; bit 1: in the list rl */
+/* A convex polygon fanned from corner 0; collinear corners make no triangle. */
+static uint32_t fan_convex(const float *xy, uint32_t n, uint32_t *tris)
+{
+    uint32_t t = 0;
+    for (uint32_t i = 1; i + 1 < n; i++) {
+        if (cross2(xy, 0, i, i + 1) == 0)
+            continue; /* collinear corner: no area */
+        tris[3 * t] = 0;
+        tris[3 * t + 1] = i;
+        tris[3 * t + 2] = i + 1;
+        t++;
+    }
+    return t;
+}
+
+/* Appends triangle (a, b, c) to tris at *t unless it has no area. */
+static inline void emit(const float *xy, uint32_t a, uint32_t b, uint32_t c, uint32_t *tris,
+                        uint32_t *t)
+{
+    if (cross2(xy, a, b, c) != 0) {
+        tris[3 * *t] = a;
+        tris[3 * *t + 1] = b;
+        tris[3 * *t + 2] = c;
+        (*t)++;
+    }
+}
+
+/* The ear-clipping state: the remaining polygon as a ring (next, prev), its reflex corners
+ * (reflex: bit 0 reflex now, bit 1 in the list rl of nr). */
+struct ring {
+    const float *xy;
+    uint32_t *next, *prev, *rl;
+    uint8_t *reflex;
+    uint32_t nr;
+};
+
+/* Whether the ear at cur (between a and c) holds no reflex corner; each test counted. */
+static bool is_ear(const struct ring *g, uint32_t a, uint32_t cur, uint32_t c, uint64_t *tests)
+{
+    const float *xy = g->xy;
+    if (g->reflex[cur] & 1)
+        return false;
+    for (uint32_t q = 0; q < g->nr; q++) {
+        uint32_t k = g->rl[q];
+        if (!(g->reflex[k] & 1) || k == a || k == cur || k == c)
+            continue;
+        (*tests)++;
+        if (!same_point(xy, k, a) && !same_point(xy, k, cur) && !same_point(xy, k, c) &&
+            in_triangle(xy, a, cur, c, k))
+            return false;
+    }
+    return true;
+}
+
+/* Cuts corner cur (between a and c) off the ring; a and c may turn reflex again (only in a
+ * self-crossing polygon) or stop being so. */
+static void clip(struct ring *g, uint32_t a, uint32_t cur, uint32_t c, uint32_t remaining)
+{
+    const float *xy = g->xy;
+    g->next[a] = c;
+    g->prev[c] = a;
+    g->reflex[cur] = 0;
+    uint32_t nb[2] = {a, c};
+    for (int q = 0; q < 2; q++) {
+        uint32_t x = nb[q];
+        bool r = cross2(xy, g->prev[x], x, g->next[x]) < 0;
+        g->reflex[x] = (uint8_t)((g->reflex[x] & 2) | r);
+        if (r && !(g->reflex[x] & 2)) {
+            /* Only a self-crossing polygon turns a corner reflex again. */
+            g->reflex[x] |= 2;
+            g->rl[g->nr++] = x;
+        }
+    }
+    if (g->nr > 64 && (remaining & 1023) == 0) {
+        /* Drop the corners that are no longer reflex from the list. */
+        uint32_t w = 0;
+        for (uint32_t q = 0; q < g->nr; q++) {
+            if (g->reflex[g->rl[q]] & 1)
+                g->rl[w++] = g->rl[q];
+            else
+                g->reflex[g->rl[q]] &= 1;
+        }
+        g->nr = w;
+    }
+}
+
+/* Ear-clips the projected polygon (s->xy) of n corners into tris; returns the triangles. */
+static uint32_t ear_clip(uint32_t n, uint32_t *tris, struct vt_tri_scratch *s)
+{
+    struct ring g = {s->xy, s->next, s->prev, s->rl, s->reflex, 0};
+    const float *xy = g.xy;
     for (uint32_t i = 0; i < n; i++) {
-        next[i] = i + 1 < n ? i + 1 : 0;
-        prev[i] = i ? i - 1 : n - 1;
+        g.next[i] = i + 1 < n ? i + 1 : 0;
+        g.prev[i] = i ? i - 1 : n - 1;
     }
     /* Only reflex corners can lie inside an ear: test against those alone. */
-    uint32_t nr = 0;
     for (uint32_t i = 0; i < n; i++) {
-        reflex[i] = cross2(xy, prev[i], i, next[i]) < 0;
-        if (reflex[i]) {
-            reflex[i] |= 2;
-            rl[nr++] = i;
+        g.reflex[i] = cross2(xy, g.prev[i], i, g.next[i]) < 0;
+        if (g.reflex[i]) {
+            g.reflex[i] |= 2;
+            g.rl[g.nr++] = i;
         }
     }
     /* Hostile polygons (a million near-collinear corners) must not take hours: past this many
      * tests the rest is fanned, and the caller is told. */
     uint64_t budget = 100000000, tests = 0;
 
-    uint32_t remaining = n, cur = 0, misses = 0;
+    uint32_t remaining = n, cur = 0, misses = 0, t = 0;
     while (remaining > 3) {
-        uint32_t a = prev[cur], c = next[cur];
-        bool ear = !(reflex[cur] & 1);
-        if (ear) {
-            for (uint32_t q = 0; q < nr; q++) {
-                uint32_t k = rl[q];
-                if (!(reflex[k] & 1) || k == a || k == cur || k == c)
-                    continue;
-                tests++;
-                if (!same_point(xy, k, a) && !same_point(xy, k, cur) && !same_point(xy, k, c) &&
-                    in_triangle(xy, a, cur, c, k)) {
-                    ear = false;
-                    break;
-                }
-            }
-        }
+        uint32_t a = g.prev[cur], c = g.next[cur];
+        bool ear = is_ear(&g, a, cur, c, &tests);
         if (VT_UNLIKELY(tests > budget)) {
             s->over_budget = true;
             break;
@@ -272,40 +328,11 @@ uint32_t vt_triangulate(const float *pos, const uint32_t *idx, uint32_t n, uint3
         /* A polygon that crosses itself may have no ear left: clip anyway so that the loop
          * ends; the output then covers the polygon as well as it can be. */
         if (ear || misses > remaining) {
-            if (cross2(xy, a, cur, c) != 0) {
-                tris[3 * t] = a;
-                tris[3 * t + 1] = cur;
-                tris[3 * t + 2] = c;
-                t++;
-            }
-            next[a] = c;
-            prev[c] = a;
-            reflex[cur] = 0;
+            emit(xy, a, cur, c, tris, &t);
             remaining--;
-            uint32_t nb[2] = {a, c};
-            for (int q = 0; q < 2; q++) {
-                uint32_t x = nb[q];
-                bool r = cross2(xy, prev[x], x, next[x]) < 0;
-                reflex[x] = (uint8_t)((reflex[x] & 2) | r);
-                if (r && !(reflex[x] & 2)) {
-                    /* Only a self-crossing polygon turns a corner reflex again. */
-                    reflex[x] |= 2;
-                    rl[nr++] = x;
-                }
-            }
+            clip(&g, a, cur, c, remaining);
             cur = a;
             misses = 0;
-            if (nr > 64 && (remaining & 1023) == 0) {
-                /* Drop the corners that are no longer reflex from the list. */
-                uint32_t w = 0;
-                for (uint32_t q = 0; q < nr; q++) {
-                    if (reflex[rl[q]] & 1)
-                        rl[w++] = rl[q];
-                    else
-                        reflex[rl[q]] &= 1;
-                }
-                nr = w;
-            }
         } else {
             cur = c;
             misses++;
@@ -314,22 +341,38 @@ uint32_t vt_triangulate(const float *pos, const uint32_t *idx, uint32_t n, uint3
     if (remaining > 3) {
         /* Over budget: fan what is left. */
         uint32_t o = cur;
-        for (uint32_t y = next[o]; next[y] != o; y = next[y]) {
-            if (cross2(xy, o, y, next[y]) == 0)
-                continue;
-            tris[3 * t] = o;
-            tris[3 * t + 1] = y;
-            tris[3 * t + 2] = next[y];
-            t++;
-        }
+        for (uint32_t y = g.next[o]; g.next[y] != o; y = g.next[y])
+            emit(xy, o, y, g.next[y], tris, &t);
         return t;
     }
-    uint32_t a = prev[cur], c = next[cur];
-    if (cross2(xy, a, cur, c) != 0) {
-        tris[3 * t] = a;
-        tris[3 * t + 1] = cur;
-        tris[3 * t + 2] = c;
-        t++;
-    }
+    emit(xy, g.prev[cur], cur, g.next[cur], tris, &t);
     return t;
+}
+
+uint32_t vt_triangulate(const float *pos, const uint32_t *idx, uint32_t n, uint32_t *tris,
+                        struct vt_tri_scratch *s)
+{
+    if (n < 3)
+        return 0;
+    float nrm[3];
+    vt_polygon_normal(pos, idx, n, nrm);
+    float sum = fabsf(nrm[0]) + fabsf(nrm[1]) + fabsf(nrm[2]);
+    if (!(sum > 0) || !isfinite(sum))
+        return 0; /* zero area: degenerate */
+    if (n == 3) {
+        tris[0] = 0;
+        tris[1] = 1;
+        tris[2] = 2;
+        return 1;
+    }
+    uint32_t t;
+    /* Most polygons are quads. */
+    if (n == 4 && split_quad(pos, idx, nrm, tris, &t))
+        return t;
+    if (!scratch_reserve(s, n))
+        return UINT32_MAX;
+    project(pos, idx, n, nrm, s->xy);
+    if (is_convex(s->xy, n))
+        return fan_convex(s->xy, n, tris);
+    return ear_clip(n, tris, s);
 }

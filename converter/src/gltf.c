@@ -266,7 +266,7 @@ static cJSON *material_json(const struct vt_model *m, uint32_t i, bool *uses_tra
         add_str(j, "alphaMode", "BLEND");
     /* OBJ says nothing about back faces, and exporters' winding is often inconsistent: a
      * material is double-sided unless it is opaque and all its triangles are in closed,
-     * outward-wound nodes, whose back faces can never show (see node_closed in mesh.c);
+     * outward-wound nodes, whose back faces can never show (see vt_node_closed in closed.c);
      * culling them halves what a renderer rasterises. */
     bool one_sided = false;
     for (uint32_t k = 0; alpha >= 1.0f && k < m->prim_count; k++) { /* see-through: both sides */
@@ -369,7 +369,7 @@ static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan 
                 int iview = add_view(views, &cnt, p->idx_off[pi], pr->index_count * pr->index_size,
                                      0, GL_ELEMENT_ARRAY);
                 /* One glTF primitive per run: 16-bit index windows, strips (pack_indices and
-                 * strip_triangles in mesh.c). */
+                 * vt_strip_triangles in indices.c). */
                 for (uint32_t w = 0; w < vt_prim_runs(pr); w++) {
                     const struct vt_window run = vt_prim_run(pr, w), *win = &run;
                     uint64_t voff = (uint64_t)win->first_vertex * pr->layout.stride;

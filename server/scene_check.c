@@ -6,6 +6,8 @@
 #define _GNU_SOURCE
 #include "scene_internal.h"
 
+#include <vitrine/error.h>
+
 #include <math.h>
 #include <stdarg.h>
 #include <stdbool.h>
@@ -18,15 +20,12 @@
 enum vt_status vtd_json_fail(struct vt_error *err, enum vt_status status, const char *where,
                              const char *field, const char *fmt, ...)
 {
-    if (!err)
-        return status;
-    memset(err, 0, sizeof *err);
-    err->status = status;
-    snprintf(err->file, sizeof err->file, "%s%s%s", where ? where : "",
-             where && *where && field ? "." : "", field ? field : "");
+    char path[256];
+    snprintf(path, sizeof path, "%s%s%s", where ? where : "", where && *where && field ? "." : "",
+             field ? field : "");
     va_list ap;
     va_start(ap, fmt);
-    vsnprintf(err->message, sizeof err->message, fmt, ap);
+    vt_failv(err, status, path, 0, 0, fmt, ap);
     va_end(ap);
     return status;
 }

@@ -5,6 +5,8 @@
 #define _GNU_SOURCE
 #include "store_internal.h"
 
+#include <vitrine/error.h>
+
 #include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
@@ -27,14 +29,9 @@ int vtd_fs_dup_cloexec(int fd)
 enum vt_status vtd_store_fail(struct vt_error *err, enum vt_status st, const char *what,
                               const char *fmt, ...)
 {
-    if (!err)
-        return st;
-    memset(err, 0, sizeof *err);
-    err->status = st;
-    snprintf(err->file, sizeof err->file, "%s", what ? what : "");
     va_list ap;
     va_start(ap, fmt);
-    vsnprintf(err->message, sizeof err->message, fmt, ap);
+    vt_failv(err, st, what, 0, 0, fmt, ap);
     va_end(ap);
     return st;
 }

@@ -53,10 +53,8 @@ void vt_run_pair(void *(*fn)(void *), void *a, void *b);
 
 /* ---- errors ---- */
 
-/* Fills err (may be NULL) and returns status. */
-enum vt_status vt_fail(struct vt_error *err, enum vt_status status, const char *file, uint32_t line,
-                       uint32_t column, const char *fmt, ...) VT_PRINTF(6, 7);
-enum vt_status vt_fail_nomem(struct vt_error *err);
+/* vt_fail, vt_failv, vt_fail_nomem: the public vitrine/error.h. */
+#include "vitrine/error.h"
 
 /* ---- big growable arrays: mmap-backed, grown with mremap (no copy), huge-page friendly ---- */
 

@@ -23,8 +23,8 @@ const char *vt_status_name(enum vt_status status)
     return "unknown";
 }
 
-enum vt_status vt_fail(struct vt_error *err, enum vt_status status, const char *file, uint32_t line,
-                       uint32_t column, const char *fmt, ...)
+enum vt_status vt_failv(struct vt_error *err, enum vt_status status, const char *file,
+                        uint32_t line, uint32_t column, const char *fmt, va_list ap)
 {
     if (!err)
         return status;
@@ -32,9 +32,16 @@ enum vt_status vt_fail(struct vt_error *err, enum vt_status status, const char *
     snprintf(err->file, sizeof err->file, "%s", file ? file : "");
     err->line = line;
     err->column = column;
+    vsnprintf(err->message, sizeof err->message, fmt, ap);
+    return status;
+}
+
+enum vt_status vt_fail(struct vt_error *err, enum vt_status status, const char *file, uint32_t line,
+                       uint32_t column, const char *fmt, ...)
+{
     va_list ap;
     va_start(ap, fmt);
-    vsnprintf(err->message, sizeof err->message, fmt, ap);
+    vt_failv(err, status, file, line, column, fmt, ap);
     va_end(ap);
     return status;
 }

@@ -16,6 +16,7 @@
 
 #include <vitrine/vitrine.h>
 
+#include <stdarg.h>
 #include <stdint.h>
 
 #ifdef __cplusplus
@@ -28,6 +29,15 @@ enum vt_status vt_fail(struct vt_error *err, enum vt_status status, const char *
                        uint32_t column, const char *fmt, ...)
 #if defined(__GNUC__)
     __attribute__((format(printf, 6, 7)))
+#endif
+    ;
+
+/* vt_fail with the message's arguments as a va_list, for a helper of one's own that adds
+ * its own location (a JSON path, a store's folder) and forwards the rest. */
+enum vt_status vt_failv(struct vt_error *err, enum vt_status status, const char *file,
+                        uint32_t line, uint32_t column, const char *fmt, va_list ap)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 6, 0)))
 #endif
     ;
 

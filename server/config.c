@@ -2,6 +2,8 @@
 #define _GNU_SOURCE
 #include "config.h"
 
+#include <vitrine/error.h>
+
 #include <vitrine/vitrine.h>
 
 #include <ctype.h>
@@ -136,18 +138,18 @@ static const struct setting *find(const char *name, size_t n)
 }
 
 /* Sets one value; `where` names its source for the message. */
-static bool set(struct vtd_config *cfg, const struct setting *s, const char *value,
-                const char *where)
+static enum vt_status set(struct vtd_config *cfg, const struct setting *s, const char *value,
+                          const char *where, struct vt_error *err)
 {
     void *field = (char *)cfg + s->offset;
     switch (s->kind) {
     case K_STR: {
         char *v = strdup(value);
         if (!v)
-            return false;
+            return vt_fail_nomem(err);
         free(*(char **)field);
         *(char **)field = v;
-        return true;
+        return VT_OK;
     }
     case K_BOOL:
         if (!strcmp(value, "1") || !strcasecmp(value, "yes") || !strcasecmp(value, "true") ||
@@ -157,10 +159,10 @@ static bool set(struct vtd_config *cfg, const struct setting *s, const char *val
                  !strcasecmp(value, "off"))
             *(bool *)field = false;
         else {
-            fprintf(stderr, "vitrined: %s: %s takes yes or no, got '%s'\n", where, s->name, value);
-            return false;
+            return vt_fail(err, VT_ERR_INVALID, where, 0, 0, "%s takes yes or no, got '%s'",
+                           s->name, value);
         }
-        return true;
+        return VT_OK;
     case K_UINT:
     case K_BYTES: {
         uint64_t v = 0;
@@ -175,22 +177,20 @@ static bool set(struct vtd_config *cfg, const struct setting *s, const char *val
         }
         if (!ok || v < s->min || v > s->max) {
             if (s->kind == K_BYTES)
-                fprintf(stderr, "vitrined: %s: %s takes a size (like 256M), got '%s'\n", where,
-                        s->name, value);
-            else
-                fprintf(stderr, "vitrined: %s: %s takes a number from %llu to %llu, got '%s'\n",
-                        where, s->name, (unsigned long long)s->min, (unsigned long long)s->max,
-                        value);
-            return false;
+                return vt_fail(err, VT_ERR_INVALID, where, 0, 0,
+                               "%s takes a size (like 256M), got '%s'", s->name, value);
+            return vt_fail(err, VT_ERR_INVALID, where, 0, 0,
+                           "%s takes a number from %llu to %llu, got '%s'", s->name,
+                           (unsigned long long)s->min, (unsigned long long)s->max, value);
         }
         if (s->kind == K_BYTES)
             *(uint64_t *)field = v;
         else
             *(unsigned *)field = (unsigned)v;
-        return true;
+        return VT_OK;
     }
     }
-    return false;
+    return vt_fail(err, VT_ERR_INVALID, where, 0, 0, "%s: unknown kind of setting", s->name);
 }
 
 static char *trim(char *s)
@@ -203,23 +203,22 @@ static char *trim(char *s)
     return s;
 }
 
-static bool load_file(struct vtd_config *cfg, const char *path)
+static enum vt_status load_file(struct vtd_config *cfg, const char *path, struct vt_error *err)
 {
     FILE *f = fopen(path, "re");
     if (!f) {
-        fprintf(stderr, "vitrined: cannot read config file %s: %s\n", path, strerror(errno));
-        return false;
+        return vt_fail(err, VT_ERR_IO, NULL, 0, 0, "cannot read config file %s: %s", path,
+                       strerror(errno));
     }
     char line[4096];
     unsigned no = 0;
-    bool ok = true;
-    while (ok && fgets(line, sizeof line, f)) {
+    enum vt_status st = VT_OK;
+    while (st == VT_OK && fgets(line, sizeof line, f)) {
         no++;
         char where[512];
         snprintf(where, sizeof where, "%s:%u", path, no);
         if (!strchr(line, '\n') && !feof(f)) {
-            fprintf(stderr, "vitrined: %s: line too long\n", where);
-            ok = false;
+            st = vt_fail(err, VT_ERR_INVALID, where, 0, 0, "line too long");
             break;
         }
         char *hash = strchr(line, '#');
@@ -230,22 +229,20 @@ static bool load_file(struct vtd_config *cfg, const char *path)
             continue;
         char *eq = strchr(s, '=');
         if (!eq) {
-            fprintf(stderr, "vitrined: %s: expected 'name = value'\n", where);
-            ok = false;
+            st = vt_fail(err, VT_ERR_INVALID, where, 0, 0, "expected 'name = value'");
             break;
         }
         *eq = 0;
         char *key = trim(s), *value = trim(eq + 1);
-        const struct setting *st = find(key, strlen(key));
-        if (!st || !strcmp(key, "config")) {
-            fprintf(stderr, "vitrined: %s: unknown setting '%s'\n", where, key);
-            ok = false;
+        const struct setting *one = find(key, strlen(key));
+        if (!one || !strcmp(key, "config")) {
+            st = vt_fail(err, VT_ERR_INVALID, where, 0, 0, "unknown setting '%s'", key);
             break;
         }
-        ok = set(cfg, st, value, where);
+        st = set(cfg, one, value, where, err);
     }
     fclose(f);
-    return ok;
+    return st;
 }
 
 static void env_name(const struct setting *s, char *out, size_t size)
@@ -277,7 +274,7 @@ static void usage(FILE *to)
 
 /* cors-origins: "*" or origins as browsers send them (scheme://host[:port], no path), each
  * checked, so that a typo is said at start rather than never matching. */
-static bool cors_ok(const char *list)
+static enum vt_status cors_ok(const char *list, struct vt_error *err)
 {
     const char *p = list;
     while (*p) {
@@ -289,9 +286,8 @@ static bool cors_ok(const char *list)
         while (b > a && isspace((unsigned char)p[b - 1]))
             b--;
         if (b - a >= sizeof one) {
-            fprintf(stderr, "vitrined: cors-origins: an origin longer than %zu bytes\n",
-                    sizeof one);
-            return false;
+            return vt_fail(err, VT_ERR_INVALID, "cors-origins", 0, 0,
+                           "an origin longer than %zu bytes", sizeof one);
         }
         memcpy(one, p + a, b - a);
         one[b - a] = 0;
@@ -302,26 +298,24 @@ static bool cors_ok(const char *list)
         bool default_port = host && ((one[4] == 's' && hl > 4 && !strcmp(host + hl - 4, ":443")) ||
                                      (one[4] == ':' && hl > 3 && !strcmp(host + hl - 3, ":80")));
         if (default_port) {
-            fprintf(stderr,
-                    "vitrined: cors-origins: '%s' names its scheme's default port, which "
-                    "browsers leave out of Origin: write it without\n",
-                    one);
-            return false;
+            return vt_fail(err, VT_ERR_INVALID, "cors-origins", 0, 0,
+                           "'%s' names its scheme's default port, which browsers leave out of "
+                           "Origin: write it without",
+                           one);
         }
         if (strcmp(one, "*") != 0 &&
             (!host || !*host ||
              strspn(host, "abcdefghijklmnopqrstuvwxyz0123456789.-:[]") != strlen(host))) {
-            fprintf(stderr,
-                    "vitrined: cors-origins: '%s' is not an origin (http://host[:port] or "
-                    "https://host[:port], lower case, no path) nor *\n",
-                    one);
-            return false;
+            return vt_fail(err, VT_ERR_INVALID, "cors-origins", 0, 0,
+                           "'%s' is not an origin (http://host[:port] or https://host[:port], "
+                           "lower case, no path) nor *",
+                           one);
         }
         p += n;
         if (*p == ',')
             p++;
     }
-    return true;
+    return VT_OK;
 }
 
 static void print_config(const struct vtd_config *cfg)
@@ -346,8 +340,10 @@ static void print_config(const struct vtd_config *cfg)
     }
 }
 
-int vtd_config_load(struct vtd_config *cfg, int argc, char **argv)
+enum vt_status vtd_config_load(struct vtd_config *cfg, int argc, char **argv, bool *done,
+                               struct vt_error *err)
 {
+    *done = false;
     memset(cfg, 0, sizeof *cfg);
     cfg->listen = strdup("127.0.0.1:8080");
     cfg->data = strdup("./data");
@@ -382,7 +378,7 @@ int vtd_config_load(struct vtd_config *cfg, int argc, char **argv)
     cfg->body_memory = 256ull << 20;
     cfg->disk_reserve = 1ull << 30;
     if (!cfg->listen || !cfg->data)
-        return 2;
+        return vt_fail_nomem(err);
 
     /* The config file first: --config on the command line, else VITRINED_CONFIG. */
     const char *file = getenv("VITRINED_CONFIG");
@@ -394,26 +390,29 @@ int vtd_config_load(struct vtd_config *cfg, int argc, char **argv)
             file = argv[i] + 9;
         else if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
             usage(stdout);
-            return 1;
+            *done = true;
+            return VT_OK;
         } else if (!strcmp(argv[i], "--version")) {
             printf("vitrined %s\n", VT_VERSION_STRING);
-            return 1;
+            *done = true;
+            return VT_OK;
         }
     }
-    if (file && *file && !load_file(cfg, file))
-        return 2;
+    enum vt_status st = file && *file ? load_file(cfg, file, err) : VT_OK;
+    if (st != VT_OK)
+        return st;
     for (size_t i = 0; i < NSETTINGS; i++) {
         char name[64];
         env_name(&settings[i], name, sizeof name);
         const char *v = getenv(name);
-        if (v && !set(cfg, &settings[i], v, name))
-            return 2;
+        if (v && (st = set(cfg, &settings[i], v, name, err)) != VT_OK)
+            return st;
     }
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         if (strncmp(a, "--", 2) != 0) {
-            fprintf(stderr, "vitrined: unexpected argument '%s' (see --help)\n", a);
-            return 2;
+            return vt_fail(err, VT_ERR_INVALID, NULL, 0, 0, "unexpected argument '%s' (see --help)",
+                           a);
         }
         a += 2;
         const char *eq = strchr(a, '=');
@@ -431,8 +430,8 @@ int vtd_config_load(struct vtd_config *cfg, int argc, char **argv)
         bool no =
             !s && n > 3 && !strncmp(a, "no-", 3) && (s = find(a + 3, n - 3)) && s->kind == K_BOOL;
         if (!s) {
-            fprintf(stderr, "vitrined: unknown option '%s' (see --help)\n", argv[i]);
-            return 2;
+            return vt_fail(err, VT_ERR_INVALID, NULL, 0, 0, "unknown option '%s' (see --help)",
+                           argv[i]);
         }
         const char *value;
         if (s->kind == K_BOOL && !eq)
@@ -442,25 +441,24 @@ int vtd_config_load(struct vtd_config *cfg, int argc, char **argv)
         else if (i + 1 < argc)
             value = argv[++i];
         else {
-            fprintf(stderr, "vitrined: --%s needs a value\n", s->name);
-            return 2;
+            return vt_fail(err, VT_ERR_INVALID, NULL, 0, 0, "--%s needs a value", s->name);
         }
         char where[80];
         snprintf(where, sizeof where, "--%s", s->name);
-        if (!set(cfg, s, value, where))
-            return 2;
+        if ((st = set(cfg, s, value, where, err)) != VT_OK)
+            return st;
     }
     if (cfg->token && !*cfg->token) {
         free(cfg->token);
         cfg->token = NULL;
     }
-    if (cfg->cors_origins && !cors_ok(cfg->cors_origins))
-        return 2;
+    if (cfg->cors_origins && (st = cors_ok(cfg->cors_origins, err)) != VT_OK)
+        return st;
     if (print) {
         print_config(cfg);
-        return 1;
+        *done = true;
     }
-    return 0;
+    return VT_OK;
 }
 
 void vtd_config_free(struct vtd_config *cfg)

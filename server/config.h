@@ -6,6 +6,8 @@
 #ifndef VITRINE_SERVER_CONFIG_H
 #define VITRINE_SERVER_CONFIG_H
 
+#include <vitrine/vitrine.h>
+
 #include <stdbool.h>
 #include <stdint.h>
 
@@ -55,10 +57,13 @@ struct vtd_config {
     uint64_t disk_reserve;        /* free bytes the store's disk keeps; writes past it 507 [1G] */
 };
 
-/* Fills cfg from the sources above. On a bad value prints a message naming its source
- * (file:line, variable or flag) and returns 2; returns 1 after --help/--version were printed;
- * 0 when cfg is ready. Caller frees with vtd_config_free. */
-int vtd_config_load(struct vtd_config *cfg, int argc, char **argv);
+/* Fills cfg from the sources above. A bad value is VT_ERR_INVALID with err naming its source
+ * as the location (the file's "path:line", the variable or the flag) and what is wrong; a file
+ * that cannot be read VT_ERR_IO. *done is true (with VT_OK) when --help, --version or
+ * --print-config printed what was asked and there is nothing to run. Caller frees with
+ * vtd_config_free, whatever is returned. */
+enum vt_status vtd_config_load(struct vtd_config *cfg, int argc, char **argv, bool *done,
+                               struct vt_error *err);
 void vtd_config_free(struct vtd_config *cfg);
 
 /* Parses "256M", "1G", "4096" (K, M, G as powers of 1024). */

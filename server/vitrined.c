@@ -162,10 +162,14 @@ int VTD_MAIN(int argc, char **argv)
     struct vtd_server sv;
     memset(&sv, 0, sizeof sv);
     sv.web = sv.shaders = -1;
-    int rc = vtd_config_load(&sv.cfg, argc, argv);
-    if (rc) {
+    bool done;
+    struct vt_error cerr;
+    if (vtd_config_load(&sv.cfg, argc, argv, &done, &cerr) != VT_OK || done) {
+        char msg[800];
+        if (!done)
+            fprintf(stderr, "vitrined: %s\n", vt_error_string(&cerr, msg, sizeof msg));
         vtd_config_free(&sv.cfg);
-        return rc == 1 ? 0 : 2;
+        return done ? 0 : 2;
     }
     struct vtd_config *cfg = &sv.cfg;
     char host[64];

@@ -108,7 +108,7 @@ struct vtd_catalog *vtd_catalog_load(struct vtd_store *store)
     struct vt_error err;
     if (vtd_store_list(store, &ids, &n, &err) != VT_OK) {
         fprintf(stderr, "vitrined: %s: %s\n", err.file, err.message);
-        vtd_catalog_free(cat);
+        vtd_catalog_destroy(cat);
         return NULL;
     }
     for (size_t i = 0; i < n; i++) {
@@ -130,7 +130,7 @@ struct vtd_catalog *vtd_catalog_load(struct vtd_store *store)
     return cat;
 }
 
-void vtd_catalog_free(struct vtd_catalog *cat)
+void vtd_catalog_destroy(struct vtd_catalog *cat)
 {
     if (!cat)
         return;

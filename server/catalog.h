@@ -12,7 +12,7 @@ struct vtd_catalog;
 /* Reads every published model's meta.json. Models without a readable one are skipped (and
  * named on stderr). */
 struct vtd_catalog *vtd_catalog_load(struct vtd_store *store);
-void vtd_catalog_free(struct vtd_catalog *cat);
+void vtd_catalog_destroy(struct vtd_catalog *cat);
 
 /* Adds a model from its meta.json object (borrowed). */
 bool vtd_catalog_add(struct vtd_catalog *cat, const cJSON *meta);

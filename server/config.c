@@ -461,7 +461,7 @@ enum vt_status vtd_config_load(struct vtd_config *cfg, int argc, char **argv, bo
     return VT_OK;
 }
 
-void vtd_config_free(struct vtd_config *cfg)
+void vtd_config_destroy(struct vtd_config *cfg)
 {
     for (size_t i = 0; i < NSETTINGS; i++) {
         if (settings[i].kind == K_STR) {

@@ -61,10 +61,10 @@ struct vtd_config {
  * as the location (the file's "path:line", the variable or the flag) and what is wrong; a file
  * that cannot be read VT_ERR_IO. *done is true (with VT_OK) when --help, --version or
  * --print-config printed what was asked and there is nothing to run. Caller frees with
- * vtd_config_free, whatever is returned. */
+ * vtd_config_destroy, whatever is returned. */
 enum vt_status vtd_config_load(struct vtd_config *cfg, int argc, char **argv, bool *done,
                                struct vt_error *err);
-void vtd_config_free(struct vtd_config *cfg);
+void vtd_config_destroy(struct vtd_config *cfg);
 
 /* Parses "256M", "1G", "4096" (K, M, G as powers of 1024). */
 bool vtd_parse_bytes(const char *s, uint64_t *out);

@@ -214,12 +214,12 @@ struct vtd_jobs *vtd_jobs_start(const struct vtd_jobs_config *cfg)
     pthread_mutex_init(&js->lock, NULL);
     pthread_cond_init(&js->wake, NULL);
     if (!js->worker || js->cancel < 0 || !js->threads || !js->env) {
-        vtd_jobs_stop(js);
+        vtd_jobs_destroy(js);
         return NULL;
     }
     for (unsigned i = 0; i < cfg->workers; i++) {
         if (pthread_create(&js->threads[i], NULL, worker_main, js) != 0) {
-            vtd_jobs_stop(js);
+            vtd_jobs_destroy(js);
             return NULL;
         }
         js->nthreads++;
@@ -286,7 +286,7 @@ int vtd_jobs_probe(const char *worker, const char *dir, const char *file)
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
-void vtd_jobs_stop(struct vtd_jobs *js)
+void vtd_jobs_destroy(struct vtd_jobs *js)
 {
     if (!js)
         return;

@@ -56,6 +56,6 @@ void vtd_jobs_run_now(struct vtd_jobs *jobs, struct vtd_job *job);
  * read file, 3 when the kernel has no Landlock, another value when the probe failed. */
 int vtd_jobs_probe(const char *worker, const char *dir, const char *file);
 /* Kills running conversions, fails queued ones (VTD_JOB_STOPPED), joins the threads, frees. */
-void vtd_jobs_stop(struct vtd_jobs *jobs);
+void vtd_jobs_destroy(struct vtd_jobs *jobs);
 
 #endif

@@ -29,7 +29,7 @@ struct vtd_mapcache {
     size_t n;
 };
 
-struct vtd_mapcache *vtd_mapcache_new(size_t budget, size_t max_file)
+struct vtd_mapcache *vtd_mapcache_create(size_t budget, size_t max_file)
 {
     struct vtd_mapcache *mc = calloc(1, sizeof *mc);
     if (!mc)
@@ -46,7 +46,7 @@ static void unmap(struct vtd_map *m)
     free(m);
 }
 
-void vtd_mapcache_free(struct vtd_mapcache *mc)
+void vtd_mapcache_destroy(struct vtd_mapcache *mc)
 {
     if (!mc)
         return;

@@ -22,9 +22,9 @@ struct vtd_mapcache;
  * writes large enough to keep the thread's other connections waiting (with 32 connections,
  * wrk's 99th percentile rose from 66 ms to 308 ms for 4 MB files and from 0.3 s to 1 s for
  * 10 MB ones), while sendfile's 128 KiB turns are fair and nearly as fast at those sizes. */
-struct vtd_mapcache *vtd_mapcache_new(size_t budget, size_t max_file);
+struct vtd_mapcache *vtd_mapcache_create(size_t budget, size_t max_file);
 /* Unmaps everything; every vtd_mapcache_get must have been released. */
-void vtd_mapcache_free(struct vtd_mapcache *mc);
+void vtd_mapcache_destroy(struct vtd_mapcache *mc);
 
 /* The whole of fd (whose stat is st) mapped read-only, or NULL (the caller falls back to
  * sendfile). *ref is what to pass to vtd_mapcache_release when the bytes are no longer read. */

@@ -64,7 +64,7 @@ struct vtd_offload *vtd_offload_start(unsigned threads, unsigned queue)
         int e = pthread_create(&p->threads[i], NULL, pool_main, p);
         if (e) {
             p->nthreads = i;
-            vtd_offload_stop(p);
+            vtd_offload_destroy(p);
             errno = e;
             return NULL;
         }
@@ -100,7 +100,7 @@ size_t vtd_offload_pending(struct vtd_offload *p)
     return n;
 }
 
-void vtd_offload_stop(struct vtd_offload *p)
+void vtd_offload_destroy(struct vtd_offload *p)
 {
     if (!p)
         return;

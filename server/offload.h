@@ -35,6 +35,6 @@ bool vtd_offload_submit(struct vtd_offload *pool, struct vtd_task *t);
 size_t vtd_offload_pending(struct vtd_offload *pool);
 /* Ends the pool: tasks waiting get done with stopped set, running ones finish; then joins.
  * Accepts NULL. */
-void vtd_offload_stop(struct vtd_offload *pool);
+void vtd_offload_destroy(struct vtd_offload *pool);
 
 #endif

@@ -31,7 +31,7 @@ struct vtd_primcache {
     bool closing;
 };
 
-struct vtd_primcache *vtd_primcache_new(uint64_t max_bytes, atomic_ullong *held)
+struct vtd_primcache *vtd_primcache_create(uint64_t max_bytes, atomic_ullong *held)
 {
     struct vtd_primcache *c = calloc(1, sizeof *c);
     if (!c)
@@ -196,7 +196,7 @@ void vtd_primcache_release(void *prim)
     unref_locked(c, e);
 }
 
-void vtd_primcache_free(struct vtd_primcache *c)
+void vtd_primcache_destroy(struct vtd_primcache *c)
 {
     if (!c)
         return;

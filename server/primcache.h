@@ -24,8 +24,8 @@ struct vtd_prim {
 
 struct vtd_primcache;
 
-struct vtd_primcache *vtd_primcache_new(uint64_t max_bytes, atomic_ullong *held);
-void vtd_primcache_free(struct vtd_primcache *c); /* accepts NULL; entries still sent live on */
+struct vtd_primcache *vtd_primcache_create(uint64_t max_bytes, atomic_ullong *held);
+void vtd_primcache_destroy(struct vtd_primcache *c); /* accepts NULL; entries still sent live on */
 
 /* The entry for key or alias key, referenced (release it), or NULL. */
 const struct vtd_prim *vtd_primcache_get(struct vtd_primcache *c, const char *key);

@@ -88,7 +88,7 @@ enum vt_status vtd_store_open(struct vtd_store **out, const char *root, struct v
     if (s->root < 0 || !s->root_path) {
         enum vt_status st = vtd_store_fail(err, VT_ERR_IO, root,
                                            "cannot open the data directory: %s", strerror(errno));
-        vtd_store_close(s);
+        vtd_store_destroy(s);
         return st;
     }
     s->models = vtd_fs_open_subdir(s->root, "models");
@@ -97,7 +97,7 @@ enum vt_status vtd_store_open(struct vtd_store **out, const char *root, struct v
     if (s->models < 0 || s->tmp < 0 || s->scenes < 0) {
         enum vt_status st = vtd_store_fail(err, VT_ERR_IO, root, "cannot open models/ and tmp/: %s",
                                            strerror(errno));
-        vtd_store_close(s);
+        vtd_store_destroy(s);
         return st;
     }
     /* What an interrupted upload or delete left behind is never served: remove it. */
@@ -145,7 +145,7 @@ enum vt_status vtd_store_open(struct vtd_store **out, const char *root, struct v
     return VT_OK;
 }
 
-void vtd_store_close(struct vtd_store *s)
+void vtd_store_destroy(struct vtd_store *s)
 {
     if (!s)
         return;

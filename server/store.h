@@ -26,9 +26,9 @@ struct vtd_store;
 struct vtd_stage;
 
 /* Opens (creating) the store at root and removes what interrupted stages left in ROOT/tmp.
- * Caller owns *out (vtd_store_close). */
+ * Caller owns *out (vtd_store_destroy). */
 enum vt_status vtd_store_open(struct vtd_store **out, const char *root, struct vt_error *err);
-void vtd_store_close(struct vtd_store *store); /* accepts NULL */
+void vtd_store_destroy(struct vtd_store *store); /* accepts NULL */
 
 /* True for ids this store makes: VTD_ID_LEN characters of [a-z2-7]. */
 bool vtd_id_valid(const char *id);

@@ -579,7 +579,7 @@ struct vtd_thumbs *vtd_thumbs_start(const struct vtd_thumbs_config *cfg)
         vtd_thumbs_stop(t);
         if (cfg->publish)
             *cfg->publish = NULL;
-        vtd_thumbs_free(t);
+        vtd_thumbs_destroy(t);
         errno = EAGAIN;
         return NULL;
     }
@@ -719,7 +719,7 @@ void vtd_thumbs_stop(struct vtd_thumbs *t)
     t->head = t->bg_head = NULL;
 }
 
-void vtd_thumbs_free(struct vtd_thumbs *t)
+void vtd_thumbs_destroy(struct vtd_thumbs *t)
 {
     if (!t)
         return;

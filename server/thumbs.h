@@ -74,6 +74,6 @@ bool vtd_thumbs_submit(struct vtd_thumbs *t, struct vtd_thumb_job *job);
  * submit refuses and the identity calls still answer; free it once nothing can call (after
  * the HTTP daemon has stopped). Both accept NULL. */
 void vtd_thumbs_stop(struct vtd_thumbs *t);
-void vtd_thumbs_free(struct vtd_thumbs *t);
+void vtd_thumbs_destroy(struct vtd_thumbs *t);
 
 #endif

@@ -168,7 +168,7 @@ int VTD_MAIN(int argc, char **argv)
         char msg[800];
         if (!done)
             fprintf(stderr, "vitrined: %s\n", vt_error_string(&cerr, msg, sizeof msg));
-        vtd_config_free(&sv.cfg);
+        vtd_config_destroy(&sv.cfg);
         return done ? 0 : 2;
     }
     struct vtd_config *cfg = &sv.cfg;
@@ -177,7 +177,7 @@ int VTD_MAIN(int argc, char **argv)
     if (!parse_listen(cfg->listen, &sa, host, sizeof host)) {
         fprintf(stderr, "vitrined: listen takes HOST:PORT with an IPv4 address, got '%s'\n",
                 cfg->listen);
-        vtd_config_free(cfg);
+        vtd_config_destroy(cfg);
         return 2;
     }
     bool loopback = (ntohl(sa.sin_addr.s_addr) >> 24) == 127;
@@ -187,7 +187,7 @@ int VTD_MAIN(int argc, char **argv)
                 "could upload and delete models. Set --token (or VITRINED_TOKEN), or pass "
                 "--allow-no-token if that is what you want.\n",
                 host);
-        vtd_config_free(cfg);
+        vtd_config_destroy(cfg);
         return 2;
     }
     if (!cfg->worker)
@@ -204,7 +204,7 @@ int VTD_MAIN(int argc, char **argv)
     if (!cfg->worker || access(cfg->worker, X_OK) != 0) {
         fprintf(stderr, "vitrined: cannot find the converter vitrined-worker (%s); set --worker\n",
                 cfg->worker ? cfg->worker : "?");
-        vtd_config_free(cfg);
+        vtd_config_destroy(cfg);
         return 1;
     }
 #ifdef VTD_HAVE_THUMBNAILS
@@ -241,7 +241,7 @@ int VTD_MAIN(int argc, char **argv)
     struct vt_error err;
     if (vtd_store_open(&sv.store, cfg->data, &err) != VT_OK) {
         fprintf(stderr, "vitrined: %s: %s\n", err.file, err.message);
-        vtd_config_free(cfg);
+        vtd_config_destroy(cfg);
         return 1;
     }
     sv.catalog = vtd_catalog_load(sv.store);
@@ -284,17 +284,17 @@ int VTD_MAIN(int argc, char **argv)
     sv.jobs = sv.catalog ? vtd_jobs_start(&jc) : NULL;
     if (!sv.jobs) {
         fprintf(stderr, "vitrined: cannot start: %s\n", strerror(errno));
-        vtd_catalog_free(sv.catalog);
-        vtd_store_close(sv.store);
-        vtd_config_free(cfg);
+        vtd_catalog_destroy(sv.catalog);
+        vtd_store_destroy(sv.store);
+        vtd_config_destroy(cfg);
         return 1;
     }
     if (cfg->seed && vtd_catalog_count(sv.catalog) == 0)
         vtd_seed_store(&sv);
     start_thumbnails(&sv);
 
-    sv.maps = cfg->map_cache ? vtd_mapcache_new(cfg->map_cache, VTD_MAP_MAX_FILE) : NULL;
-    sv.prims = vtd_primcache_new(cfg->primitive_cache, &sv.held);
+    sv.maps = cfg->map_cache ? vtd_mapcache_create(cfg->map_cache, VTD_MAP_MAX_FILE) : NULL;
+    sv.prims = vtd_primcache_create(cfg->primitive_cache, &sv.held);
     sv.pool = vtd_offload_start(cfg->http_workers, cfg->http_queue);
     sv.check_host = !cfg->token || (cfg->server_name && *cfg->server_name);
     if (!sv.prims || !sv.pool) {
@@ -322,17 +322,17 @@ int VTD_MAIN(int argc, char **argv)
     bool sweeping = sv.daemon && pthread_create(&sweep, NULL, vtd_sweeper, &sv) == 0;
     if (!sv.daemon || !sweeping) {
         fprintf(stderr, "vitrined: cannot listen on %s: %s\n", cfg->listen, strerror(errno));
-        vtd_offload_stop(sv.pool);
+        vtd_offload_destroy(sv.pool);
         if (sv.daemon)
             MHD_stop_daemon(sv.daemon);
-        vtd_primcache_free(sv.prims);
-        vtd_mapcache_free(sv.maps);
-        vtd_jobs_stop(sv.jobs);
+        vtd_primcache_destroy(sv.prims);
+        vtd_mapcache_destroy(sv.maps);
+        vtd_jobs_destroy(sv.jobs);
         vtd_thumbs_stop(sv.thumbs);
-        vtd_thumbs_free(sv.thumbs);
-        vtd_catalog_free(sv.catalog);
-        vtd_store_close(sv.store);
-        vtd_config_free(cfg);
+        vtd_thumbs_destroy(sv.thumbs);
+        vtd_catalog_destroy(sv.catalog);
+        vtd_store_destroy(sv.store);
+        vtd_config_destroy(cfg);
         return 1;
     }
     const union MHD_DaemonInfo *info = MHD_get_daemon_info(sv.daemon, MHD_DAEMON_INFO_BIND_PORT);
@@ -349,24 +349,24 @@ int VTD_MAIN(int argc, char **argv)
      * nothing), then close every connection. */
     atomic_store(&sv.stopping, true);
     MHD_socket lfd = MHD_quiesce_daemon(sv.daemon);
-    vtd_jobs_stop(sv.jobs);
-    vtd_thumbs_stop(sv.thumbs); /* requests waiting for a thumbnail answer 503 */
-    vtd_offload_stop(sv.pool);  /* tasks not started answer 503; running ones finish */
+    vtd_jobs_destroy(sv.jobs);
+    vtd_thumbs_stop(sv.thumbs);   /* requests waiting for a thumbnail answer 503 */
+    vtd_offload_destroy(sv.pool); /* tasks not started answer 503; running ones finish */
     pthread_join(sweep, NULL);
     MHD_stop_daemon(sv.daemon);
-    vtd_primcache_free(sv.prims);
-    vtd_thumbs_free(sv.thumbs); /* no request can reach it now */
+    vtd_primcache_destroy(sv.prims);
+    vtd_thumbs_destroy(sv.thumbs); /* no request can reach it now */
     if (lfd != MHD_INVALID_SOCKET)
         close(lfd);
-    vtd_mapcache_free(sv.maps);
-    vtd_catalog_free(sv.catalog);
-    vtd_store_close(sv.store);
+    vtd_mapcache_destroy(sv.maps);
+    vtd_catalog_destroy(sv.catalog);
+    vtd_store_destroy(sv.store);
     if (sv.web >= 0)
         close(sv.web);
     if (sv.shaders >= 0)
         close(sv.shaders);
     free(sv.module_links);
     pthread_mutex_destroy(&sv.conns_lock);
-    vtd_config_free(cfg);
+    vtd_config_destroy(cfg);
     return 0;
 }

@@ -60,7 +60,7 @@ static void mapcache_shares_one_mapping_per_file(void **state)
     (void)state;
     char dir[32];
     temp_dir(dir);
-    struct vtd_mapcache *mc = vtd_mapcache_new(1 << 20, 1 << 20);
+    struct vtd_mapcache *mc = vtd_mapcache_create(1 << 20, 1 << 20);
     struct stat st;
     int fd = make_file(dir, "a.bin", 100000, 7, &st);
     void *r1, *r2;
@@ -84,7 +84,7 @@ static void mapcache_shares_one_mapping_per_file(void **state)
     assert_int_equal(files, 0);
     vtd_mapcache_trim(NULL);
     close(fd);
-    vtd_mapcache_free(mc);
+    vtd_mapcache_destroy(mc);
     cleanup(dir);
 }
 
@@ -93,7 +93,7 @@ static void mapcache_keeps_its_budget(void **state)
     (void)state;
     char dir[32];
     temp_dir(dir);
-    struct vtd_mapcache *mc = vtd_mapcache_new(4 * 8192, 1 << 20);
+    struct vtd_mapcache *mc = vtd_mapcache_create(4 * 8192, 1 << 20);
     struct stat st[6];
     int fd[6];
     void *ref[6];
@@ -125,7 +125,7 @@ static void mapcache_keeps_its_budget(void **state)
         vtd_mapcache_release(ref[i]);
         close(fd[i]);
     }
-    vtd_mapcache_free(mc);
+    vtd_mapcache_destroy(mc);
     cleanup(dir);
 }
 
@@ -134,7 +134,7 @@ static void mapcache_never_answers_a_replaced_file_from_old_bytes(void **state)
     (void)state;
     char dir[32];
     temp_dir(dir);
-    struct vtd_mapcache *mc = vtd_mapcache_new(1 << 20, 1 << 20);
+    struct vtd_mapcache *mc = vtd_mapcache_create(1 << 20, 1 << 20);
     struct stat st1, st2;
     int fd1 = make_file(dir, "m.bin", 50000, 1, &st1);
     void *r1, *r2;
@@ -149,7 +149,7 @@ static void mapcache_never_answers_a_replaced_file_from_old_bytes(void **state)
     vtd_mapcache_release(r2);
     close(fd1);
     close(fd2);
-    vtd_mapcache_free(mc);
+    vtd_mapcache_destroy(mc);
     cleanup(dir);
 }
 
@@ -158,7 +158,7 @@ static void mapcache_leaves_empty_and_huge_files_to_sendfile(void **state)
     (void)state;
     char dir[32];
     temp_dir(dir);
-    struct vtd_mapcache *mc = vtd_mapcache_new(64 * 1024, 1 << 20);
+    struct vtd_mapcache *mc = vtd_mapcache_create(64 * 1024, 1 << 20);
     struct stat st;
     void *ref;
     int fd = make_file(dir, "empty", 0, 0, &st);
@@ -167,7 +167,7 @@ static void mapcache_leaves_empty_and_huge_files_to_sendfile(void **state)
     fd = make_file(dir, "big", 16 * 1024 + 1, 0, &st); /* over a quarter of the budget */
     assert_null(vtd_mapcache_get(mc, fd, &st, &ref));
     close(fd);
-    struct vtd_mapcache *capped = vtd_mapcache_new(1 << 20, 10000);
+    struct vtd_mapcache *capped = vtd_mapcache_create(1 << 20, 10000);
     fd = make_file(dir, "cap", 10000, 0, &st); /* at the size limit: mapped */
     assert_non_null(vtd_mapcache_get(capped, fd, &st, &ref));
     vtd_mapcache_release(ref);
@@ -175,10 +175,10 @@ static void mapcache_leaves_empty_and_huge_files_to_sendfile(void **state)
     fd = make_file(dir, "over", 10001, 0, &st); /* past it: sendfile */
     assert_null(vtd_mapcache_get(capped, fd, &st, &ref));
     close(fd);
-    vtd_mapcache_free(capped);
+    vtd_mapcache_destroy(capped);
     assert_null(vtd_mapcache_get(NULL, fd, &st, &ref));
     assert_int_equal(vtd_mapcache_bytes(mc, NULL), 0);
-    vtd_mapcache_free(mc);
+    vtd_mapcache_destroy(mc);
     cleanup(dir);
 }
 
@@ -214,7 +214,7 @@ static void mapcache_is_safe_across_threads(void **state)
     char dir[32];
     temp_dir(dir);
     struct hammer h[4];
-    struct vtd_mapcache *mc = vtd_mapcache_new(3 * 20000, 1 << 20); /* room for three of eight */
+    struct vtd_mapcache *mc = vtd_mapcache_create(3 * 20000, 1 << 20); /* room for three of eight */
     int fd[8];
     struct stat st[8];
     for (unsigned i = 0; i < 8; i++) {
@@ -237,7 +237,7 @@ static void mapcache_is_safe_across_threads(void **state)
     assert_true(vtd_mapcache_bytes(mc, NULL) <= 3 * 20000);
     for (unsigned i = 0; i < 8; i++)
         close(fd[i]);
-    vtd_mapcache_free(mc);
+    vtd_mapcache_destroy(mc);
     cleanup(dir);
 }
 

@@ -139,7 +139,7 @@ static void store_publishes_whole_models_only(void **state)
     free(ids);
     assert_int_equal(count_entries(tmpdir), 0);
     assert_int_equal(vtd_store_remove(s, id, &err), VT_ERR_IO);
-    vtd_store_close(s);
+    vtd_store_destroy(s);
     drop_root(root);
 }
 
@@ -158,7 +158,7 @@ static void store_removes_leftovers_of_interrupted_uploads(void **state)
     snprintf(path, sizeof path, "%s/tmp/%s", root, vtd_stage_id(g));
     struct stat st;
     assert_int_equal(stat(path, &st), 0);
-    vtd_store_close(s);
+    vtd_store_destroy(s);
     free((void *)vtd_stage_path(g)); /* what abort would free */
     free(g);
 
@@ -169,7 +169,7 @@ static void store_removes_leftovers_of_interrupted_uploads(void **state)
     assert_int_equal(vtd_store_list(s, &ids, &n, &err), VT_OK);
     assert_int_equal(n, 0);
     free(ids);
-    vtd_store_close(s);
+    vtd_store_destroy(s);
     drop_root(root);
 }
 
@@ -206,7 +206,7 @@ static void store_never_follows_links_or_odd_names(void **state)
     assert_int_equal(rename(mdir, moved), 0);
     assert_int_equal(symlink(moved, mdir), 0);
     assert_int_equal(vtd_store_open_file(s, id, "ok.txt", &fd, &st, &err), VT_ERR_IO);
-    vtd_store_close(s);
+    vtd_store_destroy(s);
     drop_root(root);
 }
 
@@ -239,7 +239,7 @@ static void store_stage_path_is_where_writers_write(void **state)
     close(fd);
     vt_model_destroy(m);
     vt_fileset_destroy(files);
-    vtd_store_close(s);
+    vtd_store_destroy(s);
     drop_root(root);
 }
 
@@ -339,7 +339,7 @@ static void scene_concurrent_puts_each_store_a_whole_document(void **state)
     assert_int_equal(entries, 1);
     free(a);
     free(b);
-    vtd_store_close(s);
+    vtd_store_destroy(s);
     drop_root(root);
 }
 
@@ -409,7 +409,7 @@ static void scene_files_belong_to_the_version_they_were_made_from(void **state)
     /* Not fsynced, so a restart forgets which version they are of (version goes), keeping
      * the rest to be written over. */
     assert_int_equal(vtd_scene_file_write_for(s, id, &v2, "version", "v2", 2, &err), VT_OK);
-    vtd_store_close(s);
+    vtd_store_destroy(s);
     assert_int_equal(vtd_store_open(&s, root, &err), VT_OK);
     assert_null(scene_file(s, id, "version", &st));
     got = scene_file(s, id, "scene.gltf", &st);
@@ -436,7 +436,7 @@ static void scene_files_belong_to_the_version_they_were_made_from(void **state)
     char tmpdir[512];
     snprintf(tmpdir, sizeof tmpdir, "%s/tmp", root);
     assert_int_equal(count_entries(tmpdir), 0);
-    vtd_store_close(s);
+    vtd_store_destroy(s);
     drop_root(root);
 }
 
@@ -519,7 +519,7 @@ static void scene_file_writers_each_publish_a_whole_file(void **state)
     assert_int_equal(count_entries(dir), 1); /* scene.gltf; no temporary left */
     free(a);
     free(b);
-    vtd_store_close(s);
+    vtd_store_destroy(s);
     drop_root(root);
 }
 
@@ -588,7 +588,7 @@ static void scene_thumbnails_are_trimmed_as_models_are(void **state)
     touch_aged(thumbs, "w.png", 10, 0);
     assert_int_equal(vtd_scene_write(s, id, "{\"x\":1}", 7, &err), VT_OK);
     assert_false(exists(top, "thumbs"));
-    vtd_store_close(s);
+    vtd_store_destroy(s);
     drop_root(root);
 }
 
@@ -623,7 +623,7 @@ static void store_descriptors_are_close_on_exec(void **state)
     }
     closedir(d);
     assert_true(checked >= 4); /* root, models, tmp, scenes */
-    vtd_store_close(s);
+    vtd_store_destroy(s);
     drop_root(root);
 }
 

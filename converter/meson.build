@@ -30,6 +30,7 @@ libvitrine_sources = files(
   'src/font.c',
   'src/primitive.c',
   'src/threads.c',
+  'src/transform.c',
   'src/triangulate.c',
   'src/util.c',
 )

@@ -19,6 +19,7 @@ unit_modules = [
   'store',
   'mapcache',
   'primitive',
+  'transform',
 ]
 
 # Time limits are hang backstops, not speed checks (a test that guards against runaway work

@@ -408,6 +408,128 @@ static bool add_texture(struct vt_model *model, struct vt_texture *tx, bool ok)
     return true;
 }
 
+/* The texture of ref's file and wrap mode, if the model has it; UINT32_MAX when not. */
+static uint32_t texture_of(const struct vt_model *model, const struct vt_texref *ref, bool any_wrap)
+{
+    uint32_t found = UINT32_MAX;
+    for (uint32_t t = 0; t < model->texture_count; t++) {
+        if (model->textures[t].file == ref->file &&
+            (any_wrap || model->textures[t].clamp == ref->clamp))
+            found = t;
+    }
+    return found;
+}
+
+/* The same image as texture same_file with ref's wrap mode: another texture, the same file. */
+static enum vt_status texture_rewrapped(struct vt_model *model, size_t *cap, uint32_t same_file,
+                                        const struct vt_texref *ref, struct vt_error *err)
+{
+    if (!vt_grow((void **)&model->textures, cap, model->texture_count + 1, sizeof *model->textures))
+        return vt_fail_nomem(err);
+    const struct vt_texture *o = &model->textures[same_file];
+    struct vt_texture tx;
+    memset(&tx, 0, sizeof tx);
+    tx.file = o->file;
+    tx.clamp = ref->clamp;
+    tx.shares = same_file + 1;
+    tx.name = vt_strndup(o->name, strlen(o->name));
+    tx.mime = vt_strndup(o->mime, strlen(o->mime));
+    tx.out_name = vt_strndup(o->out_name, strlen(o->out_name));
+    if (o->image) {
+        tx.image = malloc(o->image_size);
+        if (tx.image)
+            memcpy(tx.image, o->image, o->image_size);
+        tx.image_size = o->image_size;
+    }
+    return add_texture(model, &tx, !o->image || tx.image) ? VT_OK : vt_fail_nomem(err);
+}
+
+/* Texture slot s of material mat read from its file, checked and re-encoded into a new
+ * texture. An image that cannot be used is a warning, the slot emptied (ref->file -1) and
+ * VT_OK with nothing added; one over the limits an error. */
+static enum vt_status texture_load(struct vt_model *model, size_t *cap, const struct vt_limits *lim,
+                                   struct vt_material *mat, int s, struct vt_error *err)
+{
+    struct vt_texref *ref = &mat->tex[s];
+    uint8_t *data;
+    size_t size;
+    struct vt_error rerr = {0};
+    const char *fname = vt_fileset_name(model->files, (size_t)ref->file);
+    if (vt_fileset_read(model->files, (size_t)ref->file, &data, &size, IMAGE_MAX_BYTES, &rerr) !=
+        VT_OK) {
+        vt_warn(&model->warnings, VT_WARN_TEXTURE, mat->source, mat->line, 0,
+                "texture '%.200s' could not be read: %s", fname, rerr.message);
+        ref->file = -1;
+        return VT_OK;
+    }
+    int w = 0, h = 0, comp = 0;
+    uint64_t hw = 0, hh = 0;
+    /* The header's claim, before any decoder sees the bytes. */
+    if (header_size(data, size, &hw, &hh) &&
+        (hw * hh > lim->max_texture_pixels || hw > VT_IMAGE_MAX_SIDE || hh > VT_IMAGE_MAX_SIDE)) {
+        free(data);
+        return vt_fail(err, VT_ERR_LIMIT, fname, 0, 0,
+                       "texture is %llux%llu, over max_texture_pixels (%llu) or %d "
+                       "pixels on a side",
+                       (unsigned long long)hw, (unsigned long long)hh,
+                       (unsigned long long)lim->max_texture_pixels, VT_IMAGE_MAX_SIDE);
+    }
+    const char *why = NULL;
+    if (vt_image_info(data, size, &w, &h, &comp) &&
+        (why = image_problem(data, size, w, h)) != NULL) {
+        vt_warn(&model->warnings, VT_WARN_TEXTURE, mat->source, mat->line, 0,
+                "texture '%.200s' (%s of material '%.200s') is %s; ignored", fname, slot_names[s],
+                mat->name, why);
+        free(data);
+        ref->file = -1;
+        return VT_OK;
+    }
+    if (!vt_image_info(data, size, &w, &h, &comp)) {
+        vt_warn(&model->warnings, VT_WARN_TEXTURE, mat->source, mat->line, 0,
+                "texture '%.200s' (%s of material '%.200s') is not a PNG, JPEG, BMP or TGA "
+                "image stb_image can read (%s); ignored",
+                fname, slot_names[s], mat->name, vt_image_failure());
+        free(data);
+        ref->file = -1;
+        return VT_OK;
+    }
+    if ((uint64_t)w * (uint64_t)h > lim->max_texture_pixels) {
+        free(data);
+        return vt_fail(err, VT_ERR_LIMIT, fname, 0, 0,
+                       "texture is %dx%d, more than %llu pixels; raise "
+                       "max_texture_pixels",
+                       w, h, (unsigned long long)lim->max_texture_pixels);
+    }
+    if (!vt_grow((void **)&model->textures, cap, model->texture_count + 1,
+                 sizeof *model->textures)) {
+        free(data);
+        return vt_fail_nomem(err);
+    }
+    struct vt_texture tx;
+    memset(&tx, 0, sizeof tx);
+    tx.file = ref->file;
+    tx.clamp = ref->clamp;
+    /* Every image is decoded here and written as we encode it (JPEG as JPEG, the rest as PNG):
+     * what a viewer or the thumbnail renderer reads later is never the uploader's bytes, only
+     * pixels that one full decode accepted. */
+    enum vt_image_kind kind = VT_IMAGE_OTHER;
+    tx.image = vt_image_reencode(data, size, &kind, &tx.image_size);
+    free(data);
+    if (!tx.image) {
+        vt_warn(&model->warnings, VT_WARN_TEXTURE, mat->source, mat->line, 0,
+                "texture '%.200s' (%s of material '%.200s') could not be decoded "
+                "(%s); ignored",
+                fname, slot_names[s], mat->name, vt_image_failure());
+        ref->file = -1;
+        return VT_OK;
+    }
+    bool jpeg = kind == VT_IMAGE_JPEG;
+    tx.name = vt_strndup(fname, strlen(fname));
+    tx.mime = vt_strndup(jpeg ? "image/jpeg" : "image/png", jpeg ? 10 : 9);
+    tx.out_name = output_name(model, fname, jpeg ? "jpg" : "png");
+    return add_texture(model, &tx, true) ? VT_OK : vt_fail_nomem(err);
+}
+
 enum vt_status vt_textures_prepare(struct vt_model *model, const struct vt_limits *lim,
                                    struct vt_error *err)
 {
@@ -427,122 +549,16 @@ enum vt_status vt_textures_prepare(struct vt_model *model, const struct vt_limit
                 continue;
             if (s == VT_TEX_BUMP && mat->tex[VT_TEX_NORM].file >= 0)
                 continue; /* a real normal map wins over a bump map */
-            uint32_t found = UINT32_MAX;
-            for (uint32_t t = 0; t < model->texture_count; t++) {
-                if (model->textures[t].file == ref->file && model->textures[t].clamp == ref->clamp)
-                    found = t;
-            }
-            uint32_t same_file = UINT32_MAX;
-            for (uint32_t t = 0; t < model->texture_count; t++) {
-                if (model->textures[t].file == ref->file)
-                    same_file = t;
-            }
-            if (found == UINT32_MAX && same_file != UINT32_MAX) {
-                /* The same image with another wrap mode: another texture, the same file. */
-                const struct vt_texture *o = &model->textures[same_file];
-                if (!vt_grow((void **)&model->textures, &cap, model->texture_count + 1,
-                             sizeof *model->textures))
-                    return vt_fail_nomem(err);
-                o = &model->textures[same_file];
-                struct vt_texture tx;
-                memset(&tx, 0, sizeof tx);
-                tx.file = o->file;
-                tx.clamp = ref->clamp;
-                tx.shares = same_file + 1;
-                tx.name = vt_strndup(o->name, strlen(o->name));
-                tx.mime = vt_strndup(o->mime, strlen(o->mime));
-                tx.out_name = vt_strndup(o->out_name, strlen(o->out_name));
-                if (o->image) {
-                    tx.image = malloc(o->image_size);
-                    if (tx.image)
-                        memcpy(tx.image, o->image, o->image_size);
-                    tx.image_size = o->image_size;
-                }
-                if (!add_texture(model, &tx, !o->image || tx.image))
-                    return vt_fail_nomem(err);
-                found = model->texture_count - 1;
-            }
+            uint32_t found = texture_of(model, ref, false);
             if (found == UINT32_MAX) {
-                uint8_t *data;
-                size_t size;
-                struct vt_error rerr = {0};
-                const char *fname = vt_fileset_name(model->files, (size_t)ref->file);
-                if (vt_fileset_read(model->files, (size_t)ref->file, &data, &size, IMAGE_MAX_BYTES,
-                                    &rerr) != VT_OK) {
-                    vt_warn(&model->warnings, VT_WARN_TEXTURE, mat->source, mat->line, 0,
-                            "texture '%.200s' could not be read: %s", fname, rerr.message);
-                    ref->file = -1;
-                    continue;
-                }
-                int w = 0, h = 0, comp = 0;
-                uint64_t hw = 0, hh = 0;
-                /* The header's claim, before any decoder sees the bytes. */
-                if (header_size(data, size, &hw, &hh) &&
-                    (hw * hh > lim->max_texture_pixels || hw > VT_IMAGE_MAX_SIDE ||
-                     hh > VT_IMAGE_MAX_SIDE)) {
-                    free(data);
-                    return vt_fail(err, VT_ERR_LIMIT, fname, 0, 0,
-                                   "texture is %llux%llu, over max_texture_pixels (%llu) or %d "
-                                   "pixels on a side",
-                                   (unsigned long long)hw, (unsigned long long)hh,
-                                   (unsigned long long)lim->max_texture_pixels, VT_IMAGE_MAX_SIDE);
-                }
-                const char *why = NULL;
-                if (vt_image_info(data, size, &w, &h, &comp) &&
-                    (why = image_problem(data, size, w, h)) != NULL) {
-                    vt_warn(&model->warnings, VT_WARN_TEXTURE, mat->source, mat->line, 0,
-                            "texture '%.200s' (%s of material '%.200s') is %s; ignored", fname,
-                            slot_names[s], mat->name, why);
-                    free(data);
-                    ref->file = -1;
-                    continue;
-                }
-                if (!vt_image_info(data, size, &w, &h, &comp)) {
-                    vt_warn(
-                        &model->warnings, VT_WARN_TEXTURE, mat->source, mat->line, 0,
-                        "texture '%.200s' (%s of material '%.200s') is not a PNG, JPEG, BMP or TGA "
-                        "image stb_image can read (%s); ignored",
-                        fname, slot_names[s], mat->name, vt_image_failure());
-                    free(data);
-                    ref->file = -1;
-                    continue;
-                }
-                if ((uint64_t)w * (uint64_t)h > lim->max_texture_pixels) {
-                    free(data);
-                    return vt_fail(err, VT_ERR_LIMIT, fname, 0, 0,
-                                   "texture is %dx%d, more than %llu pixels; raise "
-                                   "max_texture_pixels",
-                                   w, h, (unsigned long long)lim->max_texture_pixels);
-                }
-                if (!vt_grow((void **)&model->textures, &cap, model->texture_count + 1,
-                             sizeof *model->textures)) {
-                    free(data);
-                    return vt_fail_nomem(err);
-                }
-                struct vt_texture tx;
-                memset(&tx, 0, sizeof tx);
-                tx.file = ref->file;
-                tx.clamp = ref->clamp;
-                /* Every image is decoded here and written as we encode it (JPEG as JPEG, the rest
-                 * as PNG): what a viewer or the thumbnail renderer reads later is never the
-                 * uploader's bytes, only pixels that one full decode accepted. */
-                enum vt_image_kind kind = VT_IMAGE_OTHER;
-                tx.image = vt_image_reencode(data, size, &kind, &tx.image_size);
-                free(data);
-                if (!tx.image) {
-                    vt_warn(&model->warnings, VT_WARN_TEXTURE, mat->source, mat->line, 0,
-                            "texture '%.200s' (%s of material '%.200s') could not be decoded "
-                            "(%s); ignored",
-                            fname, slot_names[s], mat->name, vt_image_failure());
-                    ref->file = -1;
-                    continue;
-                }
-                bool jpeg = kind == VT_IMAGE_JPEG;
-                tx.name = vt_strndup(fname, strlen(fname));
-                tx.mime = vt_strndup(jpeg ? "image/jpeg" : "image/png", jpeg ? 10 : 9);
-                tx.out_name = output_name(model, fname, jpeg ? "jpg" : "png");
-                if (!add_texture(model, &tx, true))
-                    return vt_fail_nomem(err);
+                uint32_t same_file = texture_of(model, ref, true);
+                enum vt_status st = same_file != UINT32_MAX
+                                        ? texture_rewrapped(model, &cap, same_file, ref, err)
+                                        : texture_load(model, &cap, lim, mat, s, err);
+                if (st != VT_OK)
+                    return st;
+                if (ref->file < 0)
+                    continue; /* unusable: warned, the slot emptied */
                 found = model->texture_count - 1;
             }
             model->material_texture[s][m] = found;

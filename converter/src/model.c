@@ -582,6 +582,55 @@ static int stage_report(void *p, uint64_t done, uint64_t total)
                               (uint64_t)((sp->from + sp->span * f) * (double)scale), scale);
 }
 
+/* The model's counts and bounds once it is built (degenerate faces dropped while building
+ * are warned about here). */
+static void model_stats(struct vt_model *model, const struct vt_obj *obj)
+{
+    struct vt_model_stats *s = &model->stats;
+    s->positions = obj->position_count;
+    s->texcoords = obj->texcoord_count;
+    s->normals = obj->normal_count;
+    s->colors = obj->has_colors ? obj->position_count : 0;
+    s->faces = obj->faces;
+    s->degenerate_faces += obj->degenerate;
+    if (s->degenerate_faces > obj->degenerate)
+        vt_warn(&model->warnings, VT_WARN_DEGENERATE_FACE, obj->name, 0, 0,
+                "%llu faces with no area dropped",
+                (unsigned long long)(s->degenerate_faces - obj->degenerate));
+    for (int a = 0; a < 3; a++) {
+        s->bbox_min[a] = model->prims[0].min[a];
+        s->bbox_max[a] = model->prims[0].max[a];
+    }
+    for (uint32_t i = 0; i < model->prim_count; i++) {
+        const struct vt_primitive *p = &model->prims[i];
+        s->vertices += p->vertex_count;
+        if (p->mode == 4)
+            s->triangles += p->list_count / 3;
+        else if (p->mode == 1)
+            s->lines += p->list_count / 2;
+        else
+            s->points += p->list_count;
+        for (int a = 0; a < 3; a++) {
+            if (p->min[a] < s->bbox_min[a])
+                s->bbox_min[a] = p->min[a];
+            if (p->max[a] > s->bbox_max[a])
+                s->bbox_max[a] = p->max[a];
+        }
+    }
+    s->nodes = model->node_count;
+    s->primitives = model->prim_count;
+    bool *used = calloc(model->material_count, 1);
+    if (used) {
+        for (uint32_t i = 0; i < model->prim_count; i++)
+            used[model->prims[i].material] = true;
+        for (uint32_t i = 0; i < model->material_count; i++)
+            s->materials += used[i];
+        free(used);
+    }
+    s->textures = model->texture_count;
+    s->warnings = model->warnings.total;
+}
+
 enum vt_status vt_model_convert(struct vt_model **out, const struct vt_fileset *files,
                                 const char *obj_name, const struct vt_convert_options *opts,
                                 struct vt_error *err)
@@ -642,49 +691,7 @@ enum vt_status vt_model_convert(struct vt_model **out, const struct vt_fileset *
     if ((st = vt_textures_prepare(model, &lim, err)) != VT_OK)
         goto fail;
 
-    struct vt_model_stats *s = &model->stats;
-    s->positions = obj.position_count;
-    s->texcoords = obj.texcoord_count;
-    s->normals = obj.normal_count;
-    s->colors = obj.has_colors ? obj.position_count : 0;
-    s->faces = obj.faces;
-    s->degenerate_faces += obj.degenerate;
-    if (s->degenerate_faces > obj.degenerate)
-        vt_warn(&model->warnings, VT_WARN_DEGENERATE_FACE, obj.name, 0, 0,
-                "%llu faces with no area dropped",
-                (unsigned long long)(s->degenerate_faces - obj.degenerate));
-    for (int a = 0; a < 3; a++) {
-        s->bbox_min[a] = model->prims[0].min[a];
-        s->bbox_max[a] = model->prims[0].max[a];
-    }
-    for (uint32_t i = 0; i < model->prim_count; i++) {
-        const struct vt_primitive *p = &model->prims[i];
-        s->vertices += p->vertex_count;
-        if (p->mode == 4)
-            s->triangles += p->list_count / 3;
-        else if (p->mode == 1)
-            s->lines += p->list_count / 2;
-        else
-            s->points += p->list_count;
-        for (int a = 0; a < 3; a++) {
-            if (p->min[a] < s->bbox_min[a])
-                s->bbox_min[a] = p->min[a];
-            if (p->max[a] > s->bbox_max[a])
-                s->bbox_max[a] = p->max[a];
-        }
-    }
-    s->nodes = model->node_count;
-    s->primitives = model->prim_count;
-    bool *used = calloc(model->material_count, 1);
-    if (used) {
-        for (uint32_t i = 0; i < model->prim_count; i++)
-            used[model->prims[i].material] = true;
-        for (uint32_t i = 0; i < model->material_count; i++)
-            s->materials += used[i];
-        free(used);
-    }
-    s->textures = model->texture_count;
-    s->warnings = model->warnings.total;
+    model_stats(model, &obj);
     free(map);
     vt_obj_finish(&obj);
     *out = model;

@@ -11,6 +11,8 @@
 
 #include "scene.h" /* vtd_json_known_fields, vtd_json_fail */
 
+#include <vitrine/transform.h>
+
 #include <ctype.h>
 #include <math.h>
 #include <stdarg.h>
@@ -198,34 +200,6 @@ static void package_size(const char *pkg, double *w, double *d, double *h)
         }
 }
 
-static void qmul(double *o, const double *a, const double *b)
-{
-    double r[4] = {a[3] * b[0] + a[0] * b[3] + a[1] * b[2] - a[2] * b[1],
-                   a[3] * b[1] - a[0] * b[2] + a[1] * b[3] + a[2] * b[0],
-                   a[3] * b[2] + a[0] * b[1] - a[1] * b[0] + a[2] * b[3],
-                   a[3] * b[3] - a[0] * b[0] - a[1] * b[1] - a[2] * b[2]};
-    memcpy(o, r, sizeof r);
-}
-
-static void qaxis(double *q, int axis, double deg)
-{
-    double h = deg * M_PI / 360;
-    q[0] = q[1] = q[2] = 0;
-    q[axis] = sin(h);
-    q[3] = cos(h);
-}
-
-/* Euler degrees X then Y then Z (the scene's rotation) as a quaternion. */
-static void qeuler(double *q, const double *e)
-{
-    double qx[4], qy[4], qz[4], a[4];
-    qaxis(qx, 0, e[0]);
-    qaxis(qy, 1, e[1]);
-    qaxis(qz, 2, e[2]);
-    qmul(a, qy, qx);
-    qmul(q, qz, a);
-}
-
 static cJSON *vec(const double *v, int n)
 {
     cJSON *a = cJSON_CreateArray();
@@ -306,15 +280,6 @@ static bool lines_add(struct layer_lines *l, double x1, double y1, double x2, do
     return lines_add_z(l, x1, y1, x2, y2, w, NAN);
 }
 
-/* v turned by the unit quaternion q. */
-static void qrot(double *o, const double *q, const double *v)
-{
-    double p[4] = {v[0], v[1], v[2], 0}, conj[4] = {-q[0], -q[1], -q[2], q[3]}, t[4], r[4];
-    qmul(t, q, p);
-    qmul(r, t, conj);
-    o[0] = r[0], o[1] = r[1], o[2] = r[2];
-}
-
 /* A placeholder's label: its reference in the stroke font on the box's face away from the
  * board, along its longer side, as large as fits, reading left to right or bottom to top as
  * seen from its side. Underneath it is mirrored to read from below with the board turned over
@@ -327,8 +292,8 @@ static bool label_add(struct layer_lines *l, const char *ref, const double *q, d
 {
     static const double ax[3] = {1, 0, 0}, az[3] = {0, 0, 1};
     double sa[3], sz[3];
-    qrot(sa, q, ax);
-    qrot(sz, q, az);
+    vt_quat_rotate(sa, q, ax);
+    vt_quat_rotate(sz, q, az);
     /* Scene to board plane: (x, -z). */
     double dir[2] = {sa[0], -sa[2]}, along = w, across = d;
     if (d > w)
@@ -535,11 +500,11 @@ enum vt_status vtd_board_scene(cJSON **out, cJSON **report, const char *text, si
         /* Top: Ry(θ); bottom: Rz(180) Ry(-θ), under the board. */
         if (p->bottom) {
             double qz[4], qy[4];
-            qaxis(qz, 2, 180);
-            qaxis(qy, 1, -p->rot);
-            qmul(side, qz, qy);
+            vt_quat_from_axis_degrees(qz, 2, 180);
+            vt_quat_from_axis_degrees(qy, 1, -p->rot);
+            vt_quat_multiply(side, qz, qy);
         } else {
-            qaxis(side, 1, p->rot);
+            vt_quat_from_axis_degrees(side, 1, p->rot);
         }
         double off[3] = {0, 0, 0}, rot[3] = {0, 0, 0}, scale = 1;
         double pw = 2, pd = 2, ph = 1;
@@ -565,12 +530,12 @@ enum vt_status vtd_board_scene(cJSON **out, cJSON **report, const char *text, si
             off[1] = ph / 2; /* the box is centred: lift it onto the surface */
             placeholders++;
         }
-        qeuler(r0, rot);
+        vt_quat_from_euler(r0, rot);
         double q[4];
-        qmul(q, side, r0);
+        vt_quat_multiply(q, side, r0);
         /* The offset is in the part's frame: turned with it. */
         double qo[3];
-        qrot(qo, q, off);
+        vt_quat_rotate(qo, q, off);
         double tr[3] = {p->x + qo[0], (p->bottom ? -t : 0) + qo[1], -p->y + qo[2]};
         cJSON_AddItemToObject(x, "translation", vec(tr, 3));
         cJSON_AddItemToObject(x, "quaternion", vec(q, 4));

@@ -103,3 +103,31 @@ export function determinant3(m) {
 export function cross(a, b) {
   return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
 }
+
+// The twins of vitrine/transform.h's functions that math.js had no name for (the header lists
+// both names; tests/web/transform_agree.test.mjs checks that the two agree).
+
+export function identity() {
+  return [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1];
+}
+
+// A turn of `degrees` about axis 0 (X), 1 (Y) or 2 (Z), as quatFromEuler makes each of its
+// three; any other axis turns nothing.
+export function quatAxisDegrees(axis, degrees) {
+  if (!(axis >= 0 && axis <= 2)) return [0, 0, 0, 1];
+  const u = [0, 0, 0];
+  u[axis] = 1;
+  return quatAxisAngle(u, degrees * DEG);
+}
+
+// v turned by the unit quaternion q: q (v, 0) q*.
+export function quatRotate(q, v) {
+  const r = quatMultiply(quatMultiply(q, [v[0], v[1], v[2], 0]), [-q[0], -q[1], -q[2], q[3]]);
+  return [r[0], r[1], r[2]];
+}
+
+// The direction d under m: its upper 3x3 only (no translation, no divide).
+export function transformDirection(m, d) {
+  return [m[0] * d[0] + m[4] * d[1] + m[8] * d[2], m[1] * d[0] + m[5] * d[1] + m[9] * d[2],
+          m[2] * d[0] + m[6] * d[1] + m[10] * d[2]];
+}

@@ -1,3 +1,7 @@
+# Every vitrine/transform.h result for a fixed table of inputs, as JSON: tests/web's
+# transform_agree checks web/math.js against it. No cmocka needed, so built before the check.
+transform_dump_exe = executable('transform_dump', 'transform_dump.c', dependencies : vitrine_dep)
+
 # Unit tests: one cmocka executable per module. Each test_*.c includes unit_util.c.
 # Optional, so that building and running needs no test tools (deploy/install-deps.sh --test
 # installs it).
@@ -16,6 +20,7 @@ unit_modules = [
   'mtl',
   'fileset',
   'gltf',
+  'gltfdoc',
   'store',
   'mapcache',
   'primitive',

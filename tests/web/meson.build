@@ -11,4 +11,12 @@ if node.found() and node.version().version_compare('>=20.19')
                   'drawlist.test.mjs', 'camera.test.mjs', 'modules.test.mjs')],
     suite : 'web',
     timeout : 60)
+  # web/math.js against libvitrine's transform.h (tests/unit/transform_dump prints the C side).
+  test('web-transform-agree', node,
+    args : ['--disable-warning=MODULE_TYPELESS_PACKAGE_JSON', '--test',
+            files('transform_agree.test.mjs')],
+    env : {'VITRINE_TRANSFORM_DUMP' : transform_dump_exe.full_path()},
+    depends : transform_dump_exe,
+    suite : 'web',
+    timeout : 60)
 endif

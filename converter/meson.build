@@ -17,6 +17,7 @@ libvitrine_sources = files(
   'src/dedup.c',
   'src/fileset.c',
   'src/gltf.c',
+  'src/gltfdoc.c',
   'src/indices.c',
   'src/mesh.c',
   'src/model.c',

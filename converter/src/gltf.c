@@ -1,6 +1,7 @@
 /* glTF 2.0 output: the manifest through cJSON, one binary buffer, textures beside it (or all
  * of it in one .glb). Files are written under temporary names and renamed into place. */
 #include "internal.h"
+#include "vitrine/gltf.h"
 
 #include <cjson/cJSON.h>
 #include <errno.h>
@@ -12,12 +13,6 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#define GL_FLOAT          5126
-#define GL_UNSIGNED_SHORT 5123
-#define GL_UNSIGNED_INT   5125
-#define GL_ARRAY_BUFFER   34962
-#define GL_ELEMENT_ARRAY  34963
-
 struct layout_plan {
     uint64_t *vert_off, *idx_off; /* per primitive, in the binary buffer */
     uint64_t *img_off, *img_len;  /* per texture (GLB only) */
@@ -25,14 +20,6 @@ struct layout_plan {
     uint32_t *mat_index; /* model material -> glTF material, UINT32_MAX unused */
     uint32_t mat_count;
 };
-
-/* glTF is UTF-8; names from OBJ and MTL files may not be. */
-static void add_str(cJSON *obj, const char *key, const char *value)
-{
-    char *u = vt_utf8_dup(value ? value : "");
-    cJSON_AddStringToObject(obj, key, u ? u : "");
-    free(u);
-}
 
 static uint64_t align4(uint64_t v)
 {
@@ -45,6 +32,14 @@ static cJSON *num_array(const float *v, int n)
     for (int i = 0; a && i < n; i++)
         cJSON_AddItemToArray(a, cJSON_CreateNumber((double)v[i]));
     return a;
+}
+
+/* glTF is UTF-8; names from OBJ and MTL files may not be. */
+static void add_str(cJSON *obj, const char *key, const char *value)
+{
+    char *u = vt_utf8_dup(value ? value : "");
+    cJSON_AddStringToObject(obj, key, u ? u : "");
+    free(u);
 }
 
 static void plan_free(struct layout_plan *p)
@@ -94,43 +89,6 @@ static bool plan(const struct vt_model *m, bool glb, const size_t *img_sizes, st
             p->mat_index[i] = p->mat_count++;
     }
     return true;
-}
-
-/* cJSON arrays are lists: their size is counted, not stored. Keep our own counts. */
-struct counts {
-    int views, accessors, meshes;
-};
-
-static int add_view(cJSON *views, struct counts *n, uint64_t off, uint64_t len, uint32_t stride,
-                    int target)
-{
-    cJSON *v = cJSON_CreateObject();
-    cJSON_AddNumberToObject(v, "buffer", 0);
-    if (off)
-        cJSON_AddNumberToObject(v, "byteOffset", (double)off);
-    cJSON_AddNumberToObject(v, "byteLength", (double)len);
-    if (stride)
-        cJSON_AddNumberToObject(v, "byteStride", stride);
-    if (target)
-        cJSON_AddNumberToObject(v, "target", target);
-    cJSON_AddItemToArray(views, v);
-    return n->views++;
-}
-
-static int add_accessor(cJSON *accs, struct counts *n, int view, uint64_t off, int ctype,
-                        uint64_t count, const char *type, cJSON **item)
-{
-    cJSON *a = cJSON_CreateObject();
-    cJSON_AddNumberToObject(a, "bufferView", view);
-    if (off)
-        cJSON_AddNumberToObject(a, "byteOffset", (double)off);
-    cJSON_AddNumberToObject(a, "componentType", ctype);
-    cJSON_AddNumberToObject(a, "count", (double)count);
-    add_str(a, "type", type);
-    cJSON_AddItemToArray(accs, a);
-    if (item)
-        *item = a;
-    return n->accessors++;
 }
 
 static cJSON *mtl_extras(const struct vt_material *m)
@@ -187,55 +145,46 @@ static float clamp01(float v)
     return v < 0 ? 0 : v > 1 ? 1 : v;
 }
 
-static cJSON *texture_info(const struct vt_texref *ref, uint32_t tex, bool *uses_transform)
+static struct vt_gltf_texture_ref texture_ref(const struct vt_texref *ref, uint32_t tex,
+                                              bool *uses_transform)
 {
-    cJSON *ti = cJSON_CreateObject();
-    cJSON_AddNumberToObject(ti, "index", tex);
+    struct vt_gltf_texture_ref t = {.present = true, .index = (int)tex};
     if (ref->has_scale || ref->has_offset) {
         /* OBJ's uv' = uv * s + o, with v flipped for glTF. */
-        float scale[2] = {ref->scale[0], ref->scale[1]};
-        float offset[2] = {ref->offset[0], 1.0f - ref->scale[1] - ref->offset[1]};
-        cJSON *tt = cJSON_CreateObject();
-        cJSON_AddItemToObject(tt, "offset", num_array(offset, 2));
-        cJSON_AddItemToObject(tt, "scale", num_array(scale, 2));
-        cJSON *ext = cJSON_CreateObject();
-        cJSON_AddItemToObject(ext, "KHR_texture_transform", tt);
-        cJSON_AddItemToObject(ti, "extensions", ext);
+        float offset_v = 1.0f - ref->scale[1] - ref->offset[1];
+        t.transform = true;
+        t.offset[0] = ref->offset[0];
+        t.offset[1] = offset_v;
+        t.scale[0] = ref->scale[0];
+        t.scale[1] = ref->scale[1];
         *uses_transform = true;
     }
-    return ti;
+    return t;
 }
 
-static cJSON *material_json(const struct vt_model *m, uint32_t i, bool *uses_transform)
+static int add_material(struct vt_gltf_doc *doc, const struct vt_model *m, uint32_t i,
+                        bool *uses_transform)
 {
     const struct vt_material *mt = &m->materials[i];
-    cJSON *j = cJSON_CreateObject();
-    add_str(j, "name", mt->name);
-    cJSON *pbr = cJSON_CreateObject();
+    struct vt_gltf_material_desc d = {.name = mt->name ? mt->name : ""};
     uint32_t kd_tex = m->material_texture[VT_TEX_KD][i];
-    float base[4];
     if (mt->has_kd) {
-        base[0] = clamp01(mt->kd[0]);
-        base[1] = clamp01(mt->kd[1]);
-        base[2] = clamp01(mt->kd[2]);
+        for (int k = 0; k < 3; k++)
+            d.base_color[k] = clamp01(mt->kd[k]);
     } else {
-        float d = kd_tex != UINT32_MAX ? 1.0f : 0.8f;
-        base[0] = base[1] = base[2] = d;
+        float g = kd_tex != UINT32_MAX ? 1.0f : 0.8f;
+        d.base_color[0] = d.base_color[1] = d.base_color[2] = g;
     }
     float alpha = mt->has_d ? clamp01(mt->d) : 1.0f;
-    base[3] = alpha;
-    cJSON_AddItemToObject(pbr, "baseColorFactor", num_array(base, 4));
+    d.base_color[3] = alpha;
     if (kd_tex != UINT32_MAX)
-        cJSON_AddItemToObject(pbr, "baseColorTexture",
-                              texture_info(&mt->tex[VT_TEX_KD], kd_tex, uses_transform));
-    cJSON_AddNumberToObject(pbr, "metallicFactor", mt->has_pm ? clamp01(mt->pm) : 0.0);
-    double rough = 1.0;
+        d.base_color_texture = texture_ref(&mt->tex[VT_TEX_KD], kd_tex, uses_transform);
+    d.metallic = mt->has_pm ? clamp01(mt->pm) : 0.0;
+    d.roughness = 1.0;
     if (mt->has_pr)
-        rough = clamp01(mt->pr);
+        d.roughness = clamp01(mt->pr);
     else if (mt->has_ns && mt->ns >= 0)
-        rough = sqrt(2.0 / (mt->ns + 2.0)); /* Blinn-Phong exponent to GGX roughness */
-    cJSON_AddNumberToObject(pbr, "roughnessFactor", rough);
-    cJSON_AddItemToObject(j, "pbrMetallicRoughness", pbr);
+        d.roughness = sqrt(2.0 / (mt->ns + 2.0)); /* Blinn-Phong exponent to GGX roughness */
 
     uint32_t ntex = m->material_texture[VT_TEX_NORM][i];
     const struct vt_texref *nref = &mt->tex[VT_TEX_NORM];
@@ -244,26 +193,25 @@ static cJSON *material_json(const struct vt_model *m, uint32_t i, bool *uses_tra
         nref = &mt->tex[VT_TEX_BUMP];
     }
     if (ntex != UINT32_MAX) {
-        cJSON *ti = texture_info(nref, ntex, uses_transform);
-        if (nref->has_bm)
-            cJSON_AddNumberToObject(ti, "scale", nref->bump_multiplier);
-        cJSON_AddItemToObject(j, "normalTexture", ti);
+        d.normal_texture = texture_ref(nref, ntex, uses_transform);
+        d.normal_texture.has_scale = nref->has_bm;
+        d.normal_texture.normal_scale = nref->bump_multiplier;
     }
     if (mt->has_ke && (mt->ke[0] > 0 || mt->ke[1] > 0 || mt->ke[2] > 0)) {
-        float e[3] = {clamp01(mt->ke[0]), clamp01(mt->ke[1]), clamp01(mt->ke[2])};
-        cJSON_AddItemToObject(j, "emissiveFactor", num_array(e, 3));
+        d.has_emissive = true;
+        for (int k = 0; k < 3; k++)
+            d.emissive[k] = clamp01(mt->ke[k]);
     }
     uint32_t etex = m->material_texture[VT_TEX_KE][i];
     if (etex != UINT32_MAX) {
         if (!mt->has_ke) {
-            float e[3] = {1, 1, 1};
-            cJSON_AddItemToObject(j, "emissiveFactor", num_array(e, 3));
+            d.has_emissive = true;
+            d.emissive[0] = d.emissive[1] = d.emissive[2] = 1;
         }
-        cJSON_AddItemToObject(j, "emissiveTexture",
-                              texture_info(&mt->tex[VT_TEX_KE], etex, uses_transform));
+        d.emissive_texture = texture_ref(&mt->tex[VT_TEX_KE], etex, uses_transform);
     }
     if (alpha < 1.0f)
-        add_str(j, "alphaMode", "BLEND");
+        d.alpha_mode = "BLEND";
     /* OBJ says nothing about back faces, and exporters' winding is often inconsistent: a
      * material is double-sided unless it is opaque and all its triangles are in closed,
      * outward-wound nodes, whose back faces can never show (see vt_node_closed in closed.c);
@@ -277,9 +225,9 @@ static cJSON *material_json(const struct vt_model *m, uint32_t i, bool *uses_tra
         if (!one_sided)
             break;
     }
-    cJSON_AddBoolToObject(j, "doubleSided", !one_sided);
-    cJSON_AddItemToObject(j, "extras", mtl_extras(mt));
-    return j;
+    d.sides = one_sided ? VT_GLTF_SIDES_ONE : VT_GLTF_SIDES_TWO;
+    d.extras = mtl_extras(mt);
+    return vt_gltf_add_material(doc, &d);
 }
 
 static const char *const warning_codes[VT_WARN_CODE_COUNT] = {
@@ -296,13 +244,113 @@ static const char *const warning_codes[VT_WARN_CODE_COUNT] = {
     "triangulation",
 };
 
-static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan *p, bool glb,
-                             const char *bin_uri)
+/* One node's primitives, each run of each (16-bit index windows, strips: pack_indices and
+ * vt_strip_triangles in indices.c) a glTF primitive of one mesh; the mesh's index. */
+static int add_node_mesh(struct vt_gltf_doc *doc, const struct vt_model *m,
+                         const struct layout_plan *p, const struct vt_node *nd)
 {
-    cJSON *root = cJSON_CreateObject();
-    cJSON *asset = cJSON_AddObjectToObject(root, "asset");
-    add_str(asset, "version", "2.0");
-    add_str(asset, "generator", "Vitrine " VT_VERSION_STRING);
+    int mesh = vt_gltf_add_mesh(doc, nd->name ? nd->name : "");
+    for (uint32_t k = 0; k < nd->primitive_count; k++) {
+        uint32_t pi = nd->first_primitive + k;
+        const struct vt_primitive *pr = &m->prims[pi];
+        uint32_t stride = pr->layout.stride;
+        int vview = vt_gltf_add_view(doc, 0, p->vert_off[pi], pr->vertex_count * stride, stride,
+                                     VT_GLTF_ARRAY_BUFFER);
+        int iview = vt_gltf_add_view(doc, 0, p->idx_off[pi], pr->index_count * pr->index_size, 0,
+                                     VT_GLTF_ELEMENT_ARRAY_BUFFER);
+        for (uint32_t w = 0; w < vt_prim_runs(pr); w++) {
+            const struct vt_window win = vt_prim_run(pr, w);
+            uint64_t voff = (uint64_t)win.first_vertex * stride;
+            double mn[3] = {win.min[0], win.min[1], win.min[2]};
+            double mx[3] = {win.max[0], win.max[1], win.max[2]};
+            struct vt_gltf_attribute attrs[4];
+            size_t na = 0;
+            attrs[na++] = (struct vt_gltf_attribute){
+                "POSITION", vt_gltf_add_accessor(doc, &(struct vt_gltf_accessor_desc){
+                                                          .view = vview,
+                                                          .offset = voff,
+                                                          .component_type = VT_GLTF_FLOAT,
+                                                          .count = win.vertex_count,
+                                                          .type = "VEC3",
+                                                          .min = mn,
+                                                          .max = mx,
+                                                      })};
+            const struct {
+                const char *name;
+                int32_t off;
+                const char *type;
+            } more[] = {
+                {"NORMAL", pr->layout.normal_offset, "VEC3"},
+                {"TEXCOORD_0", pr->layout.texcoord_offset, "VEC2"},
+                {"COLOR_0", pr->layout.color_offset, "VEC3"},
+            };
+            for (size_t q = 0; q < VT_ARRAY_LEN(more); q++) {
+                if (more[q].off >= 0)
+                    attrs[na++] = (struct vt_gltf_attribute){
+                        more[q].name,
+                        vt_gltf_add_accessor(doc, &(struct vt_gltf_accessor_desc){
+                                                      .view = vview,
+                                                      .offset = voff + (uint64_t)more[q].off,
+                                                      .component_type = VT_GLTF_FLOAT,
+                                                      .count = win.vertex_count,
+                                                      .type = more[q].type,
+                                                  })};
+            }
+            int indices = vt_gltf_add_accessor(
+                doc, &(struct vt_gltf_accessor_desc){
+                         .view = iview,
+                         .offset = win.first_index * pr->index_size,
+                         .component_type =
+                             pr->index_size == 2 ? VT_GLTF_UNSIGNED_SHORT : VT_GLTF_UNSIGNED_INT,
+                         .count = win.index_count,
+                         .type = "SCALAR",
+                     });
+            vt_gltf_add_primitive(doc, mesh,
+                                  &(struct vt_gltf_primitive_desc){
+                                      .attributes = attrs,
+                                      .attribute_count = na,
+                                      .has_indices = true,
+                                      .indices = indices,
+                                      .has_material = true,
+                                      .material = (int)p->mat_index[pr->material],
+                                      .mode = (int)win.mode,
+                                  });
+        }
+    }
+    return mesh;
+}
+
+/* Repeat and clamp samplers (only those in use), the images (in the buffer for a .glb) and
+ * one texture per image. */
+static void add_textures(struct vt_gltf_doc *doc, const struct vt_model *m,
+                         const struct layout_plan *p, bool glb)
+{
+    int sampler_of[2] = {-1, -1}; /* repeat, clamp */
+    for (uint32_t t = 0; t < m->texture_count; t++)
+        sampler_of[m->textures[t].clamp] = 0;
+    for (int clamp = 0; clamp < 2; clamp++) {
+        if (sampler_of[clamp] < 0)
+            continue;
+        int wrap = clamp ? 33071 : 10497; /* CLAMP_TO_EDGE, REPEAT */
+        /* LINEAR, LINEAR_MIPMAP_LINEAR */
+        sampler_of[clamp] = vt_gltf_add_sampler(doc, 9729, 9987, wrap, wrap);
+    }
+    for (uint32_t t = 0; t < m->texture_count; t++) {
+        const struct vt_texture *tx = &m->textures[t];
+        int view = glb ? vt_gltf_add_view(doc, 0, p->img_off[t], p->img_len[t], 0, 0) : -1;
+        int img = vt_gltf_add_image(doc, tx->name ? tx->name : "", view,
+                                    tx->out_name ? tx->out_name : "", tx->mime ? tx->mime : "");
+        vt_gltf_add_texture(doc, sampler_of[tx->clamp], img);
+    }
+}
+
+static struct vt_gltf_doc *build_manifest(const struct vt_model *m, const struct layout_plan *p,
+                                          bool glb, const char *bin_uri)
+{
+    struct vt_gltf_doc *doc = vt_gltf_doc_create("Vitrine " VT_VERSION_STRING);
+    if (!doc)
+        return NULL;
+    cJSON *asset = cJSON_GetObjectItemCaseSensitive(vt_gltf_doc_root(doc), "asset");
 
     /* What the viewer and the API need without reading the buffers. */
     const struct vt_model_stats *s = &m->stats;
@@ -341,133 +389,26 @@ static cJSON *build_manifest(const struct vt_model *m, const struct layout_plan 
     }
     cJSON_AddNumberToObject(vx, "warnings_total", (double)m->warnings.total);
 
-    cJSON_AddNumberToObject(root, "scene", 0);
-    cJSON *scenes = cJSON_AddArrayToObject(root, "scenes");
-    cJSON *scene = cJSON_CreateObject();
-    cJSON_AddItemToArray(scenes, scene);
-    cJSON *scene_nodes = cJSON_AddArrayToObject(scene, "nodes");
-    cJSON *nodes = cJSON_AddArrayToObject(root, "nodes");
-    cJSON *meshes = cJSON_AddArrayToObject(root, "meshes");
-    cJSON *accs = cJSON_AddArrayToObject(root, "accessors");
-    cJSON *views = cJSON_AddArrayToObject(root, "bufferViews");
-    struct counts cnt = {0, 0, 0};
-
+    int scene = vt_gltf_add_scene(doc, NULL);
     for (uint32_t n = 0; n < m->node_count; n++) {
         const struct vt_node *nd = &m->nodes[n];
-        cJSON *node = cJSON_CreateObject();
-        add_str(node, "name", nd->name);
+        struct vt_gltf_node_desc node = {.name = nd->name ? nd->name : ""};
         if (nd->primitive_count) {
-            cJSON *mesh = cJSON_CreateObject();
-            add_str(mesh, "name", nd->name);
-            cJSON *prims = cJSON_AddArrayToObject(mesh, "primitives");
-            for (uint32_t k = 0; k < nd->primitive_count; k++) {
-                uint32_t pi = nd->first_primitive + k;
-                const struct vt_primitive *pr = &m->prims[pi];
-                int vview =
-                    add_view(views, &cnt, p->vert_off[pi], pr->vertex_count * pr->layout.stride,
-                             pr->layout.stride, GL_ARRAY_BUFFER);
-                int iview = add_view(views, &cnt, p->idx_off[pi], pr->index_count * pr->index_size,
-                                     0, GL_ELEMENT_ARRAY);
-                /* One glTF primitive per run: 16-bit index windows, strips (pack_indices and
-                 * vt_strip_triangles in indices.c). */
-                for (uint32_t w = 0; w < vt_prim_runs(pr); w++) {
-                    const struct vt_window run = vt_prim_run(pr, w), *win = &run;
-                    uint64_t voff = (uint64_t)win->first_vertex * pr->layout.stride;
-                    cJSON *prim = cJSON_CreateObject();
-                    cJSON *attrs = cJSON_AddObjectToObject(prim, "attributes");
-                    cJSON *pacc = NULL;
-                    int pa = add_accessor(accs, &cnt, vview, voff, GL_FLOAT, win->vertex_count,
-                                          "VEC3", &pacc);
-                    cJSON_AddItemToObject(pacc, "min", num_array(win->min, 3));
-                    cJSON_AddItemToObject(pacc, "max", num_array(win->max, 3));
-                    cJSON_AddNumberToObject(attrs, "POSITION", pa);
-                    struct {
-                        const char *name;
-                        int32_t off;
-                        const char *type;
-                    } attr[] = {
-                        {"NORMAL", pr->layout.normal_offset, "VEC3"},
-                        {"TEXCOORD_0", pr->layout.texcoord_offset, "VEC2"},
-                        {"COLOR_0", pr->layout.color_offset, "VEC3"},
-                    };
-                    for (size_t q = 0; q < VT_ARRAY_LEN(attr); q++) {
-                        if (attr[q].off >= 0)
-                            cJSON_AddNumberToObject(
-                                attrs, attr[q].name,
-                                add_accessor(accs, &cnt, vview, voff + (uint64_t)attr[q].off,
-                                             GL_FLOAT, win->vertex_count, attr[q].type, NULL));
-                    }
-                    cJSON_AddNumberToObject(
-                        prim, "indices",
-                        add_accessor(accs, &cnt, iview, win->first_index * pr->index_size,
-                                     pr->index_size == 2 ? GL_UNSIGNED_SHORT : GL_UNSIGNED_INT,
-                                     win->index_count, "SCALAR", NULL));
-                    cJSON_AddNumberToObject(prim, "material", p->mat_index[pr->material]);
-                    cJSON_AddNumberToObject(prim, "mode", win->mode);
-                    cJSON_AddItemToArray(prims, prim);
-                }
-            }
-            cJSON_AddNumberToObject(node, "mesh", cnt.meshes++);
-            cJSON_AddItemToArray(meshes, mesh);
+            node.has_mesh = true;
+            node.mesh = add_node_mesh(doc, m, p, nd);
         }
-        cJSON_AddItemToArray(scene_nodes, cJSON_CreateNumber(n));
-        cJSON_AddItemToArray(nodes, node);
+        vt_gltf_add_root(doc, scene, vt_gltf_add_node(doc, &node));
     }
-
     bool uses_transform = false;
-    cJSON *mats = cJSON_AddArrayToObject(root, "materials");
     for (uint32_t i = 0; i < m->material_count; i++) {
         if (p->mat_index[i] != UINT32_MAX)
-            cJSON_AddItemToArray(mats, material_json(m, i, &uses_transform));
+            add_material(doc, m, i, &uses_transform);
     }
-    if (m->texture_count) {
-        cJSON *samplers = cJSON_AddArrayToObject(root, "samplers");
-        int sampler_of[2] = {-1, -1}; /* repeat, clamp: only those in use */
-        for (uint32_t t = 0; t < m->texture_count; t++)
-            sampler_of[m->textures[t].clamp] = 0;
-        for (int clamp = 0; clamp < 2; clamp++) {
-            if (sampler_of[clamp] < 0)
-                continue;
-            sampler_of[clamp] = clamp && sampler_of[0] >= 0 ? 1 : 0;
-            cJSON *sm = cJSON_CreateObject();
-            cJSON_AddNumberToObject(sm, "magFilter", 9729); /* LINEAR */
-            cJSON_AddNumberToObject(sm, "minFilter", 9987); /* LINEAR_MIPMAP_LINEAR */
-            cJSON_AddNumberToObject(sm, "wrapS", clamp ? 33071 : 10497);
-            cJSON_AddNumberToObject(sm, "wrapT", clamp ? 33071 : 10497);
-            cJSON_AddItemToArray(samplers, sm);
-        }
-        cJSON *images = cJSON_AddArrayToObject(root, "images");
-        cJSON *textures = cJSON_AddArrayToObject(root, "textures");
-        for (uint32_t t = 0; t < m->texture_count; t++) {
-            const struct vt_texture *tx = &m->textures[t];
-            cJSON *img = cJSON_CreateObject();
-            add_str(img, "name", tx->name);
-            if (glb) {
-                cJSON_AddNumberToObject(img, "bufferView",
-                                        add_view(views, &cnt, p->img_off[t], p->img_len[t], 0, 0));
-                add_str(img, "mimeType", tx->mime);
-            } else {
-                add_str(img, "uri", tx->out_name);
-                add_str(img, "mimeType", tx->mime);
-            }
-            cJSON_AddItemToArray(images, img);
-            cJSON *tex = cJSON_CreateObject();
-            cJSON_AddNumberToObject(tex, "sampler", sampler_of[tx->clamp]);
-            cJSON_AddNumberToObject(tex, "source", t);
-            cJSON_AddItemToArray(textures, tex);
-        }
-    }
-    if (uses_transform) {
-        cJSON *used = cJSON_AddArrayToObject(root, "extensionsUsed");
-        cJSON_AddItemToArray(used, cJSON_CreateString("KHR_texture_transform"));
-    }
-    cJSON *buffers = cJSON_AddArrayToObject(root, "buffers");
-    cJSON *buf = cJSON_CreateObject();
-    cJSON_AddNumberToObject(buf, "byteLength", (double)p->total);
-    if (!glb)
-        add_str(buf, "uri", bin_uri);
-    cJSON_AddItemToArray(buffers, buf);
-    return root;
+    add_textures(doc, m, p, glb);
+    if (uses_transform)
+        vt_gltf_use_extension(doc, "KHR_texture_transform", false);
+    vt_gltf_add_buffer(doc, glb ? NULL : bin_uri, p->total);
+    return doc;
 }
 
 /* ---- writing ---- */
@@ -589,38 +530,35 @@ static bool ensure_dir(const char *dir, struct vt_error *err)
 }
 
 /* The manifest as a cJSON tree (what model.gltf holds), for the readers below. */
-static cJSON *manifest_tree(const struct vt_model *model, struct vt_error *err)
+static struct vt_gltf_doc *manifest_tree(const struct vt_model *model, struct vt_error *err)
 {
     if (!model) {
         vt_fail(err, VT_ERR_INVALID, NULL, 0, 0, "no model");
         return NULL;
     }
     struct layout_plan p;
-    cJSON *root =
+    struct vt_gltf_doc *doc =
         plan(model, false, NULL, &p) ? build_manifest(model, &p, false, "model.bin") : NULL;
     plan_free(&p);
-    if (!root)
+    if (!doc)
         vt_fail_nomem(err);
-    return root;
+    return doc;
 }
 
 char *vt_gltf_manifest(const struct vt_model *model, struct vt_error *err)
 {
-    cJSON *root = manifest_tree(model, err);
-    if (!root)
-        return NULL;
-    char *s = cJSON_PrintUnformatted(root);
-    cJSON_Delete(root);
-    if (!s)
-        vt_fail_nomem(err);
+    struct vt_gltf_doc *doc = manifest_tree(model, err);
+    char *s = doc ? vt_gltf_doc_print(doc, NULL, err) : NULL;
+    vt_gltf_doc_destroy(doc);
     return s;
 }
 
 char *vt_model_summary(const struct vt_model *model, struct vt_error *err)
 {
-    cJSON *root = manifest_tree(model, err);
-    if (!root)
+    struct vt_gltf_doc *doc = manifest_tree(model, err);
+    if (!doc)
         return NULL;
+    cJSON *root = vt_gltf_doc_root(doc);
     cJSON *vx = cJSON_DetachItemFromObject(cJSON_GetObjectItem(root, "asset"), "extras");
     cJSON *summary = cJSON_DetachItemFromObject(vx, "vitrine");
     cJSON_Delete(vx);
@@ -642,7 +580,7 @@ char *vt_model_summary(const struct vt_model *model, struct vt_error *err)
     }
     char *s = summary && mats && texs ? cJSON_Print(summary) : NULL;
     cJSON_Delete(summary);
-    cJSON_Delete(root);
+    vt_gltf_doc_destroy(doc);
     if (!s)
         vt_fail_nomem(err);
     return s;
@@ -661,7 +599,7 @@ enum vt_status vt_gltf_write(const struct vt_model *m, const char *dir, enum vt_
     size_t *img_sizes = calloc(m->texture_count + 1, sizeof *img_sizes);
     struct layout_plan p;
     memset(&p, 0, sizeof p);
-    cJSON *root = NULL;
+    struct vt_gltf_doc *doc = NULL;
     char *json = NULL;
     if (!imgs || !img_sizes) {
         st = vt_fail_nomem(err);
@@ -676,8 +614,8 @@ enum vt_status vt_gltf_write(const struct vt_model *m, const char *dir, enum vt_
         st = vt_fail_nomem(err);
         goto done;
     }
-    root = build_manifest(m, &p, glb, "model.bin");
-    json = root ? cJSON_PrintUnformatted(root) : NULL;
+    doc = build_manifest(m, &p, glb, "model.bin");
+    json = doc ? vt_gltf_doc_print(doc, NULL, NULL) : NULL;
     if (!json) {
         st = vt_fail_nomem(err);
         goto done;
@@ -751,7 +689,7 @@ done:
     free(imgs);
     free(img_sizes);
     plan_free(&p);
-    cJSON_Delete(root);
+    vt_gltf_doc_destroy(doc);
     free(json);
     return st;
 }

@@ -154,19 +154,21 @@ char *vt_gltf_doc_print(struct vt_gltf_doc *doc, const char *const *order, struc
         vt_fail_nomem(err);
         return NULL;
     }
-    /* Relinked in order: the named members, then the rest as they were made. */
-    cJSON *sorted = cJSON_CreateObject(), *e;
-    if (!sorted) {
+    /* Relinked in order, in place (the root stays the caller's): the named members, then the
+     * rest as they were made. */
+    cJSON *held = cJSON_CreateArray(), *e;
+    if (!held) {
         vt_fail_nomem(err);
         return NULL;
     }
     for (const char *const *k = order ? order : default_order; *k; k++)
         if ((e = cJSON_DetachItemFromObjectCaseSensitive(doc->root, *k)))
-            cJSON_AddItemToArray(sorted, e);
+            cJSON_AddItemToArray(held, e);
     while ((e = doc->root->child))
-        cJSON_AddItemToArray(sorted, cJSON_DetachItemViaPointer(doc->root, e));
-    cJSON_Delete(doc->root);
-    doc->root = sorted;
+        cJSON_AddItemToArray(held, cJSON_DetachItemViaPointer(doc->root, e));
+    while ((e = held->child))
+        cJSON_AddItemToArray(doc->root, cJSON_DetachItemViaPointer(held, e));
+    cJSON_Delete(held);
     for (int a = 0; a < VT_GLTF_ARRAY_COUNT; a++) {
         struct list *l = &doc->l[a];
         cJSON *arr = cJSON_GetObjectItemCaseSensitive(doc->root, array_key[a]);

@@ -5,6 +5,7 @@
  * are unit length and point out; round shapes are polygons inscribed in their circle, so a part
  * never pokes past the size it was given. */
 #include "internal.h"
+#include "vitrine/gltf.h"
 
 #include <cjson/cJSON.h>
 #include <errno.h>
@@ -856,12 +857,67 @@ void vt_primitive_destroy(struct vt_primitive_mesh *p)
 
 /* ---- glTF ---------------------------------------------------------------------------------- */
 
-static cJSON *floats(const double *v, int n)
+/* The document's members in the order the primitive API has always written them. */
+static const char *const gltf_order[] = {"asset",   "scene",       "scenes",    "nodes",
+                                         "meshes",  "bufferViews", "accessors", "materials",
+                                         "buffers", NULL};
+
+/* One node, one mesh of one indexed triangle primitive, one material. */
+static void build_gltf(struct vt_gltf_doc *doc, const struct vt_primitive_mesh *p,
+                       const char *bin_uri, size_t vbytes, size_t ibytes, size_t total, bool wide)
 {
-    cJSON *a = cJSON_CreateArray();
-    for (int i = 0; a && i < n; i++)
-        cJSON_AddItemToArray(a, cJSON_CreateNumber(v[i]));
-    return a;
+    int buf = vt_gltf_add_buffer(doc, bin_uri, total);
+    int vview = vt_gltf_add_view(doc, buf, 0, vbytes, 32, VT_GLTF_ARRAY_BUFFER);
+    int iview = vt_gltf_add_view(doc, buf, vbytes, ibytes, 0, VT_GLTF_ELEMENT_ARRAY_BUFFER);
+    double mn[3], mx[3];
+    vt_gltf_float_bounds(p->v, p->nv, 8 * sizeof *p->v, 3, mn, mx);
+    static const struct {
+        const char *name;
+        size_t offset;
+        const char *type;
+    } vattrs[3] = {{"POSITION", 0, "VEC3"}, {"NORMAL", 12, "VEC3"}, {"TEXCOORD_0", 24, "VEC2"}};
+    struct vt_gltf_attribute attrs[3];
+    for (int i = 0; i < 3; i++)
+        attrs[i] = (struct vt_gltf_attribute){
+            vattrs[i].name, vt_gltf_add_accessor(doc, &(struct vt_gltf_accessor_desc){
+                                                          .view = vview,
+                                                          .offset = vattrs[i].offset,
+                                                          .component_type = VT_GLTF_FLOAT,
+                                                          .count = p->nv,
+                                                          .type = vattrs[i].type,
+                                                          .min = i == 0 ? mn : NULL,
+                                                          .max = i == 0 ? mx : NULL,
+                                                      })};
+    int indices = vt_gltf_add_accessor(
+        doc, &(struct vt_gltf_accessor_desc){
+                 .view = iview,
+                 .component_type = wide ? VT_GLTF_UNSIGNED_INT : VT_GLTF_UNSIGNED_SHORT,
+                 .count = p->nt * 3,
+                 .type = "SCALAR",
+             });
+    int material =
+        vt_gltf_add_material(doc, &(struct vt_gltf_material_desc){
+                                      .name = p->type,
+                                      .base_color = {p->color[0], p->color[1], p->color[2], 1},
+                                      .metallic = 0,
+                                      .roughness = 0.8,
+                                      .sides = p->flat ? VT_GLTF_SIDES_TWO : VT_GLTF_SIDES_UNSAID,
+                                  });
+    int mesh = vt_gltf_add_mesh(doc, p->type);
+    vt_gltf_add_primitive(doc, mesh,
+                          &(struct vt_gltf_primitive_desc){
+                              .attributes = attrs,
+                              .attribute_count = 3,
+                              .has_indices = true,
+                              .indices = indices,
+                              .has_material = true,
+                              .material = material,
+                              .mode = 4,
+                          });
+    int scene = vt_gltf_add_scene(doc, NULL);
+    vt_gltf_add_root(doc, scene,
+                     vt_gltf_add_node(doc, &(struct vt_gltf_node_desc){
+                                               .name = p->type, .has_mesh = true, .mesh = mesh}));
 }
 
 enum vt_status vt_primitive_gltf(const struct vt_primitive_mesh *p, const char *bin_uri,
@@ -876,12 +932,6 @@ enum vt_status vt_primitive_gltf(const struct vt_primitive_mesh *p, const char *
     if (!b)
         return vt_fail_nomem(err);
     memcpy(b, p->v, vbytes);
-    double mn[3] = {INFINITY, INFINITY, INFINITY}, mx[3] = {-INFINITY, -INFINITY, -INFINITY};
-    for (size_t i = 0; i < p->nv; i++)
-        for (int k = 0; k < 3; k++) {
-            mn[k] = fmin(mn[k], p->v[i * 8 + k]);
-            mx[k] = fmax(mx[k], p->v[i * 8 + k]);
-        }
     for (size_t i = 0; i < p->nt * 3; i++) {
         if (wide) {
             memcpy(b + vbytes + i * 4, &p->ix[i], 4);
@@ -890,58 +940,10 @@ enum vt_status vt_primitive_gltf(const struct vt_primitive_mesh *p, const char *
             memcpy(b + vbytes + i * 2, &v, 2);
         }
     }
-    char doc[1024];
-    snprintf(
-        doc, sizeof doc,
-        "{\"asset\":{\"version\":\"2.0\",\"generator\":\"Vitrine " VT_VERSION_STRING "\"},"
-        "\"scene\":0,\"scenes\":[{\"nodes\":[0]}],\"nodes\":[{\"name\":\"%s\",\"mesh\":0}],"
-        "\"meshes\":[{\"name\":\"%s\",\"primitives\":[{\"attributes\":{\"POSITION\":0,"
-        "\"NORMAL\":1,\"TEXCOORD_0\":2},\"indices\":3,\"material\":0,\"mode\":4}]}],"
-        "\"bufferViews\":[{\"buffer\":0,\"byteLength\":%zu,\"byteStride\":32,\"target\":34962},"
-        "{\"buffer\":0,\"byteOffset\":%zu,\"byteLength\":%zu,\"target\":34963}]}",
-        p->type, p->type, vbytes, vbytes, ibytes);
-    cJSON *root = cJSON_Parse(doc);
-    cJSON *acc = cJSON_AddArrayToObject(root, "accessors");
-    static const struct {
-        size_t offset;
-        const char *type;
-    } attrs[3] = {{0, "VEC3"}, {12, "VEC3"}, {24, "VEC2"}};
-    for (int i = 0; acc && i < 3; i++) {
-        cJSON *x = cJSON_CreateObject();
-        cJSON_AddNumberToObject(x, "bufferView", 0);
-        if (attrs[i].offset)
-            cJSON_AddNumberToObject(x, "byteOffset", (double)attrs[i].offset);
-        cJSON_AddNumberToObject(x, "componentType", 5126);
-        cJSON_AddNumberToObject(x, "count", (double)p->nv);
-        cJSON_AddStringToObject(x, "type", attrs[i].type);
-        if (i == 0) {
-            cJSON_AddItemToObject(x, "min", floats(mn, 3));
-            cJSON_AddItemToObject(x, "max", floats(mx, 3));
-        }
-        cJSON_AddItemToArray(acc, x);
-    }
-    cJSON *ia = cJSON_CreateObject();
-    cJSON_AddNumberToObject(ia, "bufferView", 1);
-    cJSON_AddNumberToObject(ia, "componentType", wide ? 5125 : 5123);
-    cJSON_AddNumberToObject(ia, "count", (double)(p->nt * 3));
-    cJSON_AddStringToObject(ia, "type", "SCALAR");
-    cJSON_AddItemToArray(acc, ia);
-    cJSON *mats = cJSON_AddArrayToObject(root, "materials");
-    cJSON *m = cJSON_CreateObject();
-    cJSON_AddStringToObject(m, "name", p->type);
-    cJSON *pbr = cJSON_AddObjectToObject(m, "pbrMetallicRoughness");
-    double base[4] = {p->color[0], p->color[1], p->color[2], 1};
-    cJSON_AddItemToObject(pbr, "baseColorFactor", floats(base, 4));
-    cJSON_AddNumberToObject(pbr, "metallicFactor", 0);
-    cJSON_AddNumberToObject(pbr, "roughnessFactor", 0.8);
-    if (p->flat)
-        cJSON_AddTrueToObject(m, "doubleSided");
-    cJSON_AddItemToArray(mats, m);
-    cJSON *bufs = cJSON_AddArrayToObject(root, "buffers");
-    cJSON *bo = cJSON_CreateObject();
-    cJSON_AddNumberToObject(bo, "byteLength", (double)total);
-    cJSON_AddStringToObject(bo, "uri", bin_uri);
-    cJSON_AddItemToArray(bufs, bo);
+    struct vt_gltf_doc *doc = vt_gltf_doc_create("Vitrine " VT_VERSION_STRING);
+    cJSON *root = vt_gltf_doc_root(doc);
+    if (doc)
+        build_gltf(doc, p, bin_uri, vbytes, ibytes, total, wide);
     cJSON *extras = cJSON_AddObjectToObject(cJSON_GetObjectItem(root, "asset"), "extras");
     cJSON *vx = cJSON_AddObjectToObject(extras, "vitrine");
     cJSON_AddStringToObject(vx, "primitive", p->type);
@@ -951,8 +953,8 @@ enum vt_status vt_primitive_gltf(const struct vt_primitive_mesh *p, const char *
         cJSON_AddStringToObject(vx, "params", vt_primitive_query(p));
     cJSON_AddNumberToObject(vx, "vertices", (double)p->nv);
     cJSON_AddNumberToObject(vx, "triangles", (double)p->nt);
-    char *text = root ? cJSON_PrintUnformatted(root) : NULL;
-    cJSON_Delete(root);
+    char *text = doc ? vt_gltf_doc_print(doc, gltf_order, NULL) : NULL;
+    vt_gltf_doc_destroy(doc);
     if (!text) {
         free(b);
         return vt_fail_nomem(err);

@@ -11,6 +11,7 @@
 #include "shaders.h" /* the shaders/ files, embedded at build time */
 
 #include <vitrine/error.h> /* vt_fail */
+#include <vitrine/gltf.h>  /* the document and its checked accessors */
 #include <vitrine/image.h> /* the textures decoded as libvitrine decodes them; PNG out */
 
 #include <EGL/egl.h>
@@ -355,13 +356,10 @@ struct loader {
     const char *path; /* the .gltf, for messages */
     int dir;          /* its directory */
     char dir_path[4096];
-    char fs_root[4096]; /* "": URIs stay under dir; else they may go up ("..") within it */
-    cJSON *root;
-    const cJSON *buffers_json;
-    /* The arrays looked up by index, as pointer arrays: cJSON's lists are walked from the
-     * start on every cJSON_GetArrayItem, which made big files quadratic. */
-    const cJSON **accessors, **views, **nodes;
-    size_t naccessors, nviews, nnodes, nmeshes;
+    char fs_root[4096];      /* "": URIs stay under dir; else they may go up ("..") within it */
+    struct vt_gltf_doc *doc; /* its arrays indexed (vitrine/gltf.h) */
+    cJSON *root;             /* doc's tree */
+    size_t nnodes, nmeshes;
     struct file_map *buffers;
     size_t nbuffers;
     struct vt_error *err;
@@ -379,25 +377,15 @@ static enum vt_status bad(struct loader *ld, const char *fmt, ...)
     return vt_fail(ld->err, VT_ERR_PARSE, ld->path, 0, 0, "%s", msg);
 }
 
-/* The elements of a JSON array (NULL-terminated; none for a non-array); NULL when out of
- * memory. */
-static const cJSON **index_array(const cJSON *arr, size_t *n)
+/* A document check's failure as ours: the .gltf's path, then where in it (the JSON path). */
+static enum vt_status doc_bad(struct loader *ld, const struct vt_error *e)
 {
-    *n = cJSON_IsArray(arr) ? (size_t)cJSON_GetArraySize(arr) : 0;
-    const cJSON **out = calloc(*n + 1, sizeof *out);
-    if (out && *n) {
-        size_t i = 0;
-        const cJSON *v;
-        cJSON_ArrayForEach(v, arr)
-            out[i++] = v;
-    }
-    return out;
-}
-
-/* Element i of an index array, NULL when i is out of range. */
-static const cJSON *element(const cJSON **arr, size_t n, long long i)
-{
-    return i >= 0 && (unsigned long long)i < n ? arr[i] : NULL;
+    if (e->status != VT_ERR_PARSE)
+        return vt_fail(ld->err, e->status, e->file[0] ? e->file : NULL, e->line, e->column, "%s",
+                       e->message);
+    if (!e->file[0])
+        return bad(ld, "%s", e->message);
+    return bad(ld, "%s: %s", e->file, e->message);
 }
 
 /* A JSON number as a non-negative index, -1 when it is not one (or too large to be one). */
@@ -412,13 +400,7 @@ static long long index_of(const cJSON *v)
 /* A non-negative integer member (def when absent); -1 when present but not one. */
 static long long int_of(const cJSON *o, const char *key, long long def)
 {
-    const cJSON *v = cJSON_GetObjectItemCaseSensitive(o, key);
-    if (!v)
-        return def;
-    if (!cJSON_IsNumber(v) || v->valuedouble < 0 || v->valuedouble > 9007199254740991.0 ||
-        v->valuedouble != floor(v->valuedouble))
-        return -1;
-    return (long long)v->valuedouble;
+    return (long long)vt_gltf_int(o, key, def);
 }
 
 /* n finite numbers of the array member key into out; false (out untouched) when absent or bad. */
@@ -501,116 +483,44 @@ static enum vt_status map_file(struct loader *ld, const char *uri, struct file_m
     return VT_OK;
 }
 
-/* bufferView i: its bytes, checked against its buffer. */
-static enum vt_status view_bytes(struct loader *ld, long long i, const uint8_t **p, size_t *n,
-                                 size_t *stride)
+/* The bytes of a checked view (vt_gltf_read_view: within its buffer's byteLength, which
+ * load() checked the mapped file holds). */
+static const uint8_t *view_data(const struct loader *ld, const struct vt_gltf_view *v)
 {
-    const cJSON *v = element(ld->views, ld->nviews, i);
-    if (!cJSON_IsObject(v))
-        return bad(ld, "bufferView %lld does not exist", i);
-    long long b = int_of(v, "buffer", -1), off = int_of(v, "byteOffset", 0),
-              len = int_of(v, "byteLength", -1), st = int_of(v, "byteStride", 0);
-    if (b < 0 || (size_t)b >= ld->nbuffers || off < 0 || len < 0 || st < 0 ||
-        (st && (st < 4 || st > 252 || st % 4)))
-        return bad(ld, "bufferView %lld is malformed", i);
-    const struct file_map *m = &ld->buffers[b];
-    if ((unsigned long long)off > m->size || (unsigned long long)len > m->size - (size_t)off)
-        return bad(ld, "bufferView %lld runs past the end of buffer %lld (%zu bytes)", i, b,
-                   m->size);
-    *p = (const uint8_t *)m->data + off;
-    *n = (size_t)len;
-    if (stride)
-        *stride = (size_t)st;
+    return (const uint8_t *)ld->buffers[v->buffer].data + v->offset;
+}
+
+/* bufferView i: its bytes, checked against its buffer. */
+static enum vt_status view_bytes(struct loader *ld, long long i, const uint8_t **p, size_t *n)
+{
+    struct vt_gltf_view v;
+    struct vt_error e = {0};
+    if (vt_gltf_read_view(ld->doc, i, &v, &e) != VT_OK)
+        return doc_bad(ld, &e);
+    *p = view_data(ld, &v);
+    *n = (size_t)v.length;
     return VT_OK;
 }
 
-struct accessor {
-    long long view;
-    size_t offset, count, stride, elem;
-    int comps;
-    GLenum type;
-    bool normalized;
-    double min[3], max[3];
-    bool has_bounds;
-};
-
-static int components(const char *type)
+/* Accessor i, checked: every element lies inside its bufferView, itself inside its buffer. */
+static enum vt_status accessor(struct loader *ld, long long i, struct vt_gltf_accessor *a)
 {
-    static const char *names[] = {"SCALAR", "VEC2", "VEC3", "VEC4"};
-    for (int i = 0; i < 4; i++)
-        if (type && !strcmp(type, names[i]))
-            return i + 1;
-    return 0;
-}
-
-static size_t component_bytes(long long t)
-{
-    switch (t) {
-    case GL_BYTE:
-    case GL_UNSIGNED_BYTE: return 1;
-    case GL_SHORT:
-    case GL_UNSIGNED_SHORT: return 2;
-    case GL_UNSIGNED_INT:
-    case GL_FLOAT: return 4;
-    default: return 0;
-    }
-}
-
-/* Accessor i, checked: every element lies inside its bufferView. */
-static enum vt_status accessor(struct loader *ld, long long i, struct accessor *a)
-{
-    const cJSON *o = element(ld->accessors, ld->naccessors, i);
-    if (!cJSON_IsObject(o))
-        return bad(ld, "accessor %lld does not exist", i);
-    memset(a, 0, sizeof *a);
-    if (cJSON_GetObjectItemCaseSensitive(o, "sparse"))
-        return bad(ld, "accessor %lld is sparse (not supported)", i);
-    a->view = int_of(o, "bufferView", -2);
-    long long off = int_of(o, "byteOffset", 0), count = int_of(o, "count", -1);
-    long long ct = int_of(o, "componentType", -1);
-    a->comps = components(cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(o, "type")));
-    size_t cb = component_bytes(ct);
-    if (a->view == -2)
-        return bad(ld, "accessor %lld has no bufferView (not supported)", i);
-    if (a->view < 0 || off < 0 || count < 1 || !cb || !a->comps)
-        return bad(ld, "accessor %lld is malformed", i);
-    const uint8_t *p;
-    size_t n, stride;
-    enum vt_status st = view_bytes(ld, a->view, &p, &n, &stride);
-    if (st != VT_OK)
-        return st;
-    a->type = (GLenum)ct;
-    a->normalized = cJSON_IsTrue(cJSON_GetObjectItemCaseSensitive(o, "normalized"));
-    a->elem = cb * (size_t)a->comps;
-    a->stride = stride ? stride : a->elem;
-    a->offset = (size_t)off;
-    a->count = (size_t)count;
-    if (a->stride < a->elem || a->offset % cb)
-        return bad(ld, "accessor %lld: stride or offset does not fit its elements", i);
-    /* Last byte read: offset + (count - 1) * stride + elem, all within the view. */
-    if (a->offset > n || (a->count - 1) > (n - a->offset) / a->stride ||
-        (a->count - 1) * a->stride + a->elem > n - a->offset)
-        return bad(ld, "accessor %lld (%zu elements) runs past the end of bufferView %lld", i,
-                   a->count, a->view);
-    if (a->comps == 3)
-        a->has_bounds = numbers_of(o, "min", a->min, 3) && numbers_of(o, "max", a->max, 3);
+    struct vt_error e = {0};
+    if (vt_gltf_read_accessor(ld->doc, i, a, &e) != VT_OK)
+        return doc_bad(ld, &e);
     return VT_OK;
 }
 
 /* Every index below vertices, or the fixed primitive-restart value of its type. */
-static bool indices_ok(struct loader *ld, const struct accessor *a, size_t vertices)
+static bool indices_ok(const struct loader *ld, const struct vt_gltf_accessor *a, size_t vertices)
 {
-    const uint8_t *p;
-    size_t n;
-    if (view_bytes(ld, a->view, &p, &n, NULL) != VT_OK)
-        return false;
-    p += a->offset;
+    const uint8_t *p = view_data(ld, &a->v) + a->offset;
     size_t count = a->count, bad_at = SIZE_MAX;
-    if (a->type == GL_UNSIGNED_BYTE) {
+    if (a->component_type == GL_UNSIGNED_BYTE) {
         for (size_t i = 0; i < count && bad_at == SIZE_MAX; i++)
             if (p[i * a->stride] >= vertices && p[i * a->stride] != 0xff)
                 bad_at = i;
-    } else if (a->type == GL_UNSIGNED_SHORT) {
+    } else if (a->component_type == GL_UNSIGNED_SHORT) {
         for (size_t i = 0; i < count; i++) {
             uint16_t v;
             memcpy(&v, p + i * a->stride, 2);
@@ -639,7 +549,7 @@ static GLuint view_buffer(struct loader *ld, struct vtr_scene *s, long long view
         return s->buffers[view];
     const uint8_t *p;
     size_t n;
-    *st = view_bytes(ld, view, &p, &n, NULL);
+    *st = view_bytes(ld, view, &p, &n);
     if (*st != VT_OK)
         return 0;
     GLuint b;
@@ -661,16 +571,16 @@ static GLuint view_buffer(struct loader *ld, struct vtr_scene *s, long long view
 /* Sets attribute loc from accessor index idx (of at least vertices elements). */
 static enum vt_status attribute(struct loader *ld, struct vtr_scene *s, GLuint loc, long long idx,
                                 size_t vertices, const char *name, bool vec3_float,
-                                struct accessor *out)
+                                struct vt_gltf_accessor *out)
 {
-    struct accessor a;
+    struct vt_gltf_accessor a;
     enum vt_status st = accessor(ld, idx, &a);
     if (st != VT_OK)
         return st;
-    bool ok = vec3_float
-                  ? a.type == GL_FLOAT && a.comps == 3
-                  : (a.type == GL_FLOAT ||
-                     (a.normalized && (a.type == GL_UNSIGNED_BYTE || a.type == GL_UNSIGNED_SHORT)));
+    bool ok = vec3_float ? a.component_type == GL_FLOAT && a.components == 3
+                         : (a.component_type == GL_FLOAT ||
+                            (a.normalized && (a.component_type == GL_UNSIGNED_BYTE ||
+                                              a.component_type == GL_UNSIGNED_SHORT)));
     if (!ok)
         return bad(ld, "accessor %lld: a %s of this component type is not supported", idx, name);
     if (vertices && a.count < vertices)
@@ -681,7 +591,7 @@ static enum vt_status attribute(struct loader *ld, struct vtr_scene *s, GLuint l
         return st;
     glBindBuffer(GL_ARRAY_BUFFER, b);
     glEnableVertexAttribArray(loc);
-    glVertexAttribPointer(loc, a.comps, a.type, a.normalized, (GLsizei)a.stride,
+    glVertexAttribPointer(loc, a.components, a.component_type, a.normalized, (GLsizei)a.stride,
                           (const void *)(uintptr_t)a.offset);
     if (out)
         *out = a;
@@ -689,19 +599,19 @@ static enum vt_status attribute(struct loader *ld, struct vtr_scene *s, GLuint l
 }
 
 static enum vt_status load_primitive(struct loader *ld, struct vtr_scene *s, const cJSON *p,
-                                     struct prim *out, long long mesh)
+                                     struct prim *out, long long mesh, long long index)
 {
-    const cJSON *attrs = cJSON_GetObjectItemCaseSensitive(p, "attributes");
-    long long pos = int_of(attrs, "POSITION", -1);
-    long long mode = int_of(p, "mode", 4);
+    struct vt_gltf_primitive gp;
+    struct vt_error e = {0};
+    if (vt_gltf_read_primitive(ld->doc, p, mesh, index, &gp, &e) != VT_OK)
+        return doc_bad(ld, &e);
+    long long pos = vt_gltf_attribute(&gp, "POSITION");
     if (pos < 0)
         return bad(ld, "mesh %lld has a primitive without POSITION", mesh);
-    if (mode < 0 || mode > 6)
-        return bad(ld, "mesh %lld: primitive mode %lld is not a glTF mode", mesh, mode);
     glGenVertexArrays(1, &out->vao);
     glBindVertexArray(out->vao);
-    out->mode = (GLenum)mode;
-    struct accessor a;
+    out->mode = (GLenum)gp.mode;
+    struct vt_gltf_accessor a;
     enum vt_status st = attribute(ld, s, 0, pos, 0, "POSITION", true, &a);
     if (st != VT_OK)
         return st;
@@ -711,39 +621,39 @@ static enum vt_status load_primitive(struct loader *ld, struct vtr_scene *s, con
         for (int i = 0; i < 3; i++)
             out->center[i] = (a.min[i] + a.max[i]) / 2;
     }
-    long long nrm = int_of(attrs, "NORMAL", -2), uv = int_of(attrs, "TEXCOORD_0", -2),
-              col = int_of(attrs, "COLOR_0", -2);
-    if (nrm != -2) {
+    long long nrm = vt_gltf_attribute(&gp, "NORMAL"), uv = vt_gltf_attribute(&gp, "TEXCOORD_0"),
+              col = vt_gltf_attribute(&gp, "COLOR_0");
+    if (nrm >= 0) {
         if ((st = attribute(ld, s, 1, nrm, vertices, "NORMAL", true, NULL)) != VT_OK)
             return st;
         out->has_normals = true;
     }
-    if (uv != -2) {
-        struct accessor t;
+    if (uv >= 0) {
+        struct vt_gltf_accessor t;
         if ((st = attribute(ld, s, 2, uv, vertices, "TEXCOORD_0", false, &t)) != VT_OK)
             return st;
-        if (t.comps != 2)
+        if (t.components != 2)
             return bad(ld, "accessor %lld: TEXCOORD_0 is not VEC2", uv);
         out->has_uv = true;
     }
-    if (col != -2) {
-        struct accessor c;
+    if (col >= 0) {
+        struct vt_gltf_accessor c;
         if ((st = attribute(ld, s, 3, col, vertices, "COLOR_0", false, &c)) != VT_OK)
             return st;
-        if (c.comps < 3)
+        if (c.components < 3)
             return bad(ld, "accessor %lld: COLOR_0 is not VEC3 or VEC4", col);
     }
-    long long idx = int_of(p, "indices", -2);
-    if (idx == -2) {
+    long long idx = gp.indices;
+    if (idx < 0) {
         out->count = (GLsizei)(vertices > INT32_MAX ? INT32_MAX : vertices);
     } else {
-        struct accessor ia;
+        struct vt_gltf_accessor ia;
         if ((st = accessor(ld, idx, &ia)) != VT_OK)
             return st;
-        if (ia.comps != 1 ||
-            (ia.type != GL_UNSIGNED_BYTE && ia.type != GL_UNSIGNED_SHORT &&
-             ia.type != GL_UNSIGNED_INT) ||
-            ia.stride != ia.elem)
+        if (ia.components != 1 ||
+            (ia.component_type != GL_UNSIGNED_BYTE && ia.component_type != GL_UNSIGNED_SHORT &&
+             ia.component_type != GL_UNSIGNED_INT) ||
+            ia.stride != ia.element_size)
             return bad(ld, "accessor %lld: indices must be tightly packed unsigned integers", idx);
         if (ia.count > INT32_MAX)
             return bad(ld, "accessor %lld: too many indices", idx);
@@ -753,14 +663,11 @@ static enum vt_status load_primitive(struct loader *ld, struct vtr_scene *s, con
         if (!b)
             return st;
         glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, b);
-        out->index_type = ia.type;
+        out->index_type = ia.component_type;
         out->index_offset = ia.offset;
         out->count = (GLsizei)ia.count;
     }
-    long long mat = int_of(p, "material", -2);
-    if (mat != -2 && (mat < 0 || (size_t)mat >= s->nmaterials))
-        return bad(ld, "mesh %lld: material %lld does not exist", mesh, mat);
-    out->material = mat == -2 ? -1 : (int)mat;
+    out->material = (int)gp.material; /* -1: none; checked against the materials */
     glBindVertexArray(0);
     return VT_OK;
 }
@@ -926,7 +833,7 @@ static void load_texture(struct loader *ld, struct vtr_scene *s, size_t i, const
         bytes = m.data;
         n = m.size;
     } else if (!uri && view >= 0) {
-        view_bytes(ld, view, &bytes, &n, NULL);
+        view_bytes(ld, view, &bytes, &n);
     }
     ld->err = keep;
     struct texture *tx = &s->textures[i];
@@ -1014,18 +921,15 @@ static float *instance_floats(struct loader *ld, const cJSON *attrs, const char 
     long long idx = int_of(attrs, name, -2);
     if (idx == -2)
         return NULL;
-    struct accessor a;
+    struct vt_gltf_accessor a;
     if ((*st = accessor(ld, idx, &a)) != VT_OK)
         return NULL;
-    if (a.type != GL_FLOAT || a.comps != comps) {
+    if (a.component_type != GL_FLOAT || a.components != comps) {
         *st = bad(ld, "accessor %lld: EXT_mesh_gpu_instancing %s must be float VEC%d", idx, name,
                   comps);
         return NULL;
     }
-    const uint8_t *p;
-    size_t n;
-    if ((*st = view_bytes(ld, a.view, &p, &n, NULL)) != VT_OK)
-        return NULL;
+    const uint8_t *p = view_data(ld, &a.v);
     float *out = malloc(a.count * (size_t)comps * sizeof *out);
     if (!out) {
         *st = vt_fail_nomem(ld->err);
@@ -1072,7 +976,7 @@ static void override_tint(const cJSON *overrides, const cJSON *node, const float
 static enum vt_status walk_node(struct walk *w, long long index, const double *parent, int depth,
                                 const cJSON *copies, const float *tint_in, const cJSON *overrides)
 {
-    const cJSON *n = element(w->ld->nodes, w->ld->nnodes, index);
+    const cJSON *n = vt_gltf_element(w->ld->doc, VT_GLTF_NODES, index);
     if (!cJSON_IsObject(n))
         return bad(w->ld, "node %lld does not exist", index);
     if (depth > MAX_DEPTH || w->on_path[index])
@@ -1241,7 +1145,9 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
         }
         for (size_t i = 0; i < nn; i++) {
             const cJSON *c;
-            cJSON_ArrayForEach(c, cJSON_GetObjectItemCaseSensitive(ld->nodes[i], "children")) {
+            cJSON_ArrayForEach(
+                c, cJSON_GetObjectItemCaseSensitive(
+                       vt_gltf_element(ld->doc, VT_GLTF_NODES, (int64_t)i), "children")) {
                 long long ci = index_of(c);
                 if (ci >= 0 && (size_t)ci < nn)
                     child[ci] = 1;
@@ -1288,7 +1194,6 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
         s->min[i] = INFINITY;
         s->max[i] = -INFINITY;
     }
-    const cJSON *meshes = cJSON_GetObjectItemCaseSensitive(ld->root, "meshes");
     for (size_t i = 0; i < w.count; i++) {
         to_float(tex + i * 20, w.refs[i].matrix, 16);
         memcpy(tex + i * 20 + 16, w.refs[i].tint, 4 * sizeof *tex);
@@ -1325,27 +1230,17 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
         i = j;
     }
     /* Bounds, as the viewer's computeBounds: every instance's primitive boxes. */
-    size_t nm;
-    const cJSON **mesh_list = index_array(meshes, &nm);
-    if (!mesh_list) {
-        free(tex);
-        free(items);
-        free(w.refs);
-        return vt_fail_nomem(ld->err);
-    }
     for (size_t i = 0; i < w.count; i++) {
         const struct node_ref *r = &w.refs[i];
-        const cJSON *prims =
-            cJSON_GetObjectItemCaseSensitive(element(mesh_list, nm, r->mesh), "primitives");
         const cJSON *p;
-        cJSON_ArrayForEach(p, prims) {
-            struct accessor a;
+        cJSON_ArrayForEach(p, vt_gltf_primitives(ld->doc, r->mesh)) {
+            struct vt_gltf_accessor a;
             long long pos =
                 int_of(cJSON_GetObjectItemCaseSensitive(p, "attributes"), "POSITION", -1);
             struct vt_error quiet;
             struct vt_error *keep = ld->err;
             ld->err = &quiet;
-            bool ok = accessor(ld, pos, &a) == VT_OK && a.has_bounds;
+            bool ok = accessor(ld, pos, &a) == VT_OK && a.has_bounds && a.components == 3;
             ld->err = keep;
             if (!ok)
                 continue;
@@ -1360,7 +1255,6 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
             }
         }
     }
-    free(mesh_list);
     if (!(s->min[0] <= s->max[0]))
         for (int i = 0; i < 3; i++)
             s->min[i] = s->max[i] = 0;
@@ -1399,48 +1293,37 @@ static enum vt_status load(struct loader *ld, struct vtr_scene *s)
         munmap(json.data, json.mapped);
         return bad(ld, "a binary .glb: give the .gltf (vitrine convert writes both)");
     }
-    const char *end = NULL;
-    ld->root = cJSON_ParseWithLengthOpts(json.data, json.size, &end, false);
+    struct vt_error e = {0};
+    st = vt_gltf_doc_parse(&ld->doc, json.data, json.size, &e);
     if (json.data)
         munmap(json.data, json.mapped);
-    if (!ld->root)
-        return bad(ld, "not JSON");
-    const cJSON *asset = cJSON_GetObjectItemCaseSensitive(ld->root, "asset");
-    const char *version = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(asset, "version"));
-    if (!version || strncmp(version, "2.", 2) != 0)
-        return bad(ld, "not glTF 2.0 (asset.version)");
-    const cJSON *req;
-    cJSON_ArrayForEach(req, cJSON_GetObjectItemCaseSensitive(ld->root, "extensionsRequired")) {
-        const char *e = cJSON_GetStringValue(req);
-        if (!e || (strcmp(e, "KHR_texture_transform") != 0 && strcmp(e, "EXT_mesh_gpu_instancing")))
-            return bad(ld, "needs extension %s, which is not supported", e ? e : "?");
-    }
-    ld->accessors =
-        index_array(cJSON_GetObjectItemCaseSensitive(ld->root, "accessors"), &ld->naccessors);
-    ld->views = index_array(cJSON_GetObjectItemCaseSensitive(ld->root, "bufferViews"), &ld->nviews);
-    ld->nodes = index_array(cJSON_GetObjectItemCaseSensitive(ld->root, "nodes"), &ld->nnodes);
+    static const char *const supported[] = {"KHR_texture_transform", "EXT_mesh_gpu_instancing",
+                                            NULL};
+    if (st == VT_OK)
+        st = vt_gltf_check_asset(ld->doc, supported, &e);
+    if (st != VT_OK)
+        return doc_bad(ld, &e);
+    ld->root = vt_gltf_doc_root(ld->doc);
+    ld->nnodes = vt_gltf_count(ld->doc, VT_GLTF_NODES);
     ld->nmeshes = (size_t)cJSON_GetArraySize(cJSON_GetObjectItemCaseSensitive(ld->root, "meshes"));
-    if (!ld->accessors || !ld->views || !ld->nodes)
-        return vt_fail_nomem(ld->err);
-    ld->buffers_json = cJSON_GetObjectItemCaseSensitive(ld->root, "buffers");
-    int nb = cJSON_GetArraySize(ld->buffers_json);
-    ld->buffers = calloc((size_t)nb + 1, sizeof *ld->buffers);
+    size_t nb = vt_gltf_count(ld->doc, VT_GLTF_BUFFERS);
+    ld->buffers = calloc(nb + 1, sizeof *ld->buffers);
     if (!ld->buffers)
         return vt_fail_nomem(ld->err);
-    ld->nbuffers = (size_t)nb;
-    for (int i = 0; i < nb; i++) {
-        const cJSON *b = cJSON_GetArrayItem(ld->buffers_json, i);
-        const char *uri = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(b, "uri"));
-        long long len = int_of(b, "byteLength", -1);
-        if (!uri)
-            return bad(ld, "buffer %d has no uri (.glb is not read here)", i);
-        if ((st = map_file(ld, uri, &ld->buffers[i])) != VT_OK)
+    ld->nbuffers = nb;
+    for (size_t i = 0; i < nb; i++) {
+        struct vt_gltf_buffer b;
+        if (vt_gltf_read_buffer(ld->doc, (int64_t)i, &b, &e) != VT_OK)
+            return doc_bad(ld, &e);
+        if (!b.uri)
+            return bad(ld, "buffer %zu has no uri (.glb is not read here)", i);
+        if ((st = map_file(ld, b.uri, &ld->buffers[i])) != VT_OK)
             return st;
-        if (len < 0 || (unsigned long long)len > ld->buffers[i].size)
-            return bad(ld, "buffer %d (%s) is shorter than its byteLength", i, uri);
-        ld->buffers[i].size = (size_t)len; /* nothing past byteLength is read */
+        if (b.byte_length > ld->buffers[i].size)
+            return bad(ld, "buffer %zu (%s) is shorter than its byteLength", i, b.uri);
+        ld->buffers[i].size = (size_t)b.byte_length; /* nothing past byteLength is read */
     }
-    s->nviews = ld->nviews;
+    s->nviews = vt_gltf_count(ld->doc, VT_GLTF_VIEWS);
     s->buffers = calloc(s->nviews + 1, sizeof *s->buffers);
     const cJSON *mats = cJSON_GetObjectItemCaseSensitive(ld->root, "materials");
     s->nmaterials = (size_t)cJSON_GetArraySize(mats);
@@ -1486,8 +1369,9 @@ static enum vt_status load(struct loader *ld, struct vtr_scene *s)
     long long mi = 0;
     cJSON_ArrayForEach(m, meshes) {
         const cJSON *p;
+        long long pi = 0;
         cJSON_ArrayForEach(p, cJSON_GetObjectItemCaseSensitive(m, "primitives")) {
-            if ((st = load_primitive(ld, s, p, &s->prims[i++], mi)) != VT_OK) {
+            if ((st = load_primitive(ld, s, p, &s->prims[i++], mi, pi++)) != VT_OK) {
                 glBindVertexArray(0);
                 free(prim_first);
                 return st;
@@ -1541,10 +1425,7 @@ enum vt_status vtr_load_within(struct vtr_renderer *r, const char *gltf_path, co
         if (ld.buffers[i].data)
             munmap(ld.buffers[i].data, ld.buffers[i].mapped);
     free(ld.buffers);
-    free(ld.accessors);
-    free(ld.views);
-    free(ld.nodes);
-    cJSON_Delete(ld.root);
+    vt_gltf_doc_destroy(ld.doc);
     if (ld.dir >= 0)
         close(ld.dir);
     while (glGetError() != GL_NO_ERROR)

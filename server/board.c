@@ -62,9 +62,10 @@ static int fields_of(char *line, bool csv, char **f, int max)
                 *out++ = *p++;
         }
         char *next = *p ? p + 1 : p;
+        bool comma = *p == ','; /* before the field's end is written: it may be that comma */
         *out = 0;
         f[n++] = start;
-        if (csv && *p != ',')
+        if (csv && !comma)
             break;
         p = next;
         if (!csv && !*p)

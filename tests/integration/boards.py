@@ -187,6 +187,22 @@ def main():
               st3 == 200, (st, body[:300], bd))
 
         good = json.loads(text.replace("@RESISTOR@", rid))
+        # KiCad's CSV position file: quoted names, unquoted numbers, the same parts.
+        rows = ["Ref,Val,Package,PosX,PosY,Rot,Side"]
+        for line in pos.splitlines():
+            f = line.split()
+            if len(f) == 7 and not line.startswith("#"):
+                rows.append(",".join([f'"{x}"' for x in f[:3]] + f[3:6] + [f[6]]))
+        as_csv = json.loads(json.dumps(good))
+        as_csv["positions"] = "\n".join(rows) + "\n"
+        st, _, body = d.request("POST", "/api/boards", body=json.dumps(as_csv).encode(),
+                                headers={"Content-Type": "application/json"})
+        cid = (json_body(body) or {}).get("id")
+        st2, _, body2 = d.request("GET", f"/api/scenes/{cid}")
+        from_csv = {i.get("name"): i for i in (json_body(body2) or {}).get("instances", [])}
+        check(f"the same board from KiCad's CSV position file ({len(rows) - 1} parts): the same "
+              "instances, placed the same", st == 201 and len(rows) - 1 == 12 and from_csv == inst,
+              (st, body[:300]))
         for change, words in [
             (lambda b: b["board"].pop("width"), "board.width"),
             (lambda b: b["board"].update(outline=[[0, 0], [1, 1]]), "board.outline: 3 or more"),

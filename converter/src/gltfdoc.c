@@ -621,13 +621,12 @@ static uint32_t component_size(int64_t t)
     }
 }
 
-/* n finite numbers of array member key into out; false (out untouched) when absent or bad. */
-static bool numbers_of(const cJSON *o, const char *key, double *out, int n)
+bool vt_gltf_numbers(const cJSON *o, const char *key, double *out, int n)
 {
     const cJSON *a = cJSON_GetObjectItemCaseSensitive(o, key);
-    if (!cJSON_IsArray(a) || cJSON_GetArraySize(a) != n)
+    if (n < 0 || n > 16 || !cJSON_IsArray(a) || cJSON_GetArraySize(a) != n)
         return false;
-    double tmp[4];
+    double tmp[16];
     int i = 0;
     const cJSON *v;
     cJSON_ArrayForEach(v, a) {
@@ -726,8 +725,8 @@ enum vt_status vt_gltf_read_accessor(const struct vt_gltf_doc *doc, int64_t i,
                    i, a->count, a->view);
     }
 #undef AT
-    a->has_bounds =
-        numbers_of(o, "min", a->min, a->components) && numbers_of(o, "max", a->max, a->components);
+    a->has_bounds = vt_gltf_numbers(o, "min", a->min, a->components) &&
+                    vt_gltf_numbers(o, "max", a->max, a->components);
     return VT_OK;
 }
 

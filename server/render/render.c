@@ -403,24 +403,6 @@ static long long int_of(const cJSON *o, const char *key, long long def)
     return (long long)vt_gltf_int(o, key, def);
 }
 
-/* n finite numbers of the array member key into out; false (out untouched) when absent or bad. */
-static bool numbers_of(const cJSON *o, const char *key, double *out, int n)
-{
-    const cJSON *a = cJSON_GetObjectItemCaseSensitive(o, key);
-    if (!cJSON_IsArray(a) || cJSON_GetArraySize(a) != n)
-        return false;
-    double tmp[16];
-    int i = 0;
-    const cJSON *v;
-    cJSON_ArrayForEach(v, a) {
-        if (!cJSON_IsNumber(v) || !isfinite(v->valuedouble))
-            return false;
-        tmp[i++] = v->valuedouble;
-    }
-    memcpy(out, tmp, (size_t)n * sizeof *out);
-    return true;
-}
-
 static double number_of(const cJSON *o, const char *key, double def)
 {
     const cJSON *v = cJSON_GetObjectItemCaseSensitive(o, key);
@@ -677,13 +659,13 @@ static void shading_of(const cJSON *m, struct material *out)
 {
     const cJSON *pbr = cJSON_GetObjectItemCaseSensitive(m, "pbrMetallicRoughness");
     double base[4] = {1, 1, 1, 1};
-    numbers_of(pbr, "baseColorFactor", base, 4);
+    vt_gltf_numbers(pbr, "baseColorFactor", base, 4);
     const cJSON *extras = cJSON_GetObjectItemCaseSensitive(m, "extras");
     const cJSON *mtl = cJSON_GetObjectItemCaseSensitive(extras, "mtl");
     double metallic = number_of(pbr, "metallicFactor", 1),
            rough = number_of(pbr, "roughnessFactor", 1);
     double ks[3];
-    if (mtl && numbers_of(mtl, "Ks", ks, 3)) {
+    if (mtl && vt_gltf_numbers(mtl, "Ks", ks, 3)) {
         to_float(out->specular, ks, 3);
         out->shininess = (float)number_of(mtl, "Ns", 10);
     } else {
@@ -695,15 +677,15 @@ static void shading_of(const cJSON *m, struct material *out)
     }
     to_float(out->diffuse, base, 4);
     double e[3] = {0, 0, 0};
-    numbers_of(m, "emissiveFactor", e, 3);
+    vt_gltf_numbers(m, "emissiveFactor", e, 3);
     to_float(out->emissive, e, 3);
     const cJSON *tex = cJSON_GetObjectItemCaseSensitive(pbr, "baseColorTexture");
     out->texture = tex ? (int)int_of(tex, "index", -1) : -1;
     const cJSON *ext = cJSON_GetObjectItemCaseSensitive(
         cJSON_GetObjectItemCaseSensitive(tex, "extensions"), "KHR_texture_transform");
     double off[2] = {0, 0}, sc[2] = {1, 1};
-    numbers_of(ext, "offset", off, 2);
-    numbers_of(ext, "scale", sc, 2);
+    vt_gltf_numbers(ext, "offset", off, 2);
+    vt_gltf_numbers(ext, "scale", sc, 2);
     double rot = number_of(ext, "rotation", 0), c = cos(rot), s = sin(rot);
     double uv[9] = {c * sc[0], -s * sc[0], 0, s * sc[1], c * sc[1], 0, off[0], off[1], 1};
     to_float(out->uv, uv, 9);
@@ -1000,11 +982,11 @@ static enum vt_status walk_node(struct walk *w, long long index, const double *p
     if (cJSON_IsObject(own))
         overrides = own;
     double local[16];
-    if (!numbers_of(n, "matrix", local, 16)) {
+    if (!vt_gltf_numbers(n, "matrix", local, 16)) {
         double t[3] = {0, 0, 0}, q[4] = {0, 0, 0, 1}, sc[3] = {1, 1, 1};
-        numbers_of(n, "translation", t, 3);
-        numbers_of(n, "rotation", q, 4);
-        numbers_of(n, "scale", sc, 3);
+        vt_gltf_numbers(n, "translation", t, 3);
+        vt_gltf_numbers(n, "rotation", q, 4);
+        vt_gltf_numbers(n, "scale", sc, 3);
         mat_compose(local, t, q, sc);
     }
     double m[16];
@@ -1103,7 +1085,7 @@ static void scene_lights(struct vtr_scene *s, const cJSON *scene)
     rgb_of(vx, "ambient", s->ambient);
     rgb_of(light, "color", s->light_color);
     double q[3];
-    if (numbers_of(light, "direction", q, 3) && (q[0] || q[1] || q[2]))
+    if (vt_gltf_numbers(light, "direction", q, 3) && (q[0] || q[1] || q[2]))
         memcpy(d, q, sizeof d);
     double l = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
     if (!(l > 1e-150) || !isfinite(l)) { /* too short to have a direction (1e-200, 0, 0) */

@@ -406,6 +406,15 @@ static void reading_integers(void **state)
     assert_int_equal(vt_gltf_int(o, "e", -2), -1);
     assert_int_equal(vt_gltf_int(o, "absent", 7), 7);
     cJSON_Delete(o);
+    o = cJSON_Parse("{\"v\":[1,2.5,-3],\"s\":[1,\"2\",3],\"big\":[1e400,0,0]}");
+    double out[3] = {9, 9, 9};
+    assert_false(vt_gltf_numbers(o, "v", out, 2)); /* another length */
+    assert_false(vt_gltf_numbers(o, "s", out, 3));
+    assert_false(vt_gltf_numbers(o, "big", out, 3)); /* not finite */
+    assert_true(out[0] == 9 && out[1] == 9 && out[2] == 9);
+    assert_true(vt_gltf_numbers(o, "v", out, 3));
+    assert_true(out[0] == 1 && out[1] == 2.5 && out[2] == -3);
+    cJSON_Delete(o);
 }
 
 static void written_then_read_back(void **state)

@@ -220,6 +220,10 @@ enum vt_status vt_gltf_check_asset(const struct vt_gltf_doc *doc, const char *co
  * [0, 2^53] (glTF's indices, counts and offsets). */
 int64_t vt_gltf_int(const struct cJSON *obj, const char *key, int64_t def);
 
+/* n (at most 16) finite numbers of array member key of obj into out; false (out untouched)
+ * when absent, of another length or not all finite numbers. */
+bool vt_gltf_numbers(const struct cJSON *obj, const char *key, double *out, int n);
+
 struct vt_gltf_buffer {
     const char *uri; /* NULL: none; owned by the document */
     uint64_t byte_length;

@@ -95,8 +95,8 @@ struct worker {
 
 static void worker_free(struct worker *w)
 {
-    vt_vec_free(&w->chain);
-    vt_vec_free(&w->vpos);
+    vt_vec_destroy(&w->chain);
+    vt_vec_destroy(&w->vpos);
     free(w->hslots);
     vt_tri_scratch_free(&w->tri);
     free(w->poly.idx);

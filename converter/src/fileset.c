@@ -362,7 +362,7 @@ enum vt_status vt_fileset_source(const struct vt_fileset *set, size_t index, str
     return VT_OK;
 }
 
-void vt_source_close(struct vt_source *src)
+void vt_source_destroy(struct vt_source *src)
 {
     if (src->fd >= 0)
         close(src->fd);
@@ -404,18 +404,18 @@ enum vt_status vt_fileset_read(const struct vt_fileset *set, size_t index, uint8
     if (st != VT_OK)
         return st;
     if (max_bytes && src.size > max_bytes) {
-        vt_source_close(&src);
+        vt_source_destroy(&src);
         return vt_fail(err, VT_ERR_LIMIT, src.name, 0, 0,
                        "file is %llu bytes, over the limit of %llu", (unsigned long long)src.size,
                        (unsigned long long)max_bytes);
     }
     uint8_t *buf = malloc(src.size + 1);
     if (!buf) {
-        vt_source_close(&src);
+        vt_source_destroy(&src);
         return vt_fail_nomem(err);
     }
     long got = vt_source_pread(&src, buf, src.size, 0);
-    vt_source_close(&src);
+    vt_source_destroy(&src);
     if (got < 0 || (uint64_t)got != src.size) {
         free(buf);
         return vt_fail(err, VT_ERR_IO, set->entries[index].name, 0, 0, "read failed");

@@ -66,7 +66,7 @@ struct vt_vec {
 };
 
 bool vt_vec_reserve(struct vt_vec *v, size_t bytes); /* capacity >= bytes */
-void vt_vec_free(struct vt_vec *v);
+void vt_vec_destroy(struct vt_vec *v);
 /* Makes room for `bytes` more and returns a pointer to them (size grows); NULL on failure. */
 static inline void *vt_vec_push(struct vt_vec *v, size_t bytes)
 {
@@ -93,7 +93,7 @@ struct vt_strtab {
 uint32_t vt_strtab_intern(struct vt_strtab *t, const char *name, size_t len);
 /* Returns the id or UINT32_MAX. */
 uint32_t vt_strtab_find(const struct vt_strtab *t, const char *name, size_t len);
-void vt_strtab_free(struct vt_strtab *t);
+void vt_strtab_destroy(struct vt_strtab *t);
 
 char *vt_strndup(const char *s, size_t n);
 uint64_t vt_hash_bytes(const void *data, size_t len);
@@ -115,7 +115,7 @@ void vt_warn(struct vt_warnings *w, enum vt_warning_code code, const char *file,
              uint32_t column, const char *fmt, ...) VT_PRINTF(6, 7);
 /* Moves src's entries (with `line_offset` added to their lines) to the end of dst. */
 void vt_warnings_append(struct vt_warnings *dst, struct vt_warnings *src, uint32_t line_offset);
-void vt_warnings_free(struct vt_warnings *w);
+void vt_warnings_destroy(struct vt_warnings *w);
 
 /* ---- numbers ---- */
 
@@ -157,7 +157,7 @@ struct vt_source {
 };
 enum vt_status vt_fileset_source(const struct vt_fileset *set, size_t index, struct vt_source *src,
                                  struct vt_error *err);
-void vt_source_close(struct vt_source *src);
+void vt_source_destroy(struct vt_source *src);
 /* Reads up to n bytes at offset; returns bytes read, or -1 on error. */
 long vt_source_pread(const struct vt_source *src, void *buf, size_t n, uint64_t offset);
 
@@ -211,7 +211,7 @@ struct vt_obj {
 
 enum vt_status vt_obj_parse(struct vt_obj *obj, const struct vt_fileset *files, size_t index,
                             const struct vt_convert_options *opts, struct vt_error *err);
-void vt_obj_finish(struct vt_obj *obj);
+void vt_obj_destroy(struct vt_obj *obj);
 
 /* ---- MTL ---- */
 

@@ -32,7 +32,7 @@ bool vt_poly_grow(struct vt_poly_scratch *ps, size_t n)
     return true;
 }
 
-void vt_poly_free(struct vt_poly_scratch *ps)
+void vt_poly_destroy(struct vt_poly_scratch *ps)
 {
     free(ps->idx);
     free(ps->vid);
@@ -143,7 +143,7 @@ static void node_done(struct vt_build *b, struct vt_model *model, const struct v
     bool closed = n > 0 && vt_node_closed(b, prims, n);
     for (uint32_t i = 0; i < n; i++) {
         prims[i].closed = closed && prims[i].mode == 4;
-        vt_vec_free(&prims[i].vpos);
+        vt_vec_destroy(&prims[i].vpos);
         vt_pack_indices(&prims[i]);
         vt_strip_triangles(&prims[i]);
     }
@@ -163,15 +163,15 @@ static enum vt_status build_primitives(struct vt_build *b, struct vt_model *mode
         p->material = keys[i].material == UINT32_MAX ? default_material : keys[i].material;
         enum vt_status st = vt_build_primitive(b, p, keys + i, j - i, err);
         if (st != VT_OK) {
-            vt_vec_free(&p->vbuf); /* not counted in prim_count yet: ours to free */
-            vt_vec_free(&p->ibuf);
+            vt_vec_destroy(&p->vbuf); /* not counted in prim_count yet: ours to free */
+            vt_vec_destroy(&p->ibuf);
             return st;
         }
         if (p->index_count == 0) {
             /* Everything in it was degenerate. */
-            vt_vec_free(&p->vbuf);
-            vt_vec_free(&p->ibuf);
-            vt_vec_free(&p->vpos);
+            vt_vec_destroy(&p->vbuf);
+            vt_vec_destroy(&p->ibuf);
+            vt_vec_destroy(&p->vpos);
             memset(p, 0, sizeof *p);
         } else {
             struct vt_node *nd = &model->nodes[keys[i].node];
@@ -198,7 +198,7 @@ static void build_finish(struct vt_build *b)
     free(b->head2);
     free(b->clen);
     free(b->clen2);
-    vt_poly_free(&b->poly);
+    vt_poly_destroy(&b->poly);
 }
 
 enum vt_status vt_mesh_build(struct vt_model *model, const struct vt_obj *obj,

@@ -23,7 +23,7 @@ static inline bool vt_poly_reserve(struct vt_poly_scratch *ps, size_t n)
 {
     return n <= ps->cap || vt_poly_grow(ps, n);
 }
-void vt_poly_free(struct vt_poly_scratch *ps);
+void vt_poly_destroy(struct vt_poly_scratch *ps);
 
 struct vt_normals {
     bool active;

@@ -693,12 +693,12 @@ enum vt_status vt_model_convert(struct vt_model **out, const struct vt_fileset *
 
     model_stats(model, &obj);
     free(map);
-    vt_obj_finish(&obj);
+    vt_obj_destroy(&obj);
     *out = model;
     return VT_OK;
 fail:
     free(map);
-    vt_obj_finish(&obj);
+    vt_obj_destroy(&obj);
     vt_model_destroy(model);
     return st;
 }
@@ -747,9 +747,9 @@ void vt_model_destroy(struct vt_model *model)
         free(model->nodes[i].name);
     free(model->nodes);
     for (uint32_t i = 0; i < model->prim_count; i++) {
-        vt_vec_free(&model->prims[i].vbuf);
-        vt_vec_free(&model->prims[i].ibuf);
-        vt_vec_free(&model->prims[i].vpos);
+        vt_vec_destroy(&model->prims[i].vbuf);
+        vt_vec_destroy(&model->prims[i].ibuf);
+        vt_vec_destroy(&model->prims[i].vpos);
         free(model->prims[i].windows);
     }
     free(model->prims);
@@ -765,7 +765,7 @@ void vt_model_destroy(struct vt_model *model)
         free(model->textures[i].image);
     }
     free(model->textures);
-    vt_warnings_free(&model->warnings);
+    vt_warnings_destroy(&model->warnings);
     free(model->source_name);
     free(model);
 }

@@ -100,10 +100,10 @@ static enum vt_status merge_records(struct vt_obj *obj, struct vt_chunk *cs, uin
                                  : !push_white(&obj->colors, cs[i].nv))
                 return vt_fail_nomem(err);
         }
-        vt_vec_free(&cs[i].positions);
-        vt_vec_free(&cs[i].texcoords);
-        vt_vec_free(&cs[i].normals);
-        vt_vec_free(&cs[i].colors);
+        vt_vec_destroy(&cs[i].positions);
+        vt_vec_destroy(&cs[i].texcoords);
+        vt_vec_destroy(&cs[i].normals);
+        vt_vec_destroy(&cs[i].colors);
     }
     obj->position_count = nv;
     obj->texcoord_count = nvt;
@@ -318,7 +318,7 @@ static enum vt_status locate_error(const struct parse *ps, uint64_t nv, uint64_t
     enum vt_status st = c.status;
     if (st != VT_OK && err)
         *err = c.err;
-    vt_chunk_free(&c);
+    vt_chunk_destroy(&c);
     if (st == VT_OK)
         st = vt_fail(err, VT_ERR_PARSE, ps->file, 0, 0, "index out of range");
     return st;
@@ -484,7 +484,7 @@ static void drop_missing_attrs(const struct parse *ps, struct vt_obj *obj)
         }
         only.total = only.per_code[VT_WARN_INDEX] = c.warnings.per_code[VT_WARN_INDEX];
         vt_warnings_append(&obj->warnings, &only, 0);
-        vt_chunk_free(&c);
+        vt_chunk_destroy(&c);
     } else {
         vt_warn(&obj->warnings, VT_WARN_INDEX, ps->file, 0, 0,
                 "face corners name texture coordinates or normals the file does not have "
@@ -526,7 +526,7 @@ enum vt_status vt_obj_parse(struct vt_obj *obj, const struct vt_fileset *files, 
     obj->name = vt_fileset_name(files, index);
     ps.file = obj->name;
     if (ps.src.size > ps.lim.max_input_bytes) {
-        vt_source_close(&ps.src);
+        vt_source_destroy(&ps.src);
         return vt_fail(err, VT_ERR_LIMIT, ps.file, 0, 0,
                        "file is %llu bytes, over the limit of %llu; raise max_input_bytes",
                        (unsigned long long)ps.src.size, (unsigned long long)ps.lim.max_input_bytes);
@@ -546,33 +546,33 @@ enum vt_status vt_obj_parse(struct vt_obj *obj, const struct vt_fileset *files, 
     }
     /* merge() copied names it needs into obj's own tables (nodes, materials, mtllibs). */
     for (unsigned i = 0; i < ps.n; i++)
-        vt_chunk_free(&ps.cs[i]);
+        vt_chunk_destroy(&ps.cs[i]);
     free(ps.cs);
-    vt_source_close(&ps.src);
+    vt_source_destroy(&ps.src);
     if (st != VT_OK)
-        vt_obj_finish(obj);
+        vt_obj_destroy(obj);
     return st;
 }
 
-void vt_obj_finish(struct vt_obj *obj)
+void vt_obj_destroy(struct vt_obj *obj)
 {
     if (!obj)
         return;
-    vt_vec_free(&obj->positions);
-    vt_vec_free(&obj->colors);
-    vt_vec_free(&obj->texcoords);
-    vt_vec_free(&obj->normals);
+    vt_vec_destroy(&obj->positions);
+    vt_vec_destroy(&obj->colors);
+    vt_vec_destroy(&obj->texcoords);
+    vt_vec_destroy(&obj->normals);
     for (uint32_t i = 0; i < obj->chunk_count; i++) {
-        vt_vec_free(&obj->chunks[i].corners);
-        vt_vec_free(&obj->chunks[i].sizes);
+        vt_vec_destroy(&obj->chunks[i].corners);
+        vt_vec_destroy(&obj->chunks[i].sizes);
     }
     free(obj->chunks);
     free(obj->segments);
-    vt_strtab_free(&obj->nodes);
-    vt_strtab_free(&obj->materials);
-    vt_strtab_free(&obj->mtllibs);
+    vt_strtab_destroy(&obj->nodes);
+    vt_strtab_destroy(&obj->materials);
+    vt_strtab_destroy(&obj->mtllibs);
     free(obj->mtllib_lines);
-    vt_warnings_free(&obj->warnings);
+    vt_warnings_destroy(&obj->warnings);
     const char *name = obj->name;
     memset(obj, 0, sizeof *obj);
     obj->name = name;

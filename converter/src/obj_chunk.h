@@ -87,7 +87,7 @@ void vt_chunk_init(struct vt_chunk *c, const struct vt_source *src, const char *
                    const struct vt_limits *lim, uint64_t begin, uint64_t end);
 /* Parses the chunk (a pthread start routine); the outcome is in c->status and c->err. */
 void *vt_chunk_run(void *arg);
-void vt_chunk_free(struct vt_chunk *c);
+void vt_chunk_destroy(struct vt_chunk *c);
 /* Where a chunk may start at or after `at`: just past a '\n' that does not end a continued
  * line; `limit` if there is none before it. */
 uint64_t vt_chunk_find_split(const struct vt_source *src, uint64_t at, uint64_t limit);

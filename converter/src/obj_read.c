@@ -250,20 +250,20 @@ void *vt_chunk_run(void *arg)
     return NULL;
 }
 
-void vt_chunk_free(struct vt_chunk *c)
+void vt_chunk_destroy(struct vt_chunk *c)
 {
-    vt_vec_free(&c->positions);
-    vt_vec_free(&c->colors);
-    vt_vec_free(&c->texcoords);
-    vt_vec_free(&c->normals);
-    vt_vec_free(&c->out.corners);
-    vt_vec_free(&c->out.sizes);
+    vt_vec_destroy(&c->positions);
+    vt_vec_destroy(&c->colors);
+    vt_vec_destroy(&c->texcoords);
+    vt_vec_destroy(&c->normals);
+    vt_vec_destroy(&c->out.corners);
+    vt_vec_destroy(&c->out.sizes);
     free(c->segs);
-    vt_strtab_free(&c->names);
-    vt_strtab_free(&c->node_keys);
-    vt_strtab_free(&c->mtllibs);
+    vt_strtab_destroy(&c->names);
+    vt_strtab_destroy(&c->node_keys);
+    vt_strtab_destroy(&c->mtllibs);
     free(c->mtllib_lines);
-    vt_warnings_free(&c->warnings);
+    vt_warnings_destroy(&c->warnings);
     free(c->buf);
     free(c->join);
     free(c->join_off);

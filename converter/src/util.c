@@ -114,7 +114,7 @@ bool vt_vec_reserve(struct vt_vec *v, size_t bytes)
     return true;
 }
 
-void vt_vec_free(struct vt_vec *v)
+void vt_vec_destroy(struct vt_vec *v)
 {
     if (v->mapped)
         munmap(v->data, v->capacity);
@@ -231,7 +231,7 @@ uint32_t vt_strtab_intern(struct vt_strtab *t, const char *name, size_t len)
     return t->count++;
 }
 
-void vt_strtab_free(struct vt_strtab *t)
+void vt_strtab_destroy(struct vt_strtab *t)
 {
     for (uint32_t i = 0; i < t->count; i++)
         free(t->names[i]);
@@ -294,7 +294,7 @@ void vt_warnings_append(struct vt_warnings *dst, struct vt_warnings *src, uint32
     memset(src, 0, sizeof *src);
 }
 
-void vt_warnings_free(struct vt_warnings *w)
+void vt_warnings_destroy(struct vt_warnings *w)
 {
     for (size_t i = 0; i < w->count; i++) {
         free((char *)w->items[i].file);

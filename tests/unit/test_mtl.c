@@ -20,7 +20,7 @@ static void mtl_run(struct mtl_run *r, const struct vt_fileset *fs, const char *
 static void mtl_run_free(struct mtl_run *r)
 {
     vt_mtl_finish(&r->mtl);
-    vt_warnings_free(&r->warnings);
+    vt_warnings_destroy(&r->warnings);
 }
 
 static size_t mtl_warnings(const struct mtl_run *r, enum vt_warning_code code, uint32_t line)

@@ -1127,7 +1127,7 @@ static void obj_threads_really_split_the_big_file(void **state)
         assert_int_equal(vt_obj_parse(&obj, fs, 0, &o, &err), VT_OK);
         assert_int_equal(obj.chunk_count, t);
         assert_int_equal(obj.position_count, 2 + 2 * 150000);
-        vt_obj_finish(&obj);
+        vt_obj_destroy(&obj);
     }
     vt_fileset_destroy(fs);
 }

@@ -35,7 +35,7 @@ mhd_dep = dependency('libmicrohttpd')
 # fuzzer; only vitrined.c (start-up) differs between them.
 vtd_daemon_lib = static_library('vtd_daemon',
   'http.c', 'routes.c', 'conns.c', 'api_models.c', 'upload.c', 'api_scenes.c', 'api_prims.c',
-  'api_thumbs.c', 'web.c', 'config.c', 'jobs.c', 'catalog.c', 'thumbs.c', 'scene_check.c', 'scene_compose.c', 'board.c',
+  'api_thumbs.c', 'web.c', 'config.c', 'jobs.c', 'catalog.c', 'thumbs.c', 'scene_check.c', 'board_pos.c', 'scene_compose.c', 'board.c',
   'offload.c', 'primcache.c',
   dependencies : [vtd_store_dep, vtd_mapcache_dep, mhd_dep, cjson_dep, thread_dep, m_dep])
 vtd_daemon_dep = declare_dependency(

@@ -10,9 +10,10 @@
 
 #include "shaders.h" /* the shaders/ files, embedded at build time */
 
-#include <vitrine/error.h> /* vt_fail */
-#include <vitrine/gltf.h>  /* the document and its checked accessors */
-#include <vitrine/image.h> /* the textures decoded as libvitrine decodes them; PNG out */
+#include <vitrine/error.h>     /* vt_fail */
+#include <vitrine/gltf.h>      /* the document and its checked accessors */
+#include <vitrine/image.h>     /* the textures decoded as libvitrine decodes them; PNG out */
+#include <vitrine/transform.h> /* the daemon's one copy of the matrix functions */
 
 #include <EGL/egl.h>
 #include <EGL/eglext.h>
@@ -111,51 +112,7 @@ struct vtr_scene {
 
 static struct material default_material(void);
 
-/* ---- small math: column-major 4x4 doubles ---------------------------------------------- */
-
-static void mat_identity(double *m)
-{
-    memset(m, 0, 16 * sizeof *m);
-    m[0] = m[5] = m[10] = m[15] = 1;
-}
-
-static void mat_mul(double *out, const double *a, const double *b)
-{
-    double r[16];
-    for (int c = 0; c < 4; c++)
-        for (int i = 0; i < 4; i++)
-            r[c * 4 + i] = a[i] * b[c * 4] + a[4 + i] * b[c * 4 + 1] + a[8 + i] * b[c * 4 + 2] +
-                           a[12 + i] * b[c * 4 + 3];
-    memcpy(out, r, sizeof r);
-}
-
-static void mat_point(const double *m, const double *p, double *out)
-{
-    double r[3];
-    for (int i = 0; i < 3; i++)
-        r[i] = m[i] * p[0] + m[4 + i] * p[1] + m[8 + i] * p[2] + m[12 + i];
-    memcpy(out, r, sizeof r);
-}
-
-static double det3(const double *m)
-{
-    return m[0] * (m[5] * m[10] - m[9] * m[6]) - m[4] * (m[1] * m[10] - m[9] * m[2]) +
-           m[8] * (m[1] * m[6] - m[5] * m[2]);
-}
-
-/* T * R * S, R from the unit quaternion q (x, y, z, w). */
-static void mat_compose(double *m, const double *t, const double *q, const double *s)
-{
-    double x = q[0], y = q[1], z = q[2], w = q[3];
-    double r[9] = {1 - 2 * (y * y + z * z), 2 * (x * y + z * w),     2 * (x * z - y * w),
-                   2 * (x * y - z * w),     1 - 2 * (x * x + z * z), 2 * (y * z + x * w),
-                   2 * (x * z + y * w),     2 * (y * z - x * w),     1 - 2 * (x * x + y * y)};
-    mat_identity(m);
-    for (int c = 0; c < 3; c++)
-        for (int i = 0; i < 3; i++)
-            m[c * 4 + i] = r[c * 3 + i] * s[c];
-    m[12] = t[0], m[13] = t[1], m[14] = t[2];
-}
+/* Matrices are vitrine/transform.h's: column-major 4x4 doubles, the viewer's web/math.js twin. */
 
 static void to_float(float *out, const double *in, int n)
 {
@@ -888,7 +845,7 @@ static enum vt_status add_ref(struct walk *w, long long mesh, const double *m, c
     }
     struct node_ref *r = &w->refs[w->count++];
     r->mesh = mesh;
-    r->mirrored = det3(m) < 0;
+    r->mirrored = vt_mat4_determinant3(m) < 0;
     memcpy(r->matrix, m, sizeof r->matrix);
     memcpy(r->tint, tint, sizeof r->tint);
     r->texture = texture;
@@ -987,11 +944,11 @@ static enum vt_status walk_node(struct walk *w, long long index, const double *p
         vt_gltf_numbers(n, "translation", t, 3);
         vt_gltf_numbers(n, "rotation", q, 4);
         vt_gltf_numbers(n, "scale", sc, 3);
-        mat_compose(local, t, q, sc);
+        vt_mat4_compose(local, t, q, sc);
     }
     double m[16];
     if (parent)
-        mat_mul(m, parent, local);
+        vt_mat4_multiply(m, parent, local);
     else
         memcpy(m, local, sizeof m);
     long long mesh = int_of(n, "mesh", -2);
@@ -1034,8 +991,8 @@ static enum vt_status walk_node(struct walk *w, long long index, const double *p
                 if (r)
                     for (int k = 0; k < 4; k++)
                         q[k] = r[i * 4 + k];
-                mat_compose(im, tt, q, ss);
-                mat_mul(mm, m, im);
+                vt_mat4_compose(im, tt, q, ss);
+                vt_mat4_multiply(mm, m, im);
                 st = add_ref(w, mesh, mm, ti, override_texture(w, co, n));
             }
             free(t);
@@ -1207,7 +1164,7 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
             double c[3] = {0, 0, 0};
             if (it->prim->has_center)
                 memcpy(c, it->prim->center, sizeof c);
-            mat_point(w.refs[i].matrix, c, it->center);
+            vt_mat4_transform_point(it->center, w.refs[i].matrix, c);
         }
         i = j;
     }
@@ -1229,7 +1186,7 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, size_t
             for (int c = 0; c < 8; c++) {
                 double q[3] = {c & 1 ? a.max[0] : a.min[0], c & 2 ? a.max[1] : a.min[1],
                                c & 4 ? a.max[2] : a.min[2]};
-                mat_point(r->matrix, q, q);
+                vt_mat4_transform_point(q, r->matrix, q);
                 for (int d = 0; d < 3; d++) {
                     s->min[d] = fmin(s->min[d], q[d]);
                     s->max[d] = fmax(s->max[d], q[d]);
@@ -1593,22 +1550,18 @@ enum vt_status vtr_render(struct vtr_renderer *r, const struct vtr_scene *s,
     double dist = radius / sin(half) * 1.05;
     double yaw = -v->yaw * M_PI / 180, pitch = v->pitch * M_PI / 180;
     double ry[16], rx[16], tc[16], view[16];
-    mat_identity(ry);
+    vt_mat4_identity(ry);
     ry[0] = cos(yaw), ry[2] = -sin(yaw), ry[8] = sin(yaw), ry[10] = cos(yaw);
-    mat_identity(rx);
+    vt_mat4_identity(rx);
     rx[5] = cos(pitch), rx[6] = sin(pitch), rx[9] = -sin(pitch), rx[10] = cos(pitch);
-    mat_identity(tc);
+    vt_mat4_identity(tc);
     tc[12] = -center[0], tc[13] = -center[1], tc[14] = -center[2];
-    mat_mul(view, rx, ry);
-    mat_mul(view, view, tc);
+    vt_mat4_multiply(view, rx, ry);
+    vt_mat4_multiply(view, view, tc);
     view[14] -= dist;
     double near = fmax(fmax(dist - 2 * radius, dist * 1e-3), 1e-6), far = dist + 2 * radius;
-    double f = 1 / tan(fov / 2), proj[16] = {0};
-    proj[0] = f / aspect;
-    proj[5] = f;
-    proj[10] = (far + near) / (near - far);
-    proj[11] = -1;
-    proj[14] = 2 * far * near / (near - far);
+    double proj[16];
+    vt_mat4_perspective(proj, fov, aspect, near, far);
     float fv[16], fp[16], fn[9];
     to_float(fv, view, 16);
     to_float(fp, proj, 16);
@@ -1638,7 +1591,7 @@ enum vt_status vtr_render(struct vtr_renderer *r, const struct vtr_scene *s,
     glActiveTexture(GL_TEXTURE1);
     glBindTexture(GL_TEXTURE_2D, s->instances);
     glActiveTexture(GL_TEXTURE0);
-    bool mirrored = det3(view) < 0;
+    bool mirrored = vt_mat4_determinant3(view) < 0;
     glDisable(GL_BLEND);
     glDepthMask(GL_TRUE);
     size_t nblend = 0;
@@ -1663,7 +1616,7 @@ enum vt_status vtr_render(struct vtr_renderer *r, const struct vtr_scene *s,
             if (it->prim->material < 0 || !s->materials[it->prim->material].blend)
                 continue;
             double c[3];
-            mat_point(view, it->center, c);
+            vt_mat4_transform_point(c, view, it->center);
             order[k].z = c[2];
             order[k++].item = it;
         }

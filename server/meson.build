@@ -9,8 +9,15 @@ vtd_store_dep = declare_dependency(
   link_with : vtd_store_lib,
   dependencies : vitrine_dep)
 
+# What confines vitrined's children (Landlock, rlimits): linked by vitrined-worker and
+# vitrined-render, each with its own policy.
+vtd_confine_lib = static_library('vtd_confine', 'confine.c')
+vtd_confine_dep = declare_dependency(
+  include_directories : include_directories('.'),
+  link_with : vtd_confine_lib)
+
 vitrined_worker_exe = executable('vitrined-worker', 'worker.c',
-  dependencies : [vtd_store_dep, cjson_dep, zip_dep, zlib_dep, thread_dep],
+  dependencies : [vtd_confine_dep, vtd_store_dep, cjson_dep, zip_dep, zlib_dep, thread_dep],
   install : true,
   install_dir : get_option('libexecdir'))
 
@@ -25,7 +32,7 @@ vtd_mapcache_dep = declare_dependency(
 subdir('render')
 if have_thumbnails
   vitrined_render_exe = executable('vitrined-render', 'renderd.c',
-    dependencies : [vitrine_render_dep, vtd_store_dep],
+    dependencies : [vitrine_render_dep, vtd_confine_dep, vtd_store_dep],
     install : true,
     install_dir : get_option('libexecdir'))
 endif

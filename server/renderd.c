@@ -32,6 +32,7 @@
 #define _GNU_SOURCE
 #include <vitrine/render.h>
 
+#include "confine.h"
 #include "store.h" /* vtd_write_all */
 
 #include <vitrine/error.h> /* vt_fail */
@@ -39,7 +40,6 @@
 #include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
-#include <linux/landlock.h>
 #include <math.h>
 #include <signal.h>
 #include <stdbool.h>
@@ -50,21 +50,12 @@
 #include <sys/prctl.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
-#include <sys/syscall.h>
 #include <time.h>
 #include <unistd.h>
 
-#if defined(__SANITIZE_ADDRESS__)
-#define RENDER_ASAN 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define RENDER_ASAN 1
-#endif
-#endif
-
 #define MAX_SCENES    16
 #define MAX_READ_DIRS 8
-#define FSIZE_LIMIT   ((rlim_t)64 << 20) /* a 2048x2048 PNG is at most ~13 MB */
+#define FSIZE_LIMIT   ((uint64_t)64 << 20) /* a 2048x2048 PNG is at most ~13 MB */
 
 struct cached {
     char *path;
@@ -261,112 +252,27 @@ static void job(struct vtr_renderer *r, char *line)
  * cache, write --write, nothing else. The jobs' bytes (JSON, buffers, images) are only ever
  * handled by that thread; Mesa's own threads see GL's commands and data. */
 
-/* struct landlock_ruleset_attr as of ABI 6 (newer than Debian's headers). */
-struct ruleset_attr {
-    uint64_t handled_access_fs, handled_access_net, scoped;
-};
+/* Every rule of both stages names a directory or a file that may be missing (skipped), and
+ * both handle ABI 6's scopes. */
+#define CONFINE_FLAGS (VTD_CONFINE_SCOPED | VTD_CONFINE_ANY_PATH)
 
-#define FS_READ     (LANDLOCK_ACCESS_FS_READ_FILE | LANDLOCK_ACCESS_FS_READ_DIR)
-#define FS_TRUNCATE (1ull << 14) /* LANDLOCK_ACCESS_FS_TRUNCATE, ABI 3 */
+#define MAX_NV_NODES 16 /* with the rest, within VTD_CONFINE_MAX_RULES */
+
 #define FS_OUT                                                                                     \
-    (FS_READ | LANDLOCK_ACCESS_FS_WRITE_FILE | LANDLOCK_ACCESS_FS_MAKE_REG |                       \
-     LANDLOCK_ACCESS_FS_REMOVE_FILE | FS_TRUNCATE)
+    (VTD_FS_READ | LANDLOCK_ACCESS_FS_WRITE_FILE | LANDLOCK_ACCESS_FS_MAKE_REG |                   \
+     LANDLOCK_ACCESS_FS_REMOVE_FILE | VTD_FS_TRUNCATE)
 
-struct rule {
-    const char *path;
-    uint64_t access; /* of a directory; a file's rule keeps only the rights a file has */
-};
-
-#define MAX_NV_NODES 16
-#define MAX_RULES    (MAX_READ_DIRS + MAX_NV_NODES + 24)
-
-struct rules {
-    struct rule r[MAX_RULES];
-    int n;
-};
-
-static void add(struct rules *rs, const char *path, uint64_t access)
+/* A path that is not set (NULL) or empty names nothing to allow. */
+static void add(struct vtd_confine_rules *rs, const char *path, uint64_t access)
 {
-    if (path && *path && rs->n < MAX_RULES)
-        rs->r[rs->n++] = (struct rule){path, access};
-}
-
-/* The Landlock ABI here: 0 none. */
-static int landlock_abi(void)
-{
-    int abi = (int)syscall(SYS_landlock_create_ruleset, NULL, 0, LANDLOCK_CREATE_RULESET_VERSION);
-    return abi > 0 ? abi : 0;
-}
-
-/* Restricts the calling thread (and those it makes) to rs: every file-system right of the ABI
- * is handled, so what rs does not grant is denied; no TCP (ABI 4); no signals or abstract
- * sockets beyond the domain (ABI 6). A path that does not exist is skipped. */
-static bool restrict_to(const struct rules *rs, int abi)
-{
-    uint64_t fs = (LANDLOCK_ACCESS_FS_MAKE_SYM << 1) - 1; /* every right of ABI 1 */
-    if (abi >= 2)
-        fs |= LANDLOCK_ACCESS_FS_REFER;
-    if (abi >= 3)
-        fs |= FS_TRUNCATE;
-    struct ruleset_attr attr = {fs, 0, 0};
-    size_t attr_size = sizeof attr.handled_access_fs;
-    if (abi >= 4) {
-        attr.handled_access_net = 3; /* BIND_TCP | CONNECT_TCP: none allowed */
-        attr_size = 2 * sizeof(uint64_t);
-    }
-    if (abi >= 6) {
-        attr.scoped = 3; /* ABSTRACT_UNIX_SOCKET | SIGNAL */
-        attr_size = sizeof attr;
-    }
-    int ruleset = (int)syscall(SYS_landlock_create_ruleset, &attr, attr_size, 0);
-    if (ruleset < 0)
-        return false;
-    const uint64_t file_rights = LANDLOCK_ACCESS_FS_EXECUTE | LANDLOCK_ACCESS_FS_WRITE_FILE |
-                                 LANDLOCK_ACCESS_FS_READ_FILE | FS_TRUNCATE;
-    bool ok = true;
-    for (int i = 0; ok && i < rs->n; i++) {
-        struct landlock_path_beneath_attr pb = {rs->r[i].access & fs, -1};
-        pb.parent_fd = open(rs->r[i].path, O_PATH | O_CLOEXEC);
-        struct stat st;
-        if (pb.parent_fd < 0 || fstat(pb.parent_fd, &st) != 0) {
-            ok = errno == ENOENT || errno == ENOTDIR;
-        } else {
-            if (!S_ISDIR(st.st_mode))
-                pb.allowed_access &= file_rights;
-            ok = syscall(SYS_landlock_add_rule, ruleset, LANDLOCK_RULE_PATH_BENEATH, &pb, 0) == 0;
-        }
-        if (pb.parent_fd >= 0)
-            close(pb.parent_fd);
-    }
-    ok = ok && syscall(SYS_landlock_restrict_self, ruleset, 0) == 0;
-    int e = errno;
-    close(ruleset);
-    errno = e;
-    return ok;
-}
-
-/* What a sanitizer's report reads: /proc/self/..., the binary, the system's symbolizer. */
-static void sanitizer_rules(struct rules *rs)
-{
-#ifdef RENDER_ASAN
-    static char self_dir[4096];
-    ssize_t sn = readlink("/proc/self/exe", self_dir, sizeof self_dir - 1);
-    self_dir[sn > 0 ? sn : 0] = 0;
-    char *slash = strrchr(self_dir, '/');
-    if (slash)
-        *slash = 0;
-    add(rs, "/proc", FS_READ);
-    add(rs, "/usr", FS_READ | LANDLOCK_ACCESS_FS_EXECUTE);
-    add(rs, self_dir, FS_READ);
-#else
-    (void)rs;
-#endif
+    if (path && *path)
+        vtd_confine_add(rs, path, access);
 }
 
 /* Stage one (see above). */
 static bool confine_process(const char *const *reads, int nreads, const char *write, int abi)
 {
-    struct rules rs = {.n = 0};
+    struct vtd_confine_rules rs = {.n = 0};
     static const char *const system[] = {"/usr",
                                          "/lib",
                                          "/lib64",
@@ -382,13 +288,13 @@ static bool confine_process(const char *const *reads, int nreads, const char *wr
                                          "/etc/group",
                                          "/etc/localtime"};
     for (size_t i = 0; i < sizeof system / sizeof system[0]; i++)
-        add(&rs, system[i], FS_READ);
+        add(&rs, system[i], VTD_FS_READ);
     for (int i = 0; i < nreads; i++)
-        add(&rs, reads[i], FS_READ);
+        add(&rs, reads[i], VTD_FS_READ);
     add(&rs, write, FS_OUT);
     add(&rs, getenv("MESA_SHADER_CACHE_DIR"),
         FS_OUT | LANDLOCK_ACCESS_FS_MAKE_DIR | LANDLOCK_ACCESS_FS_REMOVE_DIR);
-    add(&rs, "/dev/dri", FS_READ | LANDLOCK_ACCESS_FS_WRITE_FILE);
+    add(&rs, "/dev/dri", VTD_FS_READ | LANDLOCK_ACCESS_FS_WRITE_FILE);
     add(&rs, "/dev/null", LANDLOCK_ACCESS_FS_READ_FILE | LANDLOCK_ACCESS_FS_WRITE_FILE);
     /* NVIDIA's driver opens its device nodes read-write, straight under /dev. */
     static char nv[MAX_NV_NODES][64];
@@ -402,44 +308,33 @@ static bool confine_process(const char *const *reads, int nreads, const char *wr
     }
     if (dev)
         closedir(dev);
-    sanitizer_rules(&rs);
-    return restrict_to(&rs, abi);
+    vtd_confine_add_sanitizer(&rs);
+    return vtd_confine_restrict(&rs, abi, CONFINE_FLAGS);
 }
 
 /* Stage two (see above). The shader cache is only read from this thread: Mesa's cache writer,
  * a thread of stage one, still stores the shaders compiled for jobs. */
 static bool confine_jobs(const char *const *reads, int nreads, const char *write, int abi)
 {
-    struct rules rs = {.n = 0};
+    struct vtd_confine_rules rs = {.n = 0};
     for (int i = 0; i < nreads; i++)
-        add(&rs, reads[i], FS_READ);
+        add(&rs, reads[i], VTD_FS_READ);
     add(&rs, write, FS_OUT);
-    add(&rs, getenv("MESA_SHADER_CACHE_DIR"), FS_READ);
-    sanitizer_rules(&rs);
-    return restrict_to(&rs, abi);
-}
-
-static bool parse_bytes(const char *s, size_t *out)
-{
-    char *end;
-    errno = 0;
-    unsigned long long v = strtoull(s, &end, 10);
-    if (errno || end == s || *end || s[0] == '-')
-        return false;
-    *out = (size_t)v;
-    return true;
+    add(&rs, getenv("MESA_SHADER_CACHE_DIR"), VTD_FS_READ);
+    vtd_confine_add_sanitizer(&rs);
+    return vtd_confine_restrict(&rs, abi, CONFINE_FLAGS);
 }
 
 int main(int argc, char **argv)
 {
-    size_t memory = 0;
+    uint64_t memory = 0, limit = cache_limit;
     const char *reads[MAX_READ_DIRS], *write = NULL;
     int nreads = 0;
     for (int i = 1; i < argc; i++) {
-        if (!strcmp(argv[i], "--memory") && i + 1 < argc && parse_bytes(argv[i + 1], &memory)) {
+        if (!strcmp(argv[i], "--memory") && i + 1 < argc && vtd_parse_u64(argv[i + 1], &memory)) {
             i++;
         } else if (!strcmp(argv[i], "--cache-bytes") && i + 1 < argc &&
-                   parse_bytes(argv[i + 1], &cache_limit)) {
+                   vtd_parse_u64(argv[i + 1], &limit)) {
             i++;
         } else if (!strcmp(argv[i], "--read") && i + 1 < argc && nreads < MAX_READ_DIRS) {
             reads[nreads++] = argv[++i];
@@ -451,6 +346,7 @@ int main(int argc, char **argv)
             return 2;
         }
     }
+    cache_limit = (size_t)limit;
     prctl(PR_SET_PDEATHSIG, SIGKILL);
     if (getppid() == 1)
         return 1; /* the parent is gone already */
@@ -460,17 +356,16 @@ int main(int argc, char **argv)
      * threads inherit). */
     setpriority(PRIO_PROCESS, 0, 10);
     /* Limits and no_new_privs before EGL loads anything. */
-    struct rlimit core = {0, 0}, fsize = {FSIZE_LIMIT, FSIZE_LIMIT};
-#ifdef RENDER_ASAN
+#ifdef VTD_CONFINE_ASAN
     memory = 0; /* ASan reserves terabytes of shadow: no address-space limit under it */
 #endif
-    struct rlimit as = {memory, memory};
-    if (prctl(PR_SET_NO_NEW_PRIVS, 1, 0, 0, 0) != 0 || setrlimit(RLIMIT_CORE, &core) != 0 ||
-        setrlimit(RLIMIT_FSIZE, &fsize) != 0 || (memory && setrlimit(RLIMIT_AS, &as) != 0)) {
+    if (prctl(PR_SET_NO_NEW_PRIVS, 1, 0, 0, 0) != 0 || !vtd_confine_limit(RLIMIT_CORE, 0, 0) ||
+        !vtd_confine_limit(RLIMIT_FSIZE, FSIZE_LIMIT, FSIZE_LIMIT) ||
+        (memory && !vtd_confine_limit(RLIMIT_AS, memory, memory))) {
         printf("fatal\tcannot set its limits: %s\n", strerror(errno));
         return 3;
     }
-    int abi = write ? landlock_abi() : 0;
+    int abi = write ? vtd_confine_abi() : 0;
     const char *mesa = getenv("MESA_SHADER_CACHE_DIR");
     if (abi && mesa && *mesa)
         mkdir(mesa, 0700); /* Mesa would make it later, when stage one no longer lets it */

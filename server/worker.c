@@ -21,6 +21,7 @@
  * reads, unpacks and writes, and how it limits itself, are reviewed together as the trust
  * boundary of an upload, and its parts share the job's state and its one way of failing. */
 #define _GNU_SOURCE
+#include "confine.h"
 #include "store.h"
 
 #include <vitrine/vitrine.h>
@@ -34,9 +35,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <linux/landlock.h>
 #include <sys/mman.h>
-#include <sys/syscall.h>
 #include <sys/prctl.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
@@ -44,14 +43,6 @@
 #include <unistd.h>
 #include <zip.h>
 #include <zlib.h>
-
-#if defined(__SANITIZE_ADDRESS__)
-#define WORKER_ASAN 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define WORKER_ASAN 1
-#endif
-#endif
 
 /* One file of the model's set: bytes mapped from the upload or inflated into memory. */
 struct item {
@@ -526,84 +517,21 @@ static void add_utf8(cJSON *obj, const char *key, const char *s)
 
 /* Landlock: after this the process may read and write only beneath `stage` (in sanitizer
  * builds also read /proc, /usr and its own directory, for their reports) and make no TCP
- * connections where the kernel can say so (ABI 4). Returns the ABI version in force, 0 when the
- * kernel has no Landlock, -1 on failure. */
-struct ruleset_attr { /* struct landlock_ruleset_attr as of ABI 4 (newer than Debian's headers) */
-    uint64_t handled_access_fs, handled_access_net;
-};
-
+ * connections where the kernel can say so (ABI 4; no scopes of ABI 6). Every path must be a
+ * directory. Returns the ABI version in force, 0 when the kernel has no Landlock, -1 on failure. */
 static int sandbox(const char *stage)
 {
-    int abi = (int)syscall(SYS_landlock_create_ruleset, NULL, 0, LANDLOCK_CREATE_RULESET_VERSION);
-    if (abi <= 0)
+    int abi = vtd_confine_abi();
+    if (abi == 0)
         return 0;
-    uint64_t fs = (LANDLOCK_ACCESS_FS_MAKE_SYM << 1) - 1; /* every right of ABI 1 */
-    if (abi >= 2)
-        fs |= LANDLOCK_ACCESS_FS_REFER;
-    if (abi >= 3)
-        fs |= 1ull << 14; /* LANDLOCK_ACCESS_FS_TRUNCATE */
-    struct ruleset_attr attr = {fs, 0};
-    size_t attr_size = sizeof attr.handled_access_fs;
-    if (abi >= 4) {
-        attr.handled_access_net = 3; /* BIND_TCP | CONNECT_TCP: none allowed */
-        attr_size = sizeof attr;
-    }
-    int rs = (int)syscall(SYS_landlock_create_ruleset, &attr, attr_size, 0);
-    if (rs < 0)
-        return -1;
-#ifdef WORKER_ASAN
-    char self_dir[4096];
-    ssize_t sn = readlink("/proc/self/exe", self_dir, sizeof self_dir - 1);
-    self_dir[sn > 0 ? sn : 0] = 0;
-    char *slash = strrchr(self_dir, '/');
-    if (slash)
-        *slash = 0;
-#endif
-    uint64_t in_stage = fs & ~(LANDLOCK_ACCESS_FS_EXECUTE | LANDLOCK_ACCESS_FS_MAKE_CHAR |
-                               LANDLOCK_ACCESS_FS_MAKE_SOCK | LANDLOCK_ACCESS_FS_MAKE_FIFO |
-                               LANDLOCK_ACCESS_FS_MAKE_BLOCK | LANDLOCK_ACCESS_FS_MAKE_SYM);
-    bool ok = true;
-    struct {
-        const char *path;
-        uint64_t access;
-    } rules[] = {
-        {stage, in_stage},
-#ifdef WORKER_ASAN
-        /* What a sanitizer's report reads: /proc/self/..., the binary, the system's symbolizer. */
-        {"/proc", LANDLOCK_ACCESS_FS_READ_FILE | LANDLOCK_ACCESS_FS_READ_DIR},
-        {"/usr",
-         LANDLOCK_ACCESS_FS_READ_FILE | LANDLOCK_ACCESS_FS_READ_DIR | LANDLOCK_ACCESS_FS_EXECUTE},
-        {self_dir, LANDLOCK_ACCESS_FS_READ_FILE | LANDLOCK_ACCESS_FS_READ_DIR},
-#endif
-    };
-    for (size_t i = 0; ok && i < sizeof rules / sizeof rules[0]; i++) {
-        struct landlock_path_beneath_attr pb = {rules[i].access, -1};
-        pb.parent_fd = open(rules[i].path, O_PATH | O_DIRECTORY | O_CLOEXEC);
-        ok = pb.parent_fd >= 0 &&
-             syscall(SYS_landlock_add_rule, rs, LANDLOCK_RULE_PATH_BENEATH, &pb, 0) == 0;
-        if (pb.parent_fd >= 0)
-            close(pb.parent_fd);
-    }
-    ok = ok && syscall(SYS_landlock_restrict_self, rs, 0) == 0;
-    close(rs);
-    return ok ? abi : -1;
-}
-
-static bool limit_self(int resource, uint64_t soft, uint64_t hard)
-{
-    struct rlimit rl = {(rlim_t)soft, (rlim_t)hard};
-    return setrlimit(resource, &rl) == 0;
-}
-
-static bool parse_u64(const char *s, uint64_t *out)
-{
-    char *end;
-    errno = 0;
-    unsigned long long v = strtoull(s, &end, 10);
-    if (errno || end == s || *end || s[0] == '-')
-        return false;
-    *out = v;
-    return true;
+    uint64_t in_stage = vtd_confine_fs_rights(abi) &
+                        ~(uint64_t)(LANDLOCK_ACCESS_FS_EXECUTE | LANDLOCK_ACCESS_FS_MAKE_CHAR |
+                                    LANDLOCK_ACCESS_FS_MAKE_SOCK | LANDLOCK_ACCESS_FS_MAKE_FIFO |
+                                    LANDLOCK_ACCESS_FS_MAKE_BLOCK | LANDLOCK_ACCESS_FS_MAKE_SYM);
+    struct vtd_confine_rules rs = {.n = 0};
+    vtd_confine_add(&rs, stage, in_stage);
+    vtd_confine_add_sanitizer(&rs);
+    return vtd_confine_restrict(&rs, abi, 0) ? abi : -1;
 }
 
 static int run(struct job *j, const char *stage, unsigned threads)
@@ -781,7 +709,7 @@ int main(int argc, char **argv)
                         : !strcmp(argv[i], "--max-inflated") ? &max_inflated
                         : !strcmp(argv[i], "--threads")      ? &threads
                                                              : NULL;
-        if (!dst || !parse_u64(argv[i + 1], dst)) {
+        if (!dst || !vtd_parse_u64(argv[i + 1], dst)) {
             fprintf(stderr, "vitrined-worker: bad option %s\n", argv[i]);
             return 2;
         }
@@ -798,11 +726,12 @@ int main(int argc, char **argv)
     /* Batch work: below vitrined's polling threads, which answer every other client meanwhile
      * (this thread's nice value, which the parser threads inherit). */
     setpriority(PRIO_PROCESS, 0, 10);
-    bool limited = limit_self(RLIMIT_CPU, cpu, cpu + 5) && limit_self(RLIMIT_FSIZE, fsize, fsize) &&
-                   limit_self(RLIMIT_CORE, 0, 0);
-#ifndef WORKER_ASAN
+    bool limited = vtd_confine_limit(RLIMIT_CPU, cpu, cpu + 5) &&
+                   vtd_confine_limit(RLIMIT_FSIZE, fsize, fsize) &&
+                   vtd_confine_limit(RLIMIT_CORE, 0, 0);
+#ifndef VTD_CONFINE_ASAN
     /* AddressSanitizer reserves terabytes of address space: no RLIMIT_AS in such builds. */
-    limited = limited && limit_self(RLIMIT_AS, memory, memory);
+    limited = limited && vtd_confine_limit(RLIMIT_AS, memory, memory);
 #else
     (void)memory;
 #endif

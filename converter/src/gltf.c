@@ -2,6 +2,7 @@
  * of it in one .glb). Files are written under temporary names and renamed into place. */
 #include "internal.h"
 #include "vitrine/gltf.h"
+#include "vitrine/shading.h"
 
 #include <cjson/cJSON.h>
 #include <errno.h>
@@ -227,7 +228,10 @@ static int add_material(struct vt_gltf_doc *doc, const struct vt_model *m, uint3
     }
     d.sides = one_sided ? VT_GLTF_SIDES_ONE : VT_GLTF_SIDES_TWO;
     d.extras = mtl_extras(mt);
-    return vt_gltf_add_material(doc, &d);
+    /* The renderers' specular terms, resolved once (vitrine/shading.h). */
+    int index = vt_gltf_add_material(doc, &d);
+    vt_shading_add(vt_gltf_element(doc, VT_GLTF_MATERIALS, index));
+    return index;
 }
 
 static const char *const warning_codes[VT_WARN_CODE_COUNT] = {

@@ -6,6 +6,7 @@
  * never pokes past the size it was given. */
 #include "internal.h"
 #include "vitrine/gltf.h"
+#include "vitrine/shading.h"
 
 #include <cjson/cJSON.h>
 #include <errno.h>
@@ -903,6 +904,7 @@ static void build_gltf(struct vt_gltf_doc *doc, const struct vt_primitive_mesh *
                                       .roughness = 0.8,
                                       .sides = p->flat ? VT_GLTF_SIDES_TWO : VT_GLTF_SIDES_UNSAID,
                                   });
+    vt_shading_add(vt_gltf_element(doc, VT_GLTF_MATERIALS, material)); /* vitrine/shading.h */
     int mesh = vt_gltf_add_mesh(doc, p->type);
     vt_gltf_add_primitive(doc, mesh,
                           &(struct vt_gltf_primitive_desc){

@@ -13,6 +13,7 @@
 #include <vitrine/error.h>     /* vt_fail */
 #include <vitrine/gltf.h>      /* the document and its checked accessors */
 #include <vitrine/image.h>     /* the textures decoded as libvitrine decodes them; PNG out */
+#include <vitrine/shading.h>   /* a material's specular terms, as the converter wrote them */
 #include <vitrine/transform.h> /* the daemon's one copy of the matrix functions */
 
 #include <EGL/egl.h>
@@ -611,27 +612,18 @@ static enum vt_status load_primitive(struct loader *ld, struct vtr_scene *s, con
     return VT_OK;
 }
 
-/* web/vitrine.js shadingOf(). */
+/* A glTF material as the shaders take it (web/vitrine/gltf.js shadingOf()): the specular terms
+ * the converter wrote into its extras.vitrine, or, where it has none, resolved as the converter
+ * would have (vitrine/shading.h). */
 static void shading_of(const cJSON *m, struct material *out)
 {
     const cJSON *pbr = cJSON_GetObjectItemCaseSensitive(m, "pbrMetallicRoughness");
     double base[4] = {1, 1, 1, 1};
     vt_gltf_numbers(pbr, "baseColorFactor", base, 4);
-    const cJSON *extras = cJSON_GetObjectItemCaseSensitive(m, "extras");
-    const cJSON *mtl = cJSON_GetObjectItemCaseSensitive(extras, "mtl");
-    double metallic = number_of(pbr, "metallicFactor", 1),
-           rough = number_of(pbr, "roughnessFactor", 1);
-    double ks[3];
-    if (mtl && vt_gltf_numbers(mtl, "Ks", ks, 3)) {
-        to_float(out->specular, ks, 3);
-        out->shininess = (float)number_of(mtl, "Ns", 10);
-    } else {
-        double f = (1 - rough) * (1 - rough);
-        for (int i = 0; i < 3; i++)
-            out->specular[i] = (float)((0.04 + (base[i] - 0.04) * metallic) * f);
-        double r4 = pow(rough, 4);
-        out->shininess = (float)fmin(1000, 2 / fmax(r4, 1e-4) - 2);
-    }
+    struct vt_shading sh;
+    vt_shading_read(&sh, m);
+    to_float(out->specular, sh.specular, 3);
+    out->shininess = (float)sh.shininess;
     to_float(out->diffuse, base, 4);
     double e[3] = {0, 0, 0};
     vt_gltf_numbers(m, "emissiveFactor", e, 3);

@@ -15,8 +15,9 @@ if get_option('fuzzing')
     link_args : ['-fsanitize=fuzzer'])
 endif
 
-# The HTTP API (fuzz_http.c): vitrined's own sources built with main() renamed (VTD_MAIN), two
-# daemons run in threads of the target with temporary stores and a stub thumbnail renderer.
+# The HTTP API (fuzz_http.c and its parts): vitrined's own sources built with main() renamed
+# (VTD_MAIN), two daemons run in threads of the target with temporary stores and a stub thumbnail
+# renderer.
 # Replayed over corpus_http/ in every build, like the converter's target.
 fuzz_http_args = [
   '-DVTD_MAIN=vtd_main',
@@ -26,7 +27,11 @@ fuzz_http_args = [
 ]
 fuzz_http_deps = [vtd_daemon_dep, vtd_store_dep, vtd_mapcache_dep, mhd_dep, cjson_dep, thread_dep, m_dep,
                   zlib_dep]
-fuzz_http_replay = executable('fuzz_http_replay', 'fuzz_http.c', 'replay.c', vitrined_sources,
+# The target and its input driver (fuzz_http.c), the daemons and seeds, connections and answers,
+# the requests and their bodies; fuzz_http.h is what they share.
+fuzz_http_sources = files('fuzz_http.c', 'fuzz_http_daemons.c', 'fuzz_http_answers.c',
+  'fuzz_http_request.c', 'fuzz_http_bodies.c')
+fuzz_http_replay = executable('fuzz_http_replay', fuzz_http_sources, 'replay.c', vitrined_sources,
   c_args : fuzz_http_args,
   dependencies : fuzz_http_deps)
 test('fuzz_http_replay', fuzz_http_replay,
@@ -37,7 +42,7 @@ test('fuzz_http_replay', fuzz_http_replay,
   depends : [vitrined_worker_exe])
 
 if get_option('fuzzing')
-  executable('fuzz_http', 'fuzz_http.c', vitrined_sources,
+  executable('fuzz_http', fuzz_http_sources, vitrined_sources,
     c_args : fuzz_http_args + ['-fsanitize=fuzzer'],
     link_args : ['-fsanitize=fuzzer'],
     dependencies : fuzz_http_deps)

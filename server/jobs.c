@@ -56,6 +56,26 @@ char **vtd_child_env(const char *first, const char *const *keep, size_t nkeep)
     return out;
 }
 
+int vtd_spawn(pid_t *pid, const char *path, const posix_spawn_file_actions_t *fa,
+              char *const argv[], char *const env[])
+{
+    posix_spawnattr_t attr;
+    int rc = posix_spawnattr_init(&attr);
+    if (rc != 0)
+        return rc;
+    /* The child starts with default signal handling and nothing blocked (vitrined blocks
+     * SIGTERM/SIGINT for sigwait). */
+    sigset_t none, all;
+    sigemptyset(&none);
+    sigfillset(&all);
+    posix_spawnattr_setsigmask(&attr, &none);
+    posix_spawnattr_setsigdefault(&attr, &all);
+    posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF);
+    rc = posix_spawn(pid, path, fa, &attr, argv, env);
+    posix_spawnattr_destroy(&attr);
+    return rc;
+}
+
 /* What the worker may see of vitrined's environment: locale, time zone and the sanitizers'
  * options. Not VITRINED_TOKEN or anything else: the worker reads hostile input. */
 static char **worker_env(void)
@@ -100,18 +120,7 @@ static void run_job(struct vtd_jobs *js, struct vtd_job *job)
                     NULL};
     double t0 = now_s();
     pid_t pid;
-    posix_spawnattr_t attr;
-    posix_spawnattr_init(&attr);
-    /* The child starts with default signal handling and nothing blocked (vitrined blocks
-     * SIGTERM/SIGINT for sigwait). */
-    sigset_t none, all;
-    sigemptyset(&none);
-    sigfillset(&all);
-    posix_spawnattr_setsigmask(&attr, &none);
-    posix_spawnattr_setsigdefault(&attr, &all);
-    posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF);
-    int rc = posix_spawn(&pid, js->worker, NULL, &attr, argv, js->env);
-    posix_spawnattr_destroy(&attr);
+    int rc = vtd_spawn(&pid, js->worker, NULL, argv, js->env);
     if (rc != 0) {
         job->outcome = VTD_JOB_SPAWN;
         job->detail = rc;

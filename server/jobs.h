@@ -4,9 +4,11 @@
 #ifndef VITRINE_SERVER_JOBS_H
 #define VITRINE_SERVER_JOBS_H
 
+#include <spawn.h>
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <sys/types.h>
 
 enum vtd_job_outcome {
     VTD_JOB_CONVERTED, /* the worker exited 0: STAGE/meta.json is written */
@@ -50,6 +52,11 @@ bool vtd_jobs_full(struct vtd_jobs *jobs);
  * variables that begin with one of keep's prefixes ("LANG=", "LC_"), nothing else (never the
  * token). The strings are environ's; the caller frees the array alone. */
 char **vtd_child_env(const char *first, const char *const *keep, size_t nkeep);
+/* posix_spawn(pid, path, fa, argv, env) for a child that starts with every signal's default
+ * disposition and none blocked (vitrined blocks SIGTERM and SIGINT for sigwait); fa may be NULL.
+ * Returns 0 or posix_spawn's error number. */
+int vtd_spawn(pid_t *pid, const char *path, const posix_spawn_file_actions_t *fa,
+              char *const argv[], char *const env[]);
 /* Runs one job on the calling thread (start-up seeding). */
 void vtd_jobs_run_now(struct vtd_jobs *jobs, struct vtd_job *job);
 /* Runs `worker dir --probe file`: 0 when the worker confines itself (Landlock) so that it cannot

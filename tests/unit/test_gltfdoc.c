@@ -445,6 +445,133 @@ static void written_then_read_back(void **state)
     vt_gltf_doc_destroy(r);
 }
 
+/* A document with one of everything that holds an index, for merging. */
+static const char *const merge_text =
+    "{\"asset\":{\"version\":\"2.0\"},\"scene\":0,\"scenes\":[{\"nodes\":[0]}],"
+    "\"nodes\":[{\"mesh\":0,\"children\":[1]},{\"name\":\"leaf\"}],"
+    "\"meshes\":[{\"primitives\":[{\"attributes\":{\"POSITION\":0},\"indices\":1,"
+    "\"material\":0}]}],"
+    "\"accessors\":[{\"bufferView\":0,\"componentType\":5126,\"count\":3,\"type\":\"VEC3\"},"
+    "{\"bufferView\":1,\"componentType\":5123,\"count\":3,\"type\":\"SCALAR\"}],"
+    "\"bufferViews\":[{\"buffer\":0,\"byteLength\":36},{\"buffer\":0,\"byteOffset\":36,"
+    "\"byteLength\":6},{\"buffer\":0,\"byteLength\":2}],"
+    "\"buffers\":[{\"byteLength\":44,\"uri\":\"m.bin\"}],"
+    "\"materials\":[{\"pbrMetallicRoughness\":{\"baseColorTexture\":{\"index\":0}},"
+    "\"normalTexture\":{\"index\":0}}],"
+    "\"textures\":[{\"source\":1,\"sampler\":0}],\"samplers\":[{}],"
+    "\"images\":[{\"uri\":\"data:image/png;base64,AA\"},{\"uri\":\"t.png\"},{\"bufferView\":2}]}";
+
+static int member(const cJSON *o, const char *key)
+{
+    return cJSON_GetObjectItemCaseSensitive(o, key)->valueint;
+}
+
+static void merging_renumbers_indices_and_rebases_uris(void **state)
+{
+    (void)state;
+    struct vt_gltf_doc *dst = parse_ok(merge_text), *src = parse_ok(merge_text);
+    struct vt_gltf_merged m;
+    struct vt_error err = {0};
+    assert_int_equal(vt_gltf_merge(dst, src, "../m/", &m, &err), VT_OK);
+    assert_int_equal(m.offset[VT_GLTF_NODES], 2);
+    assert_int_equal(m.offset[VT_GLTF_VIEWS], 3);
+    assert_int_equal(vt_gltf_count(dst, VT_GLTF_NODES), 4);
+    assert_int_equal(vt_gltf_count(dst, VT_GLTF_SCENES), 1); /* scenes stay behind */
+    assert_int_equal(vt_gltf_count(src, VT_GLTF_NODES), 0);
+    assert_int_equal(vt_gltf_count(src, VT_GLTF_SCENES), 1);
+    const cJSON *n = vt_gltf_element(dst, VT_GLTF_NODES, 2);
+    assert_int_equal(member(n, "mesh"), 1);
+    assert_int_equal(cJSON_GetArrayItem(cJSON_GetObjectItem(n, "children"), 0)->valueint, 3);
+    const cJSON *p = vt_gltf_primitives(dst, 1)->child;
+    assert_int_equal(member(cJSON_GetObjectItem(p, "attributes"), "POSITION"), 2);
+    assert_int_equal(member(p, "indices"), 3);
+    assert_int_equal(member(p, "material"), 1);
+    assert_int_equal(member(vt_gltf_element(dst, VT_GLTF_ACCESSORS, 3), "bufferView"), 4);
+    assert_int_equal(member(vt_gltf_element(dst, VT_GLTF_VIEWS, 5), "buffer"), 1);
+    const cJSON *mat = vt_gltf_element(dst, VT_GLTF_MATERIALS, 1);
+    assert_int_equal(member(cJSON_GetObjectItem(cJSON_GetObjectItem(mat, "pbrMetallicRoughness"),
+                                                "baseColorTexture"),
+                            "index"),
+                     1);
+    assert_int_equal(member(cJSON_GetObjectItem(mat, "normalTexture"), "index"), 1);
+    const cJSON *t = vt_gltf_element(dst, VT_GLTF_TEXTURES, 1);
+    assert_int_equal(member(t, "source"), 4);
+    assert_int_equal(member(t, "sampler"), 1);
+    assert_int_equal(member(vt_gltf_element(dst, VT_GLTF_IMAGES, 5), "bufferView"), 5);
+    assert_string_equal(
+        cJSON_GetObjectItem(vt_gltf_element(dst, VT_GLTF_BUFFERS, 1), "uri")->valuestring,
+        "../m/m.bin");
+    assert_string_equal(
+        cJSON_GetObjectItem(vt_gltf_element(dst, VT_GLTF_IMAGES, 3), "uri")->valuestring,
+        "data:image/png;base64,AA");
+    assert_string_equal(
+        cJSON_GetObjectItem(vt_gltf_element(dst, VT_GLTF_IMAGES, 4), "uri")->valuestring,
+        "../m/t.png");
+    /* dst's own elements are as they were. */
+    assert_int_equal(member(vt_gltf_element(dst, VT_GLTF_NODES, 0), "mesh"), 0);
+    assert_string_equal(
+        cJSON_GetObjectItem(vt_gltf_element(dst, VT_GLTF_BUFFERS, 0), "uri")->valuestring, "m.bin");
+    vt_gltf_doc_destroy(src);
+    vt_gltf_doc_destroy(dst);
+}
+
+/* merge_text with one member replaced, merged into an empty document: refused with path. */
+static void merge_refused(const char *from, const char *to, const char *path)
+{
+    cJSON *root = cJSON_Parse(merge_text);
+    char *text = cJSON_PrintUnformatted(root);
+    cJSON_Delete(root);
+    char *at = strstr(text, from);
+    assert_non_null(at);
+    size_t n = strlen(text) + strlen(to) + 1;
+    char *edited_text = malloc(n);
+    snprintf(edited_text, n, "%.*s%s%s", (int)(at - text), text, to, at + strlen(from));
+    struct vt_gltf_doc *dst = vt_gltf_doc_create(NULL), *src = parse_ok(edited_text);
+    struct vt_error err = {0};
+    assert_int_equal(vt_gltf_merge(dst, src, NULL, NULL, &err), VT_ERR_PARSE);
+    assert_string_equal(err.file, path);
+    assert_int_equal(vt_gltf_count(dst, VT_GLTF_NODES), 0); /* untouched */
+    assert_int_equal(vt_gltf_count(src, VT_GLTF_NODES), 2);
+    vt_gltf_doc_destroy(src);
+    vt_gltf_doc_destroy(dst);
+    free(edited_text);
+    free(text);
+}
+
+static void merging_refuses_bad_indices_and_cycles(void **state)
+{
+    (void)state;
+    merge_refused("\"mesh\":0", "\"mesh\":1", "nodes[0].mesh");
+    merge_refused("\"mesh\":0", "\"mesh\":0.5", "nodes[0].mesh");
+    merge_refused("\"POSITION\":0", "\"POSITION\":9",
+                  "meshes[0].primitives[0].attributes.POSITION");
+    merge_refused("\"material\":0", "\"material\":\"x\"", "meshes[0].primitives[0].material");
+    merge_refused("\"source\":1", "\"source\":3", "textures[0].source");
+    merge_refused("{\"index\":0}}", "{\"index\":2}}",
+                  "materials[0].pbrMetallicRoughness.baseColorTexture.index");
+    merge_refused("\"scenes\":[{\"nodes\":[0]}]", "\"scenes\":[{\"nodes\":[0,7]}]",
+                  "scenes[0].nodes[1]");
+    merge_refused("{\"name\":\"leaf\"}", "{\"name\":\"leaf\",\"children\":[0]}",
+                  "nodes[0].children");                                            /* a cycle */
+    merge_refused("\"children\":[1]", "\"children\":[0]", "nodes[0].children[0]"); /* itself */
+    merge_refused("{\"name\":\"leaf\"}", "{\"name\":\"leaf\",\"children\":[1]}",
+                  "nodes[1].children[0]");
+}
+
+static void appending_takes_an_element(void **state)
+{
+    (void)state;
+    struct vt_gltf_doc *d = vt_gltf_doc_create(NULL);
+    assert_int_equal(vt_gltf_append(d, VT_GLTF_NODES, cJSON_CreateObject()), 0);
+    assert_int_equal(vt_gltf_append(d, VT_GLTF_NODES, cJSON_Parse("{\"name\":\"b\"}")), 1);
+    assert_string_equal(
+        cJSON_GetObjectItem(vt_gltf_element(d, VT_GLTF_NODES, 1), "name")->valuestring, "b");
+    char *s = vt_gltf_doc_print(d, NULL, NULL);
+    assert_string_equal(s, "{\"asset\":{\"version\":\"2.0\"},\"nodes\":[{},{\"name\":\"b\"}]}");
+    free(s);
+    vt_gltf_doc_destroy(d);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -458,6 +585,9 @@ int main(void)
         cmocka_unit_test(reading_checks_the_document),
         cmocka_unit_test(reading_integers),
         cmocka_unit_test(written_then_read_back),
+        cmocka_unit_test(merging_renumbers_indices_and_rebases_uris),
+        cmocka_unit_test(merging_refuses_bad_indices_and_cycles),
+        cmocka_unit_test(appending_takes_an_element),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -202,6 +202,40 @@ int vt_gltf_add_texture(struct vt_gltf_doc *doc, int sampler, int source);
 /* Lists name in extensionsUsed (once), and in extensionsRequired too when required. */
 void vt_gltf_use_extension(struct vt_gltf_doc *doc, const char *name, bool required);
 
+/* Appends e (taken, whatever happens) to array a as it is: for an element made with cJSON or
+ * moved from another document (cJSON_Duplicate of a vt_gltf_element). Its index, or -1 once
+ * memory has run out (as vt_gltf_add_*). */
+int vt_gltf_append(struct vt_gltf_doc *doc, enum vt_gltf_array a, struct cJSON *e);
+
+/* ---- merging ---- */
+
+/* Where vt_gltf_merge put src's elements: src's element i of array a is dst's offset[a] + i. */
+struct vt_gltf_merged {
+    int offset[VT_GLTF_ARRAY_COUNT];
+};
+
+/* Moves every node, mesh, accessor, bufferView, buffer, material, texture, image and sampler of
+ * src to the end of dst's arrays, renumbering the indices they hold: a node's mesh and
+ * children, a primitive's attributes, indices and material, an accessor's bufferView, a view's
+ * buffer, a material's texture references (pbrMetallicRoughness.baseColorTexture and
+ * .metallicRoughnessTexture, normalTexture, occlusionTexture, emissiveTexture), a texture's
+ * source and sampler, an image's bufferView. A relative uri of a buffer or an image (no ':',
+ * not starting with '/') gets base (NULL: none) in front, so that it still names its file from
+ * where dst is served.
+ *
+ * src is checked first, and nothing moves unless every one of those indices (and each scene's
+ * nodes) is an integer naming an existing element of src, and its nodes form trees (no node
+ * the child of two nodes or of itself, through any depth): VT_ERR_PARSE otherwise, err->file
+ * the member's path in src ("nodes[3].children[0]"), dst untouched. VT_ERR_NOMEM when memory
+ * ran out while moving (dst then holds part of src: destroy it).
+ *
+ * What stays in src (which the caller still destroys): its scenes (their nodes src's indices:
+ * add offset[VT_GLTF_NODES]), extensionsUsed and extensionsRequired (the caller decides what dst
+ * declares) and every other top-level member; morph targets, skins, cameras and animations are
+ * not carried. out (may be NULL) gets the offsets. */
+enum vt_status vt_gltf_merge(struct vt_gltf_doc *dst, struct vt_gltf_doc *src, const char *base,
+                             struct vt_gltf_merged *out, struct vt_error *err);
+
 /* ---- reading ---- */
 
 /* Parses n bytes of text into *out (caller owns: vt_gltf_doc_destroy). VT_ERR_PARSE when it is

@@ -1,15 +1,16 @@
-/* Composing a checked scene into one glTF 2.0 document (scene.h): each distinct source (a
- * stored model's glTF, a primitive's) merged once with its indices shifted, its instances
- * placed as copies of its node tree or through EXT_mesh_gpu_instancing, the viewer's extras
- * carried; and vtd_scene_primitive, one instance's primitive built again for its own GET. The
- * checking, the key table and the primitive budget are scene_check.c's. Past ~800 lines as one
- * concern: the merge's index shifting and the placement of copies read the same output
- * document (struct out) and are changed together. */
+/* Composing a checked scene into one glTF 2.0 document (scene.h) through vitrine/gltf.h: each
+ * distinct source (a stored model's glTF, a primitive's) merged once (vt_gltf_merge: its
+ * indices shifted, its URIs rebased, after the module's checks), its instances placed as copies
+ * of its node tree or through EXT_mesh_gpu_instancing, the viewer's extras carried; and
+ * vtd_scene_primitive, one instance's primitive built again for its own GET. The checking, the
+ * key table and the primitive budget are scene_check.c's. */
 #define _GNU_SOURCE
 #include "scene_internal.h"
 
+#include <vitrine/gltf.h>
+#include <vitrine/transform.h>
+
 #include <ctype.h>
-#include <math.h>
 #include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -38,8 +39,9 @@ static const cJSON **index_items(const cJSON *list, size_t *n)
 
 /* One distinct source (a stored model, or a primitive with its parameters), merged once. */
 struct source {
-    char *key;      /* the model id, or TYPE?QUERY (a batch of traces: 100s of KB) */
-    cJSON *roots;   /* its root node indices in the output (array of numbers) */
+    char *key;  /* the model id, or TYPE?QUERY (a batch of traces: 100s of KB) */
+    int *roots; /* its root nodes' indices in the output */
+    size_t nroots;
     bool identity;  /* no node carries a transform: instanceable */
     int *instances; /* indices into the scene's instance list */
     size_t count, cap;
@@ -56,239 +58,90 @@ static const char *source_name(const struct source *src, char *buf, size_t size)
     return buf;
 }
 
-/* An output array and its length (cJSON_GetArraySize walks the list: once per node added, it
- * made 100,000 instances quadratic). */
-struct list {
-    cJSON *a;
-    int n;
-};
-
+/* The document being built. */
 struct out {
-    cJSON *doc;
-    struct list nodes, meshes, accessors, views, buffers, materials, textures, images, samplers;
-    cJSON **node_at; /* nodes.a's items by index, for copies and instancing */
-    size_t node_cap;
-    bool texture_transform;
-    bool nomem; /* an allocation failed on the way */
+    struct vt_gltf_doc *doc;
+    bool texture_transform; /* a source declares KHR_texture_transform */
 };
 
-static void list_add(struct out *o, struct list *l, cJSON *e)
+/* Source src's own transforms, and that it needs no extension but KHR_texture_transform (the
+ * one scenes carry, noted in o). */
+static enum vt_status take_extensions(struct out *o, const struct vt_gltf_doc *g,
+                                      struct source *src, struct vt_error *err)
 {
-    if (!e || !cJSON_AddItemToArray(l->a, e)) {
-        cJSON_Delete(e);
-        o->nomem = true;
-        return;
-    }
-    l->n++;
-}
-
-/* Appends node n (taken) to the output's nodes; its index, or -1 when memory ran out. */
-static int add_node(struct out *o, cJSON *n)
-{
-    if ((size_t)o->nodes.n == o->node_cap) {
-        size_t cap = o->node_cap ? o->node_cap * 2 : 256;
-        cJSON **at = realloc(o->node_at, cap * sizeof *at);
-        if (!at) {
-            cJSON_Delete(n);
-            o->nomem = true;
-            return -1;
-        }
-        o->node_at = at;
-        o->node_cap = cap;
-    }
-    int before = o->nodes.n;
-    list_add(o, &o->nodes, n);
-    if (o->nodes.n == before)
-        return -1;
-    o->node_at[before] = n;
-    return before;
-}
-
-static cJSON *node_at(const struct out *o, int index)
-{
-    return index >= 0 && index < o->nodes.n ? o->node_at[index] : NULL;
-}
-
-static void shift(cJSON *o, const char *key, int by)
-{
-    cJSON *v = cJSON_GetObjectItemCaseSensitive(o, key);
-    if (cJSON_IsNumber(v))
-        cJSON_SetNumberValue(v, v->valuedouble + by);
-}
-
-static void shift_texture_info(cJSON *info, int tex_off)
-{
-    if (cJSON_IsObject(info))
-        shift(info, "index", tex_off);
-}
-
-/* Moves array `key` of src into dst (the output's nodes when dst is NULL), each element passed
- * to fix. */
-static void move_all(struct out *o, cJSON *src, const char *key, struct list *dst,
-                     void (*fix)(cJSON *, const int *), const int *off)
-{
-    cJSON *a = cJSON_DetachItemFromObjectCaseSensitive(src, key);
-    if (!cJSON_IsArray(a)) {
-        cJSON_Delete(a);
-        return;
-    }
-    cJSON *e;
-    while ((e = cJSON_DetachItemFromArray(a, 0))) {
-        if (fix)
-            fix(e, off);
-        if (dst)
-            list_add(o, dst, e);
-        else
-            add_node(o, e);
-    }
-    cJSON_Delete(a);
-}
-
-enum { O_NODE, O_MESH, O_ACC, O_VIEW, O_BUF, O_MAT, O_TEX, O_IMG, O_SAMP };
-
-static void fix_accessor(cJSON *e, const int *o)
-{
-    shift(e, "bufferView", o[O_VIEW]);
-}
-static void fix_view(cJSON *e, const int *o)
-{
-    shift(e, "buffer", o[O_BUF]);
-}
-static void fix_texture(cJSON *e, const int *o)
-{
-    shift(e, "source", o[O_IMG]);
-    shift(e, "sampler", o[O_SAMP]);
-}
-static void fix_material(cJSON *e, const int *o)
-{
-    cJSON *pbr = cJSON_GetObjectItemCaseSensitive(e, "pbrMetallicRoughness");
-    shift_texture_info(cJSON_GetObjectItemCaseSensitive(pbr, "baseColorTexture"), o[O_TEX]);
-    shift_texture_info(cJSON_GetObjectItemCaseSensitive(pbr, "metallicRoughnessTexture"), o[O_TEX]);
-    shift_texture_info(cJSON_GetObjectItemCaseSensitive(e, "normalTexture"), o[O_TEX]);
-    shift_texture_info(cJSON_GetObjectItemCaseSensitive(e, "occlusionTexture"), o[O_TEX]);
-    shift_texture_info(cJSON_GetObjectItemCaseSensitive(e, "emissiveTexture"), o[O_TEX]);
-}
-static void fix_mesh(cJSON *e, const int *o)
-{
-    cJSON *p;
-    cJSON_ArrayForEach(p, cJSON_GetObjectItemCaseSensitive(e, "primitives")) {
-        cJSON *a;
-        cJSON_ArrayForEach(a, cJSON_GetObjectItemCaseSensitive(p, "attributes"))
-            cJSON_SetNumberValue(a, a->valuedouble + o[O_ACC]);
-        shift(p, "indices", o[O_ACC]);
-        shift(p, "material", o[O_MAT]);
-    }
-}
-static void fix_node(cJSON *e, const int *o)
-{
-    shift(e, "mesh", o[O_MESH]);
-    cJSON *c;
-    cJSON_ArrayForEach(c, cJSON_GetObjectItemCaseSensitive(e, "children"))
-        cJSON_SetNumberValue(c, c->valuedouble + o[O_NODE]);
-}
-
-/* Prefixes relative URIs of buffers or images with base. */
-static void rebase_uris(cJSON *list, const char *base)
-{
-    cJSON *e;
-    cJSON_ArrayForEach(e, list) {
-        cJSON *u = cJSON_GetObjectItemCaseSensitive(e, "uri");
-        const char *s = cJSON_GetStringValue(u);
-        if (!s || strchr(s, ':') || s[0] == '/')
-            continue;
-        size_t n = strlen(base) + strlen(s) + 1;
-        char *joined = malloc(n);
-        if (!joined)
-            continue;
-        snprintf(joined, n, "%s%s", base, s);
-        cJSON_ReplaceItemInObjectCaseSensitive(e, "uri", cJSON_CreateString(joined));
-        free(joined);
-    }
-}
-
-/* Merges a source's glTF (taken) into out; fills src->roots and src->identity. */
-static enum vt_status merge(struct out *o, cJSON *g, const char *base, struct source *src,
-                            struct vt_error *err)
-{
-    int off[9] = {o->nodes.n,     o->meshes.n,   o->accessors.n, o->views.n,   o->buffers.n,
-                  o->materials.n, o->textures.n, o->images.n,    o->samplers.n};
-    cJSON *req = cJSON_GetObjectItemCaseSensitive(g, "extensionsRequired");
-    const cJSON *e;
-    cJSON_ArrayForEach(e, req) {
+    const cJSON *root = vt_gltf_doc_root((struct vt_gltf_doc *)g), *e;
+    cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(root, "extensionsRequired")) {
         const char *x = cJSON_GetStringValue(e);
-        if (!x || strcmp(x, "KHR_texture_transform")) {
-            enum vt_status st = vtd_json_fail(
-                err, VT_ERR_INVALID, NULL, NULL,
-                "%s needs the extension %s, which scenes do not carry", src->key, x ? x : "?");
-            cJSON_Delete(g); /* taken, whatever happens */
-            return st;
-        }
+        if (!x || strcmp(x, "KHR_texture_transform"))
+            return vtd_json_fail(err, VT_ERR_INVALID, NULL, NULL,
+                                 "%s needs the extension %s, which scenes do not carry", src->key,
+                                 x ? x : "?");
     }
-    cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(g, "extensionsUsed"))
+    cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(root, "extensionsUsed"))
         if (cJSON_GetStringValue(e) && !strcmp(e->valuestring, "KHR_texture_transform"))
             o->texture_transform = true;
     src->identity = true;
-    cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(g, "nodes"))
-        if (cJSON_GetObjectItemCaseSensitive(e, "matrix") ||
-            cJSON_GetObjectItemCaseSensitive(e, "translation") ||
-            cJSON_GetObjectItemCaseSensitive(e, "rotation") ||
-            cJSON_GetObjectItemCaseSensitive(e, "scale"))
+    for (size_t i = 0; i < vt_gltf_count(g, VT_GLTF_NODES); i++) {
+        const cJSON *n = vt_gltf_element(g, VT_GLTF_NODES, (int64_t)i);
+        if (cJSON_GetObjectItemCaseSensitive(n, "matrix") ||
+            cJSON_GetObjectItemCaseSensitive(n, "translation") ||
+            cJSON_GetObjectItemCaseSensitive(n, "rotation") ||
+            cJSON_GetObjectItemCaseSensitive(n, "scale"))
             src->identity = false;
-    rebase_uris(cJSON_GetObjectItemCaseSensitive(g, "buffers"), base);
-    rebase_uris(cJSON_GetObjectItemCaseSensitive(g, "images"), base);
-    cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(g, "images"))
-        shift((cJSON *)e, "bufferView", off[O_VIEW]);
-    /* Roots: the default scene's nodes (or every node no one's child). */
-    src->roots = cJSON_CreateArray();
-    const cJSON *scenes = cJSON_GetObjectItemCaseSensitive(g, "scenes");
-    const cJSON *sc = cJSON_GetArrayItem(scenes, cJSON_IsNumber(cJSON_GetObjectItem(g, "scene"))
-                                                     ? cJSON_GetObjectItem(g, "scene")->valueint
-                                                     : 0);
-    cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(sc, "nodes"))
-        if (cJSON_IsNumber(e))
-            cJSON_AddItemToArray(src->roots, cJSON_CreateNumber(e->valuedouble + off[O_NODE]));
-    move_all(o, g, "nodes", NULL, fix_node, off);
-    move_all(o, g, "meshes", &o->meshes, fix_mesh, off);
-    move_all(o, g, "accessors", &o->accessors, fix_accessor, off);
-    move_all(o, g, "bufferViews", &o->views, fix_view, off);
-    move_all(o, g, "buffers", &o->buffers, NULL, off);
-    move_all(o, g, "materials", &o->materials, fix_material, off);
-    move_all(o, g, "textures", &o->textures, fix_texture, off);
-    move_all(o, g, "images", &o->images, NULL, off);
-    move_all(o, g, "samplers", &o->samplers, NULL, off);
-    cJSON_Delete(g);
+    }
     return VT_OK;
 }
 
-/* Copies the node subtree rooted at index (output indices) and returns the copy's index. */
-static int copy_subtree(struct out *o, int index, int depth)
+/* Merges a source's glTF g (destroyed here, whatever happens) into o, its relative URIs
+ * rebased on base; fills src->roots (its default scene's nodes) and src->identity. where: the
+ * instance that first placed it, for errors. */
+static enum vt_status merge(struct out *o, struct vt_gltf_doc *g, const char *base,
+                            struct source *src, const char *where, struct vt_error *err)
 {
-    const cJSON *from = node_at(o, index);
+    struct vt_gltf_merged m = {{0}};
+    struct vt_error why = {0};
+    enum vt_status st = take_extensions(o, g, src, err);
+    if (st == VT_OK && (st = vt_gltf_merge(o->doc, g, base, &m, &why)) != VT_OK)
+        st = st == VT_ERR_NOMEM ? vt_fail_nomem(err)
+                                : vtd_json_fail(err, VT_ERR_INVALID, where, NULL,
+                                                "%.100s is not a glTF document scenes can place: "
+                                                "%s: %s",
+                                                src->key, why.file, why.message);
+    const cJSON *sc = vt_gltf_element(
+        g, VT_GLTF_SCENES, vt_gltf_int(vt_gltf_doc_root(g), "scene", 0)); /* indices checked */
+    const cJSON *nodes = cJSON_GetObjectItemCaseSensitive(sc, "nodes"), *e;
+    size_t n = (size_t)cJSON_GetArraySize(nodes);
+    src->roots = st == VT_OK && n ? malloc(n * sizeof *src->roots) : NULL;
+    if (st == VT_OK && n && !src->roots)
+        st = vt_fail_nomem(err);
+    if (src->roots)
+        cJSON_ArrayForEach(e, nodes)
+            src->roots[src->nroots++] = (int)e->valuedouble + m.offset[VT_GLTF_NODES];
+    vt_gltf_doc_destroy(g);
+    return st;
+}
+
+/* Copies the node subtree rooted at index (output indices) and returns the copy's index. */
+static int copy_subtree(struct vt_gltf_doc *d, int index, int depth)
+{
+    const cJSON *from = vt_gltf_element(d, VT_GLTF_NODES, index);
     cJSON *n = from && depth <= 64 ? cJSON_Duplicate(from, true) : NULL;
     if (!n)
         return -1;
-    cJSON *kids = cJSON_DetachItemFromObjectCaseSensitive(n, "children");
-    int me = add_node(o, n);
-    if (me < 0) {
-        cJSON_Delete(kids);
-        return -1;
-    }
-    if (kids) {
-        cJSON *copy = cJSON_CreateArray();
-        cJSON *c;
+    cJSON *kids = cJSON_DetachItemFromObjectCaseSensitive(n, "children"), *c;
+    int me = vt_gltf_append(d, VT_GLTF_NODES, n);
+    if (me >= 0)
         cJSON_ArrayForEach(c, kids) {
-            int k = copy_subtree(o, c->valueint, depth + 1);
+            int k = copy_subtree(d, (int)c->valuedouble, depth + 1);
             if (k >= 0)
-                cJSON_AddItemToArray(copy, cJSON_CreateNumber(k));
+                vt_gltf_add_child(d, me, k);
         }
-        cJSON_AddItemToObject(n, "children", copy);
-        cJSON_Delete(kids);
-    }
+    cJSON_Delete(kids);
     return me;
 }
 
-/* An instance's TRS: translation, rotation (Euler degrees X then Y then Z, as a quaternion),
- * scale. */
+/* An instance's TRS: translation, rotation (Euler degrees X then Y then Z, as a quaternion, or
+ * its "quaternion", which the check has made of length 1), scale. */
 static void trs_of(const cJSON *in, double *t, double *q, double *s)
 {
     t[0] = t[1] = t[2] = 0;
@@ -299,26 +152,10 @@ static void trs_of(const cJSON *in, double *t, double *q, double *s)
     s[0] = s[1] = s[2] = cJSON_IsNumber(sc) ? sc->valuedouble : 1;
     if (cJSON_IsArray(sc))
         vtd_json_vec(sc, 3, -1e9, 1e9, s);
-    /* q = qz * qy * qx (math.js quatFromEuler) */
-    double hx = r[0] * M_PI / 360, hy = r[1] * M_PI / 360, hz = r[2] * M_PI / 360;
-    double qx[4] = {sin(hx), 0, 0, cos(hx)}, qy[4] = {0, sin(hy), 0, cos(hy)},
-           qz[4] = {0, 0, sin(hz), cos(hz)}, a[4];
-#define QMUL(o, x, y)                                                                              \
-    do {                                                                                           \
-        double _r[4] = {x[3] * y[0] + x[0] * y[3] + x[1] * y[2] - x[2] * y[1],                     \
-                        x[3] * y[1] - x[0] * y[2] + x[1] * y[3] + x[2] * y[0],                     \
-                        x[3] * y[2] + x[0] * y[1] - x[1] * y[0] + x[2] * y[3],                     \
-                        x[3] * y[3] - x[0] * y[0] - x[1] * y[1] - x[2] * y[2]};                    \
-        memcpy(o, _r, sizeof _r);                                                                  \
-    } while (0)
-    QMUL(a, qy, qx);
-    QMUL(q, qz, a);
-#undef QMUL
+    vt_quat_from_euler(q, r);
     vtd_json_vec(cJSON_GetObjectItemCaseSensitive(in, "quaternion"), 4, -2, 2,
                  q); /* wins if given */
-    double l = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
-    for (int i = 0; i < 4; i++)
-        q[i] /= l;
+    vt_quat_normalize(q, q);
 }
 
 /* The instance's overrides for our viewer (glTF has no place for them). */
@@ -382,14 +219,6 @@ static cJSON *instance_extras(const cJSON *in, int index)
     return x;
 }
 
-static cJSON *numbers_json(const double *v, int n)
-{
-    cJSON *a = cJSON_CreateArray();
-    for (int i = 0; i < n; i++)
-        cJSON_AddItemToArray(a, cJSON_CreateNumber(v[i]));
-    return a;
-}
-
 struct blob {
     uint8_t *data;
     size_t size, cap;
@@ -411,25 +240,20 @@ static bool blob_add(struct blob *b, const void *p, size_t n)
 }
 
 /* Adds a float accessor of count elements (comps each) for the instances buffer; returns its
- * index. */
-static int instance_accessor(struct out *o, struct blob *b, int buffer, const float *data,
+ * index (-1 when memory ran out). */
+static int instance_accessor(struct vt_gltf_doc *d, struct blob *b, int buffer, const float *data,
                              size_t count, int comps)
 {
-    size_t offset = b->size;
-    if (!blob_add(b, data, count * (size_t)comps * sizeof(float)))
+    size_t offset = b->size, length = count * (size_t)comps * sizeof(float);
+    if (!blob_add(b, data, length))
         return -1;
-    cJSON *v = cJSON_CreateObject();
-    cJSON_AddNumberToObject(v, "buffer", buffer);
-    cJSON_AddNumberToObject(v, "byteOffset", (double)offset);
-    cJSON_AddNumberToObject(v, "byteLength", (double)(count * (size_t)comps * sizeof(float)));
-    list_add(o, &o->views, v);
-    cJSON *a = cJSON_CreateObject();
-    cJSON_AddNumberToObject(a, "bufferView", o->views.n - 1);
-    cJSON_AddNumberToObject(a, "componentType", 5126);
-    cJSON_AddNumberToObject(a, "count", (double)count);
-    cJSON_AddStringToObject(a, "type", comps == 3 ? "VEC3" : "VEC4");
-    list_add(o, &o->accessors, a);
-    return o->nomem ? -1 : o->accessors.n - 1;
+    int view = vt_gltf_add_view(d, buffer, offset, length, 0, 0);
+    return vt_gltf_add_accessor(d, &(struct vt_gltf_accessor_desc){
+                                       .view = view,
+                                       .component_type = VT_GLTF_FLOAT,
+                                       .count = count,
+                                       .type = comps == 3 ? "VEC3" : "VEC4",
+                                   });
 }
 
 /* Where compose is: the sources found so far and how instances map to them. */
@@ -459,6 +283,8 @@ static bool add_instance(struct source *src, int k)
 
 /* A new source for key (taken): model id's glTF, or the primitive pm's (first placed by
  * instance k), merged into o; its index in *index. */
+/* A new source for key (taken): model id's glTF, or the primitive pm's (first placed by
+ * instance k), merged into o; its index in *index. */
 static enum vt_status new_source(int *index, struct vtd_store *store, struct out *o,
                                  struct sources *ss, char *key, const char *id,
                                  const struct vt_primitive_mesh *pm, int k,
@@ -469,14 +295,14 @@ static enum vt_status new_source(int *index, struct vtd_store *store, struct out
     int s = (int)ss->n++;
     if (!vtd_table_put(&ss->keys, key, s))
         return vt_fail_nomem(err);
-    cJSON *g = NULL;
+    struct vt_gltf_doc *g = NULL;
     char base[4300];
+    struct vt_error why;
     if (id) {
         char *text;
         size_t n;
-        struct vt_error why;
         if (vtd_store_read_file(store, id, "model.gltf", &text, &n, 64u << 20, &why) == VT_OK) {
-            g = cJSON_ParseWithLength(text, n);
+            vt_gltf_doc_parse(&g, text, n, &why);
             free(text);
         }
         snprintf(base, sizeof base, "../../models/%s/", id);
@@ -484,12 +310,11 @@ static enum vt_status new_source(int *index, struct vtd_store *store, struct out
         char *json;
         uint8_t *pbin;
         size_t pn;
-        struct vt_error why;
         /* Served by the scene itself (a batch of traces is too long for a URL). */
         char uri[64];
         snprintf(uri, sizeof uri, "primitive/%d.bin", k);
         if (vt_primitive_gltf(pm, uri, &json, &pbin, &pn, &why) == VT_OK) {
-            g = cJSON_Parse(json);
+            vt_gltf_doc_parse(&g, json, strlen(json), &why);
             if (keep)
                 keep(user, k, pm, pbin, pn);
             free(json);
@@ -505,7 +330,7 @@ static enum vt_status new_source(int *index, struct vtd_store *store, struct out
                   : vtd_json_fail(err, VT_ERR_INVALID, where, NULL,
                                   "the primitive cannot be written");
     *index = s;
-    return merge(o, g, base, src, err);
+    return merge(o, g, base, src, where, err);
 }
 
 /* The source of instance k (in), found or made: each distinct model read once, each distinct
@@ -578,13 +403,12 @@ struct compose {
     struct sources ss;
     struct out o;
     struct blob b;       /* instances.bin */
-    cJSON *roots;        /* the scene's root nodes */
     int instance_buffer; /* instances.bin's index in buffers, or -1 */
-    cJSON *instance_buf; /* its entry (byteLength set at the end) */
+    int *kids;           /* room for one source's roots (place_copies) */
     char name_buf[80];
 };
 
-/* The instance list indexed, the limit on it kept, the document's arrays made. */
+/* The instance list indexed, the limit on it kept, the document and its one scene made. */
 static enum vt_status compose_begin(struct compose *c, struct vt_error *err)
 {
     const cJSON *list = cJSON_GetObjectItemCaseSensitive(c->scene, "instances");
@@ -596,23 +420,11 @@ static enum vt_status compose_begin(struct compose *c, struct vt_error *err)
                              VTD_SCENE_MAX_INSTANCES);
     c->ss.v = calloc(c->ninst + 1, sizeof *c->ss.v);
     c->ss.texts = calloc(c->ninst + 1, sizeof *c->ss.texts);
-    c->o.doc = cJSON_CreateObject();
+    c->o.doc = vt_gltf_doc_create("Vitrine " VT_VERSION_STRING " scene");
     if (!c->ss.v || !c->ss.texts || !c->o.doc || (!c->items && c->ninst))
         return vt_fail_nomem(err);
-    struct out *o = &c->o;
-    cJSON *asset = cJSON_AddObjectToObject(o->doc, "asset");
-    cJSON_AddStringToObject(asset, "version", "2.0");
-    cJSON_AddStringToObject(asset, "generator", "Vitrine " VT_VERSION_STRING " scene");
-    o->nodes.a = cJSON_AddArrayToObject(o->doc, "nodes");
-    o->meshes.a = cJSON_AddArrayToObject(o->doc, "meshes");
-    o->accessors.a = cJSON_AddArrayToObject(o->doc, "accessors");
-    o->views.a = cJSON_AddArrayToObject(o->doc, "bufferViews");
-    o->buffers.a = cJSON_AddArrayToObject(o->doc, "buffers");
-    o->materials.a = cJSON_AddArrayToObject(o->doc, "materials");
-    o->textures.a = cJSON_AddArrayToObject(o->doc, "textures");
-    o->images.a = cJSON_AddArrayToObject(o->doc, "images");
-    o->samplers.a = cJSON_AddArrayToObject(o->doc, "samplers");
-    return VT_OK;
+    const char *name = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(c->scene, "name"));
+    return vt_gltf_add_scene(c->o.doc, name) == 0 ? VT_OK : vt_fail_nomem(err);
 }
 
 /* Each distinct source once, in the order of its first instance; each instance listed on its
@@ -631,27 +443,15 @@ static enum vt_status gather_sources(struct compose *c, struct vt_error *err)
     return VT_OK;
 }
 
-/* EXT_mesh_gpu_instancing: one node per mesh node of the source, all sharing the instances'
- * TRANSLATION, ROTATION and SCALE, under a group node. */
-static enum vt_status place_instanced(struct compose *c, struct source *src, struct vt_error *err)
+/* The TRANSLATION, ROTATION and SCALE accessors of src's instances in instances.bin (their
+ * indices in at), and the instances' extras in *extras. */
+static enum vt_status instance_attributes(struct compose *c, const struct source *src, int at[3],
+                                          cJSON **extras, struct vt_error *err)
 {
-    struct out *o = &c->o;
-    if (c->instance_buffer < 0) {
-        c->instance_buffer = o->buffers.n;
-        c->instance_buf = cJSON_CreateObject();
-        cJSON_AddStringToObject(c->instance_buf, "uri", "instances.bin");
-        list_add(o, &o->buffers, c->instance_buf); /* byteLength set at the end */
-    }
     float *t = malloc(src->count * 3 * sizeof *t), *r = malloc(src->count * 4 * sizeof *r),
           *sc = malloc(src->count * 3 * sizeof *sc);
-    if (!t || !r || !sc) {
-        free(t);
-        free(r);
-        free(sc);
-        return vt_fail_nomem(err);
-    }
-    cJSON *extras = cJSON_CreateArray();
-    for (size_t i = 0; i < src->count; i++) {
+    *extras = cJSON_CreateArray();
+    for (size_t i = 0; t && r && sc && i < src->count; i++) {
         const cJSON *x = c->items[src->instances[i]];
         double tt[3], q[4], ss3[3];
         trs_of(x, tt, q, ss3);
@@ -661,95 +461,113 @@ static enum vt_status place_instanced(struct compose *c, struct source *src, str
         }
         for (int k = 0; k < 4; k++)
             r[i * 4 + k] = (float)q[k];
-        cJSON_AddItemToArray(extras, instance_extras(x, src->instances[i]));
+        cJSON_AddItemToArray(*extras, instance_extras(x, src->instances[i]));
     }
-    int at = instance_accessor(o, &c->b, c->instance_buffer, t, src->count, 3);
-    int ar = instance_accessor(o, &c->b, c->instance_buffer, r, src->count, 4);
-    int as = instance_accessor(o, &c->b, c->instance_buffer, sc, src->count, 3);
+    bool ok = t && r && sc && *extras;
+    at[0] = ok ? instance_accessor(c->o.doc, &c->b, c->instance_buffer, t, src->count, 3) : -1;
+    at[1] = ok ? instance_accessor(c->o.doc, &c->b, c->instance_buffer, r, src->count, 4) : -1;
+    at[2] = ok ? instance_accessor(c->o.doc, &c->b, c->instance_buffer, sc, src->count, 3) : -1;
     free(t);
     free(r);
     free(sc);
-    if (at < 0 || ar < 0 || as < 0) {
-        cJSON_Delete(extras);
-        return vt_fail_nomem(err);
-    }
-    /* The group: a node without a mesh holding one instanced node per mesh node. */
-    cJSON *group = cJSON_CreateObject();
-    cJSON_AddStringToObject(group, "name", source_name(src, c->name_buf, sizeof c->name_buf));
-    cJSON *kids = cJSON_AddArrayToObject(group, "children");
-    cJSON *gx = cJSON_AddObjectToObject(group, "extras");
-    cJSON_AddItemToObject(cJSON_AddObjectToObject(gx, "vitrine"), "instances", extras);
-    /* Mesh nodes of the source: its roots and their descendants. */
-    int stack[256], top = 0;
-    cJSON *rn;
-    cJSON_ArrayForEach(rn, src->roots)
-        if (top < 256)
-            stack[top++] = rn->valueint;
+    return at[0] >= 0 && at[1] >= 0 && at[2] >= 0 ? VT_OK : vt_fail_nomem(err);
+}
+
+/* One node per mesh node of src (its roots and their descendants), each drawing its mesh at
+ * the instances through the accessors at. They follow each other: the first's index, *n of
+ * them. */
+static int instanced_nodes(struct compose *c, const struct source *src, const int at[3], int *n)
+{
+    struct vt_gltf_doc *d = c->o.doc;
+    int first = (int)vt_gltf_count(d, VT_GLTF_NODES), stack[256], top = 0;
+    *n = 0;
+    for (size_t i = 0; i < src->nroots && top < 256; i++)
+        stack[top++] = src->roots[i];
     while (top) {
-        cJSON *node = node_at(o, stack[--top]);
-        cJSON *ch;
+        const cJSON *node = vt_gltf_element(d, VT_GLTF_NODES, stack[--top]), *ch;
         cJSON_ArrayForEach(ch, cJSON_GetObjectItemCaseSensitive(node, "children"))
             if (top < 256)
-                stack[top++] = ch->valueint;
-        cJSON *mesh = cJSON_GetObjectItemCaseSensitive(node, "mesh");
-        if (!cJSON_IsNumber(mesh))
+                stack[top++] = (int)ch->valuedouble;
+        int64_t mesh = vt_gltf_int(node, "mesh", -1);
+        if (mesh < 0)
             continue;
-        cJSON *inst = cJSON_CreateObject();
+        cJSON *ext = cJSON_CreateObject(),
+              *attrs = cJSON_AddObjectToObject(
+                  cJSON_AddObjectToObject(ext, "EXT_mesh_gpu_instancing"), "attributes");
+        cJSON_AddNumberToObject(attrs, "TRANSLATION", at[0]);
+        cJSON_AddNumberToObject(attrs, "ROTATION", at[1]);
+        cJSON_AddNumberToObject(attrs, "SCALE", at[2]);
         const char *nm = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(node, "name"));
-        if (nm)
-            cJSON_AddStringToObject(inst, "name", nm);
-        cJSON_AddNumberToObject(inst, "mesh", mesh->valuedouble);
-        cJSON *attrs = cJSON_AddObjectToObject(
-            cJSON_AddObjectToObject(cJSON_AddObjectToObject(inst, "extensions"),
-                                    "EXT_mesh_gpu_instancing"),
-            "attributes");
-        cJSON_AddNumberToObject(attrs, "TRANSLATION", at);
-        cJSON_AddNumberToObject(attrs, "ROTATION", ar);
-        cJSON_AddNumberToObject(attrs, "SCALE", as);
-        int ni = add_node(o, inst);
-        if (ni >= 0)
-            cJSON_AddItemToArray(kids, cJSON_CreateNumber(ni));
+        if (vt_gltf_add_node(
+                d, &(struct vt_gltf_node_desc){
+                       .name = nm, .has_mesh = true, .mesh = (int)mesh, .extensions = ext}) >= 0)
+            (*n)++;
     }
-    int gi = add_node(o, group);
-    if (gi >= 0)
-        cJSON_AddItemToArray(c->roots, cJSON_CreateNumber(gi));
+    return first;
+}
+
+/* EXT_mesh_gpu_instancing: one node per mesh node of the source, all sharing the instances'
+ * TRANSLATION, ROTATION and SCALE, under a group node that carries the instances' extras. */
+static enum vt_status place_instanced(struct compose *c, struct source *src, struct vt_error *err)
+{
+    struct vt_gltf_doc *d = c->o.doc;
+    if (c->instance_buffer < 0)
+        c->instance_buffer = vt_gltf_add_buffer(d, "instances.bin", 0); /* length at the end */
+    int at[3], n;
+    cJSON *extras;
+    enum vt_status st = instance_attributes(c, src, at, &extras, err);
+    if (st != VT_OK) {
+        cJSON_Delete(extras);
+        return st;
+    }
+    int first = instanced_nodes(c, src, at, &n);
+    cJSON *gx = cJSON_CreateObject();
+    cJSON_AddItemToObject(cJSON_AddObjectToObject(gx, "vitrine"), "instances", extras);
+    int group = vt_gltf_add_node(
+        d, &(struct vt_gltf_node_desc){.name = source_name(src, c->name_buf, sizeof c->name_buf),
+                                       .extras = gx});
+    for (int i = 0; group >= 0 && i < n; i++)
+        vt_gltf_add_child(d, group, first + i);
+    if (group >= 0)
+        vt_gltf_add_root(d, 0, group);
     return VT_OK;
 }
 
 /* One node per instance, holding a copy of the source's node tree (the first instance takes
  * the merged nodes themselves). */
-static void place_copies(struct compose *c, struct source *src)
+static enum vt_status place_copies(struct compose *c, struct source *src, struct vt_error *err)
 {
-    struct out *o = &c->o;
+    struct vt_gltf_doc *d = c->o.doc;
+    free(c->kids);
+    c->kids = src->nroots ? malloc(src->nroots * sizeof *c->kids) : NULL;
+    if (src->nroots && !c->kids)
+        return vt_fail_nomem(err);
     for (size_t i = 0; i < src->count; i++) {
         const cJSON *x = c->items[src->instances[i]];
         double tt[3], q[4], ss3[3];
         trs_of(x, tt, q, ss3);
-        cJSON *node = cJSON_CreateObject();
-        const char *nm = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(x, "name"));
-        cJSON_AddStringToObject(node, "name",
-                                nm ? nm : source_name(src, c->name_buf, sizeof c->name_buf));
-        cJSON_AddItemToObject(node, "translation", numbers_json(tt, 3));
-        cJSON_AddItemToObject(node, "rotation", numbers_json(q, 4));
-        cJSON_AddItemToObject(node, "scale", numbers_json(ss3, 3));
-        cJSON *kids = cJSON_AddArrayToObject(node, "children");
-        cJSON *rn;
-        int nkids = 0;
-        cJSON_ArrayForEach(rn, src->roots) {
-            int k = i == 0 ? rn->valueint : copy_subtree(o, rn->valueint, 0);
-            if (k >= 0) {
-                cJSON_AddItemToArray(kids, cJSON_CreateNumber(k));
-                nkids++;
-            }
+        size_t nkids = 0;
+        for (size_t r = 0; r < src->nroots; r++) {
+            int k = i == 0 ? src->roots[r] : copy_subtree(d, src->roots[r], 0);
+            if (k >= 0)
+                c->kids[nkids++] = k;
         }
-        if (!nkids)
-            cJSON_DeleteItemFromObjectCaseSensitive(node, "children");
-        cJSON *ex = cJSON_AddObjectToObject(node, "extras");
+        const char *nm = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(x, "name"));
+        cJSON *ex = cJSON_CreateObject();
         cJSON_AddItemToObject(ex, "vitrine", instance_extras(x, src->instances[i]));
-        int ni = add_node(o, node);
-        if (ni >= 0)
-            cJSON_AddItemToArray(c->roots, cJSON_CreateNumber(ni));
+        int node = vt_gltf_add_node(
+            d, &(struct vt_gltf_node_desc){
+                   .name = nm ? nm : source_name(src, c->name_buf, sizeof c->name_buf),
+                   .translation = tt,
+                   .rotation = q,
+                   .scale = ss3,
+                   .extras = ex});
+        for (size_t k = 0; node >= 0 && k < nkids; k++)
+            vt_gltf_add_child(d, node, c->kids[k]);
+        if (node >= 0)
+            vt_gltf_add_root(d, 0, node);
     }
+    return VT_OK;
 }
 
 /* The nodes of the scene: per source, its copies (instanced when there are enough of them and
@@ -758,77 +576,47 @@ static enum vt_status place_sources(struct compose *c, struct vt_error *err)
 {
     for (size_t s = 0; s < c->ss.n; s++) {
         struct source *src = &c->ss.v[s];
-        if (src->count >= INSTANCING_MIN && src->identity) {
-            enum vt_status st = place_instanced(c, src, err);
-            if (st != VT_OK)
-                return st;
-        } else {
-            place_copies(c, src);
-        }
+        enum vt_status st = src->count >= INSTANCING_MIN && src->identity
+                                ? place_instanced(c, src, err)
+                                : place_copies(c, src, err);
+        if (st != VT_OK)
+            return st;
     }
-    return c->o.nomem ? vt_fail_nomem(err) : VT_OK;
+    return VT_OK;
 }
 
-/* The document's extensions, its scene (roots, and the viewer's lights, background and camera)
- * and no empty array (glTF allows none), printed into *gltf. */
+/* The document's extensions and its scene's extras (the viewer's lights, background and
+ * camera), printed into *gltf (VT_ERR_NOMEM when memory ran out on the way). */
 static enum vt_status finish_document(struct compose *c, char **gltf, struct vt_error *err)
 {
-    struct out *o = &c->o;
+    struct vt_gltf_doc *d = c->o.doc;
     if (c->instance_buffer >= 0) {
         while (c->b.size % 4)
             blob_add(&c->b, "", 1);
-        cJSON_AddNumberToObject(c->instance_buf, "byteLength", (double)c->b.size);
+        vt_gltf_set_buffer_length(d, c->instance_buffer, c->b.size);
     }
-    cJSON *used = cJSON_CreateArray();
-    if (o->texture_transform)
-        cJSON_AddItemToArray(used, cJSON_CreateString("KHR_texture_transform"));
-    if (c->instance_buffer >= 0) {
-        cJSON_AddItemToArray(used, cJSON_CreateString("EXT_mesh_gpu_instancing"));
-        cJSON *req = cJSON_AddArrayToObject(o->doc, "extensionsRequired");
-        cJSON_AddItemToArray(req, cJSON_CreateString("EXT_mesh_gpu_instancing"));
-    }
-    if (used && used->child)
-        cJSON_AddItemToObject(o->doc, "extensionsUsed", used);
-    else
-        cJSON_Delete(used);
-    cJSON_AddNumberToObject(o->doc, "scene", 0);
-    cJSON *scenes = cJSON_AddArrayToObject(o->doc, "scenes");
-    cJSON *sc = cJSON_CreateObject();
-    const char *name = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(c->scene, "name"));
-    if (name)
-        cJSON_AddStringToObject(sc, "name", name);
-    cJSON_AddItemToObject(sc, "nodes", c->roots);
-    c->roots = NULL;
-    /* Lights, background and camera for our viewer. */
-    cJSON *vx = cJSON_AddObjectToObject(cJSON_AddObjectToObject(sc, "extras"), "vitrine");
+    if (c->o.texture_transform)
+        vt_gltf_use_extension(d, "KHR_texture_transform", false);
+    if (c->instance_buffer >= 0)
+        vt_gltf_use_extension(d, "EXT_mesh_gpu_instancing", true);
+    cJSON *vx = cJSON_AddObjectToObject(
+        cJSON_AddObjectToObject(vt_gltf_element(d, VT_GLTF_SCENES, 0), "extras"), "vitrine");
     static const char *const viewer[] = {"background", "ambient", "light", "camera", NULL};
     for (const char *const *kk = viewer; *kk; kk++) {
         const cJSON *v = cJSON_GetObjectItemCaseSensitive(c->scene, *kk);
-        if (v)
-            cJSON_AddItemToObject(vx, *kk, cJSON_Duplicate(v, true));
+        if (v && !cJSON_AddItemToObject(vx, *kk, cJSON_Duplicate(v, true)))
+            return vt_fail_nomem(err);
     }
-    cJSON_AddItemToArray(scenes, sc);
-    const struct {
-        const char *name;
-        const struct list *l;
-    } arrays[] = {{"meshes", &o->meshes},       {"accessors", &o->accessors},
-                  {"bufferViews", &o->views},   {"buffers", &o->buffers},
-                  {"materials", &o->materials}, {"textures", &o->textures},
-                  {"images", &o->images},       {"samplers", &o->samplers}};
-    for (size_t a = 0; a < sizeof arrays / sizeof *arrays; a++)
-        if (!arrays[a].l->n)
-            cJSON_DeleteItemFromObjectCaseSensitive(o->doc, arrays[a].name);
-    *gltf = cJSON_PrintUnformatted(o->doc);
+    *gltf = vx ? vt_gltf_doc_print(d, NULL, err) : NULL;
     return *gltf ? VT_OK : vt_fail_nomem(err);
 }
 
 /* Frees what the composition made but the caller does not get. */
 static void compose_finish(struct compose *c)
 {
-    cJSON_Delete(c->roots);
     for (size_t s = 0; s < c->ss.n; s++) {
         free(c->ss.v[s].key);
-        cJSON_Delete(c->ss.v[s].roots);
+        free(c->ss.v[s].roots);
         free(c->ss.v[s].instances);
     }
     for (size_t t = 0; t < c->ss.ntexts; t++)
@@ -838,8 +626,8 @@ static void compose_finish(struct compose *c)
     vtd_table_finish(&c->ss.keys);
     vtd_table_finish(&c->ss.primitives);
     free(c->items);
-    free(c->o.node_at);
-    cJSON_Delete(c->o.doc);
+    free(c->kids);
+    vt_gltf_doc_destroy(c->o.doc);
 }
 
 enum vt_status vtd_scene_compose(char **gltf, uint8_t **bin, size_t *bin_size,
@@ -853,10 +641,8 @@ enum vt_status vtd_scene_compose(char **gltf, uint8_t **bin, size_t *bin_size,
     enum vt_status st = compose_begin(&c, err);
     if (st == VT_OK)
         st = gather_sources(&c, err);
-    if (st == VT_OK) {
-        c.roots = cJSON_CreateArray();
+    if (st == VT_OK)
         st = place_sources(&c, err);
-    }
     if (st == VT_OK)
         st = finish_document(&c, gltf, err);
     compose_finish(&c);

@@ -13,7 +13,11 @@ endif
 
 unit_modules = [
   'numparse',
-  'obj',
+  'obj_read',
+  'obj_statements',
+  'obj_faces',
+  'obj_limits',
+  'obj_threads',
   'triangulate',
   'normals',
   'dedup',

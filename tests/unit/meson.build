@@ -1,6 +1,10 @@
 # Every vitrine/transform.h result for a fixed table of inputs, as JSON: tests/web's
 # transform_agree checks web/math.js against it. No cmocka needed, so built before the check.
 transform_dump_exe = executable('transform_dump', 'transform_dump.c', dependencies : vitrine_dep)
+# vitrine/shading.h's results for a table of materials: tests/web's shading_agree checks
+# web/vitrine/gltf.js's legacy fallback and its reading of extras.vitrine against them.
+shading_dump_exe = executable('shading_dump', 'shading_dump.c',
+  dependencies : [vitrine_dep, cjson_dep])
 
 # Unit tests: one cmocka executable per module. Each test_*.c includes unit_util.c.
 # Optional, so that building and running needs no test tools (deploy/install-deps.sh --test

@@ -19,4 +19,12 @@ if node.found() and node.version().version_compare('>=20.19')
     depends : transform_dump_exe,
     suite : 'web',
     timeout : 60)
+  # web/vitrine/gltf.js's shading (its legacy fallback too) against libvitrine's shading.h.
+  test('web-shading-agree', node,
+    args : ['--disable-warning=MODULE_TYPELESS_PACKAGE_JSON', '--test',
+            files('shading_agree.test.mjs')],
+    env : {'VITRINE_SHADING_DUMP' : shading_dump_exe.full_path()},
+    depends : shading_dump_exe,
+    suite : 'web',
+    timeout : 60)
 endif

@@ -111,23 +111,18 @@ export function uvTransform(ext) {
 
 let materialIds = 0;
 
-// A material as the shaders take it: Blinn-Phong from the MTL values in extras, else derived
-// from the glTF metallic-roughness values. Each gets an id of its own (the draw list sorts by
-// it, so state changes are few).
+// A material as the shaders take it: Blinn-Phong, its specular colour and shininess those the
+// converter resolved and wrote into extras.vitrine (converter/include/vitrine/shading.h), else
+// legacyShading's. Each gets an id of its own (the draw list sorts by it, so state changes are
+// few).
 export function shadingOf(mat) {
   const pbr = mat.pbrMetallicRoughness || {};
   const base = pbr.baseColorFactor || [1, 1, 1, 1];
-  const mtl = (mat.extras && mat.extras.mtl) || null;
-  const metallic = pbr.metallicFactor ?? 1, rough = pbr.roughnessFactor ?? 1;
-  let specular, shininess;
-  if (mtl && mtl.Ks) {
-    specular = mtl.Ks;
-    shininess = mtl.Ns ?? 10;
-  } else {
-    const f = (1 - rough) * (1 - rough);
-    specular = [0, 1, 2].map((i) => (0.04 + (base[i] - 0.04) * metallic) * f);
-    shininess = Math.min(1000, 2 / Math.max(rough ** 4, 1e-4) - 2);
-  }
+  const vx = mat.extras && mat.extras.vitrine;
+  const finite = (x) => typeof x === 'number' && Number.isFinite(x);
+  const written = vx && Array.isArray(vx.specular) && vx.specular.length === 3 &&
+                  vx.specular.every(finite) && finite(vx.shininess);
+  const { specular, shininess } = written ? vx : legacyShading(mat);
   const tex = pbr.baseColorTexture;
   return {
     id: ++materialIds,
@@ -140,6 +135,26 @@ export function shadingOf(mat) {
     blend: mat.alphaMode === 'BLEND',
     cutoff: mat.alphaMode === 'MASK' ? (mat.alphaCutoff ?? 0.5) : -1,
     doubleSided: !!mat.doubleSided,
+  };
+}
+
+// LEGACY, for documents without extras.vitrine: models stored before the converter wrote it
+// (their model.gltf is immutable and browsers cache it) and glTF made elsewhere. The twin of
+// vt_shading_read's fallback in libvitrine (converter/src/shading.c), the one C implementation;
+// tests/web/shading_agree.test.mjs checks both give the same 32-bit floats on a table of
+// materials. Blinn-Phong from the MTL's Ks and Ns in extras.mtl, else derived from the glTF
+// metallic-roughness values. It goes once every stored model's web copy is remade with the
+// extras (issue 16); change it only together with shading.c.
+export function legacyShading(mat) {
+  const pbr = mat.pbrMetallicRoughness || {};
+  const base = pbr.baseColorFactor || [1, 1, 1, 1];
+  const mtl = (mat.extras && mat.extras.mtl) || null;
+  const metallic = pbr.metallicFactor ?? 1, rough = pbr.roughnessFactor ?? 1;
+  if (mtl && mtl.Ks) return { specular: mtl.Ks, shininess: mtl.Ns ?? 10 };
+  const f = (1 - rough) * (1 - rough);
+  return {
+    specular: [0, 1, 2].map((i) => (0.04 + (base[i] - 0.04) * metallic) * f),
+    shininess: Math.min(1000, 2 / Math.max(rough ** 4, 1e-4) - 2),
   };
 }
 

@@ -14,10 +14,17 @@ if node.found()
     # them; paging; the thumbnail placeholder; the token; narrow screens; no console errors or
     # CSP violations.
     ['gallery', 'gallery.mjs', 300],
-    # The viewer draws the model, texture colours, hiding nodes, lighting, mouse = API camera
-    # and the hash, texture filters on the samplers, context loss, errors (unknown model, no
-    # WebGL2), embed, and three.js's GLTFLoader drawing the same silhouette.
-    ['viewer', 'viewer.mjs', 400],
+    # The viewer, one file per feature (viewer_util.mjs is what they share): loading (preloads,
+    # the panel, errors, context loss, the thumbnail while loading, embed); drawing (hiding
+    # nodes, lighting, texture colours and filters, setTexture, transparency, the server
+    # thumbnail agreeing); the camera (mouse = API and the hash, touch); instanced drawing of
+    # many models; scenes and boards; three.js's GLTFLoader on our files.
+    ['viewer-loading', 'viewer_loading.mjs', 300],
+    ['viewer-drawing', 'viewer_drawing.mjs', 300],
+    ['viewer-camera', 'viewer_camera.mjs', 300],
+    ['viewer-instances', 'viewer_instances.mjs', 300],
+    ['viewer-scenes', 'viewer_scenes.mjs', 300],
+    ['viewer-threejs', 'viewer_threejs.mjs', 300],
   ]
   foreach t : browser_tests
     test(t[0], node,

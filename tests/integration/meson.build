@@ -18,8 +18,9 @@ endif
 # the test's, the group's by default; timeout in seconds; leaks : false runs under
 # integration_noleaks_env; thumbnails : true only where this build has them, in both suites.
 integration_tests = [
-  # run_server.py: uploads by multipart, raw OBJ and zip (and gzip in each), listing, paging,
-  # metadata, files with ETag/Range/gzip, delete, the viewer's static files, the request log.
+  # run_server.py runs these seven groups (the groups themselves are server_*.py's). api:
+  # uploads by multipart, raw OBJ and zip (and gzip in each), listing, paging, metadata, files
+  # with ETag/Range/gzip, delete, the viewer's static files, the request log.
   {'script' : 'run_server.py', 'group' : 'api', 'timeout' : 300},
   # Hostile requests (traversal, oversize, bombs, malformed multipart...), each with its
   # documented status and the store unchanged.

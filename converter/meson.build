@@ -30,6 +30,7 @@ libvitrine_sources = files(
   'src/obj_statements.c',
   'src/font.c',
   'src/primitive.c',
+  'src/primitive_shapes.c',
   'src/shading.c',
   'src/threads.c',
   'src/transform.c',

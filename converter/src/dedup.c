@@ -98,7 +98,7 @@ static void worker_free(struct worker *w)
     vt_vec_destroy(&w->chain);
     vt_vec_destroy(&w->vpos);
     free(w->hslots);
-    vt_tri_scratch_free(&w->tri);
+    vt_tri_scratch_destroy(&w->tri);
     free(w->poly.idx);
     free(w->poly.vid);
     free(w->poly.tris);

@@ -284,7 +284,7 @@ struct vt_tri_scratch {
  * number written. Degenerate (zero area) polygons give 0. */
 uint32_t vt_triangulate(const float *pos, const uint32_t *idx, uint32_t n, uint32_t *tris,
                         struct vt_tri_scratch *s);
-void vt_tri_scratch_free(struct vt_tri_scratch *s);
+void vt_tri_scratch_destroy(struct vt_tri_scratch *s);
 /* Newell normal (not normalised) of the polygon. */
 void vt_polygon_normal(const float *pos, const uint32_t *idx, uint32_t n, float out[3]);
 

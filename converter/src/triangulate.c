@@ -100,7 +100,7 @@ static bool scratch_reserve(struct vt_tri_scratch *s, uint32_t n)
     return true;
 }
 
-void vt_tri_scratch_free(struct vt_tri_scratch *s)
+void vt_tri_scratch_destroy(struct vt_tri_scratch *s)
 {
     free(s->xy);
     free(s->next);

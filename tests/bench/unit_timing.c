@@ -88,7 +88,7 @@ static struct sample run_tri(uint32_t n, bool star)
         fprintf(stderr, "vt_triangulate: out of memory\n");
         exit(2);
     }
-    vt_tri_scratch_free(&s);
+    vt_tri_scratch_destroy(&s);
     free(pos);
     free(idx);
     free(tris);

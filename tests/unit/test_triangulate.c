@@ -94,7 +94,7 @@ static struct tri_result run_triangulate(const struct poly *p)
             r.min_dot = d;
     }
     free(tris);
-    vt_tri_scratch_free(&s);
+    vt_tri_scratch_destroy(&s);
     return r;
 }
 
@@ -449,7 +449,7 @@ static double circle_cpu(uint32_t n, int runs)
             best = dt;
     }
     free(tris);
-    vt_tri_scratch_free(&s);
+    vt_tri_scratch_destroy(&s);
     poly_free(&p);
     return best;
 }

@@ -504,6 +504,22 @@ static void out_abort(struct out_file *o)
     o->fd = -1;
 }
 
+/* Commits the file when ok, else removes what was written; true when it is in place. */
+static bool out_finish(struct out_file *o, bool ok)
+{
+    if (!ok)
+        out_abort(o);
+    return ok && out_commit(o);
+}
+
+/* dir/name holding the n bytes at data, in place whole or not at all. */
+static bool out_whole(const char *dir, const char *name, const void *data, size_t n,
+                      struct vt_error *err)
+{
+    struct out_file o;
+    return out_finish(&o, out_open(&o, dir, name, err) && out_write(&o, data, n));
+}
+
 /* Writes the buffer in the order plan() laid it out: each primitive's vertices then indices,
  * each padded to 4 bytes, then (GLB) the images. */
 static bool write_buffers(const struct vt_model *m, struct out_file *o, const uint8_t **imgs,
@@ -633,61 +649,23 @@ enum vt_status vt_gltf_write(const struct vt_model *m, const char *dir, enum vt_
                          "a .glb cannot hold more than 4 GiB; write .gltf + .bin instead");
             goto done;
         }
-        if (!out_open(&o, dir, "model.glb", err)) {
-            out_abort(&o);
-            st = VT_ERR_IO;
-            goto done;
-        }
         uint32_t hdr[5] = {0x46546C67u, 2, (uint32_t)total, (uint32_t)align4(jl), 0x4E4F534Au};
         uint32_t bhdr[2] = {(uint32_t)p.total, 0x004E4942u};
-        bool ok = out_write(&o, hdr, sizeof hdr) && out_write(&o, json, jl) &&
-                  out_pad(&o, jl, ' ') && out_write(&o, bhdr, sizeof bhdr) &&
-                  write_buffers(m, &o, imgs, img_sizes);
-        if (!ok || !out_commit(&o)) {
-            if (!ok)
-                out_abort(&o);
+        bool ok = out_open(&o, dir, "model.glb", err) && out_write(&o, hdr, sizeof hdr) &&
+                  out_write(&o, json, jl) && out_pad(&o, jl, ' ') &&
+                  out_write(&o, bhdr, sizeof bhdr) && write_buffers(m, &o, imgs, img_sizes);
+        if (!out_finish(&o, ok))
             st = VT_ERR_IO;
-            goto done;
-        }
     } else {
-        if (!out_open(&o, dir, "model.bin", err)) {
-            out_abort(&o);
-            st = VT_ERR_IO;
-            goto done;
-        }
-        if (!write_buffers(m, &o, NULL, NULL)) {
-            out_abort(&o);
-            st = VT_ERR_IO;
-            goto done;
-        }
-        if (!out_commit(&o)) {
-            st = VT_ERR_IO;
-            goto done;
-        }
-        for (uint32_t t = 0; t < m->texture_count; t++) {
-            if (m->textures[t].shares)
-                continue; /* written once, for the texture it shares the file with */
-            if (!out_open(&o, dir, m->textures[t].out_name, err) ||
-                !out_write(&o, imgs[t], img_sizes[t])) {
-                out_abort(&o);
-                st = VT_ERR_IO;
-                goto done;
-            }
-            if (!out_commit(&o)) {
-                st = VT_ERR_IO;
-                goto done;
-            }
+        bool ok =
+            out_finish(&o, out_open(&o, dir, "model.bin", err) && write_buffers(m, &o, NULL, NULL));
+        for (uint32_t t = 0; ok && t < m->texture_count; t++) {
+            if (!m->textures[t].shares) /* else written once, for the texture it shares with */
+                ok = out_whole(dir, m->textures[t].out_name, imgs[t], img_sizes[t], err);
         }
         /* The manifest last: once it is there, everything it names is too. */
-        if (!out_open(&o, dir, "model.gltf", err) || !out_write(&o, json, strlen(json))) {
-            out_abort(&o);
+        if (!ok || !out_whole(dir, "model.gltf", json, strlen(json), err))
             st = VT_ERR_IO;
-            goto done;
-        }
-        if (!out_commit(&o)) {
-            st = VT_ERR_IO;
-            goto done;
-        }
     }
 done:
     free(imgs);

@@ -3,7 +3,7 @@
  *     bench_unit_timing [--runs N] [--max N] [--budget]
  *
  * Built by tests/unit/meson.build (BUILDDIR/tests/unit/bench_unit_timing), never run by
- * `meson test`. The unit tests (test_triangulate.c, test_obj.c) only check these cases with
+ * `meson test`. The unit tests (test_triangulate.c, test_obj_faces.c) only check these cases with
  * CPU-time bounds scaled for sanitizer builds and for load, wide enough never to fail on a
  * slow machine; the numbers themselves are measured here.
  *
@@ -14,7 +14,7 @@
  *   star    vt_triangulate of a star (radii 50 and 40 alternating: n/2 reflex corners, ear
  *           clipping is O(n * reflex), so quadratic in n, bounded by the clipper's budget of
  *           10^8 point-in-triangle tests, past which it fans: "fanned" is then printed)
- *   obj     vt_model_convert of an OBJ with one star face of n corners (test_obj.c's case),
+ *   obj     vt_model_convert of an OBJ with one star face of n corners (test_obj_faces.c's case),
  *           with --limit-face-vertices raised to n
  * Sizes: 2,500, 5,000, 10,000 (the unit tests' size) and 20,000, up to --max.
  * Then the growth test_triangulate.c checks: the least CPU time of 41 triangulations of a

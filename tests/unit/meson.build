@@ -39,7 +39,8 @@ unit_modules = [
 
 # Time limits are hang backstops, not speed checks (a test that guards against runaway work
 # checks a work counter or CPU time, see unit_util.c): wide enough for AddressSanitizer at -O0
-# on a machine whose other core is busy (unit_obj: 15 s idle there, 2 s optimised).
+# on a machine whose other core is busy (the slowest, unit_obj_threads, takes 7 s under ASan;
+# the OBJ tests in one program took 15 s there, 2 s optimised).
 unit_timeout = (get_option('b_sanitize') != 'none' or get_option('buildtype') == 'debug') ? 600 : 120
 
 foreach mod : unit_modules

@@ -12,7 +12,8 @@ if have_thumbnails
     command : [find_program('python3'), files('../../shaders/embed.py'), '@OUTPUT@',
                'vtr_mesh_vert=@INPUT0@', 'vtr_mesh_frag=@INPUT1@'])
   vitrine_render_inc = include_directories('include')
-  vitrine_render_lib = static_library('vitrine_render', 'render.c', shaders_h,
+  vitrine_render_lib = static_library('vitrine_render',
+    'render.c', 'render_load.c', 'render_scene.c', shaders_h,
     include_directories : vitrine_render_inc,
     dependencies : [vitrine_dep, egl_dep, gles_dep, cjson_dep, m_dep])
   vitrine_render_dep = declare_dependency(

@@ -78,7 +78,7 @@ static double now_ms(void)
 
 static void drop(struct vtr_renderer *r, size_t i)
 {
-    vtr_scene_free(r, cache[i].scene);
+    vtr_scene_destroy(r, cache[i].scene);
     cache_bytes -= cache[i].bytes;
     free(cache[i].path);
     memmove(&cache[i], &cache[i + 1], (ncached - i - 1) * sizeof *cache);
@@ -119,7 +119,7 @@ static enum vt_status scene_of(struct vtr_renderer *r, const char *path, const c
         drop(r, ncached - 1);
     char *copy = strdup(path);
     if (!copy) {
-        vtr_scene_free(r, s);
+        vtr_scene_destroy(r, s);
         return vt_fail_nomem(err);
     }
     memmove(&cache[1], &cache[0], ncached * sizeof *cache);
@@ -406,6 +406,6 @@ int main(int argc, char **argv)
     free(line);
     while (ncached)
         drop(r, ncached - 1);
-    /* No vtr_close: Mesa leaks at eglTerminate (PLATFORM.md), and the process ends here. */
+    /* No vtr_destroy: Mesa leaks at eglTerminate (PLATFORM.md), and the process ends here. */
     return 0;
 }

@@ -290,8 +290,8 @@ static int thumbnail(int argc, char **argv)
     if (f)
         fclose(f);
     free(png);
-    vtr_scene_free(r, scene);
-    /* No vtr_close: Mesa leaks at eglTerminate (see PLATFORM.md); the process ends here. */
+    vtr_scene_destroy(r, scene);
+    /* No vtr_destroy: Mesa leaks at eglTerminate (see PLATFORM.md); the process ends here. */
     return rc;
 #endif
 }

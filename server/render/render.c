@@ -159,7 +159,7 @@ enum vt_status vtr_open(struct vtr_renderer **out, struct vt_error *err)
         st = make_program(r, err);
     }
     if (st != VT_OK) {
-        vtr_close(r);
+        vtr_destroy(r);
         return st;
     }
     snprintf(r->description, sizeof r->description, "%s; %s",
@@ -201,7 +201,7 @@ static void free_fbo(struct vtr_renderer *r)
     r->fbo_w = r->fbo_h = 0;
 }
 
-void vtr_close(struct vtr_renderer *r)
+void vtr_destroy(struct vtr_renderer *r)
 {
     if (!r)
         return;

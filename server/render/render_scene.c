@@ -568,7 +568,7 @@ enum vt_status vtr_load_within(struct vtr_renderer *r, const char *gltf_path, co
     while (glGetError() != GL_NO_ERROR)
         st = st == VT_OK ? vt_fail(err, VT_ERR_NOMEM, gltf_path, 0, 0, "GL failed loading it") : st;
     if (st != VT_OK) {
-        vtr_scene_free(r, s);
+        vtr_scene_destroy(r, s);
         return st;
     }
     *out = s;
@@ -580,7 +580,7 @@ size_t vtr_scene_bytes(const struct vtr_scene *s)
     return s->bytes;
 }
 
-void vtr_scene_free(struct vtr_renderer *r, struct vtr_scene *s)
+void vtr_scene_destroy(struct vtr_renderer *r, struct vtr_scene *s)
 {
     (void)r;
     if (!s)

@@ -10,7 +10,7 @@
  *     vtr_load(r, "out/model.gltf", &s, &err);
  *     struct vtr_view v = vtr_view_default();
  *     vtr_render_png(r, s, &v, &png, &png_size, NULL, &err);
- *     vtr_scene_free(r, s);   vtr_close(r);
+ *     vtr_scene_destroy(r, s);   vtr_destroy(r);
  *
  * The library is vitrine_render (server/render/, vitrine_render_dep in meson), built only where
  * EGL and OpenGL ES are found (have_thumbnails). It is built on libvitrine's public headers
@@ -48,17 +48,17 @@ struct vtr_renderer;
 struct vtr_scene;
 
 /* Starts EGL (surfaceless), makes an ES 3 context current on the calling thread and compiles
- * the shaders. Caller owns *out (vtr_close). */
+ * the shaders. Caller owns *out (vtr_destroy). */
 enum vt_status vtr_open(struct vtr_renderer **out, struct vt_error *err);
 /* "llvmpipe (LLVM 15.0.6, 256 bits); OpenGL ES 3.2 Mesa 22.3.6". */
 const char *vtr_description(const struct vtr_renderer *r);
 /* A hash of the shaders and the renderer's code version: thumbnails made by a different one
  * may differ. */
 uint64_t vtr_fingerprint(const struct vtr_renderer *r);
-void vtr_close(struct vtr_renderer *r); /* accepts NULL */
+void vtr_destroy(struct vtr_renderer *r); /* accepts NULL */
 
 /* Reads a .gltf file, its buffers and images (relative URIs, no "..") into GL objects. Caller
- * owns *out (vtr_scene_free). VT_ERR_PARSE names the file and what is wrong. */
+ * owns *out (vtr_scene_destroy). VT_ERR_PARSE names the file and what is wrong. */
 enum vt_status vtr_load(struct vtr_renderer *r, const char *gltf_path, struct vtr_scene **out,
                         struct vt_error *err);
 /* vtr_load, but the file's URIs may go up the tree ("../../models/ID/model.bin", as scene.gltf
@@ -68,7 +68,7 @@ enum vt_status vtr_load_within(struct vtr_renderer *r, const char *gltf_path, co
                                struct vtr_scene **out, struct vt_error *err);
 /* Bytes of GL memory the scene holds (buffers and textures), for caches. */
 size_t vtr_scene_bytes(const struct vtr_scene *s);
-void vtr_scene_free(struct vtr_renderer *r, struct vtr_scene *s); /* accepts NULL */
+void vtr_scene_destroy(struct vtr_renderer *r, struct vtr_scene *s); /* accepts NULL */
 
 /* Timings of one render, milliseconds. */
 struct vtr_timing {

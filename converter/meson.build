@@ -18,6 +18,8 @@ libvitrine_sources = files(
   'src/fileset.c',
   'src/gltf.c',
   'src/gltfdoc.c',
+  'src/gltfdoc_read.c',
+  'src/gltfdoc_merge.c',
   'src/indices.c',
   'src/mesh.c',
   'src/model.c',

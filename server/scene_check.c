@@ -86,7 +86,7 @@ bool vtd_table_put(struct vtd_table *t, const char *key, int value)
     return true;
 }
 
-void vtd_table_finish(struct vtd_table *t)
+void vtd_table_destroy(struct vtd_table *t)
 {
     free(t->slots);
     *t = (struct vtd_table){0};
@@ -477,8 +477,8 @@ static enum vt_status check_instances(const cJSON *list, struct vtd_store *store
         if ((st = check_instance(in, i++, &seen, err)) != VT_OK)
             break;
     }
-    vtd_table_finish(&seen.models);
-    vtd_table_finish(&seen.primitives);
+    vtd_table_destroy(&seen.models);
+    vtd_table_destroy(&seen.primitives);
     for (size_t t = 0; t < seen.ntexts; t++)
         free(seen.texts[t]);
     free(seen.texts);

@@ -623,8 +623,8 @@ static void compose_finish(struct compose *c)
         free(c->ss.texts[t]);
     free(c->ss.texts);
     free(c->ss.v);
-    vtd_table_finish(&c->ss.keys);
-    vtd_table_finish(&c->ss.primitives);
+    vtd_table_destroy(&c->ss.keys);
+    vtd_table_destroy(&c->ss.primitives);
     free(c->items);
     free(c->kids);
     vt_gltf_doc_destroy(c->o.doc);

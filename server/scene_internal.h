@@ -25,7 +25,7 @@ struct vtd_table {
 int vtd_table_get(const struct vtd_table *t, const char *key);
 /* Adds key (absent) with value; false when memory runs out. */
 bool vtd_table_put(struct vtd_table *t, const char *key, int value);
-void vtd_table_finish(struct vtd_table *t);
+void vtd_table_destroy(struct vtd_table *t);
 
 /* True when v is an array of n finite numbers in [lo, hi]; they go to out (may be NULL). */
 bool vtd_json_vec(const cJSON *v, int n, double lo, double hi, double *out);

@@ -264,7 +264,7 @@ struct vt_mtl {
 enum vt_status vt_mtl_parse(struct vt_mtl *mtl, const char *name, const uint8_t *data, size_t size,
                             const struct vt_fileset *files, const struct vt_limits *limits,
                             struct vt_warnings *warnings, struct vt_error *err);
-void vt_mtl_finish(struct vt_mtl *mtl);
+void vt_mtl_destroy(struct vt_mtl *mtl);
 /* Parses texture options and the file name from a map_* argument string. */
 bool vt_texref_parse(struct vt_texref *ref, const char *args, size_t len);
 

@@ -192,7 +192,7 @@ static void build_finish(struct vt_build *b)
     free(b->canon);
     free(b->seg_face_base);
     free(b->chunk_base);
-    vt_normals_finish(&b->nc);
+    vt_normals_destroy(&b->nc);
     free(b->head);
     free(b->volume);
     free(b->head2);

@@ -101,7 +101,7 @@ enum vt_status vt_build_primitive(struct vt_build *b, struct vt_primitive *p,
 /* Face normals and, unless everything is flat, the normal clusters at each position. */
 enum vt_status vt_normals_prepare(struct vt_build *b, const struct vt_convert_options *opts,
                                   uint64_t faces, struct vt_error *err);
-void vt_normals_finish(struct vt_normals *nc);
+void vt_normals_destroy(struct vt_normals *nc);
 
 /* The computed normal of face f's corner cg (global index) at canonical position cp. */
 static inline void vt_computed_normal(const struct vt_normals *nc, uint64_t f, uint64_t cg,

@@ -152,7 +152,7 @@ static enum vt_status load_materials(struct vt_model *model, const struct vt_obj
     model->material_count++;
     *map_out = map;
 fail:
-    vt_mtl_finish(&mtl);
+    vt_mtl_destroy(&mtl);
     return st;
 }
 

@@ -143,7 +143,7 @@ static void texref_free(struct vt_texref *t)
     t->name = NULL;
 }
 
-void vt_mtl_finish(struct vt_mtl *mtl)
+void vt_mtl_destroy(struct vt_mtl *mtl)
 {
     if (!mtl)
         return;

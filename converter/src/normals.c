@@ -460,7 +460,7 @@ enum vt_status vt_normals_prepare(struct vt_build *b, const struct vt_convert_op
     return VT_OK;
 }
 
-void vt_normals_finish(struct vt_normals *nc)
+void vt_normals_destroy(struct vt_normals *nc)
 {
     if (!nc)
         return;

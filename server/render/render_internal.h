@@ -96,7 +96,7 @@ struct file_map {
 };
 
 /* One glTF file being read into a scene: zeroed but for path, dir, dir_path, fs_root and err;
- * vtr_loader_finish releases what reading it took. */
+ * vtr_loader_destroy releases what reading it took. */
 struct loader {
     const char *path; /* the .gltf, for messages */
     int dir;          /* its directory */
@@ -150,6 +150,6 @@ enum vt_status vtr_load_resources(struct loader *ld, struct vtr_scene *s, size_t
 void vtr_load_override(struct loader *ld, struct vtr_scene *s, struct texture *tx, const char *uri,
                        size_t *budget, const char **warning);
 /* Unmaps ld's files, frees its document and closes its directory. */
-void vtr_loader_finish(struct loader *ld);
+void vtr_loader_destroy(struct loader *ld);
 
 #endif

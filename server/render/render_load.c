@@ -595,7 +595,7 @@ enum vt_status vtr_load_resources(struct loader *ld, struct vtr_scene *s, size_t
     return VT_OK;
 }
 
-void vtr_loader_finish(struct loader *ld)
+void vtr_loader_destroy(struct loader *ld)
 {
     for (size_t i = 0; i < ld->nbuffers; i++)
         if (ld->buffers[i].data)

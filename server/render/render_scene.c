@@ -564,7 +564,7 @@ enum vt_status vtr_load_within(struct vtr_renderer *r, const char *gltf_path, co
                      strerror(errno));
     else
         st = load(&ld, s);
-    vtr_loader_finish(&ld);
+    vtr_loader_destroy(&ld);
     while (glGetError() != GL_NO_ERROR)
         st = st == VT_OK ? vt_fail(err, VT_ERR_NOMEM, gltf_path, 0, 0, "GL failed loading it") : st;
     if (st != VT_OK) {

@@ -19,7 +19,7 @@ static void mtl_run(struct mtl_run *r, const struct vt_fileset *fs, const char *
 
 static void mtl_run_free(struct mtl_run *r)
 {
-    vt_mtl_finish(&r->mtl);
+    vt_mtl_destroy(&r->mtl);
     vt_warnings_destroy(&r->warnings);
 }
 

@@ -157,39 +157,41 @@ static bool parse_listen(const char *arg, struct sockaddr_in *sa, char *host, si
 #define VTD_MAIN main
 #endif
 int VTD_MAIN(int argc, char **argv);
-int VTD_MAIN(int argc, char **argv)
+/* The settings, the listening address and the token rule: -1 to go on, else main's exit code
+ * (0 after --help, --version or --print-config; 2 for a bad setting). */
+static int load_settings(struct vtd_server *sv, int argc, char **argv, struct sockaddr_in *sa,
+                         char *host, size_t hostn)
 {
-    struct vtd_server sv;
-    memset(&sv, 0, sizeof sv);
-    sv.web = sv.shaders = -1;
     bool done;
-    struct vt_error cerr;
-    if (vtd_config_load(&sv.cfg, argc, argv, &done, &cerr) != VT_OK || done) {
+    struct vt_error err;
+    if (vtd_config_load(&sv->cfg, argc, argv, &done, &err) != VT_OK || done) {
         char msg[800];
         if (!done)
-            fprintf(stderr, "vitrined: %s\n", vt_error_string(&cerr, msg, sizeof msg));
-        vtd_config_destroy(&sv.cfg);
+            fprintf(stderr, "vitrined: %s\n", vt_error_string(&err, msg, sizeof msg));
         return done ? 0 : 2;
     }
-    struct vtd_config *cfg = &sv.cfg;
-    char host[64];
-    struct sockaddr_in sa;
-    if (!parse_listen(cfg->listen, &sa, host, sizeof host)) {
+    struct vtd_config *cfg = &sv->cfg;
+    if (!parse_listen(cfg->listen, sa, host, hostn)) {
         fprintf(stderr, "vitrined: listen takes HOST:PORT with an IPv4 address, got '%s'\n",
                 cfg->listen);
-        vtd_config_destroy(cfg);
         return 2;
     }
-    bool loopback = (ntohl(sa.sin_addr.s_addr) >> 24) == 127;
+    bool loopback = (ntohl(sa->sin_addr.s_addr) >> 24) == 127;
     if (!loopback && !cfg->token && !cfg->allow_no_token) {
         fprintf(stderr,
                 "vitrined: refusing to listen on %s without a token: anyone who can reach it "
                 "could upload and delete models. Set --token (or VITRINED_TOKEN), or pass "
                 "--allow-no-token if that is what you want.\n",
                 host);
-        vtd_config_destroy(cfg);
         return 2;
     }
+    return -1;
+}
+
+/* The converter, the renderer and the viewer's files where the settings do not say: beside
+ * this program, then where they are installed. false when there is no converter. */
+static bool find_programs(struct vtd_config *cfg)
+{
     if (!cfg->worker)
         cfg->worker = beside_self("vitrined-worker");
     if (cfg->worker && access(cfg->worker, X_OK) != 0) {
@@ -204,8 +206,7 @@ int VTD_MAIN(int argc, char **argv)
     if (!cfg->worker || access(cfg->worker, X_OK) != 0) {
         fprintf(stderr, "vitrined: cannot find the converter vitrined-worker (%s); set --worker\n",
                 cfg->worker ? cfg->worker : "?");
-        vtd_config_destroy(cfg);
-        return 1;
+        return false;
     }
 #ifdef VTD_HAVE_THUMBNAILS
     if (!cfg->renderer) {
@@ -226,26 +227,28 @@ int VTD_MAIN(int argc, char **argv)
         }
         free(beside);
     }
+    return true;
+}
+
+/* The viewer's directory, the shaders beside it, and the modules a viewer page preloads. */
+static void open_web(struct vtd_server *sv)
+{
+    const struct vtd_config *cfg = &sv->cfg;
     if (cfg->web) {
-        sv.web = open(cfg->web, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-        if (sv.web < 0)
+        sv->web = open(cfg->web, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+        if (sv->web < 0)
             fprintf(stderr, "vitrined: cannot open the viewer's files %s: %s\n", cfg->web,
                     strerror(errno));
         /* The shaders live beside web/ (in the source tree and under share/vitrine alike). */
-        sv.shaders =
-            sv.web >= 0 ? openat(sv.web, "../shaders", O_RDONLY | O_DIRECTORY | O_CLOEXEC) : -1;
+        sv->shaders =
+            sv->web >= 0 ? openat(sv->web, "../shaders", O_RDONLY | O_DIRECTORY | O_CLOEXEC) : -1;
     }
+    sv->module_links = vtd_web_module_links(sv->web);
+}
 
-    sv.module_links = vtd_web_module_links(sv.web);
-
-    struct vt_error err;
-    if (vtd_store_open(&sv.store, cfg->data, &err) != VT_OK) {
-        fprintf(stderr, "vitrined: %s: %s\n", err.file, err.message);
-        vtd_config_destroy(cfg);
-        return 1;
-    }
-    sv.catalog = vtd_catalog_load(sv.store);
-    /* Can a converter read beyond its upload? Ask one to try the store itself. */
+/* Can a converter read beyond its upload? One is asked to try the store itself. */
+static void report_confinement(const struct vtd_config *cfg)
+{
     char tmpdir[PATH_MAX];
     snprintf(tmpdir, sizeof tmpdir, "%s/tmp", cfg->data);
     int probe = vtd_jobs_probe(cfg->worker, tmpdir, cfg->data);
@@ -260,14 +263,12 @@ int VTD_MAIN(int argc, char **argv)
                 "vitrined: warning: the converter's sandbox check failed (%d): "
                 "converters may read what this user can\n",
                 probe);
-    /* Signals are taken by sigwait below, in this thread only; threads inherit the mask. */
-    sigset_t sigs;
-    sigemptyset(&sigs);
-    sigaddset(&sigs, SIGTERM);
-    sigaddset(&sigs, SIGINT);
-    pthread_sigmask(SIG_BLOCK, &sigs, NULL);
-    signal(SIGPIPE, SIG_IGN);
-    pthread_mutex_init(&sv.conns_lock, NULL);
+}
+
+/* The conversion queue and its threads. */
+static bool start_jobs(struct vtd_server *sv)
+{
+    const struct vtd_config *cfg = &sv->cfg;
     struct vtd_jobs_config jc = {
         .worker = cfg->worker,
         .workers = cfg->workers,
@@ -280,26 +281,23 @@ int VTD_MAIN(int argc, char **argv)
         .max_inflated = cfg->max_inflated,
         .fsize = cfg->max_inflated * 4 + (256ull << 20),
     };
-    mesa_cache_in_store(cfg);
-    sv.jobs = sv.catalog ? vtd_jobs_start(&jc) : NULL;
-    if (!sv.jobs) {
+    sv->jobs = sv->catalog ? vtd_jobs_start(&jc) : NULL;
+    if (!sv->jobs)
         fprintf(stderr, "vitrined: cannot start: %s\n", strerror(errno));
-        vtd_catalog_destroy(sv.catalog);
-        vtd_store_destroy(sv.store);
-        vtd_config_destroy(cfg);
-        return 1;
-    }
-    if (cfg->seed && vtd_catalog_count(sv.catalog) == 0)
-        vtd_seed_store(&sv);
-    start_thumbnails(&sv);
+    return sv->jobs != NULL;
+}
 
-    sv.maps = cfg->map_cache ? vtd_mapcache_create(cfg->map_cache, VTD_MAP_MAX_FILE) : NULL;
-    sv.prims = vtd_primcache_create(cfg->primitive_cache, &sv.held);
-    sv.pool = vtd_offload_start(cfg->http_workers, cfg->http_queue);
-    sv.check_host = !cfg->token || (cfg->server_name && *cfg->server_name);
-    if (!sv.prims || !sv.pool) {
+/* The caches and the request pool, then the HTTP daemon and the sweeper of its connections. */
+static bool start_http(struct vtd_server *sv, const struct sockaddr_in *sa, pthread_t *sweep)
+{
+    const struct vtd_config *cfg = &sv->cfg;
+    sv->maps = cfg->map_cache ? vtd_mapcache_create(cfg->map_cache, VTD_MAP_MAX_FILE) : NULL;
+    sv->prims = vtd_primcache_create(cfg->primitive_cache, &sv->held);
+    sv->pool = vtd_offload_start(cfg->http_workers, cfg->http_queue);
+    sv->check_host = !cfg->token || (cfg->server_name && *cfg->server_name);
+    if (!sv->prims || !sv->pool) {
         fprintf(stderr, "vitrined: cannot start the request workers: %s\n", strerror(errno));
-        return 1;
+        return false;
     }
     unsigned http_threads = cfg->http_threads;
     if (!http_threads) {
@@ -308,31 +306,96 @@ int VTD_MAIN(int argc, char **argv)
     }
     /* The logger first, so that libmicrohttpd's messages from the other options reach it.
      * Each polling thread runs its own epoll loop over its share of the connections. */
-    sv.daemon = MHD_start_daemon(
+    sv->daemon = MHD_start_daemon(
         MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_EPOLL | MHD_USE_TURBO | MHD_USE_ERROR_LOG |
             MHD_ALLOW_SUSPEND_RESUME,
-        0, NULL, NULL, vtd_on_request, &sv, MHD_OPTION_EXTERNAL_LOGGER, mhd_error, NULL,
-        MHD_OPTION_THREAD_POOL_SIZE, http_threads, MHD_OPTION_SOCK_ADDR, (struct sockaddr *)&sa,
+        0, NULL, NULL, vtd_on_request, sv, MHD_OPTION_EXTERNAL_LOGGER, mhd_error, NULL,
+        MHD_OPTION_THREAD_POOL_SIZE, http_threads, MHD_OPTION_SOCK_ADDR, (struct sockaddr *)sa,
         MHD_OPTION_CONNECTION_LIMIT, cfg->max_connections, MHD_OPTION_PER_IP_CONNECTION_LIMIT,
         cfg->max_per_ip, MHD_OPTION_CONNECTION_TIMEOUT, cfg->idle_timeout,
-        MHD_OPTION_NOTIFY_COMPLETED, vtd_request_completed, &sv, MHD_OPTION_NOTIFY_CONNECTION,
-        vtd_connection_notify, &sv, MHD_OPTION_URI_LOG_CALLBACK, vtd_log_uri, &sv,
+        MHD_OPTION_NOTIFY_COMPLETED, vtd_request_completed, sv, MHD_OPTION_NOTIFY_CONNECTION,
+        vtd_connection_notify, sv, MHD_OPTION_URI_LOG_CALLBACK, vtd_log_uri, sv,
         MHD_OPTION_LISTEN_BACKLOG_SIZE, 1024u, MHD_OPTION_END);
-    pthread_t sweep;
-    bool sweeping = sv.daemon && pthread_create(&sweep, NULL, vtd_sweeper, &sv) == 0;
-    if (!sv.daemon || !sweeping) {
+    if (!sv->daemon || pthread_create(sweep, NULL, vtd_sweeper, sv) != 0) {
         fprintf(stderr, "vitrined: cannot listen on %s: %s\n", cfg->listen, strerror(errno));
-        vtd_offload_destroy(sv.pool);
-        if (sv.daemon)
-            MHD_stop_daemon(sv.daemon);
-        vtd_primcache_destroy(sv.prims);
-        vtd_mapcache_destroy(sv.maps);
-        vtd_jobs_destroy(sv.jobs);
-        vtd_thumbs_stop(sv.thumbs);
-        vtd_thumbs_destroy(sv.thumbs);
-        vtd_catalog_destroy(sv.catalog);
-        vtd_store_destroy(sv.store);
-        vtd_config_destroy(cfg);
+        return false;
+    }
+    return true;
+}
+
+/* Stop accepting, end the conversions in flight (their uploads answer 503 and leave nothing),
+ * then close every connection and free everything; sweep: the sweeper's thread, or NULL when
+ * it never started. Whatever part of the start-up ran. */
+static void shut_down(struct vtd_server *sv, pthread_t *sweep)
+{
+    atomic_store(&sv->stopping, true);
+    MHD_socket lfd = sv->daemon ? MHD_quiesce_daemon(sv->daemon) : MHD_INVALID_SOCKET;
+    vtd_jobs_destroy(sv->jobs);
+    vtd_thumbs_stop(sv->thumbs);   /* requests waiting for a thumbnail answer 503 */
+    vtd_offload_destroy(sv->pool); /* tasks not started answer 503; running ones finish */
+    if (sweep)
+        pthread_join(*sweep, NULL);
+    if (sv->daemon)
+        MHD_stop_daemon(sv->daemon);
+    vtd_primcache_destroy(sv->prims);
+    vtd_thumbs_destroy(sv->thumbs); /* no request can reach it now */
+    if (lfd != MHD_INVALID_SOCKET)
+        close(lfd);
+    vtd_mapcache_destroy(sv->maps);
+    vtd_catalog_destroy(sv->catalog);
+    vtd_store_destroy(sv->store);
+    if (sv->web >= 0)
+        close(sv->web);
+    if (sv->shaders >= 0)
+        close(sv->shaders);
+    free(sv->module_links);
+    pthread_mutex_destroy(&sv->conns_lock);
+    vtd_config_destroy(&sv->cfg);
+}
+
+int VTD_MAIN(int argc, char **argv)
+{
+    struct vtd_server sv;
+    memset(&sv, 0, sizeof sv);
+    sv.web = sv.shaders = -1;
+    pthread_mutex_init(&sv.conns_lock, NULL);
+    char host[64];
+    struct sockaddr_in sa;
+    int rc = load_settings(&sv, argc, argv, &sa, host, sizeof host);
+    if (rc < 0 && !find_programs(&sv.cfg))
+        rc = 1;
+    if (rc >= 0) {
+        shut_down(&sv, NULL);
+        return rc;
+    }
+    struct vtd_config *cfg = &sv.cfg;
+    open_web(&sv);
+    struct vt_error err;
+    if (vtd_store_open(&sv.store, cfg->data, &err) != VT_OK) {
+        fprintf(stderr, "vitrined: %s: %s\n", err.file, err.message);
+        shut_down(&sv, NULL);
+        return 1;
+    }
+    sv.catalog = vtd_catalog_load(sv.store);
+    report_confinement(cfg);
+    /* Signals are taken by sigwait below, in this thread only; threads inherit the mask. */
+    sigset_t sigs;
+    sigemptyset(&sigs);
+    sigaddset(&sigs, SIGTERM);
+    sigaddset(&sigs, SIGINT);
+    pthread_sigmask(SIG_BLOCK, &sigs, NULL);
+    signal(SIGPIPE, SIG_IGN);
+    mesa_cache_in_store(cfg);
+    if (!start_jobs(&sv)) {
+        shut_down(&sv, NULL);
+        return 1;
+    }
+    if (cfg->seed && vtd_catalog_count(sv.catalog) == 0)
+        vtd_seed_store(&sv);
+    start_thumbnails(&sv);
+    pthread_t sweep;
+    if (!start_http(&sv, &sa, &sweep)) {
+        shut_down(&sv, NULL);
         return 1;
     }
     const union MHD_DaemonInfo *info = MHD_get_daemon_info(sv.daemon, MHD_DAEMON_INFO_BIND_PORT);
@@ -345,28 +408,6 @@ int VTD_MAIN(int argc, char **argv)
     int sig = 0;
     sigwait(&sigs, &sig);
     fprintf(stderr, "vitrined: signal %d, stopping\n", sig);
-    /* Stop accepting, end the conversions in flight (their uploads answer 503 and leave
-     * nothing), then close every connection. */
-    atomic_store(&sv.stopping, true);
-    MHD_socket lfd = MHD_quiesce_daemon(sv.daemon);
-    vtd_jobs_destroy(sv.jobs);
-    vtd_thumbs_stop(sv.thumbs);   /* requests waiting for a thumbnail answer 503 */
-    vtd_offload_destroy(sv.pool); /* tasks not started answer 503; running ones finish */
-    pthread_join(sweep, NULL);
-    MHD_stop_daemon(sv.daemon);
-    vtd_primcache_destroy(sv.prims);
-    vtd_thumbs_destroy(sv.thumbs); /* no request can reach it now */
-    if (lfd != MHD_INVALID_SOCKET)
-        close(lfd);
-    vtd_mapcache_destroy(sv.maps);
-    vtd_catalog_destroy(sv.catalog);
-    vtd_store_destroy(sv.store);
-    if (sv.web >= 0)
-        close(sv.web);
-    if (sv.shaders >= 0)
-        close(sv.shaders);
-    free(sv.module_links);
-    pthread_mutex_destroy(&sv.conns_lock);
-    vtd_config_destroy(cfg);
+    shut_down(&sv, &sweep);
     return 0;
 }

@@ -164,7 +164,7 @@ export function readPrimitive(gl, prim) {
 
 // GL objects for packed vertices: `copies` copies of V vertices (attrs from readPrimitive)
 // interleaved, and indices (or null). {vao, buffers, indexType, layout: the new attrs}.
-export function uploadPacked(gl, attrs, V, copies, indices) {
+function uploadPacked(gl, attrs, V, copies, indices) {
   const { verts, vertexSize, at } = packVertices(attrs, V, copies);
   const vao = gl.createVertexArray(), buffers = [gl.createBuffer()];
   gl.bindVertexArray(vao);

@@ -11,12 +11,13 @@ import { BATCH_MAX_TOTAL, BATCH_MIN_COPIES } from './batch.js';
 
 // Instance data (see mesh.vert): 5 RGBA32F texels an instance, INSTANCES_PER_ROW a row.
 export const INSTANCE_FLOATS = 20; // model matrix (16) with the node's transform, and tint (4)
-export const INSTANCES_PER_ROW = 400;
-export const ROW_FLOATS = INSTANCES_PER_ROW * INSTANCE_FLOATS;
+const INSTANCES_PER_ROW = 400;
+const ROW_FLOATS = INSTANCES_PER_ROW * INSTANCE_FLOATS;
+const ROW_TEXELS = ROW_FLOATS / 4; // RGBA32F: 4 floats a texel
 
 // One instance's floats: the model's matrix times the node's, then its tint for the node
 // (alpha 0: none).
-export function writeInstance(out, at, model, node) {
+function writeInstance(out, at, model, node) {
   out.set(M.multiply(model.matrix(), node.matrix), at);
   const tint = model.tintOf(node.index);
   out.set(tint ? [...tint, 1] : [0, 0, 0, 0], at + 16);
@@ -29,7 +30,7 @@ export function sameTint(a, b) {
 
 // A draw item's centre in scene space (its primitive's, in its first instance), for sorting
 // blended items. Without POSITION bounds, the file's centre (already in file space).
-export function itemCenter(item) {
+function itemCenter(item) {
   const { geo, node, prim } = item, b = geo.bounds;
   const local = prim.center ? M.transformPoint(node.matrix, prim.center)
                             : [0, 1, 2].map((i) => (b.min[i] + b.max[i]) / 2);
@@ -161,7 +162,7 @@ export function buildDrawList(v) {
   const gl = v.gl;
   gl.activeTexture(gl.TEXTURE1);
   gl.bindTexture(gl.TEXTURE_2D, v.instanceTexture);
-  gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGBA32F, INSTANCES_PER_ROW * 5, rows, 0, gl.RGBA, gl.FLOAT, list.all);
+  gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGBA32F, ROW_TEXELS, rows, 0, gl.RGBA, gl.FLOAT, list.all);
   gl.activeTexture(gl.TEXTURE0);
   return list;
 }
@@ -206,7 +207,7 @@ export function bindInstances(gl, texture, list) {
   gl.bindSampler(1, null);
   if (list.dirtyFrom < list.dirtyTo) { // the rows that hold the changed slots
     const r0 = Math.floor(list.dirtyFrom / ROW_FLOATS), r1 = Math.ceil(list.dirtyTo / ROW_FLOATS);
-    gl.texSubImage2D(gl.TEXTURE_2D, 0, 0, r0, INSTANCES_PER_ROW * 5, r1 - r0, gl.RGBA, gl.FLOAT,
+    gl.texSubImage2D(gl.TEXTURE_2D, 0, 0, r0, ROW_TEXELS, r1 - r0, gl.RGBA, gl.FLOAT,
                      list.all, r0 * ROW_FLOATS);
     list.dirtyFrom = Infinity;
     list.dirtyTo = -Infinity;

@@ -104,6 +104,18 @@ export function cross(a, b) {
   return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
 }
 
+// Grows the box [lo, hi] (arrays of 3, changed in place) to hold the box [min, max] through m:
+// its 8 corners transformed.
+export function growBox(lo, hi, m, min, max) {
+  for (let c = 0; c < 8; c++) {
+    const q = transformPoint(m, [c & 1 ? max[0] : min[0], c & 2 ? max[1] : min[1], c & 4 ? max[2] : min[2]]);
+    for (let i = 0; i < 3; i++) {
+      lo[i] = Math.min(lo[i], q[i]);
+      hi[i] = Math.max(hi[i], q[i]);
+    }
+  }
+}
+
 // The twins of vitrine/transform.h's functions that math.js had no name for (the header lists
 // both names; tests/web/transform_agree.test.mjs checks that the two agree).
 

@@ -27,15 +27,7 @@ export function sceneBounds(models) {
   const min = [Infinity, Infinity, Infinity], max = [-Infinity, -Infinity, -Infinity];
   for (const m of models) {
     if (!m.visible) continue;
-    const b = m.bounds, mat = m.matrix();
-    for (let c = 0; c < 8; c++) {
-      const q = M.transformPoint(mat, [c & 1 ? b.max[0] : b.min[0], c & 2 ? b.max[1] : b.min[1],
-                                       c & 4 ? b.max[2] : b.min[2]]);
-      for (let i = 0; i < 3; i++) {
-        min[i] = Math.min(min[i], q[i]);
-        max[i] = Math.max(max[i], q[i]);
-      }
-    }
+    M.growBox(min, max, m.matrix(), m.bounds.min, m.bounds.max);
   }
   return min[0] <= max[0] ? { min, max } : { min: [-1, -1, -1], max: [1, 1, 1] };
 }

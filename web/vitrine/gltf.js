@@ -41,16 +41,7 @@ export function sceneBounds(gltf, nodes) {
     if (node.mesh === undefined) continue;
     for (const p of gltf.meshes[node.mesh].primitives) {
       const a = gltf.accessors[p.attributes.POSITION];
-      if (!a || !a.min || !a.max) continue;
-      for (let c = 0; c < 8; c++) {
-        const q = M.transformPoint(node.matrix, [c & 1 ? a.max[0] : a.min[0],
-                                                 c & 2 ? a.max[1] : a.min[1],
-                                                 c & 4 ? a.max[2] : a.min[2]]);
-        for (let i = 0; i < 3; i++) {
-          min[i] = Math.min(min[i], q[i]);
-          max[i] = Math.max(max[i], q[i]);
-        }
-      }
+      if (a && a.min && a.max) M.growBox(min, max, node.matrix, a.min, a.max);
     }
   }
   if (!(min[0] <= max[0])) return { min: [0, 0, 0], max: [0, 0, 0] };

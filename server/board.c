@@ -10,7 +10,7 @@
 #include "board.h"
 #include "board_internal.h"
 
-#include "scene.h" /* vtd_json_known_fields, vtd_json_fail */
+#include "scene.h" /* vtd_json_known_fields, vtd_json_fail, vtd_json_vec */
 
 #include <vitrine/transform.h>
 
@@ -70,20 +70,6 @@ static cJSON *vec(const double *v, int n)
     for (int i = 0; i < n; i++)
         cJSON_AddItemToArray(a, cJSON_CreateNumber(fabs(v[i]) < 1e-12 ? 0 : v[i]));
     return a;
-}
-
-static bool vec_of(const cJSON *v, int n, double *out)
-{
-    if (!cJSON_IsArray(v) || cJSON_GetArraySize(v) != n)
-        return false;
-    int i = 0;
-    const cJSON *x;
-    cJSON_ArrayForEach(x, v) {
-        if (!cJSON_IsNumber(x) || !isfinite(x->valuedouble) || fabs(x->valuedouble) > 1e7)
-            return false;
-        out[i++] = x->valuedouble;
-    }
-    return true;
 }
 
 static const char *layer_color(const char *layer)
@@ -204,7 +190,7 @@ static bool outline_points(const cJSON *outline, char **out, struct vt_error *er
     const cJSON *p;
     cJSON_ArrayForEach(p, outline) {
         double q[2];
-        if (!vec_of(p, 2, q)) {
+        if (!vtd_json_vec(p, 2, -1e7, 1e7, q)) {
             free(text);
             {
                 char path[40];
@@ -283,7 +269,8 @@ static enum vt_status read_board(struct build *b)
         (!cJSON_IsNumber(v) || !((b->t = v->valuedouble) > 0) || b->t > 100))
         ok = !vtd_json_fail(err, VT_ERR_INVALID, NULL, "board.thickness",
                             "millimetres above 0 (1.6 by default)");
-    else if (ok && (v = cJSON_GetObjectItemCaseSensitive(bd, "origin")) && !vec_of(v, 2, b->origin))
+    else if (ok && (v = cJSON_GetObjectItemCaseSensitive(bd, "origin")) &&
+             !vtd_json_vec(v, 2, -1e7, 1e7, b->origin))
         ok = !vtd_json_fail(err, VT_ERR_INVALID, NULL, "board.origin",
                             "[x, y], the board's lower left corner");
     else if (ok && (v = cJSON_GetObjectItemCaseSensitive(bd, "color")))
@@ -322,8 +309,10 @@ static enum vt_status check_package(struct build *b, const cJSON *p)
         return st;
     if (!cJSON_IsString(m) || !vtd_id_valid(m->valuestring))
         return vtd_json_fail(err, VT_ERR_INVALID, where, "model", "a stored model's id");
-    if (((v = cJSON_GetObjectItemCaseSensitive(p, "offset")) && !vec_of(v, 3, tmp)) ||
-        ((v = cJSON_GetObjectItemCaseSensitive(p, "rotation")) && !vec_of(v, 3, tmp)))
+    if (((v = cJSON_GetObjectItemCaseSensitive(p, "offset")) &&
+         !vtd_json_vec(v, 3, -1e7, 1e7, tmp)) ||
+        ((v = cJSON_GetObjectItemCaseSensitive(p, "rotation")) &&
+         !vtd_json_vec(v, 3, -1e7, 1e7, tmp)))
         return vtd_json_fail(err, VT_ERR_INVALID, where, NULL, "offset and rotation are 3 numbers");
     if ((v = cJSON_GetObjectItemCaseSensitive(p, "scale")) &&
         (!cJSON_IsNumber(v) || !(v->valuedouble > 0)))
@@ -403,8 +392,8 @@ static enum vt_status place_part(struct build *b, const struct part *p)
     if (map) {
         cJSON_AddStringToObject(x, "model",
                                 cJSON_GetObjectItemCaseSensitive(map, "model")->valuestring);
-        vec_of(cJSON_GetObjectItemCaseSensitive(map, "offset"), 3, off);
-        vec_of(cJSON_GetObjectItemCaseSensitive(map, "rotation"), 3, rot);
+        vtd_json_vec(cJSON_GetObjectItemCaseSensitive(map, "offset"), 3, -1e7, 1e7, off);
+        vtd_json_vec(cJSON_GetObjectItemCaseSensitive(map, "rotation"), 3, -1e7, 1e7, rot);
         const cJSON *s = cJSON_GetObjectItemCaseSensitive(map, "scale");
         if (cJSON_IsNumber(s))
             scale = s->valuedouble;
@@ -490,7 +479,7 @@ static enum vt_status trace_points(struct build *b, const cJSON *pts, const char
         return vtd_json_fail(b->err, VT_ERR_INVALID, where, "points", "at least two [x, y] points");
     cJSON_ArrayForEach(pt, pts) {
         double q[2];
-        if (!vec_of(pt, 2, q)) {
+        if (!vtd_json_vec(pt, 2, -1e7, 1e7, q)) {
             char path[80];
             snprintf(path, sizeof path, "%s.points[%d]", where, k);
             ok = !vtd_json_fail(b->err, VT_ERR_INVALID, path, NULL, "[x, y]");

@@ -68,6 +68,9 @@ enum vt_status vtd_json_fail(struct vt_error *err, enum vt_status status, const 
 enum vt_status vtd_json_known_fields(const cJSON *o, const char *const *allowed, const char *where,
                                      struct vt_error *err);
 
+/* True when v is an array of n finite numbers in [lo, hi]; they go to out (may be NULL). */
+bool vtd_json_vec(const cJSON *v, int n, double lo, double hi, double *out);
+
 /* Parses and checks a scene document: every field known, every value of its type and range,
  * every model stored, every primitive buildable, the limits above kept. On VT_OK *doc is the
  * document (caller owns: cJSON_Delete; nothing added to it); else *doc is NULL, err says where

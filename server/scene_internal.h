@@ -1,6 +1,6 @@
 /* What scene_check.c and scene_compose.c share, private to the two: the key table that groups
  * instances by what they place, a scene's primitive budget and the building of one primitive
- * within it (the same limits at check and at compose), and a JSON vector reader. */
+ * within it (the same limits at check and at compose). */
 #ifndef VITRINE_SERVER_SCENE_INTERNAL_H
 #define VITRINE_SERVER_SCENE_INTERNAL_H
 
@@ -26,9 +26,6 @@ int vtd_table_get(const struct vtd_table *t, const char *key);
 /* Adds key (absent) with value; false when memory runs out. */
 bool vtd_table_put(struct vtd_table *t, const char *key, int value);
 void vtd_table_destroy(struct vtd_table *t);
-
-/* True when v is an array of n finite numbers in [lo, hi]; they go to out (may be NULL). */
-bool vtd_json_vec(const cJSON *v, int n, double lo, double hi, double *out);
 
 /* What a scene's distinct primitives have cost so far (check and compose alike). */
 struct vtd_scene_budget {

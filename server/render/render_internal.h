@@ -52,9 +52,9 @@ struct prim {
     GLenum mode, index_type; /* index_type 0: drawArrays */
     GLsizei count;
     uintptr_t index_offset;
-    bool has_normals, has_uv, has_center;
-    int material; /* -1: the default */
-    double center[3];
+    bool has_normals, has_uv, has_bounds;
+    int material;          /* -1: the default */
+    double min[3], max[3]; /* its POSITION accessor's, where has_bounds */
 };
 
 struct item { /* one draw: a primitive for a run of instances */

@@ -235,9 +235,9 @@ static enum vt_status load_primitive(struct loader *ld, struct vtr_scene *s, con
         return st;
     size_t vertices = a.count;
     if (a.has_bounds) {
-        out->has_center = true;
-        for (int i = 0; i < 3; i++)
-            out->center[i] = (a.min[i] + a.max[i]) / 2;
+        out->has_bounds = true;
+        memcpy(out->min, a.min, sizeof out->min);
+        memcpy(out->max, a.max, sizeof out->max);
     }
     long long nrm = vt_gltf_attribute(&gp, "NORMAL"), uv = vt_gltf_attribute(&gp, "TEXCOORD_0"),
               col = vt_gltf_attribute(&gp, "COLOR_0");

@@ -407,8 +407,9 @@ static enum vt_status make_items(struct loader *ld, struct vtr_scene *s, const s
             it->texture = refs[i].texture;
             it->mirrored = refs[i].mirrored;
             double c[3] = {0, 0, 0};
-            if (it->prim->has_center)
-                memcpy(c, it->prim->center, sizeof c);
+            if (it->prim->has_bounds)
+                for (int d = 0; d < 3; d++)
+                    c[d] = (it->prim->min[d] + it->prim->max[d]) / 2;
             vt_mat4_transform_point(it->center, refs[i].matrix, c);
         }
         i = j;
@@ -418,8 +419,10 @@ static enum vt_status make_items(struct loader *ld, struct vtr_scene *s, const s
     return VT_OK;
 }
 
-/* Bounds, as the viewer's computeBounds: every instance's primitive boxes (0 where none). */
-static void scene_bounds(struct loader *ld, struct vtr_scene *s, const struct walk *w)
+/* Bounds, as the viewer's computeBounds: every instance's primitive boxes (0 where none), from
+ * the POSITION bounds load_primitive kept. */
+static void scene_bounds(struct loader *ld, struct vtr_scene *s, const struct walk *w,
+                         const size_t *prim_first)
 {
     for (int i = 0; i < 3; i++) {
         s->min[i] = INFINITY;
@@ -427,21 +430,15 @@ static void scene_bounds(struct loader *ld, struct vtr_scene *s, const struct wa
     }
     for (size_t i = 0; i < w->count; i++) {
         const struct node_ref *r = &w->refs[i];
-        const cJSON *p;
-        cJSON_ArrayForEach(p, vt_gltf_primitives(ld->doc, r->mesh)) {
-            struct vt_gltf_accessor a;
-            long long pos =
-                int_of(cJSON_GetObjectItemCaseSensitive(p, "attributes"), "POSITION", -1);
-            struct vt_error quiet;
-            struct vt_error *keep = ld->err;
-            ld->err = &quiet;
-            bool ok = vtr_accessor(ld, pos, &a) == VT_OK && a.has_bounds && a.components == 3;
-            ld->err = keep;
-            if (!ok)
+        if (!vt_gltf_primitives(ld->doc, r->mesh))
+            continue; /* "primitives" not an array: its members give no box */
+        for (size_t k = prim_first[r->mesh]; k < prim_first[r->mesh + 1]; k++) {
+            const struct prim *p = &s->prims[k];
+            if (!p->has_bounds)
                 continue;
             for (int c = 0; c < 8; c++) {
-                double q[3] = {c & 1 ? a.max[0] : a.min[0], c & 2 ? a.max[1] : a.min[1],
-                               c & 4 ? a.max[2] : a.min[2]};
+                double q[3] = {c & 1 ? p->max[0] : p->min[0], c & 2 ? p->max[1] : p->min[1],
+                               c & 4 ? p->max[2] : p->min[2]};
                 vt_mat4_transform_point(q, r->matrix, q);
                 for (int d = 0; d < 3; d++) {
                     s->min[d] = fmin(s->min[d], q[d]);
@@ -456,7 +453,7 @@ static void scene_bounds(struct loader *ld, struct vtr_scene *s, const struct wa
     /* A blended primitive without POSITION bounds sorts by the file's centre, untransformed
      * (the viewer's itemCenter). */
     for (size_t i = 0; i < s->nitems; i++)
-        if (!s->items[i].prim->has_center)
+        if (!s->items[i].prim->has_bounds)
             for (int k = 0; k < 3; k++)
                 s->items[i].center[k] = (s->min[k] + s->max[k]) / 2;
 }
@@ -507,7 +504,7 @@ static enum vt_status build_items(struct loader *ld, struct vtr_scene *s, const 
     if (st == VT_OK)
         st = make_items(ld, s, &w, prim_first);
     if (st == VT_OK) {
-        scene_bounds(ld, s, &w);
+        scene_bounds(ld, s, &w, prim_first);
         st = instance_texture(ld, s, &w);
     }
     free(w.refs);

@@ -283,8 +283,6 @@ static bool add_instance(struct source *src, int k)
 
 /* A new source for key (taken): model id's glTF, or the primitive pm's (first placed by
  * instance k), merged into o; its index in *index. */
-/* A new source for key (taken): model id's glTF, or the primitive pm's (first placed by
- * instance k), merged into o; its index in *index. */
 static enum vt_status new_source(int *index, struct vtd_store *store, struct out *o,
                                  struct sources *ss, char *key, const char *id,
                                  const struct vt_primitive_mesh *pm, int k,

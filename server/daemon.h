@@ -173,9 +173,8 @@ struct vtd_request {
     enum vtd_err t_err;
     unsigned t_status; /* of the JSON body, when there is no error */
     char t_msg[600];
-    char *t_body; /* JSON, or the bytes of t_type */
+    char *t_body; /* JSON text, or a scene document's bytes */
     size_t t_len;
-    const char *t_type;
     const struct vtd_prim *t_prim; /* a built primitive (referenced) */
     bool t_gltf;                   /* its manifest, not its buffer */
     bool t_own_bg;                 /* a scene thumbnail's request names its background */

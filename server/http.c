@@ -615,7 +615,6 @@ void vtd_task_json(struct vtd_request *rq, unsigned status, cJSON *body)
     }
     rq->t_status = status;
     rq->t_len = strlen(rq->t_body);
-    rq->t_type = "application/json";
 }
 
 enum MHD_Result vtd_answer_json(struct vtd_server *sv, struct vtd_request *rq)

@@ -127,8 +127,6 @@ bool vtd_over_budget(struct vtd_server *sv)
     return atomic_load(&sv->held) > sv->cfg.response_memory;
 }
 
-void vtd_conn_phase(struct vtd_server *sv, struct vtd_request *rq, enum vtd_conn_phase phase);
-
 enum MHD_Result vtd_queue(struct vtd_request *rq, unsigned status, struct MHD_Response *r,
                           uint64_t bytes)
 {

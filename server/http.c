@@ -480,7 +480,7 @@ enum MHD_Result vtd_serve_fd(struct vtd_request *rq, int fd, const struct stat *
     MHD_add_response_header(r, MHD_HTTP_HEADER_ACCEPT_RANGES, "bytes");
     if (gz)
         MHD_add_response_header(r, MHD_HTTP_HEADER_CONTENT_ENCODING, "gzip");
-    if (o->gz_fd >= 0 || gz || o->csp == NULL)
+    if (gz || o->csp == NULL) /* o->gz_fd is -1 by now: whether a copy was sent says it */
         MHD_add_response_header(r, MHD_HTTP_HEADER_VARY, "Accept-Encoding");
     if (o->csp)
         MHD_add_response_header(r, "Content-Security-Policy", o->csp);

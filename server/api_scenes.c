@@ -558,10 +558,7 @@ static void run_scene_file(struct vtd_task *t)
 
 static enum MHD_Result serve_scene_file(struct vtd_request *rq, int fd, const struct stat *st)
 {
-    const char *dot = strrchr(rq->t_file, '.');
-    const char *type =
-        dot && !strcmp(dot, ".gltf") ? "model/gltf+json" : "application/octet-stream";
-    struct vtd_file_opts o = {type, "no-cache", NULL, -1, {0}, NULL};
+    struct vtd_file_opts o = {vtd_content_type(rq->t_file), "no-cache", NULL, -1, {0}, NULL};
     return vtd_serve_fd(rq, fd, st, &o);
 }
 
